@@ -1,0 +1,80 @@
+"""shapeopt: discrete shape optimization on simplicial meshes.
+
+Compose a problem from a :class:`Mesh`, :class:`Functional` energies and constraints, and
+minimize it with a :class:`ShapeOptimizer`::
+
+    import shapeopt as so
+    m = so.meshgen.ball(radius=1.0, h=0.3)
+    print(so.Volume().total(m))
+
+Names from modules with heavy or optional dependencies load on first use.
+"""
+
+import importlib
+
+from .errors import (
+    FieldError,
+    FunctionalError,
+    MeshError,
+    MeshFormatError,
+    OptimizationError,
+    ParameterError,
+    PluginError,
+    SelectionError,
+    ShapeOptError,
+    ShapeOptWarning,
+)
+from .field import Field
+from .functionals import Functional
+from .functionals.geometry import Area, AreaEnclosed, Length, Volume, VolumeEnclosed
+from .functionals.physics import Gravity, SurfaceTension
+from .mesh import Mesh
+from .selection import Selection
+from .testing import check_field_gradient, check_gradient, check_hessian
+
+__version__ = "0.1.0"
+
+# name -> module that defines it (imported on first attribute access)
+_LAZY = {
+    "functionals": "shapeopt.functionals",
+    "meshgen": "shapeopt.mesh.generate",
+    "read": "shapeopt.io",
+    "write": "shapeopt.io",
+    "io": "shapeopt.io",
+    "LineIntegral": "shapeopt.functionals.integrals",
+    "AreaIntegral": "shapeopt.functionals.integrals",
+    "VolumeIntegral": "shapeopt.functionals.integrals",
+    "EquiElement": "shapeopt.functionals.regularization",
+    "LinearElasticity": "shapeopt.functionals.elasticity",
+    "GradSq": "shapeopt.functionals.fields",
+    "NormSq": "shapeopt.functionals.fields",
+    "LineCurvatureSq": "shapeopt.functionals.curvature",
+    "MeanCurvatureSq": "shapeopt.functionals.curvature",
+    "OptimizationProblem": "shapeopt.problem",
+    "ShapeOptimizer": "shapeopt.optimize",
+    "FieldOptimizer": "shapeopt.optimize",
+    "OptimizeResult": "shapeopt.optimize",
+    "plot": "shapeopt.plot",
+}
+
+__all__ = [
+    "Area", "AreaEnclosed", "Field", "FieldError", "Functional", "FunctionalError", "Gravity",
+    "Length", "Mesh", "MeshError", "MeshFormatError", "OptimizationError", "ParameterError",
+    "PluginError", "Selection", "SelectionError", "ShapeOptError", "ShapeOptWarning",
+    "SurfaceTension", "Volume", "VolumeEnclosed", "check_field_gradient", "check_gradient",
+    "check_hessian",
+] + sorted(_LAZY)
+
+
+def __getattr__(name):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shapeopt' has no attribute {name!r}")
+    mod = importlib.import_module(module)
+    value = mod if module.rsplit(".", 1)[-1] == name else getattr(mod, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -1,0 +1,25 @@
+"""Functionals: the protocol, the built-ins and the plugin registry.
+
+``so.functionals.get(name)``, ``so.functionals.available()`` and attribute access
+(``so.functionals.Hydrogel``) resolve names through the ``shapeopt.functionals`` entry points.
+"""
+
+from .base import Elements, Functional
+from .registry import available, get, refresh
+
+__all__ = ["Elements", "Functional", "available", "get", "refresh"]
+
+
+def __getattr__(name):
+    if name.startswith("_"):
+        raise AttributeError(name)
+    from ..errors import PluginError
+
+    try:
+        return get(name)
+    except PluginError as exc:
+        raise AttributeError(str(exc)) from None
+
+
+def __dir__():
+    return sorted(set(globals()) | set(available()))

@@ -1,0 +1,188 @@
+"""The functional protocol: per-element kernels in, totals, gradients and Hessians out.
+
+A functional is an integral over the elements of one grade.  A subclass writes pure,
+vectorized kernels that see an :class:`Elements` batch (stacked coordinates ``X`` of shape
+``(n, k+1, dim)``, vertex ids, gathered field values and per-element data) and return
+
+* ``element_values(el)`` -> ``(n,)``
+* ``element_gradients(el)`` -> ``(values (n,), gradients (n, k+1, dim))``
+* ``element_hessians(el)`` -> ``(n, k+1, dim, k+1, dim)`` (optional)
+* ``element_field_gradients(el)`` -> one array per field in ``self.fields`` (optional)
+
+The base class turns those into ``integrand``, ``total``, ``gradient``, ``hessian`` and
+``field_gradient``, applies selections, and owns the scatter to vertices
+(:mod:`shapeopt.functionals.assemble`).  Kernels never see selections or prefactors.
+
+Functionals that are not sums over elements (all-pairs interactions, say) override the
+public methods directly and keep the same signatures.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import FieldError, FunctionalError, SelectionError
+from . import assemble
+
+__all__ = ["Elements", "Functional"]
+
+
+@dataclass
+class Elements:
+    """A batch of grade-k elements as a kernel sees it."""
+
+    mesh: object
+    grade: int
+    ids: np.ndarray  # (n,) element ids within the grade
+    cells: np.ndarray  # (n, k+1) vertex ids
+    X: np.ndarray  # (n, k+1, dim) coordinates
+    fields: tuple = ()  # per field: (n, k+1, *shape) for vertex fields, (n, *shape) for grade-k fields
+    data: dict = field(default_factory=dict)  # per-element arrays, already restricted to ids
+
+    @property
+    def n(self):
+        return self.ids.shape[0]
+
+
+class Functional:
+    """Base class of every functional (built-in or plugin).
+
+    Class attributes a subclass may set:
+
+    ``grade``
+        the grade it integrates over; ``None`` means the mesh's top grade.
+    ``fields``
+        (instance attribute) the :class:`~shapeopt.Field` objects the integrand depends on.
+    """
+
+    grade = None
+
+    def __init__(self):
+        self.fields = ()
+
+    # -- what a subclass provides -------------------------------------------------------
+    def element_values(self, el):
+        return self.element_gradients(el)[0]
+
+    def element_gradients(self, el):
+        raise FunctionalError(f"{type(self).__name__} does not provide a gradient kernel")
+
+    def element_hessians(self, el):
+        raise FunctionalError(f"{type(self).__name__} has no Hessian; use a gradient-based method")
+
+    def element_field_gradients(self, el):
+        raise FunctionalError(f"{type(self).__name__} does not depend on a field")
+
+    def element_data(self, mesh, grade):
+        """Per-element arrays for the whole grade (e.g. reference measures); sliced to the
+        selection before the kernels see them."""
+        return {}
+
+    def default_selection(self, mesh):
+        """Selection used when none is given (``None``: every element)."""
+        return None
+
+    @property
+    def has_hessian(self):
+        """Whether an exact Hessian is available."""
+        own = type(self).element_hessians is not Functional.element_hessians
+        return own or type(self).hessian is not Functional.hessian
+
+    # -- the machinery ------------------------------------------------------------------
+    def element_grade(self, mesh):
+        """The grade this functional integrates over on ``mesh``."""
+        k = mesh.max_grade if self.grade is None else int(self.grade)
+        if k > mesh.max_grade:
+            raise FunctionalError(
+                f"{type(self).__name__} integrates over grade-{k} elements, but this mesh's highest "
+                f"grade is {mesh.max_grade} ({mesh!r})"
+            )
+        return k
+
+    def _selected_ids(self, mesh, k, selection):
+        if selection is None:
+            selection = self.default_selection(mesh)
+        if selection is None:
+            return None
+        if selection.mesh is not mesh and selection.mesh.nv != mesh.nv:
+            raise SelectionError("the selection belongs to a different mesh")
+        return selection.ids(k)
+
+    def elements(self, mesh, selection=None):
+        """The :class:`Elements` batch for ``mesh`` restricted to ``selection``."""
+        k = self.element_grade(mesh)
+        ids = self._selected_ids(mesh, k, selection)
+        all_cells = mesh.cells(k)
+        if ids is None:
+            ids = np.arange(all_cells.shape[0])
+            cells = all_cells
+            data = self.element_data(mesh, k)
+        else:
+            cells = all_cells[ids]
+            data = {key: value[ids] for key, value in self.element_data(mesh, k).items()}
+        X = mesh.vertices[cells]
+        fields = tuple(self._gather_field(f, mesh, k, cells, ids) for f in self.fields)
+        return Elements(mesh=mesh, grade=k, ids=ids, cells=cells, X=X, fields=fields, data=data)
+
+    @staticmethod
+    def _gather_field(f, mesh, k, cells, ids):
+        if f.grade == 0:
+            if f.values.shape[0] != mesh.nv:
+                raise FieldError(f"vertex field has {f.values.shape[0]} values, the mesh has {mesh.nv} vertices")
+            return f.values[cells]
+        if f.grade == k:
+            return f.values[ids]
+        raise FieldError(f"a grade-{f.grade} field cannot be used by a functional on grade {k}")
+
+    def _scatter_index(self, mesh, el):
+        if el.cells is mesh.cells(el.grade):
+            return mesh._cached(("dof_index", el.grade), lambda: assemble.dof_index(el.cells, mesh.dim))
+        return None
+
+    # -- public API ---------------------------------------------------------------------
+    def integrand(self, mesh, selection=None):
+        """One value per grade-k element (zero outside the selection)."""
+        el = self.elements(mesh, selection)
+        out = np.zeros(mesh.count(el.grade))
+        out[el.ids] = self.element_values(el)
+        return out
+
+    def total(self, mesh, selection=None):
+        """The functional's value: the sum of its integrand."""
+        return float(np.sum(self.element_values(self.elements(mesh, selection))))
+
+    def value_and_gradient(self, mesh, selection=None):
+        """``(total, gradient)`` in one pass; gradient has the shape of ``mesh.vertices``."""
+        el = self.elements(mesh, selection)
+        values, grads = self.element_gradients(el)
+        g = assemble.scatter_gradient(el.cells, grads, mesh.nv, self._scatter_index(mesh, el))
+        return float(np.sum(values)), g
+
+    def gradient(self, mesh, selection=None):
+        """d total / d vertex positions, shape ``(nv, dim)``."""
+        return self.value_and_gradient(mesh, selection)[1]
+
+    def hessian(self, mesh, selection=None):
+        """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major."""
+        el = self.elements(mesh, selection)
+        return assemble.scatter_hessian(el.cells, self.element_hessians(el), mesh.nv)
+
+    def field_gradient(self, mesh, field, selection=None):
+        """d total / d field values, shape of ``field.values``."""
+        for index, f in enumerate(self.fields):
+            if f is field:
+                break
+        else:
+            raise FieldError(f"{type(self).__name__} does not depend on this field")
+        el = self.elements(mesh, selection)
+        grads = self.element_field_gradients(el)[index]
+        if field.grade == 0:
+            return assemble.scatter_values(el.cells, grads, mesh.nv)
+        out = np.zeros_like(field.values)
+        np.add.at(out, el.ids, grads)
+        return out
+
+    def __repr__(self):
+        params = {k: v for k, v in vars(self).items() if not k.startswith("_") and k != "fields"}
+        inner = ", ".join(f"{k}={v!r}" for k, v in params.items() if np.ndim(v) == 0)
+        return f"{type(self).__name__}({inner})"

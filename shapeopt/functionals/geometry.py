@@ -1,0 +1,81 @@
+"""Geometric functionals: lengths, areas, volumes, and enclosed areas and volumes."""
+
+import numpy as np
+
+from ..mesh import measure as _m
+from .base import Functional
+
+__all__ = ["Measure", "Length", "Area", "Volume", "AreaEnclosed", "VolumeEnclosed"]
+
+
+class Measure(Functional):
+    """The measure (length, area or volume) of the elements of one grade."""
+
+    def __init__(self, grade=None):
+        super().__init__()
+        self.grade = grade
+
+    def element_values(self, el):
+        return _m.measure(el.X)
+
+    def element_gradients(self, el):
+        return _m.measure_gradient(el.X)
+
+    def element_hessians(self, el):
+        return _m.measure_hessian(el.X)
+
+
+class Length(Measure):
+    """Total length of the edges (grade 1)."""
+
+    def __init__(self):
+        super().__init__(grade=1)
+
+
+class Area(Measure):
+    """Total area of the triangles (grade 2)."""
+
+    def __init__(self):
+        super().__init__(grade=2)
+
+
+class Volume(Measure):
+    """Total volume of the tetrahedra (grade 3)."""
+
+    def __init__(self):
+        super().__init__(grade=3)
+
+
+class _Enclosed(Functional):
+    """Measure of the cone from the origin over each element, as in Morpho.
+
+    Each edge (triangle) spans a triangle (tetrahedron) with the origin; the integrand is
+    that simplex's unsigned measure.  The sum is the enclosed area (volume) for a closed
+    curve (surface) that is star-shaped about the origin.
+    """
+
+    def _cone(self, X):
+        origin = np.zeros((X.shape[0], 1, X.shape[2]))
+        return np.concatenate([origin, X], axis=1)
+
+    def element_values(self, el):
+        return _m.measure(self._cone(el.X))
+
+    def element_gradients(self, el):
+        value, grad = _m.measure_gradient(self._cone(el.X))
+        return value, grad[:, 1:]
+
+    def element_hessians(self, el):
+        return _m.measure_hessian(self._cone(el.X))[:, 1:, :, 1:, :]
+
+
+class AreaEnclosed(_Enclosed):
+    """Area enclosed by a loop of edges (grade 1), measured from the origin."""
+
+    grade = 1
+
+
+class VolumeEnclosed(_Enclosed):
+    """Volume enclosed by a closed surface of triangles (grade 2), measured from the origin."""
+
+    grade = 2

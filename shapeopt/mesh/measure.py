@@ -1,0 +1,215 @@
+"""Measures of simplices (length, area, volume) with exact gradients and Hessians.
+
+Every kernel takes stacked element coordinates ``X`` of shape ``(n, k+1, dim)`` and works on
+all ``n`` elements at once.  Gradients have the shape of ``X``; Hessian blocks have shape
+``(n, k+1, dim, k+1, dim)`` (vertex a, coordinate i, vertex b, coordinate j).
+
+Unsigned measures follow Morpho.  Signed measures exist where they are meaningful (a
+k-simplex in k dimensions: an edge on a line, a triangle in the plane, a tetrahedron in
+space) and are the determinant of the edge vectors divided by k!; their sign is the
+element's orientation, used to detect inversion relative to a reference state.
+
+The general case (a k-simplex in dim > k, e.g. a triangle in 3D) uses the Gram matrix
+``G = E E^T`` of the edge vectors ``E = X[:, 1:] - X[:, :1]``:  ``m = sqrt(det G) / k!``,
+``dm/dE = m G^-1 E`` and
+
+    d2m / dE_ai dE_bj = m [P_ai P_bj - P_bi P_aj + Ginv_ab (delta_ij - Pi_ij)]
+
+with ``P = G^-1 E`` and ``Pi = E^T G^-1 E`` the projector onto the element's span.
+"""
+
+from math import factorial
+
+import numpy as np
+
+__all__ = [
+    "edge_vectors",
+    "measure",
+    "measure_gradient",
+    "measure_hessian",
+    "signed_measure",
+    "signed_measure_gradient",
+]
+
+
+def edge_vectors(X):
+    """Edge vectors from vertex 0: shape ``(n, k, dim)``."""
+    return X[:, 1:, :] - X[:, :1, :]
+
+
+def _spread_edge_gradient(dE):
+    """Gradient w.r.t. edge vectors ``(n, k, d)`` -> w.r.t. the k+1 vertices."""
+    n, k, d = dE.shape
+    out = np.empty((n, k + 1, d), dtype=dE.dtype)
+    out[:, 1:, :] = dE
+    out[:, 0, :] = -dE.sum(axis=1)
+    return out
+
+
+def _spread_edge_hessian(HE):
+    """Hessian w.r.t. edge vectors ``(n, k, d, k, d)`` -> w.r.t. vertices.
+
+    With ``E = D X``, ``D = [-1 | I]``, the vertex Hessian is ``D^T HE D`` per coordinate pair.
+    """
+    n, k, d, _, _ = HE.shape
+    H = np.zeros((n, k + 1, d, k + 1, d), dtype=HE.dtype)
+    H[:, 1:, :, 1:, :] = HE
+    row = HE.sum(axis=1)  # (n, d, k, d): sum over the first edge index
+    H[:, 0, :, 1:, :] = -row
+    col = HE.sum(axis=3)  # (n, k, d, d)
+    H[:, 1:, :, 0, :] = -col
+    H[:, 0, :, 0, :] = HE.sum(axis=(1, 3))
+    return H
+
+
+def _triple(a, b, c):
+    return np.einsum("ni,ni->n", a, np.cross(b, c))
+
+
+def signed_measure(X):
+    """Signed measure of k-simplices in k dimensions (``X.shape[1] - 1 == X.shape[2]``)."""
+    n, kp1, d = X.shape
+    k = kp1 - 1
+    if k != d:
+        raise ValueError(f"signed measure needs a {d}-simplex in {d} dimensions, got k={k}")
+    E = edge_vectors(X)
+    if k == 1:
+        return E[:, 0, 0]
+    if k == 2:
+        return 0.5 * (E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0])
+    if k == 3:
+        return _triple(E[:, 0], E[:, 1], E[:, 2]) / 6.0
+    return np.linalg.det(E) / factorial(k)
+
+
+def signed_measure_gradient(X):
+    """Signed measure and its gradient for k-simplices in k dimensions."""
+    n, kp1, d = X.shape
+    k = kp1 - 1
+    E = edge_vectors(X)
+    if k == 1:
+        dE = np.ones_like(E)
+        value = E[:, 0, 0]
+    elif k == 2:
+        value = 0.5 * (E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0])
+        dE = 0.5 * np.stack(
+            [np.stack([E[:, 1, 1], -E[:, 1, 0]], axis=-1), np.stack([-E[:, 0, 1], E[:, 0, 0]], axis=-1)],
+            axis=1,
+        )
+    elif k == 3:
+        c12 = np.cross(E[:, 1], E[:, 2])
+        c20 = np.cross(E[:, 2], E[:, 0])
+        c01 = np.cross(E[:, 0], E[:, 1])
+        value = np.einsum("ni,ni->n", E[:, 0], c12) / 6.0
+        dE = np.stack([c12, c20, c01], axis=1) / 6.0
+    else:
+        det = np.linalg.det(E)
+        value = det / factorial(k)
+        dE = det[:, None, None] * np.linalg.inv(E).transpose(0, 2, 1) / factorial(k)
+    return value, _spread_edge_gradient(dE)
+
+
+def _signed_hessian_edges(E):
+    """d2(signed measure)/dE dE for k = d in {1, 2, 3} (multilinear: constant in E for k=2)."""
+    n, k, d = E.shape
+    HE = np.zeros((n, k, d, k, d))
+    if k == 2:
+        # m = (E00 E11 - E01 E10) / 2
+        HE[:, 0, 0, 1, 1] = HE[:, 1, 1, 0, 0] = 0.5
+        HE[:, 0, 1, 1, 0] = HE[:, 1, 0, 0, 1] = -0.5
+    elif k == 3:
+        # m = E0 . (E1 x E2) / 6: d2m/dE_a dE_b = [E_c]_x with sign of the permutation
+        def skew(v):
+            z = np.zeros_like(v[:, 0])
+            return np.stack(
+                [
+                    np.stack([z, -v[:, 2], v[:, 1]], axis=-1),
+                    np.stack([v[:, 2], z, -v[:, 0]], axis=-1),
+                    np.stack([-v[:, 1], v[:, 0], z], axis=-1),
+                ],
+                axis=1,
+            )
+
+        # d/dE0 d/dE1 of E0.(E1 x E2) = d/dE1 (E1 x E2)... = -[E2]x as matrix M_ij = dE0_i dE1_j
+        for a, b, c, sign in ((0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1)):
+            # E_a . (E_b x E_c): d2/dE_a,i dE_b,j = eps_ijl E_c,l = -[E_c]x_ij
+            M = -skew(E[:, c]) * sign / 6.0
+            HE[:, a, :, b, :] = M
+            HE[:, b, :, a, :] = M.transpose(0, 2, 1)
+    return HE
+
+
+def measure(X):
+    """Unsigned measure of each simplex: length, area, volume (any k <= dim)."""
+    n, kp1, d = X.shape
+    k = kp1 - 1
+    if k == 0:
+        return np.ones(n)
+    if k == d:
+        return np.abs(signed_measure(X))
+    E = edge_vectors(X)
+    if k == 1:
+        return np.sqrt(np.einsum("ni,ni->n", E[:, 0], E[:, 0]))
+    if k == 2 and d == 3:
+        c = np.cross(E[:, 0], E[:, 1])
+        return 0.5 * np.sqrt(np.einsum("ni,ni->n", c, c))
+    G = np.einsum("nai,nbi->nab", E, E)
+    return np.sqrt(np.clip(np.linalg.det(G), 0.0, None)) / factorial(k)
+
+
+def measure_gradient(X):
+    """Unsigned measure and its gradient w.r.t. the element's vertices."""
+    n, kp1, d = X.shape
+    k = kp1 - 1
+    if k == 0:
+        return np.ones(n), np.zeros_like(X)
+    if k == d:
+        value, grad = signed_measure_gradient(X)
+        sign = np.sign(value)
+        return np.abs(value), grad * sign[:, None, None]
+    E = edge_vectors(X)
+    if k == 1:
+        e = E[:, 0]
+        length = np.sqrt(np.einsum("ni,ni->n", e, e))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.where(length[:, None] > 0, e / length[:, None], 0.0)
+        return length, np.stack([-u, u], axis=1)
+    if k == 2 and d == 3:
+        c = np.cross(E[:, 0], E[:, 1])
+        norm = np.sqrt(np.einsum("ni,ni->n", c, c))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nhat = np.where(norm[:, None] > 0, c / norm[:, None], 0.0)
+        # dA/dx_a = (1/2) nhat x (x_c - x_b) for the opposite edge, counter-clockwise
+        g0 = 0.5 * np.cross(nhat, X[:, 2] - X[:, 1])
+        g1 = 0.5 * np.cross(nhat, X[:, 0] - X[:, 2])
+        g2 = 0.5 * np.cross(nhat, X[:, 1] - X[:, 0])
+        return 0.5 * norm, np.stack([g0, g1, g2], axis=1)
+    G = np.einsum("nai,nbi->nab", E, E)
+    value = np.sqrt(np.clip(np.linalg.det(G), 0.0, None)) / factorial(k)
+    P = np.linalg.solve(G, E)
+    return value, _spread_edge_gradient(value[:, None, None] * P)
+
+
+def measure_hessian(X):
+    """Hessian blocks ``(n, k+1, dim, k+1, dim)`` of the unsigned measure."""
+    n, kp1, d = X.shape
+    k = kp1 - 1
+    if k == 0:
+        return np.zeros((n, 1, d, 1, d))
+    E = edge_vectors(X)
+    if k == d and k <= 3:
+        sign = np.sign(signed_measure(X))
+        HE = _signed_hessian_edges(E) * sign[:, None, None, None, None]
+        return _spread_edge_hessian(HE)
+    G = np.einsum("nai,nbi->nab", E, E)
+    Ginv = np.linalg.inv(G)
+    m = np.sqrt(np.clip(np.linalg.det(G), 0.0, None)) / factorial(k)
+    P = Ginv @ E  # (n, k, d)
+    Pi = np.einsum("nai,naj->nij", E, P)
+    eye = np.eye(d)
+    HE = (
+        np.einsum("nai,nbj->naibj", P, P)
+        - np.einsum("nbi,naj->naibj", P, P)
+        + np.einsum("nab,nij->naibj", Ginv, eye[None] - Pi)
+    ) * m[:, None, None, None, None]
+    return _spread_edge_hessian(HE)

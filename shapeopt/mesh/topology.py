@@ -1,0 +1,56 @@
+"""Connectivity of simplicial meshes: sub-elements, incidence matrices, boundaries.
+
+Pure functions of integer cell arrays; :class:`~shapeopt.mesh.Mesh` caches their results.
+"""
+
+from itertools import combinations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["faces_of", "vertex_incidence", "incidence", "boundary_faces"]
+
+
+def faces_of(cells, k):
+    """All grade-k sub-simplices of ``cells`` (shape ``(n, K+1)``).
+
+    Returns ``(faces, inverse)``: the unique faces as sorted vertex-id rows in lexicographic
+    order (so the result is deterministic and independent of the cell orientation), and for
+    each cell the index of each of its ``C(K+1, k+1)`` faces, shape ``(n, C)``.
+    """
+    cells = np.asarray(cells)
+    n, kp1 = cells.shape
+    combos = list(combinations(range(kp1), k + 1))
+    local = cells[:, combos]  # (n, C, k+1)
+    local = np.sort(local, axis=-1).reshape(-1, k + 1)
+    faces, inverse = np.unique(local, axis=0, return_inverse=True)
+    return faces.astype(np.int64), inverse.reshape(n, len(combos))
+
+
+def vertex_incidence(cells, nv):
+    """Sparse ``(nv, n)`` matrix with a 1 where vertex v belongs to element e."""
+    cells = np.asarray(cells)
+    n, kp1 = cells.shape
+    rows = cells.ravel()
+    cols = np.repeat(np.arange(n), kp1)
+    return sp.csr_matrix((np.ones(rows.size, dtype=np.int64), (rows, cols)), shape=(nv, n))
+
+
+def incidence(low_cells, high_cells, nv):
+    """Sparse ``(n_low, n_high)`` 0/1 matrix: low element i is a face of high element j."""
+    k = low_cells.shape[1] - 1
+    A = vertex_incidence(low_cells, nv)
+    B = vertex_incidence(high_cells, nv)
+    shared = (A.T @ B).tocoo()
+    keep = shared.data == k + 1
+    return sp.csr_matrix(
+        (np.ones(int(keep.sum()), dtype=np.int64), (shared.row[keep], shared.col[keep])),
+        shape=(low_cells.shape[0], high_cells.shape[0]),
+    )
+
+
+def boundary_faces(cells):
+    """Faces (grade K-1) of ``cells`` that belong to exactly one cell, sorted rows."""
+    faces, inverse = faces_of(cells, cells.shape[1] - 2)
+    counts = np.bincount(inverse.ravel(), minlength=faces.shape[0])
+    return faces[counts == 1]

@@ -1,0 +1,109 @@
+"""Derivative checks for functionals, shipped for users as well as for our own tests.
+
+Both checks compare against central differences and return the maximum error relative to the
+largest entry of the analytic result, so ``1e-6`` means six correct digits everywhere.
+"""
+
+import numpy as np
+
+__all__ = ["check_gradient", "check_hessian", "check_field_gradient", "random_perturbation"]
+
+
+def _coordinates(mesh, n_coords, rng):
+    total = mesh.nv * mesh.dim
+    if n_coords is None or n_coords >= total:
+        return np.arange(total)
+    return np.sort(rng.choice(total, size=n_coords, replace=False))
+
+
+def _relative(numeric, analytic):
+    scale = max(float(np.max(np.abs(analytic))) if analytic.size else 0.0, float(np.max(np.abs(numeric))) if numeric.size else 0.0)
+    if scale == 0.0:
+        return 0.0
+    return float(np.max(np.abs(numeric - analytic)) / scale)
+
+
+def check_gradient(functional, mesh, selection=None, h=1e-6, n_coords=None, seed=0):
+    """Max relative error of ``functional.gradient`` against central differences of ``total``.
+
+    ``n_coords`` limits the check to that many randomly chosen coordinates (large meshes).
+    The mesh is restored exactly afterwards.
+    """
+    rng = np.random.default_rng(seed)
+    analytic = np.asarray(functional.gradient(mesh, selection)).ravel()
+    coords = _coordinates(mesh, n_coords, rng)
+    numeric = np.empty(coords.size)
+    original = mesh.vertices.copy()
+    flat = mesh.vertices.reshape(-1)
+    try:
+        for i, c in enumerate(coords):
+            x0 = flat[c]
+            flat[c] = x0 + h
+            plus = functional.total(mesh, selection)
+            flat[c] = x0 - h
+            minus = functional.total(mesh, selection)
+            flat[c] = x0
+            numeric[i] = (plus - minus) / (2 * h)
+    finally:
+        mesh.vertices[...] = original
+    return _relative(numeric, analytic[coords])
+
+
+def check_hessian(functional, mesh, selection=None, h=1e-6, n_coords=None, seed=0):
+    """Max relative error of ``functional.hessian`` against central differences of the
+    gradient (columns of the chosen coordinates)."""
+    rng = np.random.default_rng(seed)
+    H = functional.hessian(mesh, selection).tocsc()
+    coords = _coordinates(mesh, n_coords, rng)
+    original = mesh.vertices.copy()
+    flat = mesh.vertices.reshape(-1)
+    numeric = np.empty((flat.size, coords.size))
+    try:
+        for i, c in enumerate(coords):
+            x0 = flat[c]
+            flat[c] = x0 + h
+            gp = np.asarray(functional.gradient(mesh, selection)).ravel()
+            flat[c] = x0 - h
+            gm = np.asarray(functional.gradient(mesh, selection)).ravel()
+            flat[c] = x0
+            numeric[:, i] = (gp - gm) / (2 * h)
+    finally:
+        mesh.vertices[...] = original
+    analytic = H[:, coords].toarray()
+    return _relative(numeric, analytic)
+
+
+def check_field_gradient(functional, mesh, field, selection=None, h=1e-6, n_values=None, seed=0):
+    """Max relative error of ``functional.field_gradient`` against central differences."""
+    rng = np.random.default_rng(seed)
+    analytic = np.asarray(functional.field_gradient(mesh, field, selection)).ravel()
+    flat = field.values.reshape(-1)
+    idx = np.arange(flat.size) if n_values is None or n_values >= flat.size else np.sort(
+        rng.choice(flat.size, size=n_values, replace=False))
+    numeric = np.empty(idx.size)
+    original = field.values.copy()
+    try:
+        for i, c in enumerate(idx):
+            v0 = flat[c]
+            flat[c] = v0 + h
+            plus = functional.total(mesh, selection)
+            flat[c] = v0 - h
+            minus = functional.total(mesh, selection)
+            flat[c] = v0
+            numeric[i] = (plus - minus) / (2 * h)
+    finally:
+        field.values[...] = original
+    return _relative(numeric, analytic[idx])
+
+
+def random_perturbation(mesh, scale=0.05, seed=0):
+    """A copy of ``mesh`` with every vertex moved randomly by up to ``scale`` times the mean
+    edge length: a generic, non-symmetric mesh for derivative tests."""
+    rng = np.random.default_rng(seed)
+    new = mesh.copy()
+    if mesh.max_grade > 0:
+        h = float(np.mean(mesh.measures(1)))
+    else:
+        h = 1.0
+    new.vertices = mesh.vertices + scale * h * rng.uniform(-1, 1, size=mesh.vertices.shape)
+    return new

@@ -1,0 +1,1 @@
+"""shapeopt_hydrogel: Flory-Rehner hydrogels under confinement, as a shapeopt plugin."""
