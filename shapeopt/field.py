@@ -21,11 +21,14 @@ class Field:
         vertex coordinates returning ``(nv, *shape)``.
     grade : int
         0 for vertices (the default), up to the mesh's top grade.
+    shape : tuple, optional
+        The shape of one element's value.  Needed only when a single value's leading
+        axis happens to equal the element count (e.g. one 2x2 matrix on two triangles).
     """
 
     __array_priority__ = 100  # numpy defers to our operators
 
-    def __init__(self, mesh, values=0.0, grade=0):
+    def __init__(self, mesh, values=0.0, grade=0, *, shape=None):
         self.mesh = mesh
         self.grade = int(grade)
         if self.grade < 0 or self.grade > mesh.max_grade:
@@ -36,7 +39,9 @@ class Field:
                 raise FieldError("a callable initializer is evaluated at vertices: use grade=0")
             values = values(mesh.vertices)
         arr = np.array(values, dtype=float)
-        if arr.ndim == 0 or arr.shape[0] != n:
+        if shape is not None:
+            arr = np.broadcast_to(arr, (n,) + tuple(shape)).copy()
+        elif arr.ndim == 0 or arr.shape[0] != n:
             # one value for every element (an array whose first axis is n is per-element)
             arr = np.broadcast_to(arr, (n,) + arr.shape).copy()
         if not np.all(np.isfinite(arr)):

@@ -11,15 +11,23 @@ def dof_index(cells, dim):
     return cells[:, :, None] * dim + np.arange(dim)
 
 
-def scatter_gradient(cells, grads, nv, index=None):
+def scatter_gradient(cells, grads, nv, cells_T=None):
     """Sum element gradients ``(n, k+1, dim)`` onto vertices: returns ``(nv, dim)``.
 
-    ``index`` may pass a precomputed :func:`dof_index` of ``cells`` (cached by the mesh).
+    ``grads`` may be any strided view of that shape; a coordinate-major one (the transpose of
+    a contiguous ``(dim, k+1, n)`` array, as the fast kernels return) is scattered row by row
+    without a copy, using ``cells_T`` (``cells.T`` contiguous) when given.
     """
     dim = grads.shape[-1]
-    if index is None:
-        index = dof_index(cells, dim)
-    flat = np.bincount(index.ravel(), weights=grads.ravel(), minlength=nv * dim)
+    GT = grads.transpose(2, 1, 0)
+    if GT.flags.c_contiguous:
+        index = (np.ascontiguousarray(cells.T) if cells_T is None else cells_T).ravel()
+        out = np.empty((nv, dim))
+        for j in range(dim):
+            out[:, j] = np.bincount(index, weights=GT[j].ravel(), minlength=nv)
+        return out
+    index = dof_index(cells, dim)
+    flat = np.bincount(index.ravel(), weights=np.ascontiguousarray(grads).ravel(), minlength=nv * dim)
     return flat.reshape(nv, dim)
 
 

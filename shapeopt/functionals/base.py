@@ -17,8 +17,6 @@ Functionals that are not sums over elements (all-pairs interactions, say) overri
 public methods directly and keep the same signatures.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..errors import FieldError, FunctionalError, SelectionError
@@ -27,21 +25,50 @@ from . import assemble
 __all__ = ["Elements", "Functional"]
 
 
-@dataclass
 class Elements:
-    """A batch of grade-k elements as a kernel sees it."""
+    """A batch of grade-k elements as a kernel sees it.
 
-    mesh: object
-    grade: int
-    ids: np.ndarray  # (n,) element ids within the grade
-    cells: np.ndarray  # (n, k+1) vertex ids
-    X: np.ndarray  # (n, k+1, dim) coordinates
-    fields: tuple = ()  # per field: (n, k+1, *shape) for vertex fields, (n, *shape) for grade-k fields
-    data: dict = field(default_factory=dict)  # per-element arrays, already restricted to ids
+    ``X`` ``(n, k+1, dim)`` and the coordinate-major ``XT`` ``(dim, k+1, n)`` are gathered on
+    first use, so a kernel pays only for the layout it reads.
+    """
+
+    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None):
+        self.mesh = mesh
+        self.grade = grade
+        self.ids = ids  # (n,) element ids within the grade
+        self.cells = cells  # (n, k+1) vertex ids
+        self.fields = fields  # per field: (n, k+1, *shape) vertex fields, (n, *shape) grade-k fields
+        self.data = {} if data is None else data  # per-element arrays restricted to ids
+        self._cells_T = cells_T
+        self._X = None
+        self._XT = None
 
     @property
     def n(self):
         return self.ids.shape[0]
+
+    @property
+    def cells_T(self):
+        """``cells.T`` as a contiguous ``(k+1, n)`` array."""
+        if self._cells_T is None:
+            self._cells_T = np.ascontiguousarray(self.cells.T)
+        return self._cells_T
+
+    @property
+    def X(self):
+        """Stacked coordinates ``(n, k+1, dim)``."""
+        if self._X is None:
+            self._X = self.mesh.vertices[self.cells]
+        return self._X
+
+    @property
+    def XT(self):
+        """Coordinate-major coordinates ``(dim, k+1, n)``: ``XT[j, a]`` is coordinate j of
+        vertex a of every element, contiguous."""
+        if self._XT is None:
+            VT = self.mesh.vertices.T
+            self._XT = np.stack([VT[j][self.cells_T] for j in range(VT.shape[0])])
+        return self._XT
 
 
 class Functional:
@@ -116,13 +143,14 @@ class Functional:
         if ids is None:
             ids = np.arange(all_cells.shape[0])
             cells = all_cells
+            cells_T = mesh._cached(("cells_T", k), lambda: np.ascontiguousarray(all_cells.T))
             data = self.element_data(mesh, k)
         else:
             cells = all_cells[ids]
+            cells_T = None
             data = {key: value[ids] for key, value in self.element_data(mesh, k).items()}
-        X = mesh.vertices[cells]
         fields = tuple(self._gather_field(f, mesh, k, cells, ids) for f in self.fields)
-        return Elements(mesh=mesh, grade=k, ids=ids, cells=cells, X=X, fields=fields, data=data)
+        return Elements(mesh, k, ids, cells, fields=fields, data=data, cells_T=cells_T)
 
     @staticmethod
     def _gather_field(f, mesh, k, cells, ids):
@@ -133,11 +161,6 @@ class Functional:
         if f.grade == k:
             return f.values[ids]
         raise FieldError(f"a grade-{f.grade} field cannot be used by a functional on grade {k}")
-
-    def _scatter_index(self, mesh, el):
-        if el.cells is mesh.cells(el.grade):
-            return mesh._cached(("dof_index", el.grade), lambda: assemble.dof_index(el.cells, mesh.dim))
-        return None
 
     # -- public API ---------------------------------------------------------------------
     def integrand(self, mesh, selection=None):
@@ -155,7 +178,7 @@ class Functional:
         """``(total, gradient)`` in one pass; gradient has the shape of ``mesh.vertices``."""
         el = self.elements(mesh, selection)
         values, grads = self.element_gradients(el)
-        g = assemble.scatter_gradient(el.cells, grads, mesh.nv, self._scatter_index(mesh, el))
+        g = assemble.scatter_gradient(el.cells, grads, mesh.nv, cells_T=el.cells_T)
         return float(np.sum(values)), g
 
     def gradient(self, mesh, selection=None):

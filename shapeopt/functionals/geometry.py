@@ -16,10 +16,11 @@ class Measure(Functional):
         self.grade = grade
 
     def element_values(self, el):
-        return _m.measure(el.X)
+        return _m.measure_T(el.XT)
 
     def element_gradients(self, el):
-        return _m.measure_gradient(el.X)
+        value, GT = _m.measure_gradient_T(el.XT)
+        return value, GT.transpose(2, 1, 0)
 
     def element_hessians(self, el):
         return _m.measure_hessian(el.X)

@@ -42,11 +42,11 @@ class SurfaceTension(Functional):
         return mesh._cached(("boundary_selection",), lambda: Selection(mesh, boundary=True))
 
     def element_values(self, el):
-        return self.sigma * _m.measure(el.X)
+        return self.sigma * _m.measure_T(el.XT)
 
     def element_gradients(self, el):
-        value, grad = _m.measure_gradient(el.X)
-        return self.sigma * value, self.sigma * grad
+        value, GT = _m.measure_gradient_T(el.XT)
+        return self.sigma * value, (self.sigma * GT).transpose(2, 1, 0)
 
     def element_hessians(self, el):
         return self.sigma * _m.measure_hessian(el.X)

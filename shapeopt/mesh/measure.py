@@ -213,3 +213,79 @@ def measure_hessian(X):
         + np.einsum("nab,nij->naibj", Ginv, eye[None] - Pi)
     ) * m[:, None, None, None, None]
     return _spread_edge_hessian(HE)
+
+
+# -- coordinate-major kernels -----------------------------------------------------------------
+# The same measures on coordinates laid out as ``XT`` of shape ``(dim, k+1, n)`` (``XT[j, a]``
+# is coordinate j of vertex a of every element).  Each row is contiguous, so the arithmetic
+# runs on long unit-stride arrays: several times faster than on ``(n, k+1, dim)`` for large
+# meshes.  Gradients come back in the same layout; ``G.transpose(2, 1, 0)`` is the usual
+# ``(n, k+1, dim)`` gradient, which the assembly scatters without copying.
+
+_CYCLIC = ((1, 2), (2, 0), (0, 1))
+
+
+def _tet_volume_gradient_T(XT):
+    n = XT.shape[2]
+    E = XT[:, 1:, :] - XT[:, :1, :]  # (3 coords, 3 edges, n)
+    G = np.empty((3, 4, n))
+    tmp = np.empty(n)
+    # cofactor of edge a is the cross product of the other two edges (cyclic order)
+    for a, (b, c) in enumerate(_CYCLIC):
+        for j, (p, q) in enumerate(_CYCLIC):
+            out = G[j, a + 1]
+            np.multiply(E[p, b], E[q, c], out=out)
+            np.multiply(E[q, b], E[p, c], out=tmp)
+            out -= tmp
+    det = E[0, 0] * G[0, 1] + E[1, 0] * G[1, 1] + E[2, 0] * G[2, 1]
+    scale = np.sign(det) / 6.0
+    G[:, 1:] *= scale
+    np.sum(G[:, 1:], axis=1, out=G[:, 0])
+    G[:, 0] *= -1.0
+    return np.abs(det) / 6.0, G
+
+
+def _triangle_area_gradient_T(XT):
+    n = XT.shape[2]
+    E = XT[:, 1:, :] - XT[:, :1, :]  # (3, 2, n)
+    c = np.empty((3, n))
+    for j, (p, q) in enumerate(_CYCLIC):
+        c[j] = E[p, 0] * E[q, 1] - E[q, 0] * E[p, 1]
+    norm = np.sqrt(c[0] ** 2 + c[1] ** 2 + c[2] ** 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(norm > 0, 0.5 / norm, 0.0)
+    nh = c * inv  # unit normal / 2
+    G = np.empty((3, 3, n))
+    for a, (b, c_) in enumerate(_CYCLIC):
+        # dA/dx_a = (1/2) nhat x (x_c - x_b)
+        d = XT[:, c_, :] - XT[:, b, :]
+        for j, (p, q) in enumerate(_CYCLIC):
+            G[j, a] = nh[p] * d[q] - nh[q] * d[p]
+    return 0.5 * norm, G
+
+
+def measure_gradient_T(XT):
+    """Unsigned measure and gradient on coordinate-major input ``XT`` ``(dim, k+1, n)``.
+
+    Returns ``(values (n,), gradient (dim, k+1, n))``.
+    """
+    d, kp1, _ = XT.shape
+    k = kp1 - 1
+    if k == 3 and d == 3:
+        return _tet_volume_gradient_T(XT)
+    if k == 2 and d == 3:
+        return _triangle_area_gradient_T(XT)
+    value, grad = measure_gradient(XT.transpose(2, 1, 0))
+    return value, np.ascontiguousarray(grad.transpose(2, 1, 0))
+
+
+def measure_T(XT):
+    """Unsigned measure on coordinate-major input ``XT`` ``(dim, k+1, n)``."""
+    d, kp1, _ = XT.shape
+    if kp1 == 4 and d == 3:
+        E = XT[:, 1:, :] - XT[:, :1, :]
+        det = (E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
+               + E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
+               + E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2]))
+        return np.abs(det) / 6.0
+    return measure(XT.transpose(2, 1, 0))

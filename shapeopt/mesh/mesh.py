@@ -173,8 +173,8 @@ class Mesh:
             )
         faces, inverse = _topology.faces_of(self._cells[top], k)
         self._cells[k] = faces
+        # adding a grade changes nothing cached about the other grades
         self._cache[("faces_of", k, top)] = inverse
-        self._invalidate_topology(keep_faces=True)
         return self
 
     def copy(self):
@@ -195,12 +195,6 @@ class Mesh:
         new._cache = self._cache
         new.vertices = vertices
         return new
-
-    def _invalidate_topology(self, keep_faces=False):
-        if keep_faces:
-            self._cache = {key: v for key, v in self._cache.items() if key[0] == "faces_of"}
-        else:
-            self._cache = {}
 
     def _cached(self, key, build):
         try:
