@@ -1,0 +1,588 @@
+"""The Flory-Rehner hydrogel functional and the scalar physics of free swelling.
+
+Per top-grade element with current measure ``V``, reference measure ``V0`` and polymer
+fraction ``phi = phi0 V0 / V`` (Morpho's coefficient form, DESIGN.md section 5):
+
+    E = (a phi ln phi + b (1-phi) ln(1-phi) + c phi (1-phi)) V
+        + d (ln(phiref/phi)/3 - (phiref/phi)^(2/3) + 1) V0
+
+The energy depends on each element's ``V`` only, so its shape gradient is
+``dE/dx = P(phi) dV/dx`` with the element pressure
+
+    P = dE/dV = -a phi + b (phi + ln(1-phi)) + c phi^2
+                + (d / phi0) (phi/3 - (2/3) phiref^(2/3) phi^(1/3))
+
+(``P = -Pi``, minus the osmotic pressure of the paper's Appendix), and its Hessian is
+``dP/dV dV dV^T + P d2V`` with ``dP/dV = -(phi/V) dP/dphi``.
+
+The physical form (paper section 2) is ``a = 0, b = 1, c = chi, d = -elastic,
+phi0 = phi_initial, phiref = phi_ref``: :meth:`Hydrogel.flory_rehner`.
+
+Outside the energy's domain (``phi >= 1``, or an element whose orientation differs from the
+reference's) the energy is ``+inf`` and the gradient is NaN on the offending elements, so an
+optimizer sees a non-finite trial energy and rejects the step; nothing is clipped.
+
+Module-level helpers (scalar, homogeneous gel): :func:`element_pressure_of_phi`,
+:func:`osmotic_pressure`, :func:`equilibrium_phi`, :func:`free_swelling_phi`,
+:func:`phi0_for_swelling_ratio`, :func:`swelling_ratio`.
+"""
+
+import numbers
+import warnings
+
+import numpy as np
+
+from shapeopt.errors import FunctionalError, ParameterError, ShapeOptError, ShapeOptWarning
+from shapeopt.field import Field
+from shapeopt.functionals.base import Functional
+from shapeopt.mesh import measure as _measure
+
+__all__ = [
+    "Hydrogel",
+    "NoEquilibriumError",
+    "PAPER_PARAMETERS",
+    "element_pressure_of_phi",
+    "energy_per_reference_measure",
+    "equilibrium_phi",
+    "free_swelling_phi",
+    "osmotic_pressure",
+    "phi0_for_swelling_ratio",
+    "swelling_ratio",
+]
+
+#: The paper's parameters in the physical form (Table 1; phi_initial = 0.6 for Fig. 2).
+PAPER_PARAMETERS = {"chi": 0.499, "phi_ref": 0.0359465, "elastic": 1.0}
+
+# polymer fractions this close to 1 (or below this) are finite but lose most of their digits
+_PHI_NEAR_ONE = 1e-10
+_PHI_TINY = 1e-12
+
+
+class NoEquilibriumError(ShapeOptError, ValueError):
+    """A homogeneous gel with these parameters has no stable free-swelling state."""
+
+
+# --------------------------------------------------------------------------------------
+# parameter validation
+# --------------------------------------------------------------------------------------
+def _number(name, value, low=None, high=None, low_open=True, high_open=True, valid=None):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"Hydrogel parameter {name} must be a number, got {value!r}") from None
+    rng = valid or _range_text(low, high, low_open, high_open)
+    if not np.isfinite(v):
+        raise ParameterError(f"Hydrogel parameter {name} is {value!r}; it must be a finite number {rng}")
+    if low is not None and (v < low or (low_open and v == low)):
+        raise ParameterError(f"Hydrogel parameter {name} = {v!r} is outside its valid range {rng}")
+    if high is not None and (v > high or (high_open and v == high)):
+        raise ParameterError(f"Hydrogel parameter {name} = {v!r} is outside its valid range {rng}")
+    return v
+
+
+def _range_text(low, high, low_open, high_open):
+    if low is None and high is None:
+        return "(any finite value)"
+    lo = "(-inf" if low is None else ("(" if low_open else "[") + f"{low:g}"
+    hi = "inf)" if high is None else f"{high:g}" + (")" if high_open else "]")
+    return f"{lo}, {hi}"
+
+
+def _check_field_values(name, values, low=None, high=None):
+    values = np.asarray(values, dtype=float)
+    bad = ~np.isfinite(values)
+    if low is not None:
+        bad |= values <= low
+    if high is not None:
+        bad |= values >= high
+    if np.any(bad):
+        e = int(np.flatnonzero(bad)[0])
+        rng = _range_text(low, high, True, True)
+        raise ParameterError(
+            f"Hydrogel parameter {name} is {float(values[e])!r} on element {e} ({int(bad.sum())} bad value(s)); "
+            f"it must be finite and in {rng} on every element"
+        )
+
+
+# --------------------------------------------------------------------------------------
+# scalar physics (vectorized over phi; coefficient form)
+# --------------------------------------------------------------------------------------
+def _mixing_pressure(phi, a, b, c):
+    """d(f(phi) V)/dV at fixed polymer content: -a phi + b (phi + ln(1-phi)) + c phi^2."""
+    return -a * phi + b * (phi + np.log1p(-phi)) + c * phi * phi
+
+
+def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0):
+    """``P = dE/dV`` of one element as a function of its polymer fraction (coefficient form).
+
+    ``P < 0`` means the element wants to grow.  Vectorized over ``phi`` (and over ``phi0``,
+    ``d`` when they are arrays).  The osmotic pressure of the paper's Appendix is ``-P``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        elastic = (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * np.cbrt(phiref * phiref) * np.cbrt(phi))
+        return _mixing_pressure(phi, a, b, c) + elastic
+
+
+def _pressure_slope(phi, a, b, c, d, phiref, phi0):
+    """dP/dphi (coefficient form)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        elastic = (d / phi0) * (1.0 / 3.0 - (2.0 / 9.0) * np.cbrt(phiref * phiref) / np.cbrt(phi * phi))
+        return -a - b * phi / (1.0 - phi) + 2.0 * c * phi + elastic
+
+
+def energy_per_reference_measure(phi, a, b, c, d, phiref, phi0):
+    """``E / V0`` of a homogeneous element at polymer fraction ``phi`` (uses ``V = phi0 V0/phi``)."""
+    phi = np.asarray(phi, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mixing = phi0 * (a * np.log(phi) + b * (1.0 / phi - 1.0) * np.log1p(-phi) + c * (1.0 - phi))
+        ratio = phiref / phi
+        elastic = d * (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0)
+    return mixing + elastic
+
+
+def osmotic_pressure(phi, chi=PAPER_PARAMETERS["chi"], phi_initial=None, phi_ref=PAPER_PARAMETERS["phi_ref"],
+                     elastic=PAPER_PARAMETERS["elastic"]):
+    """Osmotic pressure in units of ``k_B T / nu_s`` (the paper's Appendix).
+
+    Without ``phi_initial``: the mixing part ``Pi_mix = -(phi + ln(1-phi) + chi phi^2)``.
+    With ``phi_initial`` (the fraction at which the element has its reference measure): the
+    total ``Pi = Pi_mix + Pi_el`` with
+    ``Pi_el = (elastic/phi_initial) (phi/3 - (2/3) phi_ref^(2/3) phi^(1/3))``, i.e. minus the
+    element pressure ``P = dE/dV`` of :meth:`Hydrogel.flory_rehner`.  Free swelling stops where
+    ``Pi = 0``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    if phi_initial is None:
+        return -_mixing_pressure(phi, 0.0, 1.0, chi)
+    return -element_pressure_of_phi(phi, 0.0, 1.0, chi, -elastic, phi_ref, phi_initial)
+
+
+def _scan_grid():
+    # log-spaced towards both ends of (0, 1): roots near 0 (huge swelling) and near 1
+    # (collapse) are bracketed as well as those in between
+    low = np.logspace(-14, np.log10(0.5), 1400)
+    high = 1.0 - np.logspace(np.log10(0.5), -15, 1000)[1:]
+    return np.concatenate([low, high])
+
+
+_GRID = _scan_grid()
+
+
+def _stable_roots(a, b, c, d, phiref, phi0):
+    """Stable roots of P(phi) = 0 on (0, 1), as (phi, energy per V0) pairs."""
+    from scipy.optimize import brentq
+
+    P = element_pressure_of_phi(_GRID, a, b, c, d, phiref, phi0)
+    sign = np.sign(P)
+    roots = []
+    for i in np.flatnonzero(sign[:-1] * sign[1:] < 0):
+        lo, hi = np.log(_GRID[i]), np.log(_GRID[i + 1])
+        # bracket on log(phi): scale-free near phi -> 0
+        u = brentq(lambda t: float(element_pressure_of_phi(np.exp(t), a, b, c, d, phiref, phi0)), lo, hi,
+                   xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+        roots.append(float(np.exp(u)))
+    roots += [float(p) for p in _GRID[sign == 0]]
+    # stable: d2E/dV2 = -(phi/V) dP/dphi > 0  <=>  dP/dphi < 0
+    stable = [(p, float(energy_per_reference_measure(p, a, b, c, d, phiref, phi0))) for p in roots
+              if _pressure_slope(p, a, b, c, d, phiref, phi0) < 0]
+    return stable
+
+
+def free_swelling_phi(a, b, c, d, phiref, phi0):
+    """Equilibrium polymer fraction of a freely swelling homogeneous gel (coefficient form).
+
+    The stable root (``d2E/dV2 > 0``) of ``dE/dV = 0`` on ``(0, 1)`` of lowest energy, found
+    by scanning a log-spaced grid for sign changes and refining each with Brent's method on
+    ``log(phi)``.  Raises :class:`NoEquilibriumError` when there is none (e.g. ``d > 0``,
+    where elasticity drives unbounded swelling).
+    """
+    a, b, c, d = (_number(n, v) for n, v in zip("abcd", (a, b, c, d)))
+    phiref = _number("phiref", phiref, low=0.0)
+    phi0 = _number("phi0", phi0, low=0.0, high=1.0)
+    stable = _stable_roots(a, b, c, d, phiref, phi0)
+    if not stable:
+        raise NoEquilibriumError(
+            f"a free gel with a={a}, b={b}, c={c}, d={d}, phiref={phiref}, phi0={phi0} has no stable "
+            "swelling equilibrium with 0 < phi < 1 (dE/dV has no root where d2E/dV2 > 0); the physical "
+            "form needs d = -elastic < 0"
+        )
+    return min(stable, key=lambda pe: pe[1])[0]
+
+
+def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
+                    elastic=PAPER_PARAMETERS["elastic"], swollen=False):
+    """Free-swelling polymer fraction ``phi_eq`` of the physical form (see :func:`free_swelling_phi`).
+
+    Parameters
+    ----------
+    phi_initial : float
+        Polymer fraction of the initial (reference) state, in (0, 1).
+    chi, phi_ref, elastic : float
+        Flory-Huggins parameter, reference fraction of the network, relative elastic
+        strength ``N_c alpha^3 / V0``.  Defaults: the paper's values.
+    swollen : bool
+        If True, demand a swollen state (``phi_eq < phi_initial``) and raise
+        :class:`NoEquilibriumError` past the collapse transition, where the stable state of
+        lowest energy is denser than the initial gel.
+
+    The swelling ratio is ``V_f / V_i = phi_initial / phi_eq``; for the paper's parameters and
+    ``phi_initial = 0.6`` it is 5.961254451 (``phi_eq = 0.1006499563``).
+    """
+    phi_initial = _number("phi_initial", phi_initial, low=0.0, high=1.0)
+    elastic = _number("elastic", elastic, low=0.0)
+    chi = _number("chi", chi)
+    phi = free_swelling_phi(0.0, 1.0, chi, -elastic, phi_ref, phi_initial)
+    if swollen and phi >= phi_initial:
+        raise NoEquilibriumError(
+            f"chi = {chi} is past the collapse transition for phi_initial = {phi_initial}: the stable state "
+            f"of lowest energy has phi = {phi:.6g} >= phi_initial (the gel shrinks instead of swelling); "
+            "lower chi or raise the elastic strength"
+        )
+    return phi
+
+
+def swelling_ratio(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
+                   elastic=PAPER_PARAMETERS["elastic"]):
+    """Free volumetric swelling ratio ``r_sw = V_f / V_i = phi_initial / phi_eq``."""
+    return float(phi_initial) / equilibrium_phi(phi_initial, chi, phi_ref, elastic)
+
+
+def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
+                            elastic=PAPER_PARAMETERS["elastic"]):
+    """The initial polymer fraction ``phi_initial`` whose free swelling ratio is ``r_sw``.
+
+    Solves ``P(phi_initial / r_sw; phi_initial) = 0`` for the swollen fraction (the elastic
+    term scales with ``V0``, so ``phi_eq`` itself depends on ``phi_initial``) and checks that
+    this root is the stable equilibrium :func:`equilibrium_phi` picks.
+    """
+    from scipy.optimize import brentq
+
+    r = _number("r_sw", r_sw, low=1.0, valid="(1, inf)")
+    chi = _number("chi", chi)
+    phi_ref = _number("phi_ref", phi_ref, low=0.0)
+    elastic = _number("elastic", elastic, low=0.0)
+    c23 = np.cbrt(phi_ref * phi_ref)
+
+    def residual(t):  # r * phi * P(phi; phi0 = r phi), in terms of t = log(phi)
+        phi = np.exp(t)
+        return float(r * phi * _mixing_pressure(phi, 0.0, 1.0, chi) - elastic * (phi / 3 - (2 / 3) * c23 * np.cbrt(phi)))
+
+    grid = np.log(np.logspace(-14, np.log10((1.0 - 1e-15) / r), 2000))
+    values = np.array([residual(t) for t in grid])
+    found = []
+    for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+        phi = float(np.exp(brentq(residual, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)))
+        phi0 = r * phi
+        try:
+            if abs(equilibrium_phi(phi0, chi, phi_ref, elastic) / phi - 1.0) < 1e-8:
+                found.append(phi0)
+        except NoEquilibriumError:
+            continue
+    if not found:
+        try:
+            largest = f"; the largest reachable ratio (phi_initial -> 1) is about {swelling_ratio(1.0 - 1e-12, chi, phi_ref, elastic):.6g}"
+        except NoEquilibriumError:
+            largest = ""
+        raise NoEquilibriumError(
+            f"no initial fraction phi_initial in (0, 1) swells freely by r_sw = {r} with chi = {chi}, "
+            f"phi_ref = {phi_ref}, elastic = {elastic}{largest}; a lower elastic strength or phi_ref swells more"
+        )
+    return min(found)
+
+
+# --------------------------------------------------------------------------------------
+# the functional
+# --------------------------------------------------------------------------------------
+class Hydrogel(Functional):
+    """Flory-Rehner free energy of a hydrogel, per top-grade element (Morpho's coefficient form).
+
+    Parameters
+    ----------
+    reference_mesh : Mesh
+        The reference state: its element measures ``V0`` (unsigned) and, where grade == dim,
+        element orientations are computed once here.  Evaluated meshes must have the same
+        elements of this grade.
+    a, b, c, d : float
+        Coefficients of the mixing (``a, b, c``) and elastic (``d``) terms.  ``d`` may be a
+        :class:`~shapeopt.Field` on the element grade (spatially varying stiffness).
+    phiref : float
+        Reference polymer fraction of the elastic network, > 0.
+    phi0 : float or Field
+        Polymer fraction of each element in the reference state, in (0, 1); a number or a
+        Field on the element grade.
+    grade : int, optional
+        Element grade, default the reference mesh's top grade.
+
+    Notes
+    -----
+    The paper's gel is ``Hydrogel(m, a=0, b=1, c=0.499, d=-1, phiref=0.0359465, phi0=0.6)``,
+    or equivalently ``Hydrogel.flory_rehner(m, chi=0.499, phi_initial=0.6, phi_ref=0.0359465)``.
+
+    Outside the domain (an element with ``phi >= 1`` or inverted relative to the reference)
+    ``total`` is ``+inf`` and the gradient is NaN on those elements; a :class:`ShapeOptWarning`
+    names the first such element.  Finite but suspicious states (``phi`` within 1e-10 of 1
+    or below 1e-12) also warn.
+    """
+
+    def __init__(self, reference_mesh, a=0.0, b=1.0, c=0.0, d=-1.0, phiref=None, phi0=None, grade=None):
+        super().__init__()
+        if not hasattr(reference_mesh, "max_grade"):
+            raise ParameterError(f"Hydrogel needs a reference Mesh as its first argument, got {reference_mesh!r}")
+        top = reference_mesh.max_grade
+        if grade is None:
+            grade = top
+        if isinstance(grade, bool) or not isinstance(grade, numbers.Integral):
+            raise ParameterError(f"Hydrogel parameter grade must be an integer, got {grade!r}")
+        if top < 1 or not 1 <= grade <= top:
+            raise ParameterError(
+                f"Hydrogel parameter grade = {grade} is not available on the reference mesh, whose grades with a "
+                f"measure are 1..{top}; give a grade in that range (default: the top grade {top})"
+            )
+        self.grade = int(grade)
+        self.a = _number("a", a)
+        self.b = _number("b", b)
+        self.c = _number("c", c)
+        if phiref is None:
+            raise ParameterError("Hydrogel parameter phiref is required: a number > 0 (the paper uses 0.0359465)")
+        self.phiref = _number("phiref", phiref, low=0.0)
+        if phi0 is None:
+            raise ParameterError("Hydrogel parameter phi0 is required: a number in (0, 1) or a Field on the element grade")
+        self.phi0 = self._coefficient("phi0", phi0, reference_mesh, low=0.0, high=1.0)
+        self.d = self._coefficient("d", d, reference_mesh)
+        self.fields = tuple(f for f in (self.phi0, self.d) if isinstance(f, Field))
+
+        X = reference_mesh.element_coordinates(self.grade)
+        V0 = _measure.measure(X)
+        self._signed = reference_mesh.dim == self.grade
+        sign = np.sign(_measure.signed_measure(X)) if self._signed else np.ones_like(V0)
+        bad = np.flatnonzero(~(V0 > 0) | (sign == 0))
+        if bad.size:
+            e = int(bad[0])
+            raise ParameterError(
+                f"Hydrogel reference element {e} (vertices {reference_mesh.cells(self.grade)[e].tolist()}) has zero "
+                f"measure ({bad.size} degenerate reference element(s)); fix the reference mesh"
+            )
+        self._V0 = V0
+        self._sign = sign
+        self._phi0_near_one_warning()
+
+    @classmethod
+    def flory_rehner(cls, reference, chi, phi_initial, phi_ref, elastic=1.0, grade=None):
+        """The physical form (paper section 2): ``a=0, b=1, c=chi, d=-elastic``,
+        ``phi0=phi_initial``, ``phiref=phi_ref``; ``phi_initial`` and ``elastic`` may be Fields."""
+        if isinstance(elastic, Field):
+            d = -elastic
+            _check_field_values("elastic", elastic.values, low=0.0)
+        else:
+            d = -_number("elastic", elastic, low=0.0, low_open=False, valid="[0, inf)")
+        return cls(reference, a=0.0, b=1.0, c=_number("chi", chi), d=d, phiref=phi_ref, phi0=phi_initial, grade=grade)
+
+    def _coefficient(self, name, value, mesh, low=None, high=None):
+        if isinstance(value, Field):
+            if value.grade != self.grade:
+                raise ParameterError(
+                    f"Hydrogel parameter {name} is a Field on grade {value.grade}; it must live on the element grade "
+                    f"{self.grade} (Field(mesh, values, grade={self.grade}))"
+                )
+            if value.shape != ():
+                raise ParameterError(f"Hydrogel parameter {name} must be a scalar Field, got value shape {value.shape}")
+            if value.values.shape[0] != mesh.count(self.grade):
+                raise ParameterError(
+                    f"Hydrogel parameter {name} has {value.values.shape[0]} values; the reference mesh has "
+                    f"{mesh.count(self.grade)} grade-{self.grade} elements"
+                )
+            _check_field_values(name, value.values, low, high)
+            return value
+        return _number(name, value, low=low, high=high)
+
+    def _phi0_near_one_warning(self):
+        phi0 = self.phi0.values if isinstance(self.phi0, Field) else np.asarray([self.phi0])
+        near = np.flatnonzero(phi0 > 1.0 - 1e-6)
+        if near.size:
+            warnings.warn(
+                f"Hydrogel phi0 = {phi0[near[0]]!r} (element {int(near[0])}) is within 1e-6 of 1: the reference state is "
+                "almost pure polymer and any compression leaves the energy's domain",
+                ShapeOptWarning, stacklevel=3)
+
+    # -- parameters per element -----------------------------------------------------------
+    @staticmethod
+    def _value_of(parameter, el, index):
+        return el.fields[index] if isinstance(parameter, Field) else parameter
+
+    def _parameters(self, el):
+        i = 0
+        if isinstance(self.phi0, Field):
+            phi0 = el.fields[0]
+            i = 1
+        else:
+            phi0 = self.phi0
+        d = el.fields[i] if isinstance(self.d, Field) else self.d
+        return phi0, d
+
+    def element_data(self, mesh, grade):
+        if mesh.count(grade) != self._V0.shape[0]:
+            raise FunctionalError(
+                f"Hydrogel was built on a reference with {self._V0.shape[0]} grade-{grade} elements; this mesh has "
+                f"{mesh.count(grade)}: evaluate it on meshes with the reference's topology"
+            )
+        return {"V0": self._V0, "sign": self._sign}
+
+    # -- kernels ----------------------------------------------------------------------------
+    def _state(self, el, need_gradient):
+        """Current measure, its gradient (optional) and the in-domain mask."""
+        X = el.X
+        if self._signed:
+            if need_gradient:
+                Vs, dV = _measure.signed_measure_gradient(X)
+            else:
+                Vs, dV = _measure.signed_measure(X), None
+            sign = el.data["sign"]
+            V = Vs * sign
+            if dV is not None:
+                dV *= sign[:, None, None]
+        else:
+            if need_gradient:
+                V, dV = _measure.measure_gradient(X)
+            else:
+                V, dV = _measure.measure(X), None
+        return V, dV
+
+    def _phi(self, el, V):
+        phi0, _ = self._parameters(el)
+        V0 = el.data["V0"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            phi = phi0 * V0 / V
+        ok = (V > 0) & (phi < 1.0)
+        return phi, ok
+
+    def _energy(self, el, V, phi, ok):
+        phi0, d = self._parameters(el)
+        V0 = el.data["V0"]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            n = phi0 * V0  # polymer content phi V, exact in the reference
+            mixing = self.c * n * (1.0 - phi)
+            if self.a != 0.0:
+                mixing = mixing + self.a * n * np.log(phi)
+            if self.b != 0.0:
+                mixing = mixing + self.b * (V - n) * np.log1p(-phi)
+            ratio = self.phiref / phi
+            elastic = d * (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0) * V0
+            E = mixing + elastic
+        return np.where(ok, E, np.inf)
+
+    def _pressure(self, el, phi):
+        phi0, d = self._parameters(el)
+        return element_pressure_of_phi(phi, self.a, self.b, self.c, d, self.phiref, phi0)
+
+    def _warn(self, el, phi, ok):
+        if not np.all(ok):
+            bad = np.flatnonzero(~ok)
+            e = int(el.ids[bad[0]])
+            why = "is inverted relative to the reference" if not phi[bad[0]] > 0 or not np.isfinite(phi[bad[0]]) \
+                else "is compressed to phi >= 1"
+            warnings.warn(
+                f"Hydrogel element {e} {why} ({bad.size} element(s) outside the energy's domain): the energy is +inf "
+                "and an optimizer rejects this step", ShapeOptWarning, stacklevel=4)
+            return
+        edge = np.flatnonzero((phi > 1.0 - _PHI_NEAR_ONE) | (phi < _PHI_TINY))
+        if edge.size:
+            e = int(el.ids[edge[0]])
+            warnings.warn(
+                f"Hydrogel element {e} has a polymer fraction phi at the edge of (0, 1) (within 1e-10 of 1 or below 1e-12) "
+                f"({edge.size} such element(s)): its energy is finite but loses precision",
+                ShapeOptWarning, stacklevel=4)
+
+    def element_values(self, el):
+        V, _ = self._state(el, need_gradient=False)
+        phi, ok = self._phi(el, V)
+        self._warn(el, phi, ok)
+        return self._energy(el, V, phi, ok)
+
+    def element_gradients(self, el):
+        V, dV = self._state(el, need_gradient=True)
+        phi, ok = self._phi(el, V)
+        self._warn(el, phi, ok)
+        E = self._energy(el, V, phi, ok)
+        P = np.where(ok, self._pressure(el, phi), np.nan)
+        return E, dV * P[:, None, None]
+
+    def element_hessians(self, el):
+        V, dV = self._state(el, need_gradient=True)
+        phi, ok = self._phi(el, V)
+        self._warn(el, phi, ok)
+        phi0, d = self._parameters(el)
+        P = np.where(ok, self._pressure(el, phi), np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dPdV = -(phi / V) * _pressure_slope(phi, self.a, self.b, self.c, d, self.phiref, phi0)
+        dPdV = np.where(ok, dPdV, np.nan)
+        # d2V: measure_hessian uses the current orientation, equal to the reference's where ok
+        H = _measure.measure_hessian(el.X) * P[:, None, None, None, None]
+        H += dPdV[:, None, None, None, None] * dV[:, :, :, None, None] * dV[:, None, None, :, :]
+        return H
+
+    def element_field_gradients(self, el):
+        V, _ = self._state(el, need_gradient=False)
+        phi, ok = self._phi(el, V)
+        phi0, d = self._parameters(el)
+        V0 = el.data["V0"]
+        out = []
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if isinstance(self.phi0, Field):
+                # dE/dphi0 = (dE/dphi at fixed V) * V0 / V, with
+                # dE/dphi = V (a (ln phi + 1) - b (ln(1-phi) + 1) + c (1 - 2 phi)) + d V0 g'(phi)
+                dfdphi = self.a * (np.log(phi) + 1.0) - self.b * (np.log1p(-phi) + 1.0) + self.c * (1.0 - 2.0 * phi)
+                dg = -1.0 / (3.0 * phi) + (2.0 / 3.0) * np.cbrt(self.phiref ** 2) / np.cbrt(phi ** 5)
+                grad = (V * dfdphi + d * V0 * dg) * V0 / V
+                out.append(np.where(ok, grad, np.nan))
+            if isinstance(self.d, Field):
+                ratio = self.phiref / phi
+                out.append(np.where(ok, (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0) * V0, np.nan))
+        return tuple(out)
+
+    # -- per-element physics ------------------------------------------------------------------
+    def element_phi(self, mesh, selection=None):
+        """Polymer fraction ``phi = phi0 V0 / V`` of every element (NaN outside the selection;
+        ``inf``/negative where an element is degenerate or inverted)."""
+        el = self.elements(mesh, selection)
+        V, _ = self._state(el, need_gradient=False)
+        out = np.full(mesh.count(el.grade), np.nan)
+        out[el.ids] = self._phi(el, V)[0]
+        return out
+
+    def element_pressure(self, mesh, selection=None):
+        """``P = dE/dV`` of every element (NaN outside the selection or the domain).
+
+        ``P < 0``: the element pushes outwards.  The force of the gel on vertex ``i`` is
+        ``-sum_e P_e dV_e/dx_i``; at a contact this is the reaction of the obstacle."""
+        el = self.elements(mesh, selection)
+        V, _ = self._state(el, need_gradient=False)
+        phi, ok = self._phi(el, V)
+        out = np.full(mesh.count(el.grade), np.nan)
+        out[el.ids] = np.where(ok, self._pressure(el, phi), np.nan)
+        return out
+
+    def osmotic_pressure(self, mesh, selection=None):
+        """Osmotic pressure ``Pi = -P`` of every element (the paper's Appendix, with elasticity)."""
+        return -self.element_pressure(mesh, selection)
+
+    def free_swelling_phi(self):
+        """Equilibrium polymer fraction of this gel swelling freely (scalar phi0 and d only)."""
+        if self.fields:
+            raise FunctionalError("free_swelling_phi needs a homogeneous gel: phi0 and d are Fields here")
+        return free_swelling_phi(self.a, self.b, self.c, self.d, self.phiref, self.phi0)
+
+    def free_swelling_ratio(self):
+        """``V_f / V_i`` of this gel swelling freely (scalar phi0 and d only)."""
+        return self.phi0 / self.free_swelling_phi()
+
+    equilibrium_phi = staticmethod(equilibrium_phi)
+    phi0_for_swelling_ratio = staticmethod(phi0_for_swelling_ratio)
+    swelling_ratio = staticmethod(swelling_ratio)
+
+    def __repr__(self):
+        def show(v):
+            return "Field" if isinstance(v, Field) else repr(v)
+
+        return (f"Hydrogel(a={self.a!r}, b={self.b!r}, c={self.c!r}, d={show(self.d)}, phiref={self.phiref!r}, "
+                f"phi0={show(self.phi0)}, grade={self.grade})")
