@@ -271,3 +271,38 @@ def test_reference_is_not_modified_and_lives_in_the_functional():
     le.gradient(ref.with_vertices(1.3 * ref.vertices))
     np.testing.assert_array_equal(ref.vertices, before)
     assert le.reference is ref
+
+
+# -- Morpho's own test cases (test/functionals/linearelasticity/*.morpho and their meshes) ---
+MORPHO_SQUARE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=float)
+MORPHO_FACES = np.array([[0, 1, 2], [1, 2, 3]])
+
+
+def morpho_square(vertices):
+    return so.Mesh(np.asarray(vertices, dtype=float), MORPHO_FACES)
+
+
+def test_morpho_linearelasticity_values():
+    # linearelasticity.morpho: poissonratio 0.2; stretchsquare.mesh, shearsquare.mesh, scalesquare.mesh
+    le = LinearElasticity(morpho_square(MORPHO_SQUARE))
+    le.poisson_ratio = 0.2
+    assert le.grade == 2
+    stretch = morpho_square([[0, 0, 0], [2, 0, 0], [0, 1, 0], [2, 1, 0]])
+    np.testing.assert_allclose(le.integrand(stretch), 0.625, atol=1e-5)
+    assert le.total(stretch) == pytest.approx(1.25, abs=1e-12)
+    shear = morpho_square([[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [1.5, 1, 0]])
+    np.testing.assert_allclose(le.integrand(shear), 0.0303819, atol=1e-6)
+    scale = morpho_square([[0, 0, 0], [2, 0, 0], [0, 2, 0], [2, 2, 0]])
+    np.testing.assert_allclose(le.integrand(scale), 1.5625, atol=1e-12)
+    # Morpho prints the gradient as columns per vertex: x row, y row, z row
+    expected = np.array([[-2.08333, -2.08333, 0], [2.08333, -2.08333, 0], [-2.08333, 2.08333, 0], [2.08333, 2.08333, 0]])
+    np.testing.assert_allclose(le.gradient(scale), expected, atol=1e-5)
+
+
+def test_morpho_linearelasticity_grade1_values():
+    # grade1.morpho: LinearElasticity(mref, 1), poissonratio 0.2, on stretchsquare.mesh
+    le = LinearElasticity(morpho_square(MORPHO_SQUARE), poisson_ratio=0.2, grade=1)
+    stretch = morpho_square([[0, 0, 0], [2, 0, 0], [0, 1, 0], [2, 1, 0]])
+    assert le.total(stretch) == pytest.approx(2.94194, abs=1e-5)
+    # Morpho orders these edges (0,1), (0,2), (1,2), (1,3), (2,3) as well
+    np.testing.assert_allclose(le.integrand(stretch), [1.25, 0, 0.441942, 0, 1.25], atol=1e-6)
