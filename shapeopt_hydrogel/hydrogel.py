@@ -294,6 +294,40 @@ def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PAR
 # --------------------------------------------------------------------------------------
 # the functional
 # --------------------------------------------------------------------------------------
+_CYCLIC = ((1, 2), (2, 0), (0, 1))
+
+
+def _signed_tet_volume_T(XT):
+    """Signed volumes ``(n,)`` from coordinate-major coordinates ``XT`` ``(3, 4, n)``."""
+    E = XT[:, 1:, :] - XT[:, :1, :]
+    det = E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
+    det += E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
+    det += E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2])
+    return det / 6.0
+
+
+def _signed_tet_volume_gradient_T(XT):
+    """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
+    tetrahedron coordinates ``XT`` ``(3, 4, n)`` (``XT[j, a]``: coordinate j of vertex a)."""
+    n = XT.shape[2]
+    E = XT[:, 1:, :] - XT[:, :1, :]  # (coordinate, edge, n)
+    G = np.empty((3, 4, n))
+    tmp = np.empty(n)
+    # d det / d E_a = E_b x E_c (cyclic a, b, c)
+    for a, (b, c) in enumerate(_CYCLIC):
+        for j, (p, q) in enumerate(_CYCLIC):
+            out = G[j, a + 1]
+            np.multiply(E[p, b], E[q, c], out=out)
+            np.multiply(E[q, b], E[p, c], out=tmp)
+            out -= tmp
+    det = E[0, 0] * G[0, 1]
+    det += E[1, 0] * G[1, 1]
+    det += E[2, 0] * G[2, 1]
+    G[:, 1:] *= 1.0 / 6.0
+    np.sum(G[:, 1:], axis=1, out=G[:, 0])
+    G[:, 0] *= -1.0
+    return det / 6.0, G
+
 class Hydrogel(Functional):
     """Flory-Rehner free energy of a hydrogel, per top-grade element (Morpho's coefficient form).
 
@@ -456,20 +490,34 @@ class Hydrogel(Functional):
         ok = (V > 0) & (phi < 1.0)
         return phi, ok
 
-    def _energy(self, el, V, phi, ok):
+    def _energy(self, el, V, phi, ok, with_pressure=False):
+        """Element energies (+inf outside the domain) and, optionally, pressures P = dE/dV
+        (NaN outside), sharing the three transcendental evaluations between them."""
         phi0, d = self._parameters(el)
         V0 = el.data["V0"]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             n = phi0 * V0  # polymer content phi V, exact in the reference
-            mixing = self.c * n * (1.0 - phi)
+            log_phi = np.log(phi)
+            log_solvent = np.log1p(-phi)  # ln(1 - phi), accurate as phi -> 0
+            cbrt_phi = np.cbrt(phi)
+            c23 = np.cbrt(self.phiref * self.phiref)
+            # (1-phi) V = V - phi V = V - n: no cancellation in (1-phi) for small phi
+            E = self.c * n * (1.0 - phi)
             if self.a != 0.0:
-                mixing = mixing + self.a * n * np.log(phi)
+                E += self.a * n * log_phi
             if self.b != 0.0:
-                mixing = mixing + self.b * (V - n) * np.log1p(-phi)
-            ratio = self.phiref / phi
-            elastic = d * (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0) * V0
-            E = mixing + elastic
-        return np.where(ok, E, np.inf)
+                E += self.b * (V - n) * log_solvent
+            # elastic: ln(phiref/phi)/3 - (phiref/phi)^(2/3) + 1
+            E += d * V0 * ((np.log(self.phiref) - log_phi) / 3.0 - c23 / (cbrt_phi * cbrt_phi) + 1.0)
+            E[~ok] = np.inf
+            if not with_pressure:
+                return E
+            P = self.c * phi * phi + self.b * (phi + log_solvent)
+            if self.a != 0.0:
+                P -= self.a * phi
+            P += (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * c23 * cbrt_phi)
+            P[~ok] = np.nan
+        return E, P
 
     def _pressure(self, el, phi):
         phi0, d = self._parameters(el)
@@ -494,18 +542,34 @@ class Hydrogel(Functional):
                 ShapeOptWarning, stacklevel=4)
 
     def element_values(self, el):
-        V, _ = self._state(el, need_gradient=False)
+        if self._signed and el.grade == 3:
+            V = _signed_tet_volume_T(el.XT) * el.data["sign"]
+        else:
+            V, _ = self._state(el, need_gradient=False)
         phi, ok = self._phi(el, V)
         self._warn(el, phi, ok)
         return self._energy(el, V, phi, ok)
 
     def element_gradients(self, el):
+        if self._signed and el.grade == 3:
+            return self._tet_gradients(el)
         V, dV = self._state(el, need_gradient=True)
         phi, ok = self._phi(el, V)
         self._warn(el, phi, ok)
-        E = self._energy(el, V, phi, ok)
-        P = np.where(ok, self._pressure(el, phi), np.nan)
+        E, P = self._energy(el, V, phi, ok, with_pressure=True)
         return E, dV * P[:, None, None]
+
+    def _tet_gradients(self, el):
+        """The 3D fast path on coordinate-major coordinates (unit-stride arithmetic)."""
+        Vs, G = _signed_tet_volume_gradient_T(el.XT)
+        sign = el.data["sign"]
+        V = Vs * sign
+        phi, ok = self._phi(el, V)
+        self._warn(el, phi, ok)
+        E, P = self._energy(el, V, phi, ok, with_pressure=True)
+        P *= sign  # dV/dx = sign * d(signed V)/dx
+        G *= P
+        return E, G.transpose(2, 1, 0)
 
     def element_hessians(self, el):
         V, dV = self._state(el, need_gradient=True)
