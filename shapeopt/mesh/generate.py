@@ -33,6 +33,11 @@ __all__ = [
 _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 # below this normalized radius ratio an element counts as a sliver to be repaired
 _SLIVER_RATIO = 0.2
+# points moving farther than this (times h) since the last triangulation trigger a new one
+_RETRIANGULATE = 0.2
+# default surface edge length of 3D balls, relative to the radius: the inscribed polyhedron
+# of a uniform h = 0.3 mesh misses 3.4% of the volume, at 0.18 R it misses about 1.2%
+_SURFACE_H = 0.18
 
 
 # ---------------------------------------------------------------------------------------
@@ -166,26 +171,31 @@ def _triangulate(points, inside, geps):
     return cells[inside(centroids) > -geps]
 
 
-def _relax(points, inside, project, pinned, h, iterations, geps):
+def _relax(points, inside, project, pinned, h, iterations, geps, size=None):
     """Spring relaxation of ``points`` (DistMesh): repulsive bars, boundary projection.
 
     ``pinned`` marks points that always lie on the boundary (they slide along it); other
-    points are projected onto it only when they leave the domain.
+    points are projected onto it only when they leave the domain.  ``size(x)`` is the
+    relative target edge length at points x (uniform when None).
     """
     dim = points.shape[1]
     fscale = 1.0 + 0.4 / 2 ** (dim - 1)
-    deltat = 0.2 if dim == 3 else 0.2
+    deltat = 0.2
     p = points.copy()
     last = np.full_like(p, np.inf)
     bars = None
     nv = p.shape[0]
     for _ in range(iterations):
-        if bars is None or np.max(np.sum((p - last) ** 2, axis=1)) > (0.1 * h) ** 2:
+        if bars is None or np.max(np.sum((p - last) ** 2, axis=1)) > (_RETRIANGULATE * h) ** 2:
             last = p.copy()
             bars = _edges(_triangulate(p, inside, geps), nv)
         vec = p[bars[:, 0]] - p[bars[:, 1]]
         L = np.sqrt(np.einsum("ij,ij->i", vec, vec))
-        L0 = fscale * (np.mean(L**dim)) ** (1.0 / dim)
+        if size is None:
+            L0 = fscale * (np.mean(L**dim)) ** (1.0 / dim)
+        else:
+            target = size(0.5 * (p[bars[:, 0]] + p[bars[:, 1]]))
+            L0 = target * fscale * (np.sum(L**dim) / np.sum(target**dim)) ** (1.0 / dim)
         F = np.maximum(L0 - L, 0.0) / L
         Fvec = F[:, None] * vec
         force = np.zeros_like(p)
@@ -451,13 +461,31 @@ def sphere(radius=1.0, h=0.2, center=None):
     return Mesh(V, {2: _outward(V, tri.astype(np.int64), c)})
 
 
-def _ball3(radius, h, center, seed, iterations):
-    unit_h = h / radius
-    shell, _ = _sphere_surface_points(unit_h)
+def _ball3(radius, h, surface_h, center, seed, iterations):
+    hi = h / radius
+    hs = surface_h / radius
+    shell, _ = _sphere_surface_points(hs)
+    rng = np.random.default_rng(seed)
+    width = 2.0 * hi  # depth over which the edge length grows from surface_h to h
+
+    def size(x):
+        depth = 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
+        return hs + (hi - hs) * np.clip(depth / width, 0.0, 1.0)
+
     # interior lattice kept about one layer below the surface, where the relaxation will
     # settle it; the surface points are pinned to the sphere and slide along it
-    inner = _lattice(np.full(3, -1.0), np.full(3, 1.0), unit_h)
-    inner = inner[np.linalg.norm(inner, axis=1) < 1.0 - 0.7 * unit_h]
+    core = _lattice(np.full(3, -1.0), np.full(3, 1.0), hi)
+    r_core = np.linalg.norm(core, axis=1)
+    if hs < hi:
+        # graded layer: a fine lattice thinned to the local density (DistMesh rejection)
+        core = core[r_core < 1.0 - width]
+        fine = _lattice(np.full(3, -1.0), np.full(3, 1.0), hs)
+        r_fine = np.linalg.norm(fine, axis=1)
+        fine = fine[(r_fine >= 1.0 - width) & (r_fine < 1.0 - 0.7 * hs)]
+        keep = rng.random(fine.shape[0]) < (hs / size(fine)) ** 3
+        inner = np.vstack([core, fine[keep]])
+    else:
+        inner = core[r_core < 1.0 - 0.7 * hi]
     points = np.vstack([shell, inner])
     pinned = np.zeros(points.shape[0], dtype=bool)
     pinned[: shell.shape[0]] = True
@@ -468,9 +496,10 @@ def _ball3(radius, h, center, seed, iterations):
     def project(x):
         return x / np.linalg.norm(x, axis=1, keepdims=True)
 
-    geps = 1e-3 * unit_h
-    points = _relax(points, inside, project, pinned, unit_h, iterations, geps)
-    V, cells = _finish(points, inside, project, unit_h, geps, seed)
+    geps = 1e-3 * hs
+    points = _relax(points, inside, project, pinned, hs, iterations, geps,
+                    size=size if hs < hi else None)
+    V, cells = _finish(points, inside, project, hs, geps, seed)
     return Mesh(center + radius * V, {3: cells})
 
 
@@ -497,7 +526,7 @@ def _ball2(radius, h, center, seed, iterations):
     return Mesh(center + radius * V, {2: cells})
 
 
-def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None):
+def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface_h=None):
     """Mesh of a ball: tetrahedra in 3D, a triangulated disk in 2D, an interval in 1D.
 
     Parameters
@@ -511,13 +540,19 @@ def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None):
     seed : int
         Seed of the random nudges that repair slivers; same arguments, same mesh.
     iterations : int, optional
-        Maximum number of relaxation steps (default 60 in 3D, 150 in 2D).
+        Maximum number of relaxation steps (default 40 in 3D, 150 in 2D).
+    surface_h : float, optional
+        3D only: edge length on the sphere, at most ``h``; the elements grow from it to
+        ``h`` over a depth of ``2 h``.  Default ``min(h, 0.18 * radius)``: a uniform
+        ``h = 0.3`` ball (``surface_h=0.3``) misses 3.4% of the volume, the default 1.3%.
 
     Returns
     -------
     Mesh
         Positively oriented elements; boundary vertices lie on the sphere (circle) to
-        rounding error, so radii measured from ``center`` are exact there.
+        rounding error, so radii measured from ``center`` are exact there.  Elements are
+        repaired until none has a radius ratio below 0.2 (flat boundary elements are
+        dropped, interior slivers re-triangulated after nudging their vertices).
 
     Examples
     --------
@@ -534,7 +569,9 @@ def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None):
         return line(c - radius, c + radius, h=h)
     if dim == 2:
         return _ball2(radius, h, c, seed, 150 if iterations is None else int(iterations))
-    return _ball3(radius, h, c, seed, 60 if iterations is None else int(iterations))
+    surface_h = min(h, _SURFACE_H * radius) if surface_h is None else _positive("surface_h", surface_h)
+    surface_h = min(surface_h, h)
+    return _ball3(radius, h, surface_h, c, seed, 40 if iterations is None else int(iterations))
 
 
 # ---------------------------------------------------------------------------------------
