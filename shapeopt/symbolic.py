@@ -216,6 +216,12 @@ class SymbolicFunction:
             start += width
         return tuple(out)
 
+    def __getstate__(self):
+        # compiled lambdas are rebuilt on demand: keep pickles (dask, multiprocessing) small and valid
+        state = self.__dict__.copy()
+        state["_compiled"] = {}
+        return state
+
     def __repr__(self):
         return f"SymbolicFunction({self.expr}, dim={self.dim})"
 

@@ -273,6 +273,12 @@ class _QuadratureIntegral(Functional):
         mixed.has_hessian = True
         return mixed
 
+    def __getstate__(self):
+        # the compiled integrand models are caches; they are rebuilt after unpickling
+        state = self.__dict__.copy()
+        state["_models"] = {}
+        return state
+
     @property
     def has_hessian(self):
         """Whether exact Hessians w.r.t. positions are available."""

@@ -223,6 +223,25 @@ def test_field_gradients():
     assert so.check_field_gradient(line, cube, s) < 1e-7
 
 
+def test_one_dimensional_line_integral_derivatives():
+    interval = _rough(segment_mesh((0.0,), (2.0,), 6), seed=9)
+    fn = so.LineIntegral(sp.sin(x) * x**2)
+    assert so.check_gradient(fn, interval) < 1e-7
+    assert so.check_hessian(fn, interval) < 1e-6
+
+
+def test_integrals_survive_pickling_after_use():
+    import pickle
+
+    square = grid_mesh(2, 2)
+    fn = so.AreaIntegral(x**2 + y)
+    before = fn.total(square)
+    fn.gradient(square)
+    clone = pickle.loads(pickle.dumps(fn))
+    assert clone.total(square) == before
+    assert np.array_equal(clone.gradient(square), fn.gradient(square))
+
+
 def test_bad_input_is_reported():
     square = grid_mesh(1, 2)
     phi = so.Field(square, 1.0)
