@@ -1,0 +1,252 @@
+"""Constraint handling on flat vectors: force projection, one-sided active sets, reprojection.
+
+All constraints of a problem are rows of one residual vector ``r`` and one sparse Jacobian
+``J`` (rows: constraints, columns: degrees of freedom):
+
+* a global constraint is one row, ``r = total - target`` with a dense gradient row;
+* a local constraint gives one row per element of its functional's grade,
+  ``r_e = integrand_e - target``.  For grade-0 functionals (level sets such as a
+  ScalarPotential) the rows touch one vertex each, so the Jacobian is block diagonal.
+
+The projection of a force uses the Gram matrix ``G = J J^T`` of *all* active rows jointly
+(several global constraints at once, a vertex on two level sets), never one row at a time.
+One-sided rows (``r >= 0``) take part only where they are active (at or past their bound)
+and are released when their multiplier says the force pulls away from the bound.
+Fixed degrees of freedom are removed from every column before anything is solved.
+"""
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import ShapeOptWarning
+from .functionals import assemble
+from .functionals.base import Functional
+from .errors import FunctionalError
+
+__all__ = [
+    "ConstraintRows",
+    "local_constraint_rows",
+    "local_constraint_curvature",
+    "gram_solve",
+    "project",
+    "project_with_active_set",
+    "reproject",
+    "constraint_violation",
+]
+
+
+@dataclass
+class ConstraintRows:
+    """Residuals and Jacobian of every constraint row at one point.
+
+    Attributes
+    ----------
+    residual : (m,) array
+        ``value - target`` per row.
+    jacobian : scipy.sparse.csr_matrix (m, n)
+        d residual / d degrees of freedom.
+    onesided : (m,) bool array
+        Rows that are inequalities ``residual >= 0``.
+    """
+
+    residual: np.ndarray
+    jacobian: sp.csr_matrix
+    onesided: np.ndarray
+
+    @property
+    def m(self):
+        return self.residual.shape[0]
+
+    @staticmethod
+    def empty(n):
+        return ConstraintRows(np.zeros(0), sp.csr_matrix((0, n)), np.zeros(0, dtype=bool))
+
+    @staticmethod
+    def stack(blocks, n):
+        blocks = [b for b in blocks if b.m]
+        if not blocks:
+            return ConstraintRows.empty(n)
+        return ConstraintRows(
+            np.concatenate([b.residual for b in blocks]),
+            sp.vstack([b.jacobian for b in blocks], format="csr"),
+            np.concatenate([b.onesided for b in blocks]),
+        )
+
+
+def _has_kernel(functional, name):
+    return getattr(type(functional), name) is not getattr(Functional, name)
+
+
+def local_constraint_rows(record, mesh):
+    """Rows of one local constraint record: one per element of the functional's grade.
+
+    Element-sum functionals give their per-element gradients through their kernel, so the
+    sparse Jacobian is built for any grade.  A grade-0 functional that only overrides the
+    public methods is handled through ``gradient``: at grade 0 the gradient restricted to a
+    vertex *is* the gradient of that vertex's integrand.
+    """
+    f = record.functional
+    k = f.element_grade(mesh)
+    dim = mesh.dim
+    n = mesh.nv * dim
+    if _has_kernel(f, "element_gradients"):
+        el = f.elements(mesh, record.selection)
+        values, grads = f.element_gradients(el)
+        cols = assemble.dof_index(el.cells, dim).reshape(el.n, -1)
+        data = grads.reshape(el.n, -1)
+    elif k == 0:
+        sel = record.selection if record.selection is not None else f.default_selection(mesh)
+        ids = np.arange(mesh.nv) if sel is None else sel.ids(0)
+        values = f.integrand(mesh, record.selection)[ids]
+        grads = f.gradient(mesh, record.selection)[ids]
+        cols = ids[:, None] * dim + np.arange(dim)
+        data = grads
+    else:
+        raise FunctionalError(
+            f"{type(f).__name__} as a local constraint needs an element_gradients kernel "
+            f"(per-element gradients) on grade {k}"
+        )
+    rows = np.repeat(np.arange(values.shape[0]), cols.shape[1])
+    J = sp.csr_matrix((data.ravel(), (rows, cols.ravel())), shape=(values.shape[0], n))
+    residual = np.asarray(values, dtype=float) - record.target
+    return ConstraintRows(residual, J, np.full(residual.shape[0], record.onesided))
+
+
+def local_constraint_curvature(record, mesh, weights):
+    """``sum_e weights_e * Hessian(integrand_e)`` as a sparse matrix, or None if unavailable."""
+    f = record.functional
+    k = f.element_grade(mesh)
+    if _has_kernel(f, "element_hessians"):
+        el = f.elements(mesh, record.selection)
+        blocks = f.element_hessians(el) * weights[:, None, None, None, None]
+        return assemble.scatter_hessian(el.cells, blocks, mesh.nv)
+    if k == 0 and f.has_hessian:
+        sel = record.selection if record.selection is not None else f.default_selection(mesh)
+        ids = np.arange(mesh.nv) if sel is None else sel.ids(0)
+        per_vertex = np.zeros(mesh.nv)
+        per_vertex[ids] = weights
+        # grade-0 Hessians are block diagonal: weighting rows weights each vertex's block
+        return sp.diags(np.repeat(per_vertex, mesh.dim)) @ f.hessian(mesh, record.selection)
+    return None
+
+
+def gram_solve(Jf, b):
+    """Solve ``(Jf Jf^T) y = b`` for the multipliers, robust to redundant rows."""
+    m = Jf.shape[0]
+    if m == 0:
+        return np.zeros(0)
+    G = (Jf @ Jf.T).tocsc()
+    scale = float(np.max(np.abs(G.diagonal()))) if m else 1.0
+    scale = scale if scale > 0 else 1.0
+    # a tiny shift keeps the solve defined when rows are redundant (or a gradient vanishes)
+    G = G + sp.identity(m, format="csc") * (1e-13 * scale)
+    if m <= 64:
+        return np.linalg.solve(G.toarray(), b)
+    return spla.splu(G).solve(b)
+
+
+def project(g, J, free):
+    """Remove from ``g`` its components normal to the rows of ``J`` (free dofs only).
+
+    Returns ``(projected, multipliers)`` with ``projected = g - J^T multipliers`` on the free
+    degrees of freedom and zero on the fixed ones.
+    """
+    out = np.where(free, g, 0.0)
+    if J.shape[0] == 0:
+        return out, np.zeros(0)
+    Jf = J[:, free]
+    lam = gram_solve(Jf, Jf @ g[free])
+    out[free] = g[free] - Jf.T @ lam
+    return out, lam
+
+
+def active_rows(rows, tol):
+    """Equality rows always; one-sided rows at or past their bound (residual < tol)."""
+    return ~rows.onesided | (rows.residual < tol)
+
+
+def project_with_active_set(g, rows, free, tol, max_release=10):
+    """Project the gradient ``g`` onto the tangent space of the active constraints.
+
+    One-sided rows are active where ``residual < tol``; an active one-sided row whose
+    multiplier is negative (the descent direction ``-g`` would move the element away from its
+    bound) is released and the projection is repeated without it.
+
+    Returns ``(projected, active_mask, multipliers_of_active_rows)``.
+    """
+    active = active_rows(rows, tol)
+    for _ in range(max_release):
+        J = rows.jacobian[active]
+        projected, lam = project(g, J, free)
+        release = rows.onesided[active] & (lam < 0)
+        if not release.any():
+            return projected, active, lam
+        idx = np.flatnonzero(active)
+        active[idx[release]] = False
+    J = rows.jacobian[active]
+    projected, lam = project(g, J, free)
+    return projected, active, lam
+
+
+def constraint_violation(rows):
+    """Largest violation: ``|residual|`` of equality rows, ``max(-residual, 0)`` of one-sided rows."""
+    if rows.m == 0:
+        return 0.0
+    viol = np.where(rows.onesided, np.maximum(-rows.residual, 0.0), np.abs(rows.residual))
+    return float(np.max(viol))
+
+
+def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True):
+    """Newton iterations on the constraint residuals back to the constraint set.
+
+    Each iteration takes the minimum-norm correction ``dx = -J^T (J J^T)^-1 r`` over the
+    equality rows and the one-sided rows that are violated (or were violated earlier in this
+    reprojection: an element pushed back onto its bound stays held there).
+
+    Parameters
+    ----------
+    x : (n,) array
+    evaluate_rows : callable ``x -> ConstraintRows``
+    free : (n,) bool array
+    ctol : float
+        Target for :func:`constraint_violation`.
+    max_steps : int
+        Cap on the Newton iterations; a :class:`~shapeopt.ShapeOptWarning` says when the cap
+        stopped it before ``ctol`` was reached.
+
+    Returns
+    -------
+    x, rows, violation, steps
+    """
+    x = np.array(x, dtype=float)
+    rows = evaluate_rows(x)
+    held = np.zeros(rows.m, dtype=bool)
+    steps = 0
+    while True:
+        violation = constraint_violation(rows)
+        if violation <= ctol or rows.m == 0:
+            return x, rows, violation, steps
+        if steps >= max_steps:
+            break
+        held |= rows.onesided & (rows.residual < 0)
+        active = ~rows.onesided | held
+        Jf = rows.jacobian[active][:, free]
+        correction = Jf.T @ gram_solve(Jf, rows.residual[active])
+        if not np.all(np.isfinite(correction)):
+            break
+        x[free] -= correction
+        rows = evaluate_rows(x)
+        steps += 1
+    if warn:
+        warnings.warn(
+            f"constraints were not satisfied to ctol={ctol:g} after maxconstraintsteps={max_steps} "
+            f"Newton steps (largest residual {violation:.3g}); raise maxconstraintsteps, loosen ctol, "
+            "or take shorter steps",
+            ShapeOptWarning,
+            stacklevel=3,
+        )
+    return x, rows, violation, steps

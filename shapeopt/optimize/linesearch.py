@@ -1,0 +1,95 @@
+"""Line searches (bracket + Brent, and Armijo backtracking) and steepest descent."""
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .relax import Stepper
+
+__all__ = ["line_minimize", "backtrack", "LineSearchStepper"]
+
+
+def line_minimize(driver, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20, with_gradient=True):
+    """Minimize the energy along ``x + alpha d`` (each trial reprojected); Morpho's scheme.
+
+    Brackets a minimum by halving or doubling ``alpha0`` (at most ``maxbracket`` times, never
+    past ``steplimit``), then refines it with Brent's method to relative tolerance ``tol`` in
+    at most ``maxiter`` iterations.  Invalid trials count as an energy barrier.  Returns the
+    best trial found if it lowers the energy, else None.
+    """
+    E0 = point.energy
+    barrier = E0 + abs(E0) + 1e10  # finite stand-in for "rejected", so Brent stays well defined
+    alpha_max = driver.clip_step(d, np.inf)
+    cache = {}
+
+    def trial(alpha):
+        if alpha not in cache:
+            cache[alpha] = driver.trial(point, d, alpha, with_gradient=False)
+        return cache[alpha]
+
+    def phi(alpha):
+        if alpha <= 0:
+            return E0
+        t = trial(alpha)
+        return barrier if t is None else t.energy
+
+    a = min(alpha0, alpha_max)
+    if not np.isfinite(a) or a <= 0:
+        return None
+    if phi(a) >= E0:
+        for _ in range(maxbracket):
+            a *= 0.5
+            if phi(a) < E0:
+                break
+        else:
+            return None
+        lo, hi = 0.0, 2 * a
+    else:
+        lo, hi = 0.0, None
+        for _ in range(maxbracket):
+            b = min(2 * a, alpha_max)
+            if b <= a * (1 + 1e-12):
+                break
+            if phi(b) >= phi(a):
+                hi = b
+                break
+            lo, a = a, b
+    if hi is not None:
+        minimize_scalar(phi, bracket=(lo, a, hi), method="brent", tol=tol, options={"maxiter": maxiter})
+    valid = [t for t in cache.values() if t is not None]
+    best = min(valid, key=lambda t: t.energy) if valid else None
+    if best is None or best.energy >= E0:
+        return None
+    if with_gradient:
+        energy, g = driver.target.energy_and_gradient(best.x)
+        best.energy, best.gradient = energy, g
+    return best
+
+
+def backtrack(driver, point, d, alpha0, c1=1e-4, with_gradient=True):
+    """Armijo backtracking from ``alpha0`` (halving); None if no sufficient decrease."""
+    slope = float(point.projected @ d)
+    if not slope < 0:
+        return None
+    E0 = point.energy
+    alpha0 = driver.clip_step(d, alpha0)
+    return driver.shortened_trial(
+        point, d, alpha0, with_gradient, accept=lambda t: t.energy <= E0 + c1 * t.alpha * slope
+    )
+
+
+class LineSearchStepper(Stepper):
+    """Steepest descent along the projected force with a line minimization."""
+
+    name = "linesearch"
+
+    def __init__(self, driver):
+        super().__init__(driver)
+        self.alpha = driver.stepsize
+
+    def step(self, point):
+        if point.force_norm == 0.0:
+            return None
+        t = line_minimize(self.driver, point, -point.projected, self.alpha)
+        if t is not None:
+            self.alpha = max(t.alpha, 1e-12)
+        return t

@@ -1,0 +1,94 @@
+"""The one result type every optimizer returns, the per-iteration state, and the message table."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["OptimizeResult", "OptimizeState", "MESSAGES"]
+
+#: why a run stopped -> the message a user reads
+MESSAGES = {
+    "etol": "converged: relative energy change below etol with constraints within ctol",
+    "gtol": "converged: projected force below gtol with constraints within ctol",
+    "roundoff": "converged: no further decrease is measurable in floating point",
+    "maxiter": "stopped: reached the requested number of iterations",
+    "callback": "stopped by the callback",
+    "stalled": "stopped: no acceptable step (every trial was rejected or increased the energy)",
+    "constraints": "stopped: the constraints could not be satisfied to ctol",
+}
+
+
+@dataclass
+class OptimizeState:
+    """What a ``callback(state)`` sees after each accepted iteration.
+
+    ``x`` is the flat vector of degrees of freedom (vertex-major positions, or field values);
+    do not modify it.
+    """
+
+    method: str
+    iteration: int
+    x: np.ndarray
+    energy: float
+    force_norm: float
+    step: float
+    active: int
+    constraint_violation: float
+    time: float
+
+
+@dataclass
+class OptimizeResult:
+    """The outcome of one optimizer run (the same fields for every method).
+
+    Attributes
+    ----------
+    converged : bool
+        Whether a convergence criterion (not an iteration cap or a failure) stopped it.
+    criterion : str
+        Which criterion stopped it: a key of :data:`MESSAGES`.
+    message : str
+        The sentence for ``criterion``.
+    iterations : int
+        Accepted iterations.
+    energy : float
+        Final total energy.
+    history : ndarray
+        Energy at the start and after every accepted iteration (``iterations + 1`` values).
+    force_history : ndarray
+        Norm of the projected force at the same points.
+    times : ndarray
+        Seconds since the start at the same points.
+    constraint_violation : float
+        Largest constraint residual at the end.
+    n_energy, n_gradient, n_hessian : int
+        Evaluations of the energy, its gradient and its Hessian.
+    method : str
+        The method that ran (``"newton->lbfgs"`` when Newton fell back).
+    """
+
+    converged: bool
+    criterion: str
+    message: str
+    iterations: int
+    energy: float
+    history: np.ndarray
+    force_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    times: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    constraint_violation: float = 0.0
+    n_energy: int = 0
+    n_gradient: int = 0
+    n_hessian: int = 0
+    method: str = ""
+
+    @property
+    def success(self):
+        """Alias of :attr:`converged` (scipy's name)."""
+        return self.converged
+
+    def __str__(self):
+        return (
+            f"{self.method}: {self.message} after {self.iterations} iterations; energy {self.energy:.12g}, "
+            f"constraint residual {self.constraint_violation:.2e}; evaluations: {self.n_energy} energy, "
+            f"{self.n_gradient} gradient, {self.n_hessian} Hessian"
+        )
