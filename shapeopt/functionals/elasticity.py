@@ -223,17 +223,23 @@ class LinearElasticity(Functional):
     def element_hessians(self, el):
         E, A, AG, tr, k = self._strain_terms(el)
         Q = self._dW_dG(el, A, AG, tr)
-        V0 = el.data["reference_measure"][:, None, None, None, None]
+        V0 = el.data["reference_measure"]
         P = A @ E  # (n, k, dim)
-        R = np.einsum("nci,ncj->nij", E, P)  # E^T A E
+        R = np.einsum("nci,ncj->nij", E, P)  # E^T A E, (n, dim, dim)
         dim = E.shape[2]
-        HE = 2.0 * np.einsum("ncd,ij->ncidj", Q, np.eye(dim))
-        HE += V0 * (
-            self._mu * (np.einsum("ncd,nij->ncidj", A, R) + np.einsum("ncj,ndi->ncidj", P, P))
-            + self._lambda * np.einsum("nci,ndj->ncidj", P, P)
-        )
+        # Every term of d2W/dE2 factorizes into an edge-pair part and a coordinate-pair part,
+        # so the vertex Hessian D^T (d2W/dE2) D is built from D^T Q D, D^T A D and D^T P.
         D = _edge_to_vertex_matrix(k)
-        return np.einsum("ca,ncidj,db->naibj", D, HE, D)
+        Qv = D.T @ Q @ D
+        Av = (D.T @ A @ D) * (self._mu * V0)[:, None, None]
+        Pv = D.T @ P  # (n, k+1, dim)
+        Pw = Pv * np.sqrt(V0)[:, None, None]  # V0 >= 0: split it between both factors
+        outer = Pw[:, :, :, None, None] * Pw[:, None, None, :, :]  # V0 Pv_ai Pv_bj
+        H = self._lambda * outer
+        H += self._mu * outer.transpose(0, 1, 4, 3, 2)  # mu V0 Pv_aj Pv_bi
+        H += Av[:, :, None, :, None] * R[:, None, :, None, :]  # mu A_ab R_ij
+        H += (2.0 * Qv)[:, :, None, :, None] * np.eye(dim)[None, None, :, None, :]  # 2 Q_ab delta_ij
+        return H
 
     def __repr__(self):
         return f"LinearElasticity(poisson_ratio={self._poisson_ratio!r}, grade={self.grade})"
