@@ -1,0 +1,448 @@
+"""Vertex potentials: ``ScalarPotential`` (a function of position at every vertex) and
+``PairwisePotential`` (a function of the distance between every pair of vertices).
+
+Both accept a vectorized Python callable or a sympy expression.  Derivatives come, in order
+of preference, from what the user gives, from sympy (an expression is differentiated
+exactly; a callable is first *traced* by calling it on sympy symbols, which works for
+arithmetic, ``**`` and sympy functions), and otherwise from central differences, with a
+:class:`~shapeopt.ShapeOptWarning` saying so.
+
+A ScalarPotential is used as an energy (``prob.add_energy``) or as a local constraint
+(``prob.add_local_constraint(pot, onesided=True)`` keeps every vertex where ``f >= 0``);
+the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials with hand-written
+exact kernels.
+"""
+
+import warnings
+
+import numpy as np
+import scipy.sparse as sp
+
+from shapeopt import symbolic
+from shapeopt.errors import FunctionalError, ParameterError, SelectionError, ShapeOptWarning
+from shapeopt.functionals.base import Functional
+
+__all__ = ["ScalarPotential", "PairwisePotential"]
+
+_EPS = np.finfo(float).eps
+
+
+def _as_points_function(fn):
+    """``f(x, y, z)`` (separate coordinate arrays) as a function of points ``(n, dim)``."""
+    return lambda P: fn(*(P[:, i] for i in range(P.shape[1])))
+
+
+def _broadcast_values(out, n, what):
+    arr = np.asarray(out, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    arr = arr.reshape(-1) if arr.size == n else arr
+    if arr.shape != (n,):
+        raise FunctionalError(f"the {what} returned shape {np.shape(out)}; expected ({n},) for {n} points")
+    return arr
+
+
+def _vector_components(out, n, dim, what):
+    """A user gradient's output as ``(n, dim)``: a sequence of ``dim`` components (each an
+    array or a number), or an array ``(n, dim)`` (or ``(dim, n)``)."""
+    if isinstance(out, (list, tuple)):
+        if len(out) != dim:
+            raise FunctionalError(f"the {what} returned {len(out)} components; the mesh is {dim}-dimensional")
+        return np.stack([_broadcast_values(c, n, what) for c in out], axis=1)
+    arr = np.asarray(out, dtype=float)
+    if arr.shape == (n, dim):
+        return arr
+    if arr.shape == (dim, n):
+        return arr.T.copy()
+    if arr.shape == (dim,):
+        return np.broadcast_to(arr, (n, dim)).copy()
+    raise FunctionalError(f"the {what} returned shape {arr.shape}; expected ({n}, {dim}) or {dim} components")
+
+
+class _NumericPoint:
+    """Value, gradient and Hessian of a point function by central differences."""
+
+    def __init__(self, value):
+        self.value = value
+
+    @staticmethod
+    def _steps(P, power):
+        return (_EPS ** power) * np.maximum(1.0, np.abs(P))
+
+    def gradient(self, P):
+        n, dim = P.shape
+        h = self._steps(P, 1 / 3)
+        G = np.empty((n, dim))
+        for i in range(dim):
+            Pp, Pm = P.copy(), P.copy()
+            Pp[:, i] += h[:, i]
+            Pm[:, i] -= h[:, i]
+            G[:, i] = (self.value(Pp) - self.value(Pm)) / (2 * h[:, i])
+        return G
+
+    def hessian(self, P):
+        n, dim = P.shape
+        h = self._steps(P, 1 / 4)
+        H = np.empty((n, dim, dim))
+        for i in range(dim):
+            for j in range(i, dim):
+                total = np.zeros(n)
+                for si, sj, w in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)):
+                    Q = P.copy()
+                    Q[:, i] += si * h[:, i]
+                    Q[:, j] += sj * h[:, j]
+                    total += w * self.value(Q)
+                H[:, i, j] = H[:, j, i] = total / (4 * h[:, i] * h[:, j])
+        return H
+
+
+class ScalarPotential(Functional):
+    """``f(x)`` at every vertex (grade 0): an energy, or a level-set constraint ``f = 0`` /
+    ``f >= 0``.
+
+    Parameters
+    ----------
+    potential : callable or sympy expression
+        A vectorized callable ``f(x, y, z)`` (``f(x, y)`` in 2D, ``f(x)`` in 1D) taking one
+        array per coordinate, or a sympy expression (or string) in the symbols ``x, y, z``.
+    gradient : callable or sequence, optional
+        ``grad(x, y, z)`` returning the ``dim`` components (a list of arrays, or an array
+        ``(n, dim)``), or a sequence of sympy expressions.  Default: exact (sympy, or a traced
+        callable), else central differences with a warning.
+    hessian : callable, optional
+        ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
+        symbolic or traceable, else central differences (a warning says so).
+
+    Examples
+    --------
+    ``ScalarPotential(lambda x, y, z: x**2 + y**2 + z**2 - 1)`` is traced by sympy (exact
+    derivatives); ``ScalarPotential(lambda x, y, z: np.sin(x))`` is not (numpy ufuncs do not
+    accept symbols) and falls back to central differences unless given ``gradient=``.
+    """
+
+    grade = 0
+
+    def __init__(self, potential, gradient=None, hessian=None):
+        super().__init__()
+        if not (callable(potential) or symbolic.is_expression(potential) or isinstance(potential, (str, int, float))):
+            raise ParameterError(
+                f"ScalarPotential needs a callable f(x, y, z) or a sympy expression, got {potential!r}"
+            )
+        if gradient is not None and not (callable(gradient) or isinstance(gradient, (list, tuple))
+                                         or symbolic.is_expression(gradient)):
+            raise ParameterError(f"ScalarPotential gradient must be a callable or a sequence of expressions, got {gradient!r}")
+        if hessian is not None and not callable(hessian):
+            raise ParameterError(f"ScalarPotential hessian must be a callable, got {hessian!r}")
+        self.potential = potential
+        self._user_gradient = gradient
+        self._user_hessian = hessian
+        self._compiled = {}  # dim -> dict of point functions
+
+    # -- compilation, once per dimension ------------------------------------------------
+    def _functions(self, dim):
+        if dim not in self._compiled:
+            self._compiled[dim] = self._compile(dim)
+        return self._compiled[dim]
+
+    def _compile(self, dim):
+        pot = self.potential
+        expr = None
+        if callable(pot) and not symbolic.is_expression(pot):
+            expr = symbolic.trace(_as_points_function(pot), dim)
+            value = _as_points_function(pot)
+            value_fn = lambda P: _broadcast_values(value(P), P.shape[0], "potential")  # noqa: E731
+        else:
+            expr = symbolic.as_expression(pot)
+        exact = symbolic.SymbolicFunction(expr, dim) if expr is not None else None
+        if exact is not None and not callable(pot):
+            value_fn = exact.value
+        funcs = {"value": value_fn, "exact": exact is not None, "kind": "symbolic" if exact is not None else "numeric"}
+        numeric = _NumericPoint(value_fn)
+
+        user_grad = self._user_gradient
+        if user_grad is not None:
+            if callable(user_grad) and not symbolic.is_expression(user_grad):
+                g = _as_points_function(user_grad)
+                funcs["gradient"] = lambda P: _vector_components(g(P), P.shape[0], dim, "gradient")
+            else:
+                components = [symbolic.SymbolicFunction(e, dim) for e in user_grad]
+                if len(components) != dim:
+                    raise FunctionalError(f"ScalarPotential got {len(components)} gradient expressions for a {dim}D mesh")
+                funcs["gradient"] = lambda P: np.stack([c.value(P) for c in components], axis=1)
+        elif exact is not None:
+            funcs["gradient"] = exact.gradient
+        else:
+            warnings.warn(
+                f"ScalarPotential: {getattr(pot, '__name__', pot)!r} cannot be traced with sympy (it uses numpy "
+                "functions on its arguments) and has no gradient=: using central differences (about 10 digits); "
+                "pass gradient= or a sympy expression for exact derivatives", ShapeOptWarning, stacklevel=5)
+            funcs["gradient"] = numeric.gradient
+
+        if self._user_hessian is not None:
+            h = _as_points_function(self._user_hessian)
+            funcs["hessian"] = lambda P: np.asarray(h(P), dtype=float).reshape(P.shape[0], dim, dim)
+        elif exact is not None:
+            funcs["hessian"] = exact.hessian
+        else:
+            funcs["hessian"] = numeric.hessian
+            if user_grad is not None:
+                grad = funcs["gradient"]
+
+                def hessian_from_gradient(P):
+                    # central differences of the exact gradient: ~8 digits
+                    n = P.shape[0]
+                    step = _NumericPoint._steps(P, 1 / 3)
+                    H = np.empty((n, dim, dim))
+                    for j in range(dim):
+                        Pp, Pm = P.copy(), P.copy()
+                        Pp[:, j] += step[:, j]
+                        Pm[:, j] -= step[:, j]
+                        H[:, :, j] = (grad(Pp) - grad(Pm)) / (2 * step[:, j, None])
+                    return 0.5 * (H + H.transpose(0, 2, 1))
+
+                funcs["hessian"] = hessian_from_gradient
+        return funcs
+
+    # -- point evaluation (public: obstacles and tests use it) ---------------------------------
+    def _points(self, points):
+        P = np.asarray(points, dtype=float)
+        if P.ndim == 1:
+            P = P[None, :]
+        if P.ndim != 2 or not 1 <= P.shape[1] <= 3:
+            raise ParameterError(f"points must have shape (n, dim) with dim in 1..3, got {np.shape(points)}")
+        return P
+
+    def values_at(self, points):
+        """``f`` at points ``(n, dim)``: ``(n,)``."""
+        P = self._points(points)
+        with np.errstate(all="ignore"):
+            return self._functions(P.shape[1])["value"](P)
+
+    def gradient_at(self, points):
+        """``df/dx`` at points: ``(n, dim)``."""
+        P = self._points(points)
+        with np.errstate(all="ignore"):
+            return self._functions(P.shape[1])["gradient"](P)
+
+    def hessian_at(self, points):
+        """``d2f/dx2`` at points: ``(n, dim, dim)``."""
+        P = self._points(points)
+        with np.errstate(all="ignore"):
+            return self._functions(P.shape[1])["hessian"](P)
+
+    # -- element kernels (grade 0: one vertex per element) -------------------------------
+    def element_values(self, el):
+        return self.values_at(el.X[:, 0, :])
+
+    def element_gradients(self, el):
+        P = el.X[:, 0, :]
+        return self.values_at(P), self.gradient_at(P)[:, None, :]
+
+    def element_hessians(self, el):
+        return self.hessian_at(el.X[:, 0, :])[:, None, :, None, :]
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.potential!r})"
+
+
+# --------------------------------------------------------------------------------------
+# pairwise
+# --------------------------------------------------------------------------------------
+class _RadialFunction:
+    """phi(r), phi'(r), phi''(r) from a callable or a one-symbol sympy expression."""
+
+    def __init__(self, potential, derivative, second_derivative, owner):
+        import sympy
+
+        self.potential = potential
+        expr = None
+        if callable(potential) and not symbolic.is_expression(potential):
+            expr = self._trace(potential)
+            self.value = lambda r: _broadcast_values(potential(r), r.shape[0], "potential")
+        else:
+            expr = symbolic.as_expression(potential)
+            free = sorted(expr.free_symbols, key=lambda s: s.name)
+            if len(free) > 1:
+                raise ParameterError(
+                    f"{owner}: the potential {expr} must be a function of one variable (the distance r), "
+                    f"it has {', '.join(s.name for s in free)}")
+        r = sympy.Symbol("r")
+        if expr is not None:
+            free = list(expr.free_symbols)
+            expr = expr.xreplace({free[0]: r}) if free else expr
+            d1 = sympy.diff(expr, r)
+            d2 = sympy.diff(d1, r)
+            compiled = [sympy.lambdify([r], e, modules=["scipy", "numpy"]) for e in (expr, d1, d2)]
+            make = lambda f: (lambda x: _broadcast_values(f(x), x.shape[0], "potential"))  # noqa: E731
+            if not callable(potential) or symbolic.is_expression(potential):
+                self.value = make(compiled[0])
+            exact_d1, exact_d2 = make(compiled[1]), make(compiled[2])
+        self.expr = expr
+        if derivative is not None:
+            if not callable(derivative):
+                raise ParameterError(f"{owner}: derivative must be a callable phi'(r), got {derivative!r}")
+            self.derivative = lambda x: _broadcast_values(derivative(x), x.shape[0], "derivative")
+        elif expr is not None:
+            self.derivative = exact_d1
+        else:
+            warnings.warn(
+                f"{owner}: the potential {getattr(potential, '__name__', potential)!r} cannot be traced with sympy "
+                "and has no derivative=: using central differences; pass derivative= or a sympy expression",
+                ShapeOptWarning, stacklevel=4)
+            self.derivative = lambda x: self._central(self.value, x)
+        if second_derivative is not None:
+            self.second = lambda x: _broadcast_values(second_derivative(x), x.shape[0], "second derivative")
+        elif expr is not None and derivative is None:
+            self.second = exact_d2
+        else:
+            self.second = lambda x: self._central(self.derivative, x)
+
+    @staticmethod
+    def _central(f, r):
+        h = _EPS ** (1 / 3) * np.maximum(1.0, np.abs(r))
+        return (f(r + h) - f(r - h)) / (2 * h)
+
+    @staticmethod
+    def _trace(fn):
+        import sympy
+
+        r = sympy.Symbol("r", positive=True)
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                expr = sympy.sympify(fn(r))
+            if not isinstance(expr, sympy.Expr) or expr.free_symbols - {r}:
+                return None
+            f = sympy.lambdify([r], expr, modules=["scipy", "numpy"])
+            test = np.array([0.37, 0.81, 1.3, 2.9])
+            with np.errstate(all="ignore"):
+                expected = np.broadcast_to(np.asarray(fn(test), dtype=float), test.shape)
+                got = np.broadcast_to(np.asarray(f(test), dtype=float), test.shape)
+        except Exception:  # not traceable: the caller falls back to differences
+            return None
+        if not np.allclose(expected, got, rtol=1e-10, atol=1e-12, equal_nan=True):
+            return None
+        return expr.xreplace({r: sympy.Symbol("r")})
+
+
+class PairwisePotential(Functional):
+    """``sum over vertex pairs i < j of phi(|x_i - x_j|)``.
+
+    Parameters
+    ----------
+    potential : callable or sympy expression
+        ``phi(r)``, vectorized over an array of distances, or a sympy expression in one
+        symbol (e.g. ``1/r``).
+    derivative : callable, optional
+        ``phi'(r)``.  Default: exact via sympy (expressions, traceable callables), else
+        central differences with a warning.
+    cutoff : float, optional
+        Only pairs closer than ``cutoff`` interact (found with ``scipy.spatial.cKDTree``);
+        the potential is truncated, not shifted, so the energy jumps where a pair crosses the
+        cutoff — pick a cutoff where ``phi`` is negligible.  Default: all pairs (memory
+        ``O(N^2)``: fine up to a few thousand vertices).
+    second_derivative : callable, optional
+        ``phi''(r)`` for the Hessian (default as for ``derivative``).
+
+    The integrand gives each vertex half of the energy of each pair it belongs to.  With a
+    selection only pairs of selected vertices count.  Coincident vertices give ``phi(0)``
+    (``inf`` for ``1/r``) and a NaN gradient.
+    """
+
+    grade = 0
+
+    def __init__(self, potential, derivative=None, cutoff=None, second_derivative=None):
+        super().__init__()
+        if not (callable(potential) or symbolic.is_expression(potential) or isinstance(potential, str)):
+            raise ParameterError(f"PairwisePotential needs a callable phi(r) or a sympy expression, got {potential!r}")
+        if cutoff is not None:
+            try:
+                cutoff = float(cutoff)
+            except (TypeError, ValueError):
+                raise ParameterError(f"PairwisePotential cutoff must be a number > 0, got {cutoff!r}") from None
+            if not (np.isfinite(cutoff) and cutoff > 0):
+                raise ParameterError(f"PairwisePotential cutoff must be a finite number > 0, got {cutoff!r}")
+        self.potential = potential
+        self.cutoff = cutoff
+        self.radial = _RadialFunction(potential, derivative, second_derivative, "PairwisePotential")
+
+    # -- pairs ------------------------------------------------------------------------------
+    def _vertex_ids(self, mesh, selection):
+        if selection is None:
+            return np.arange(mesh.nv)
+        if selection.mesh is not mesh and selection.mesh.nv != mesh.nv:
+            raise SelectionError("the selection belongs to a different mesh")
+        return np.asarray(selection.ids(0))
+
+    def pairs(self, mesh, selection=None):
+        """Interacting vertex pairs ``(m, 2)`` (vertex ids, ``i < j``)."""
+        ids = self._vertex_ids(mesh, selection)
+        if self.cutoff is None:
+            i, j = np.triu_indices(ids.size, k=1)
+        else:
+            from scipy.spatial import cKDTree
+
+            found = cKDTree(mesh.vertices[ids]).query_pairs(self.cutoff, output_type="ndarray")
+            found = found.reshape(-1, 2)
+            i, j = found[:, 0], found[:, 1]
+        return np.stack([ids[i], ids[j]], axis=1)
+
+    def _geometry(self, mesh, selection):
+        pairs = self.pairs(mesh, selection)
+        D = mesh.vertices[pairs[:, 0]] - mesh.vertices[pairs[:, 1]]
+        r = np.sqrt(np.einsum("pi,pi->p", D, D))
+        return pairs, D, r
+
+    # -- public API (not an element sum) ---------------------------------------------------------
+    def integrand(self, mesh, selection=None):
+        """Per vertex: half the energy of every pair it belongs to, shape ``(nv,)``."""
+        pairs, _, r = self._geometry(mesh, selection)
+        with np.errstate(all="ignore"):
+            e = 0.5 * self.radial.value(r)
+        return np.bincount(pairs.ravel(), weights=np.repeat(e, 2), minlength=mesh.nv)
+
+    def total(self, mesh, selection=None):
+        _, _, r = self._geometry(mesh, selection)
+        with np.errstate(all="ignore"):
+            return float(np.sum(self.radial.value(r)))
+
+    def value_and_gradient(self, mesh, selection=None):
+        pairs, D, r = self._geometry(mesh, selection)
+        with np.errstate(all="ignore"):
+            value = float(np.sum(self.radial.value(r)))
+            force = (self.radial.derivative(r) / r)[:, None] * D  # phi'(r) r_hat, on vertex i
+        g = np.zeros((mesh.nv, mesh.dim))
+        for k in range(mesh.dim):
+            g[:, k] = (np.bincount(pairs[:, 0], weights=force[:, k], minlength=mesh.nv)
+                       - np.bincount(pairs[:, 1], weights=force[:, k], minlength=mesh.nv))
+        return value, g
+
+    def gradient(self, mesh, selection=None):
+        return self.value_and_gradient(mesh, selection)[1]
+
+    def hessian(self, mesh, selection=None):
+        """Sparse ``(nv*dim, nv*dim)``: per pair the block
+        ``K = phi'' r_hat r_hat^T + (phi'/r) (I - r_hat r_hat^T)`` at (i,i) and (j,j), ``-K`` at
+        (i,j) and (j,i)."""
+        pairs, D, r = self._geometry(mesh, selection)
+        dim = mesh.dim
+        with np.errstate(all="ignore"):
+            u = D / r[:, None]
+            d1 = self.radial.derivative(r)
+            d2 = self.radial.second(r)
+            uu = u[:, :, None] * u[:, None, :]
+            K = d2[:, None, None] * uu + (d1 / r)[:, None, None] * (np.eye(dim)[None] - uu)
+        i = pairs[:, 0, None] * dim + np.arange(dim)  # (m, dim) dof ids
+        j = pairs[:, 1, None] * dim + np.arange(dim)
+        blocks = [(i, i, K), (j, j, K), (i, j, -K), (j, i, -K)]
+        rows = np.concatenate([np.repeat(a, dim, axis=1).ravel() for a, _, _ in blocks])
+        cols = np.concatenate([np.tile(b, (1, dim)).ravel() for _, b, _ in blocks])
+        vals = np.concatenate([k.ravel() for _, _, k in blocks])
+        n = mesh.nv * dim
+        return sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+
+    def element_gradients(self, el):
+        raise FunctionalError("PairwisePotential is a sum over pairs, not elements: use value_and_gradient")
+
+    def __repr__(self):
+        return f"PairwisePotential({self.potential!r}, cutoff={self.cutoff!r})"
