@@ -33,6 +33,7 @@ _LAZY = {
     "Plane": "shapeopt_hydrogel.obstacles",
     "Beads": "shapeopt_hydrogel.obstacles",
     "place_beads": "shapeopt_hydrogel.beads",
+    "bead_overlap": "shapeopt_hydrogel.beads",
 }
 
 __all__ = [

@@ -27,8 +27,27 @@ __all__ = ["ScalarPotential", "PairwisePotential"]
 _EPS = np.finfo(float).eps
 
 
+def _takes_points(fn):
+    """Whether ``fn`` has exactly one positional parameter: then it is called with the
+    points ``(n, dim)``; otherwise with one array per coordinate, ``fn(x, y, z)``."""
+    import inspect
+
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    kinds = [p.kind for p in params if p.default is inspect.Parameter.empty or p.kind == p.VAR_POSITIONAL]
+    if inspect.Parameter.VAR_POSITIONAL in kinds:
+        return False
+    positional = [k for k in kinds if k in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    return len(positional) == 1
+
+
 def _as_points_function(fn):
-    """``f(x, y, z)`` (separate coordinate arrays) as a function of points ``(n, dim)``."""
+    """A user callable as a function of points ``(n, dim)``: ``f(points)`` as is,
+    ``f(x, y, z)`` with one coordinate array per argument."""
+    if _takes_points(fn):
+        return fn
     return lambda P: fn(*(P[:, i] for i in range(P.shape[1])))
 
 
@@ -103,11 +122,13 @@ class ScalarPotential(Functional):
     Parameters
     ----------
     potential : callable or sympy expression
-        A vectorized callable ``f(x, y, z)`` (``f(x, y)`` in 2D, ``f(x)`` in 1D) taking one
-        array per coordinate, or a sympy expression (or string) in the symbols ``x, y, z``.
+        A vectorized callable ``f(x, y, z)`` (``f(x, y)`` in 2D) taking one array per
+        coordinate; or a callable of exactly one argument ``f(points)`` taking the ``(n, dim)``
+        points (so 1D potentials get ``(n, 1)``); or a sympy expression (or string) in the
+        symbols ``x, y, z``.
     gradient : callable or sequence, optional
-        ``grad(x, y, z)`` returning the ``dim`` components (a list of arrays, or an array
-        ``(n, dim)``), or a sequence of sympy expressions.  Default: exact (sympy, or a traced
+        Called like the potential, returning the ``dim`` components (a list of arrays, or an
+        array ``(n, dim)``); or a sequence of sympy expressions.  Default: exact (sympy, or a traced
         callable), else central differences with a warning.
     hessian : callable, optional
         ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
@@ -116,7 +137,7 @@ class ScalarPotential(Functional):
     Examples
     --------
     ``ScalarPotential(lambda x, y, z: x**2 + y**2 + z**2 - 1)`` is traced by sympy (exact
-    derivatives); ``ScalarPotential(lambda x, y, z: np.sin(x))`` is not (numpy ufuncs do not
+    derivatives), as is ``ScalarPotential(lambda p: (p**2).sum(axis=1) - 1)``; ``ScalarPotential(lambda x, y, z: np.sin(x))`` is not (numpy ufuncs do not
     accept symbols) and falls back to central differences unless given ``gradient=``.
     """
 

@@ -166,3 +166,12 @@ def test_pairwise_errors():
 def test_registered_as_plugins():
     assert so.functionals.get("ScalarPotential") is ScalarPotential
     assert so.functionals.get("PairwisePotential") is PairwisePotential
+
+
+def test_a_one_argument_callable_receives_the_points(mesh):
+    pot = ScalarPotential(lambda p: np.sum(p * p, axis=1) - 1.0, lambda p: 2.0 * p)
+    np.testing.assert_allclose(pot.integrand(mesh), np.sum(mesh.vertices ** 2, axis=1) - 1)
+    assert so.check_gradient(pot, mesh) < 1e-8
+    assert so.check_hessian(pot, mesh) < 1e-6
+    traced = ScalarPotential(lambda p: (p ** 2).sum(axis=1))
+    assert traced._functions(mesh.dim)["kind"] == "symbolic"

@@ -1,0 +1,60 @@
+"""Analysis of the confined-bead study (paper §3, Figs. 1–4), usable without the CLI.
+
+Everything here works on meshes and arrays (and, for contact forces, any functional with a
+``gradient(mesh)``):
+
+- strain (:mod:`.strain`): :func:`cauchy_green` from two states of one mesh,
+  :func:`invariants` (``I1 = tr CG``, ``I2``, ``I3 = det CG``), :func:`strain_invariants`;
+- profiles (:mod:`.profiles`): :func:`element_centroids`, :func:`radial_profile` (angular
+  averages vs normalized radius), :func:`slice_elements` (planar cross-sections);
+- contact (:mod:`.contact`): :func:`vertex_areas`, :func:`vertex_normals`,
+  :func:`contact_forces`, :func:`contact_pressure`, :func:`contact_profile`,
+  :func:`hertz_pressure`, :func:`fit_hertz`;
+- imaging (:mod:`.imaging`): :func:`voxelize`, :func:`projection_image`, :func:`bead_disks`;
+- figures (:mod:`.figures`, matplotlib/pyvista imported on use): :func:`render_gel`,
+  :func:`plot_projection`, :func:`plot_slice`, :func:`plot_radial_profiles`,
+  :func:`render_force_field`, :func:`plot_contact_profile`.
+"""
+
+import importlib
+
+from .contact import (
+    ContactPressure,
+    ContactProfile,
+    HertzFit,
+    boundary_facets,
+    contact_forces,
+    contact_pressure,
+    contact_profile,
+    fit_hertz,
+    gel_centroid,
+    hertz_pressure,
+    vertex_areas,
+    vertex_normals,
+)
+from .imaging import ProjectionImage, VoxelGrid, bead_disks, projection_image, voxelize
+from .profiles import MeshSlice, RadialProfile, element_centroids, radial_profile, slice_elements
+from .strain import StrainInvariants, cauchy_green, gram_matrices, invariants, strain_invariants
+
+# the figure functions live in .figures (light itself; matplotlib and pyvista load on use)
+_FIGURES = (
+    "render_gel", "plot_projection", "plot_slice", "plot_radial_profiles",
+    "render_force_field", "plot_contact_profile",
+)
+
+__all__ = [
+    "ContactPressure", "ContactProfile", "HertzFit", "MeshSlice", "ProjectionImage",
+    "RadialProfile", "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets",
+    "cauchy_green", "contact_forces", "contact_pressure", "contact_profile",
+    "element_centroids", "fit_hertz", "gel_centroid", "gram_matrices", "hertz_pressure",
+    "invariants", "projection_image", "radial_profile", "slice_elements",
+    "strain_invariants", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
+]
+
+
+def __getattr__(name):
+    if name in _FIGURES:
+        value = getattr(importlib.import_module("shapeopt_hydrogel.analysis.figures"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'shapeopt_hydrogel.analysis' has no attribute {name!r}")

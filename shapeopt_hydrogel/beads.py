@@ -1,0 +1,73 @@
+"""Bead placement: spread N bead centres evenly on the shell around the gel (the Thomson
+problem), as the paper does before adding each bead as a hard-sphere constraint."""
+
+import numpy as np
+
+from shapeopt.errors import OptimizationError, ParameterError
+
+__all__ = ["place_beads", "bead_overlap", "thomson_energy"]
+
+
+def thomson_energy(centers):
+    """``sum_{i<j} 1/|c_i - c_j|``: the Coulomb energy of the centres."""
+    C = np.asarray(centers, dtype=float)
+    i, j = np.triu_indices(C.shape[0], 1)
+    return float(np.sum(1.0 / np.linalg.norm(C[i] - C[j], axis=1)))
+
+
+def place_beads(n, bead_radius, gel_radius=1.0, seed=None, iterations=500):
+    """Centres of ``n`` beads of radius ``bead_radius`` touching a gel ball of radius
+    ``gel_radius``: points on the shell ``|c| = gel_radius + bead_radius`` minimizing the
+    Coulomb energy (the Thomson problem).
+
+    Solved as in the paper's scripts — ``PairwisePotential(1/r)`` as the energy, a
+    ``ScalarPotential`` shell level set as a local equality constraint, a few fixed steps
+    from a random start — but with constrained Newton to full convergence and a seeded start,
+    so the same ``seed`` gives the same beads.  ``seed=None`` draws a fresh start.
+
+    Returns an array ``(n, 3)``.  Many large beads overlap one another on the shell (the
+    paper's 120/0.3, 40/0.6 and 20/0.7 cases do: jammed beads); that is allowed, and
+    :func:`bead_overlap` measures it.
+    """
+    import shapeopt as so
+    from .potentials import PairwisePotential, ScalarPotential
+
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParameterError(f"place_beads needs a number of beads n >= 1, got {n!r}")
+    for name, value in (("bead_radius", bead_radius), ("gel_radius", gel_radius)):
+        if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
+            raise ParameterError(f"place_beads {name} must be a finite number > 0, got {value!r}")
+    shell_radius = float(gel_radius) + float(bead_radius)
+    rng = np.random.default_rng(seed)
+    start = rng.normal(size=(int(n), 3))
+    start *= shell_radius / np.linalg.norm(start, axis=1, keepdims=True)
+    if n == 1:
+        return start
+    mesh = so.Mesh(start)
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(PairwisePotential("1/r"))
+    R2 = shell_radius * shell_radius
+    prob.add_local_constraint(ScalarPotential(lambda p: np.sum(p * p, axis=1) - R2, lambda p: 2.0 * p))
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    opt.etol = 1e-13
+    opt.stepsize = 0.01 / np.sqrt(n)  # the paper's scripts' step for the first relaxation
+    opt.relax(5)
+    result = opt.newton(iterations)
+    if not result.converged:
+        result = opt.lbfgs(20 * iterations)
+    centers = mesh.vertices.copy()
+    if not np.all(np.isfinite(centers)):
+        raise OptimizationError(f"the Thomson problem for {n} beads did not converge: {result}")
+    return centers
+
+
+def bead_overlap(centers, bead_radius):
+    """Largest overlap ``2 R_b - min_{i<j} |c_i - c_j|`` of equal beads (``<= 0``: none overlap)."""
+    C = np.asarray(centers, dtype=float)
+    if C.shape[0] < 2:
+        return -np.inf
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(C).query(C, k=2)
+    return float(2.0 * bead_radius - d[:, 1].min())

@@ -1,0 +1,42 @@
+"""Bead placement: the Thomson problem on the shell (known minima: N=12 is the icosahedron,
+energy 49.165253058 on the unit sphere, scaling as 1/R on a shell of radius R)."""
+
+import numpy as np
+import pytest
+
+import shapeopt as so
+from shapeopt_hydrogel import Beads, place_beads
+from shapeopt_hydrogel.beads import bead_overlap, thomson_energy
+
+
+def test_twelve_beads_form_an_icosahedron_on_the_shell():
+    c = place_beads(12, bead_radius=0.4, gel_radius=1.0, seed=3)
+    R = 1.4
+    np.testing.assert_allclose(np.linalg.norm(c, axis=1), R, rtol=1e-10)
+    assert thomson_energy(c) == pytest.approx(49.165253058 / R, rel=1e-9)
+    # icosahedron: every centre has 5 nearest neighbours at the edge length R * 1.0514622
+    d = np.linalg.norm(c[:, None] - c[None], axis=-1)
+    nearest = np.sort(d, axis=1)[:, 1:6]
+    np.testing.assert_allclose(nearest, R * 1.0514622242, rtol=1e-6)
+
+
+def test_the_same_seed_gives_the_same_beads():
+    a = place_beads(20, 0.7, seed=11)
+    b = place_beads(20, 0.7, seed=11)
+    np.testing.assert_array_equal(a, b)
+    c = place_beads(20, 0.7, seed=12)
+    assert thomson_energy(c) == pytest.approx(thomson_energy(a), rel=1e-6)  # same minimum, 20 charges
+    # the beads touch the unit gel: the gel's surface points toward each centre are on the bead
+    surface = a / np.linalg.norm(a, axis=1, keepdims=True)
+    np.testing.assert_allclose(Beads(a, 0.7).values_at(surface), 0.0, atol=1e-9)
+
+
+def test_overlap_is_measured_and_bad_input_raises():
+    # 10 beads of 0.9 fit on the shell of radius 1.9; 40 beads of 0.6 are jammed (overlap)
+    assert bead_overlap(place_beads(10, 0.9, seed=0), 0.9) < 0
+    assert bead_overlap(place_beads(40, 0.6, seed=0), 0.6) > 0
+    with pytest.raises(so.ParameterError, match="n >= 1"):
+        place_beads(0, 0.5)
+    with pytest.raises(so.ParameterError, match="bead_radius"):
+        place_beads(3, -0.5)
+    assert place_beads(1, 0.5, seed=0).shape == (1, 3)
