@@ -67,6 +67,12 @@ def _check_poisson(value):
     return nu
 
 
+def _is_integer(value):
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) or (
+        isinstance(value, (float, np.floating)) and float(value).is_integer()
+    )
+
+
 def _edge_to_vertex_matrix(k):
     """``D`` with ``E = D X``: shape ``(k, k+1)``."""
     D = np.zeros((k, k + 1))
@@ -114,7 +120,7 @@ class LinearElasticity(Functional):
             raise ParameterError(f"reference must be a shapeopt.Mesh, got {type(reference).__name__}")
         if grade is None:
             grade = reference.max_grade
-        if isinstance(grade, bool) or int(grade) != grade or not 1 <= int(grade) <= reference.max_grade:
+        if not _is_integer(grade) or not 1 <= int(grade) <= reference.max_grade:
             raise ParameterError(
                 f"grade must be an integer between 1 and the reference mesh's top grade "
                 f"{reference.max_grade}, got {grade!r}"

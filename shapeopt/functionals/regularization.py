@@ -59,7 +59,8 @@ class EquiElement(Functional):
 
     def __init__(self, grade=None, weight=None):
         super().__init__()
-        if grade is not None and (isinstance(grade, bool) or int(grade) != grade or not 1 <= int(grade) <= 3):
+        integer = isinstance(grade, (int, np.integer)) and not isinstance(grade, bool)
+        if grade is not None and (not integer or not 1 <= int(grade) <= 3):
             raise ParameterError(f"EquiElement grade must be 1, 2 or 3 (or None for the top grade), got {grade!r}")
         self.size_grade = None if grade is None else int(grade)
         self.weight = weight

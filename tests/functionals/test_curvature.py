@@ -186,6 +186,7 @@ def test_flat_interior_is_free():
     assert interior.ids(0).size > 0
     value, grad = MeanCurvatureSq().value_and_gradient(m, interior)
     assert abs(value) < 1e-24
+    assert np.max(np.abs(grad)) < 1e-12
     assert np.all(MeanCurvatureSq().integrand(m) >= 0)
 
 

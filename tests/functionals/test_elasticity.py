@@ -252,7 +252,7 @@ def test_bad_poisson_ratio(nu):
         LinearElasticity(cube_tets(1), poisson_ratio=nu)
 
 
-@pytest.mark.parametrize("grade", [0, 4, 1.5])
+@pytest.mark.parametrize("grade", [0, 4, 1.5, "tets", True])
 def test_bad_grade(grade):
     with pytest.raises(so.ParameterError, match="grade"):
         LinearElasticity(cube_tets(1), grade=grade)

@@ -174,7 +174,7 @@ def test_selection_selects_vertices():
 
 
 # -- validation -----------------------------------------------------------------------------
-@pytest.mark.parametrize("grade", [0, 4, 1.5, True])
+@pytest.mark.parametrize("grade", [0, 4, 1.5, True, "edges"])
 def test_bad_grade(grade):
     with pytest.raises(so.ParameterError, match="grade"):
         EquiElement(grade=grade)
