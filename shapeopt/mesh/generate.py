@@ -171,12 +171,13 @@ def _triangulate(points, inside, geps):
     return cells[inside(centroids) > -geps]
 
 
-def _relax(points, inside, project, pinned, h, iterations, geps, size=None):
+def _relax(points, inside, project, pinned, h, iterations, geps, size=None, fixed=None):
     """Spring relaxation of ``points`` (DistMesh): repulsive bars, boundary projection.
 
     ``pinned`` marks points that always lie on the boundary (they slide along it); other
     points are projected onto it only when they leave the domain.  ``size(x)`` is the
-    relative target edge length at points x (uniform when None).
+    relative target edge length at points x (uniform when None); ``fixed`` marks points
+    that do not move at all.
     """
     dim = points.shape[1]
     fscale = 1.0 + 0.4 / 2 ** (dim - 1)
@@ -201,6 +202,8 @@ def _relax(points, inside, project, pinned, h, iterations, geps, size=None):
         force = np.zeros_like(p)
         for j in range(dim):
             force[:, j] = np.bincount(bars[:, 0], Fvec[:, j], nv) - np.bincount(bars[:, 1], Fvec[:, j], nv)
+        if fixed is not None:
+            force[fixed] = 0.0
         old = p
         p = p + deltat * force
         outside = (inside(p) < 0) | pinned
@@ -259,6 +262,8 @@ def _numeric_projector(f, h, iterations=8):
 
     def project(x):
         x = np.array(x, dtype=float)
+        if x.shape[0] == 0:
+            return x
         dim = x.shape[1]
         for _ in range(iterations):
             d = f(x)
@@ -451,7 +456,7 @@ def sphere(radius=1.0, h=0.2, center=None):
     >>> import shapeopt as so
     >>> m = so.meshgen.sphere(1.0, h=0.3)
     >>> round(so.Area().total(m), 1)
-    12.4
+    12.3
     """
     radius = _positive("radius", radius)
     h = _positive("h", h)
@@ -521,7 +526,8 @@ def _ball2(radius, h, center, seed, iterations):
         return x / np.linalg.norm(x, axis=1, keepdims=True)
 
     geps = 1e-3 * unit_h
-    points = _relax(points, inside, project, pinned, unit_h, iterations, geps)
+    # the rim stays equally spaced: the disk is then exactly the inscribed regular n-gon
+    points = _relax(points, inside, project, pinned, unit_h, iterations, geps, fixed=pinned)
     V, cells = _finish(points, inside, project, unit_h, geps, seed)
     return Mesh(center + radius * V, {2: cells})
 
