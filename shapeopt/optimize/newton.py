@@ -112,7 +112,11 @@ class NewtonStepper(Stepper):
             return None
         if self.fallback is not None:
             return self.fallback.step(point)
-        H = self._lagrangian_hessian(point)
+        try:
+            H = self._lagrangian_hessian(point)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            # a Hessian that cannot be evaluated here: take a safe gradient step instead
+            return backtrack(driver, point, -point.projected, driver.stepsize)
         if H is None:
             from .lbfgs import LBFGSStepper
 

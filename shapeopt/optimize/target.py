@@ -52,6 +52,7 @@ class ShapeTarget(_Target):
         free[problem.fixed_vertices(mesh)] = False
         self.free = free.ravel()
         self._reference_orientation = None
+        self._collapse = None
         self._normal_check = mesh.max_grade == 2 and mesh.dim == 3
 
     # -- state --------------------------------------------------------------------------
@@ -149,6 +150,12 @@ class ShapeTarget(_Target):
             self._reference_orientation = m.orientation()
         else:
             self._reference_orientation = None
+        if m.max_grade >= 1:
+            sizes = m.measures(m.max_grade)
+            # an element shrunk to round-off size is as bad as an inverted one
+            self._collapse = 1e-10 * float(np.mean(sizes)) if sizes.size else 0.0
+        else:
+            self._collapse = None
 
     def _normals(self, V):
         tri = self.mesh.cells(2)
@@ -158,6 +165,10 @@ class ShapeTarget(_Target):
     def invalid_reason(self, x_new, x_old):
         """Why the point ``x_new`` may not be accepted (None if it may)."""
         m = self.at(x_new)
+        if self._collapse is not None:
+            small = m.measures(m.max_grade) <= self._collapse
+            if small.any():
+                return f"{int(small.sum())} element(s) would collapse"
         if self._reference_orientation is not None:
             now = m.orientation()
             bad = (now != self._reference_orientation) | (now == 0)

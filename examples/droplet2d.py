@@ -1,0 +1,99 @@
+"""2D droplets: line tension at fixed area makes a circle; gravity presses one onto a wall.
+
+The droplet is a triangulated disk (built here with Delaunay).  Its energy is the length of
+the boundary (line tension); its area is held fixed.  From an ellipse it relaxes to the
+regular polygon of the same area, whose perimeter is ``2 sqrt(N tan(pi / N) A)`` for ``N``
+boundary edges.  With gravity and a one-sided constraint ``y >= floor`` on the vertices
+(a ``Floor`` level set written below: a functional is a few lines) it becomes a sessile drop
+that never crosses the floor.
+
+Run: ``python examples/droplet2d.py``
+"""
+
+import numpy as np
+from scipy.spatial import Delaunay
+
+import shapeopt as so
+
+
+def disk_mesh(radius=1.0, n_rings=4, n_boundary=24):
+    """Triangulated disk: concentric rings of points, Delaunay-triangulated, counter-clockwise.
+
+    The two outermost rings have the same number of points, so no triangle has all three
+    vertices on the boundary (such a triangle would flatten when the drop meets a wall).
+    """
+    points = [np.zeros((1, 2))]
+    for k in range(1, n_rings + 1):
+        count = max(6, int(round(n_boundary * min(k, n_rings - 1) / max(n_rings - 1, 1))))
+        t = 2 * np.pi * (np.arange(count) + 0.5 * (k % 2)) / count
+        points.append(radius * k / n_rings * np.c_[np.cos(t), np.sin(t)])
+    V = np.concatenate(points)
+    tri = Delaunay(V).simplices
+    X = V[tri]
+    e1, e2 = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+    signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    tri[signed < 0] = tri[signed < 0][:, ::-1]
+    return so.Mesh(V, tri)
+
+
+class Floor(so.Functional):
+    """Grade-0 level set ``y - height`` (one value per vertex): ``>= 0`` keeps vertices above."""
+
+    grade = 0
+
+    def __init__(self, height=0.0):
+        super().__init__()
+        self.height = float(height)
+
+    def element_gradients(self, el):
+        grad = np.zeros_like(el.X)
+        grad[:, 0, -1] = 1.0
+        return el.X[:, 0, -1] - self.height, grad
+
+    def element_hessians(self, el):
+        return np.zeros(el.X.shape + el.X.shape[1:])
+
+
+def polygon_perimeter(n_edges, area):
+    """Perimeter of the regular ``n_edges``-gon of the given area."""
+    return 2.0 * np.sqrt(n_edges * np.tan(np.pi / n_edges) * area)
+
+
+def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None, callback=None,
+            n_rings=4, n_boundary=24, regularize=0.0):
+    """Relax a droplet from an ellipse of the given aspect ratio.
+
+    Returns ``(mesh, result)``.  ``floor``: a height for the one-sided wall ``y >= floor``.
+    """
+    mesh = disk_mesh(n_rings=n_rings, n_boundary=n_boundary)
+    mesh.vertices = mesh.vertices * np.array([np.sqrt(aspect), 1 / np.sqrt(aspect)])
+    boundary = so.Selection(mesh, boundary=True)
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(so.Length(), boundary)
+    if regularize:
+        # keeps interior triangles well shaped when the boundary moves far (no Hessian: no newton)
+        prob.add_energy(so.EquiElement(), prefactor=regularize)
+    if gravity:
+        prob.add_energy(so.Gravity(density=1.0, g=gravity))
+    prob.add_constraint(so.Area())
+    if floor is not None:
+        prob.add_local_constraint(Floor(floor), onesided=True)
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    opt.etol = 1e-12
+    result = getattr(opt, method)(iterations, callback=callback)
+    return mesh, result
+
+
+def main():
+    mesh, result = droplet()
+    boundary = so.Selection(mesh, boundary=True)
+    n = boundary.count(1)
+    perimeter = so.Length().total(mesh, boundary)
+    print(f"circle: perimeter {perimeter:.6f}, regular {n}-gon {polygon_perimeter(n, so.Area().total(mesh)):.6f}")
+    mesh, result = droplet(aspect=1.0, gravity=2.0, floor=-0.9)
+    print(f"sessile drop: lowest y {mesh.vertices[:, 1].min():.3e} above the floor -0.9, {result}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,90 @@
+"""Constraint machinery on flat vectors and small meshes: joint projection, several local
+constraints per vertex, one-sided active sets with release, reprojection and its warning."""
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import shapeopt as so
+from shapeopt import constraints as C
+from shapeopt_hydrogel.potentials import ScalarPotential
+
+
+def rows(residual, J, onesided=None):
+    residual = np.asarray(residual, dtype=float)
+    onesided = np.zeros(residual.size, bool) if onesided is None else np.asarray(onesided)
+    return C.ConstraintRows(residual, sp.csr_matrix(np.asarray(J, dtype=float)), onesided)
+
+
+def test_joint_projection_removes_all_non_orthogonal_normals():
+    rng = np.random.default_rng(1)
+    J = np.array([[1.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0]])  # far from orthogonal
+    g = rng.normal(size=4)
+    p, lam = C.project(g, sp.csr_matrix(J), np.ones(4, bool))
+    assert np.allclose(J @ p, 0.0, atol=1e-12)
+    assert np.allclose(p, [0.0, 0.0, g[2], g[3]])
+    # one-at-a-time removal (Morpho's) would leave a normal component: the joint one does not
+    one_at_a_time = g - J[0] * (J[0] @ g) / (J[0] @ J[0])
+    one_at_a_time -= J[1] * (J[1] @ one_at_a_time) / (J[1] @ J[1])
+    assert abs(J[0] @ one_at_a_time) > 1e-3
+    assert np.allclose(g - J.T @ lam, p)
+
+
+def test_fixed_dofs_do_not_move_and_are_excluded_from_the_gram_matrix():
+    J = sp.csr_matrix(np.array([[1.0, 1.0, 1.0]]))
+    free = np.array([True, True, False])
+    p, _ = C.project(np.array([1.0, 0.0, 5.0]), J, free)
+    assert p[2] == 0.0 and p[:2] @ [1.0, 1.0] == pytest.approx(0.0)
+
+
+def test_one_sided_rows_are_active_at_the_bound_and_released_when_pulled_away():
+    J = [[0.0, 1.0]]  # the constraint is y >= 0
+    at_bound = rows([0.0], J, [True])
+    pushed_in = np.array([0.3, 1.0])  # gradient +y: descent -g pushes into the wall
+    p, active, lam = C.project_with_active_set(pushed_in, at_bound, np.ones(2, bool), 1e-8)
+    assert active.tolist() == [True] and lam[0] > 0 and np.allclose(p, [0.3, 0.0])
+    pulled_away = np.array([0.3, -1.0])
+    p, active, _ = C.project_with_active_set(pulled_away, at_bound, np.ones(2, bool), 1e-8)
+    assert active.tolist() == [False] and np.allclose(p, pulled_away)
+    off_bound = rows([0.5], J, [True])
+    _, active, _ = C.project_with_active_set(pushed_in, off_bound, np.ones(2, bool), 1e-8)
+    assert not active.any()
+
+
+def test_a_vertex_on_two_level_sets_reprojects_onto_their_intersection():
+    mesh = so.Mesh(np.array([[0.9, 0.3, 0.4], [0.2, -1.1, 0.1]]))
+    prob = so.OptimizationProblem(mesh)
+    prob.add_local_constraint(ScalarPotential(lambda x: np.sum(x * x, axis=1) - 1.0))
+    prob.add_local_constraint(ScalarPotential(lambda x: x[:, 2]))
+    target = so.optimize.ShapeTarget(prob, mesh)
+    x, r, violation, steps = C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 20)
+    V = x.reshape(-1, 3)
+    assert violation <= 1e-12 and steps > 1
+    assert np.allclose(np.linalg.norm(V, axis=1), 1.0) and np.allclose(V[:, 2], 0.0)
+    # block diagonal: each row touches the coordinates of one vertex only
+    cols = [set(r.jacobian[i].indices // 3) for i in range(r.m)]
+    assert r.m == 4 and all(len(c) == 1 for c in cols)
+
+
+def test_reprojection_warns_when_capped():
+    mesh = so.Mesh(np.array([[3.0, 0.0, 0.0]]))
+    prob = so.OptimizationProblem(mesh)
+    prob.add_local_constraint(ScalarPotential(lambda x: np.sum(x * x, axis=1) - 1.0))
+    target = so.optimize.ShapeTarget(prob, mesh)
+    with pytest.warns(so.ShapeOptWarning, match="maxconstraintsteps=1"):
+        _, _, violation, _ = C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 1)
+    assert violation > 1e-3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 20)
+
+
+def test_local_rows_of_higher_grade_elements_use_element_gradients():
+    mesh = so.Mesh([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [[0, 1], [1, 2], [2, 3], [3, 0]])
+    lc = so.OptimizationProblem(mesh).add_local_constraint(so.Length(), target=1.0)
+    r = C.local_constraint_rows(lc, mesh)
+    assert np.allclose(r.residual, 0.0)
+    assert r.jacobian.shape == (4, 8) and r.jacobian.nnz == 4 * 4
+    assert np.allclose(r.jacobian.toarray().sum(axis=1), 0.0)  # translation invariance
