@@ -34,13 +34,17 @@ from .testing import check_field_gradient, check_gradient, check_hessian
 
 __version__ = "0.1.0"
 
-# name -> module that defines it (imported on first attribute access)
-_LAZY = {
+# modules reachable as attributes, imported on first access
+_LAZY_MODULES = {
     "functionals": "shapeopt.functionals",
     "meshgen": "shapeopt.mesh.generate",
+    "io": "shapeopt.io",
+}
+
+# name -> module that defines it (imported on first attribute access)
+_LAZY = {
     "read": "shapeopt.io",
     "write": "shapeopt.io",
-    "io": "shapeopt.io",
     "LineIntegral": "shapeopt.functionals.integrals",
     "AreaIntegral": "shapeopt.functionals.integrals",
     "VolumeIntegral": "shapeopt.functionals.integrals",
@@ -54,7 +58,6 @@ _LAZY = {
     "ShapeOptimizer": "shapeopt.optimize",
     "FieldOptimizer": "shapeopt.optimize",
     "OptimizeResult": "shapeopt.optimize",
-    "plot": "shapeopt.plot",
 }
 
 __all__ = [
@@ -63,18 +66,19 @@ __all__ = [
     "PluginError", "Selection", "SelectionError", "ShapeOptError", "ShapeOptWarning",
     "SurfaceTension", "Volume", "VolumeEnclosed", "check_field_gradient", "check_gradient",
     "check_hessian",
-] + sorted(_LAZY)
+] + sorted(_LAZY) + sorted(_LAZY_MODULES)
 
 
 def __getattr__(name):
-    module = _LAZY.get(name)
-    if module is None:
+    if name in _LAZY_MODULES:
+        value = importlib.import_module(_LAZY_MODULES[name])
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
         raise AttributeError(f"module 'shapeopt' has no attribute {name!r}")
-    mod = importlib.import_module(module)
-    value = mod if module.rsplit(".", 1)[-1] == name else getattr(mod, name)
     globals()[name] = value
     return value
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_LAZY_MODULES))

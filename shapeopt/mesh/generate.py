@@ -15,7 +15,6 @@ re-triangulating, boundary vertices are projected onto the boundary one last tim
 """
 
 import math
-import sys
 from itertools import combinations
 
 import numpy as np
@@ -740,7 +739,3 @@ def circle(radius=1.0, n=None, h=None, center=None):
     V = c + radius * np.column_stack([np.cos(t), np.sin(t)])
     cells = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
     return Mesh(V, {1: cells})
-
-
-# ``so.meshgen`` is this module; the lazy loader of ``shapeopt`` looks the name up in it
-meshgen = sys.modules[__name__]
