@@ -215,7 +215,8 @@ class ContactProfile:
     count : ndarray (bins,)
     edges : ndarray (bins + 1,)
     samples_d, samples_p : ndarray (m,)
-        Every contributing (vertex, bead) pair: its ``d / R_b`` and pressure.
+        Every contributing (vertex, bead) pair within the binned range: its ``d / R_b`` and
+        pressure.
     samples_vertex, samples_bead : ndarray (m,)
         Which vertex and which bead each sample comes from.
     """
@@ -308,8 +309,9 @@ def contact_profile(mesh, pressure, bead_centers, bead_radius, bins=20, shell_to
         edges = np.asarray(bins, dtype=float)
     n_bins = edges.size - 1
     inside = (angle >= edges[0]) & (angle <= edges[-1])
-    idx = np.clip(np.searchsorted(edges, angle[inside], side="right") - 1, 0, n_bins - 1)
-    v_in = values[inside]
+    angle, values, vertex, bead = angle[inside], values[inside], vertex[inside], bead[inside]
+    idx = np.clip(np.searchsorted(edges, angle, side="right") - 1, 0, n_bins - 1)
+    v_in = values
     count = np.bincount(idx, minlength=n_bins)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.bincount(idx, weights=v_in, minlength=n_bins) / count

@@ -87,7 +87,8 @@ def test_contact_profile_recovers_a_hertz_pressure_on_a_bead(ball):
     pressure = np.zeros(ball.nv)
     pressure[b] = hertz_pressure(angle_from_south[b], a, d0)
     prof = contact_profile(ball, pressure, [[0, 0, 0]], 1.0, bins=12, max_arc=1.5, center=[0, 0, -5.0])
-    assert set(prof.samples_vertex) == set(b)  # every boundary vertex is on the bead
+    # every boundary vertex is on the bead; those within the binned range are sampled
+    assert set(prof.samples_vertex) == set(b[angle_from_south[b] <= 1.5])
     np.testing.assert_allclose(prof.samples_d, angle_from_south[prof.samples_vertex], atol=1e-12)
     fit = fit_hertz(prof.samples_d, prof.samples_p)
     assert fit.a == pytest.approx(a, rel=1e-6) and fit.d0 == pytest.approx(d0, rel=1e-6)
