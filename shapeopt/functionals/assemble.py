@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["dof_index", "scatter_gradient", "scatter_hessian", "scatter_values"]
+__all__ = ["HessianPattern", "dof_index", "scatter_gradient", "scatter_hessian", "scatter_values"]
 
 
 def dof_index(cells, dim):
@@ -40,9 +40,44 @@ def scatter_values(cells, values, nv):
     return flat.reshape((nv,) + shape)
 
 
-def scatter_hessian(cells, blocks, nv, dim=None):
+class HessianPattern:
+    """The sparsity pattern of a Hessian assembled from blocks on fixed ``cells``.
+
+    Built once per topology (it sorts every block entry into CSR order); each assembly is
+    then a single ``np.bincount`` into the CSR data array, several times faster than
+    building a COO matrix and converting it.
+    """
+
+    def __init__(self, cells, nv, dim):
+        n, kp1 = cells.shape
+        m = kp1 * dim
+        self.shape = (nv * dim, nv * dim)
+        self.n_blocks = n
+        idx = dof_index(cells, dim).reshape(n, m)
+        rows = np.repeat(idx, m, axis=1).ravel()
+        cols = np.tile(idx, (1, m)).ravel()
+        structure = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=self.shape).tocsr()
+        structure.sort_indices()
+        self.indices = structure.indices.astype(np.int64)
+        self.indptr = structure.indptr.astype(np.int64)
+        self.nnz = self.indices.size
+        # CSR entries in order have increasing keys row * N + col: each block entry finds its slot
+        row_of_entry = np.repeat(np.arange(self.shape[0], dtype=np.int64), np.diff(self.indptr))
+        csr_keys = row_of_entry * self.shape[1] + self.indices
+        self._slot = np.searchsorted(csr_keys, rows.astype(np.int64) * self.shape[1] + cols)
+
+    def assemble(self, blocks):
+        """CSR matrix from blocks ``(n, k+1, dim, k+1, dim)`` on this pattern's cells."""
+        data = np.bincount(self._slot, weights=blocks.reshape(-1), minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+def scatter_hessian(cells, blocks, nv, dim=None, pattern=None):
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
-    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed."""
+    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass a cached
+    :class:`HessianPattern` for these cells."""
+    if pattern is not None:
+        return pattern.assemble(blocks)
     n, kp1, d = blocks.shape[:3]
     dim = d if dim is None else dim
     m = kp1 * d

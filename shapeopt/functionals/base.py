@@ -188,7 +188,12 @@ class Functional:
     def hessian(self, mesh, selection=None):
         """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major."""
         el = self.elements(mesh, selection)
-        return assemble.scatter_hessian(el.cells, self.element_hessians(el), mesh.nv)
+        blocks = self.element_hessians(el)
+        pattern = None
+        if el.cells is mesh.cells(el.grade):
+            pattern = mesh._cached(("hessian_pattern", el.grade),
+                                   lambda: assemble.HessianPattern(el.cells, mesh.nv, mesh.dim))
+        return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
     def field_gradient(self, mesh, field, selection=None):
         """d total / d field values, shape of ``field.values``."""
