@@ -173,6 +173,9 @@ class Optimizer:
                 rows, violation = point.rows, 0.0
             if not np.all(np.isfinite(x)):
                 return None
+            if violation > self.ctol and violation > point.violation:
+                logger.debug("trial step %.3g rejected: constraint residual %.3g after reprojection", alpha, violation)
+                return None
             reason = self.target.invalid_reason(x, point.x)
             if reason is not None:
                 logger.debug("trial step %.3g rejected: %s", alpha, reason)
@@ -260,7 +263,7 @@ class Optimizer:
                 change = abs(point.energy - previous.energy)
                 scale = max(abs(point.energy), 1e-300)
                 feasible = point.violation <= self.ctol
-                if feasible and change <= self.etol * scale:
+                if feasible and change < self.etol * scale:
                     criterion = "etol"
                 if feasible and point.force_norm <= self.gtol:
                     criterion = "gtol"

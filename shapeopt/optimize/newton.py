@@ -45,6 +45,7 @@ class NewtonStepper(Stepper):
     def __init__(self, driver):
         super().__init__(driver)
         self.shift = 0.0  # relative LM shift, adapted between iterations
+        self.full_step = False
         self.fallback = None
 
     def _lagrangian_hessian(self, point):
@@ -135,7 +136,8 @@ class NewtonStepper(Stepper):
         scale = float(diag.mean()) if diag.size and diag.mean() > 0 else 1.0
         row_norms = np.asarray(J.multiply(J).sum(axis=1)).ravel()
         rho = 10.0 * scale / float(row_norms.mean()) if row_norms.size and row_norms.mean() > 0 else 1.0
-        shift = self.shift
+        # after a full step the quadratic model was good: try the unshifted Newton step first
+        shift = 0.0 if self.full_step else self.shift
         for _ in range(20):
             mu = max(shift, 1e-10) * scale
             dxf = None
@@ -151,9 +153,11 @@ class NewtonStepper(Stepper):
         t = backtrack(driver, point, d, 1.0)
         if t is None:
             self.shift = max(10.0 * shift, 1e-6)
+            self.full_step = False
             return backtrack(driver, point, -point.projected, driver.stepsize)
         # a full step means the model is good: relax the shift; a short one: stiffen it
-        self.shift = shift / 10.0 if t.alpha >= 0.99 else max(4.0 * shift, 1e-6)
+        self.full_step = t.alpha >= 0.99
+        self.shift = shift / 10.0 if self.full_step else max(4.0 * shift, 1e-6)
         if self.shift < 1e-10:
             self.shift = 0.0
         return t
