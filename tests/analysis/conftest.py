@@ -22,13 +22,13 @@ def cube_mesh(n=2):
 
 @pytest.fixture(scope="session")
 def ball():
-    """A unit ball of ~1200 tetrahedra."""
+    """A unit ball, h = 0.3."""
     return so.meshgen.ball(1.0, h=0.3)
 
 
 @pytest.fixture(scope="session")
 def coarse_ball():
-    """A unit ball of ~460 tetrahedra."""
+    """A coarser unit ball, h = 0.4."""
     return so.meshgen.ball(1.0, h=0.4)
 
 

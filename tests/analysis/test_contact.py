@@ -146,3 +146,23 @@ def test_fit_hertz_bad_input():
         fit_hertz([0.0, 0.1], [1.0, 1.0])
     with pytest.raises(so.ParameterError, match="positive pressure"):
         fit_hertz([0.0, 0.1, 0.2], [0.0, 0.0, 0.0])
+
+
+def test_hydrogel_held_below_equilibrium_presses_with_its_osmotic_pressure(cube):
+    """A homogeneous gel scaled uniformly (not yet at its swollen size) pushes on whatever holds
+    its boundary with the osmotic pressure Pi(phi): on the flat faces of a cube the normal
+    contact pressure is exactly Pi."""
+    from shapeopt_hydrogel import Hydrogel, osmotic_pressure
+
+    reference = cube(3)
+    chi, phi_initial, phi_ref, scale = 0.499, 0.6, 0.0359465, 1.2
+    gel = Hydrogel.flory_rehner(reference, chi=chi, phi_initial=phi_initial, phi_ref=phi_ref)
+    held = reference.with_vertices(reference.vertices * scale)
+    pressure = contact_pressure(contact_forces(gel, held), held)
+    # vertices inside the faces of the cube (not on its edges or corners)
+    on_edge = np.sum(np.isclose(reference.vertices, 0) | np.isclose(reference.vertices, 1), axis=1) > 1
+    face_interior = np.setdiff1d(reference.boundary(0), np.flatnonzero(on_edge))
+    expected = osmotic_pressure(phi_initial / scale**3, chi=chi, phi_initial=phi_initial, phi_ref=phi_ref)
+    assert expected > 0  # the gel wants to grow
+    np.testing.assert_allclose(pressure.normal[face_interior], expected, rtol=1e-10)
+    np.testing.assert_allclose(pressure.magnitude[face_interior], expected, rtol=1e-10)
