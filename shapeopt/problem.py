@@ -37,7 +37,11 @@ class Energy:
         value, grad = self.functional.value_and_gradient(mesh, self.selection)
         return self.prefactor * value, self.prefactor * grad
 
-    def hessian(self, mesh):
+    def hessian(self, mesh, psd=False):
+        """The weighted Hessian; ``psd=True`` asks for the functional's convex model (a negative
+        prefactor turns that model concave, so the exact Hessian is returned then)."""
+        if psd and self.prefactor > 0:
+            return self.prefactor * self.functional.hessian(mesh, self.selection, psd=True)
         return self.prefactor * self.functional.hessian(mesh, self.selection)
 
     def field_value_and_gradient(self, mesh, field):

@@ -441,16 +441,20 @@ class PairwisePotential(Functional):
     def gradient(self, mesh, selection=None):
         return self.value_and_gradient(mesh, selection)[1]
 
-    def hessian(self, mesh, selection=None):
+    def hessian(self, mesh, selection=None, psd=False):
         """Sparse ``(nv*dim, nv*dim)``: per pair the block
         ``K = phi'' r_hat r_hat^T + (phi'/r) (I - r_hat r_hat^T)`` at (i,i) and (j,j), ``-K`` at
-        (i,j) and (j,i)."""
+        (i,j) and (j,i).  ``psd=True`` clips the two eigenvalues ``phi''`` and ``phi'/r`` of each
+        pair's block at zero (the pair block's eigenvalues are twice those of ``K``)."""
         pairs, D, r = self._geometry(mesh, selection)
         dim = mesh.dim
         with np.errstate(all="ignore"):
             u = D / r[:, None]
             d1 = self.radial.derivative(r)
             d2 = self.radial.second(r)
+            if psd:
+                d1 = np.where(d1 / r > 0, d1, 0.0)
+                d2 = np.maximum(d2, 0.0)
             uu = u[:, :, None] * u[:, None, :]
             K = d2[:, None, None] * uu + (d1 / r)[:, None, None] * (np.eye(dim)[None] - uu)
         i = pairs[:, 0, None] * dim + np.arange(dim)  # (m, dim) dof ids

@@ -43,28 +43,45 @@ def scatter_values(cells, values, nv):
 class HessianPattern:
     """The sparsity pattern of a Hessian assembled from blocks on fixed ``cells``.
 
-    Built once per topology (it sorts every block entry into CSR order); each assembly is
-    then a single ``np.bincount`` into the CSR data array, several times faster than
-    building a COO matrix and converting it.
+    Built once per topology; each assembly is then a single ``np.bincount`` into the CSR
+    data array, many times faster than building a COO matrix and converting it.  Every
+    pair of vertices sharing an element couples through a dense ``dim x dim`` block, so the
+    pattern is found on the (small) vertex graph and expanded to degrees of freedom.
     """
 
     def __init__(self, cells, nv, dim):
         n, kp1 = cells.shape
-        m = kp1 * dim
         self.shape = (nv * dim, nv * dim)
         self.n_blocks = n
-        idx = dof_index(cells, dim).reshape(n, m)
-        rows = np.repeat(idx, m, axis=1).ravel()
-        cols = np.tile(idx, (1, m)).ravel()
-        structure = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=self.shape).tocsr()
-        structure.sort_indices()
-        self.indices = structure.indices.astype(np.int64)
-        self.indptr = structure.indptr.astype(np.int64)
-        self.nnz = self.indices.size
-        # CSR entries in order have increasing keys row * N + col: each block entry finds its slot
-        row_of_entry = np.repeat(np.arange(self.shape[0], dtype=np.int64), np.diff(self.indptr))
-        csr_keys = row_of_entry * self.shape[1] + self.indices
-        self._slot = np.searchsorted(csr_keys, rows.astype(np.int64) * self.shape[1] + cols)
+        # vertex pairs (u, v) of every element, and the vertex-level CSR they form
+        u = np.repeat(cells, kp1, axis=1).ravel().astype(np.int64)
+        v = np.tile(cells, (1, kp1)).ravel().astype(np.int64)
+        keys = u * nv + v
+        unique = np.unique(keys)
+        vrow = unique // nv
+        vindices = unique % nv
+        degree = np.bincount(vrow, minlength=nv)
+        vindptr = np.concatenate([[0], np.cumsum(degree)])
+        pair_slot = np.searchsorted(unique, keys)  # position of each element pair in the vertex CSR
+        q = pair_slot - vindptr[u]  # rank of v among u's neighbours
+        # dof (dim*u + i, dim*v + j) sits at dim^2 vindptr[u] + i dim deg(u) + dim q + j
+        i = np.arange(dim)[:, None]
+        j = np.arange(dim)[None, :]
+        base = (dim * dim * vindptr[u] + dim * q)[:, None, None]
+        slots = base + i[None] * (dim * degree[u])[:, None, None] + j[None]
+        # reorder to the block layout (n, a, i, b, j)
+        self._slot = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
+        self.nnz = int(unique.size * dim * dim)
+        row_lengths = np.repeat(dim * degree, dim)
+        self.indptr = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
+        # column ids: for each vertex row u and component i, the neighbours' dofs in order
+        cols = (dim * vindices[:, None] + np.arange(dim)).ravel()  # per vertex-CSR entry, dim columns
+        starts = dim * vindptr[:nv]
+        # each of a vertex's dim rows repeats that vertex's column list
+        rep_start = np.repeat(starts, dim)
+        rep_len = np.repeat(dim * degree, dim)
+        offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
+        self.indices = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
 
     def assemble(self, blocks):
         """CSR matrix from blocks ``(n, k+1, dim, k+1, dim)`` on this pattern's cells."""

@@ -22,7 +22,19 @@ import numpy as np
 from ..errors import FieldError, FunctionalError, SelectionError
 from . import assemble
 
-__all__ = ["Elements", "Functional"]
+__all__ = ["Elements", "Functional", "psd_blocks"]
+
+
+def psd_blocks(blocks):
+    """Project Hessian blocks ``(n, k+1, dim, k+1, dim)`` onto the PSD cone, element by element
+    (one batched symmetric eigendecomposition)."""
+    shape = blocks.shape
+    m = shape[1] * shape[2]
+    B = blocks.reshape(shape[0], m, m)
+    B = 0.5 * (B + B.transpose(0, 2, 1))
+    w, Q = np.linalg.eigh(B)
+    np.maximum(w, 0.0, out=w)
+    return np.einsum("nij,nj,nkj->nik", Q, w, Q).reshape(shape)
 
 
 class Elements:
@@ -185,10 +197,17 @@ class Functional:
         """d total / d vertex positions, shape ``(nv, dim)``."""
         return self.value_and_gradient(mesh, selection)[1]
 
-    def hessian(self, mesh, selection=None):
-        """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major."""
+    def hessian(self, mesh, selection=None, psd=False):
+        """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major.
+
+        With ``psd=True`` every element's block is projected onto the positive semidefinite
+        cone first (negative eigenvalues set to zero), so the sum is positive semidefinite:
+        the convex model Newton falls back on where the exact Hessian is indefinite.
+        """
         el = self.elements(mesh, selection)
         blocks = self.element_hessians(el)
+        if psd:
+            blocks = psd_blocks(blocks)
         pattern = None
         if el.cells is mesh.cells(el.grade):
             pattern = mesh._cached(("hessian_pattern", el.grade),

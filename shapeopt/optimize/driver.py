@@ -160,7 +160,16 @@ class Optimizer:
         return alpha
 
     def trial(self, point, d, alpha, with_gradient=False):
-        """The reprojected point ``x + alpha d`` or None if it must be rejected."""
+        """The reprojected point ``x + alpha d`` or None if it must be rejected.
+
+        Functionals' warnings about a trial's state (an element compressed out of the energy's
+        domain, say) are silenced: such a trial is rejected, and only accepted states matter.
+        """
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ShapeOptWarning)
+            return self._trial(point, d, alpha, with_gradient)
+
+    def _trial(self, point, d, alpha, with_gradient):
         x = point.x.copy()
         free = self.target.free
         x[free] += alpha * d[free]

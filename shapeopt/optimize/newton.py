@@ -1,19 +1,27 @@
-"""Constrained Newton: the regularized KKT system of the Lagrangian, solved sparsely.
+"""Constrained Newton–Krylov with a lagged sparse factorization as preconditioner.
 
-At an accepted point with active constraint rows ``J`` (equalities and the one-sided rows
-at their bound, after release), residuals ``r`` and multipliers ``lambda`` (from the force
-projection, ``g = J^T lambda + projected``), the step solves
+At an accepted point with active constraint rows ``J`` (equalities, and one-sided rows at
+their bound after release), residuals ``r``, multipliers ``lambda`` and projected gradient
+``p = g - J^T lambda``, the step solves the augmented-Lagrangian Newton system
 
-    [ H + mu I   J^T ] [dx]   [-g]
-    [ J          0   ] [nu] = [-r]
+    (H + mu I + rho J^T J) dx = -p - rho J^T r
 
-on the free degrees of freedom, with ``H`` the Hessian of the Lagrangian
-``E - lambda . c`` (energy Hessians plus constraint curvature).  ``mu`` is a
-Levenberg–Marquardt shift: tiny near a minimum (full steps, quadratic convergence), raised
-by factors of 10 when the solve fails or the step is not a descent direction (singular or
-indefinite Hessians: rigid-body zero modes, the volume-only Hydrogel energy, saddles).  A
-backtracking line search on the energy of the reprojected trial point keeps it globally
-convergent.
+on the free degrees of freedom, with ``H`` the Hessian of the Lagrangian (energy Hessians
+minus multiplier-weighted constraint curvature).  ``rho`` is a large penalty: the solution is
+the tangent-space Newton step up to ``O(|delta lambda| / rho)``, and the driver reprojects
+every trial point onto the constraints anyway.  ``mu`` is a small Levenberg–Marquardt shift
+that keeps zero modes (rigid motions of a free body; the many volume-preserving modes of the
+Hydrogel energy) harmless.
+
+The system is solved by preconditioned conjugate gradients.  The preconditioner is a sparse
+LU factorization of the *convex model* of the same matrix — every element's Hessian block
+projected onto the positive semidefinite cone (``Functional.hessian(..., psd=True)``), no
+concave constraint curvature — computed once and reused while it keeps CG short; it is
+refactored when CG stalls.  Most iterations therefore cost a Hessian assembly and a few
+triangular solves, not a factorization.  Where the exact Hessian has negative curvature
+(far from a minimum, P * d2V terms of a swelling gel), CG detects it and the iteration uses
+the convex model instead, which always gives a descent direction.  Near a minimum the exact
+Hessian is positive definite and convergence is quadratic.
 """
 
 import warnings
@@ -25,7 +33,7 @@ import scipy.sparse.linalg as spla
 from .linesearch import backtrack
 from .relax import Stepper
 
-__all__ = ["NewtonStepper", "newton_available"]
+__all__ = ["NewtonStepper", "newton_available", "pcg"]
 
 
 def newton_available(driver):
@@ -39,129 +47,282 @@ def newton_available(driver):
     return True, ""
 
 
+def pcg(matvec, b, precondition, rtol, maxiter):
+    """Preconditioned conjugate gradients for ``A x = b``.
+
+    Returns ``(x, iterations, status)`` with status ``"converged"``, ``"maxiter"`` or
+    ``"negative curvature"`` (``A`` is not positive definite along a search direction; ``x``
+    is then None).
+    """
+    x = np.zeros_like(b)
+    r = b.copy()
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    target = rtol * float(np.linalg.norm(b))
+    if rz <= 0 or not np.isfinite(rz):
+        return None, 0, "negative curvature"
+    for k in range(1, maxiter + 1):
+        Ap = matvec(p)
+        pAp = float(p @ Ap)
+        if not pAp > 0:
+            return None, k, "negative curvature"
+        alpha = rz / pAp
+        x += alpha * p
+        r -= alpha * Ap
+        if float(np.linalg.norm(r)) <= target:
+            return x, k, "converged"
+        z = precondition(r)
+        rz_new = float(r @ z)
+        if not rz_new > 0:
+            return None, k, "negative curvature"
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return x, maxiter, "maxiter"
+
+
+def _factorize(A):
+    """Sparse LU of a symmetric positive definite matrix (symmetric ordering first)."""
+    A = A.tocsc()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", spla.MatrixRankWarning)
+        try:
+            return spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                             options={"SymmetricMode": True})
+        except RuntimeError:
+            try:
+                return spla.splu(A)
+            except RuntimeError:
+                return None
+
+
+class _System:
+    """The Newton matrix at one point, for one Hessian model, applied without forming the
+    dense low-rank part of the global constraint rows."""
+
+    def __init__(self, Hf, Jl, Jg, mu, rho):
+        n = Hf.shape[0]
+        A = Hf + sp.identity(n, format="csr") * mu
+        if Jl.shape[0]:
+            A = A + (Jl.T @ Jl) * rho
+        self.sparse = A.tocsr()
+        self.Jg = Jg
+        self.rho = rho
+
+    def matvec(self, v):
+        out = self.sparse @ v
+        if self.Jg.shape[0]:
+            out += self.rho * (self.Jg.T @ (self.Jg @ v))
+        return out
+
+
+class _Preconditioner:
+    """Sparse LU of a Newton matrix, with the global rows added exactly by the Woodbury
+    identity (``m`` extra solves at factorization time).
+
+    ``positive_definite`` says whether the whole matrix (sparse part plus ``rho Jg^T Jg``) is
+    positive definite: the LU uses diagonal pivots in a symmetric ordering, so the signs of
+    U's diagonal are the sparse part's inertia, and Haynsworth's inertia additivity accounts
+    for the global rows: ``neg(A + rho Jg^T Jg) = neg(A) + neg(-I/rho - Jg A^-1 Jg^T) - m``.
+    """
+
+    def __init__(self, system):
+        self.lu = _factorize(system.sparse)
+        self.ok = self.lu is not None
+        self.Jg = system.Jg
+        self.rho = system.rho
+        self.size = system.sparse.shape[0]
+        self.positive_definite = False
+        if not self.ok:
+            return
+        m = self.Jg.shape[0]
+        symmetric_pivots = np.array_equal(self.lu.perm_r, self.lu.perm_c)
+        pivots = self.lu.U.diagonal()
+        negative = int(np.sum(pivots <= 0)) if np.all(np.isfinite(pivots)) else self.size
+        if m:
+            W = self.lu.solve(np.ascontiguousarray(self.Jg.T))
+            S = np.eye(m) / self.rho + self.Jg @ W
+            self.W = W
+            try:
+                self.S_inv = np.linalg.inv(S)
+            except np.linalg.LinAlgError:
+                self.ok = False
+                return
+            negative += int(np.sum(np.linalg.eigvalsh(-0.5 * (S + S.T)) < 0)) - m
+        self.positive_definite = symmetric_pivots and negative == 0
+
+    def __call__(self, r):
+        y = self.lu.solve(r)
+        if self.Jg.shape[0]:
+            y = y - self.W @ (self.S_inv @ (self.Jg @ y))
+        return y
+
+
 class NewtonStepper(Stepper):
+    """See the module docstring.  Tunables (class attributes): ``cg_maxiter``, ``shift``
+    (initial relative LM shift), ``min_shift`` (its floor) and ``penalty`` (``rho`` relative
+    to the Hessian scale)."""
+
     name = "newton"
+    cg_maxiter = 20
+    shift = 1e-8
+    min_shift = 1e-8  # relative floor: keeps zero modes (rigid motions) from swamping the LU
+    penalty = 1e4
 
     def __init__(self, driver):
         super().__init__(driver)
-        self.shift = 0.0  # relative LM shift, adapted between iterations
-        self.full_step = False
+        self.rel_shift = self.shift
         self.fallback = None
+        self.preconditioner = None
+        self.rhs0 = None
+        self.cg_iterations = 0
+        self.factorizations = 0
+        self.stalls = 0
+        self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
 
-    def _lagrangian_hessian(self, point):
+    # -- pieces ---------------------------------------------------------------------------
+    def _hessian(self, point, convex):
         target = self.driver.target
-        H = target.hessian(point.x)
-        if point.multipliers.size and np.any(point.multipliers != 0):
+        H = target.hessian(point.x, psd=convex)
+        if not convex and point.multipliers.size and np.any(point.multipliers != 0):
             Hc = target.constraint_curvature(point.x, point.multipliers, point.active)
             if Hc is None:
                 return None
             H = H - Hc
-        return H
+        free = target.free
+        if not free.all():
+            H = H[free][:, free]
+        return H.tocsr()
 
-    def _solve(self, H, J, g, r, mu):
-        n, m = H.shape[0], J.shape[0]
-        K = sp.bmat([[H + mu * sp.identity(n), J.T], [J, None]], format="csc") if m else (
-            H + mu * sp.identity(n)
-        ).tocsc()
-        rhs = np.concatenate([-g, -r]) if m else -g
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", spla.MatrixRankWarning)
-            try:
-                sol = spla.spsolve(K, rhs)
-            except (RuntimeError, spla.MatrixRankWarning, ValueError):
-                return None
-        sol = np.atleast_1d(sol)
-        if not np.all(np.isfinite(sol)):
+    def _penalty(self, J, scale):
+        if not J.shape[0]:
+            return 0.0
+        row_norms = np.asarray(J.multiply(J).sum(axis=1)).ravel()
+        mean = float(row_norms.mean()) if row_norms.size else 0.0
+        return self.penalty * scale / mean if mean > 0 else 1.0
+
+    @staticmethod
+    def _system(H, J, n_global, mu, rho):
+        return _System(H, J[n_global:], J[:n_global].toarray(), mu, rho)
+
+    def _direction(self, point):
+        """Newton direction on the free dofs, or None (then a gradient step is taken)."""
+        driver = self.driver
+        target = driver.target
+        free = target.free
+        J = point.rows.jacobian[point.active]
+        if not free.all():
+            J = J[:, free]
+        J = J.tocsr()
+        n_global = min(target.n_global, J.shape[0])  # global rows come first, always active
+        r = point.rows.residual[point.active]
+        pf = point.projected[free]
+        H_exact = self._hessian(point, convex=False)
+        if H_exact is None:
+            return "fallback"
+        diag = np.abs(H_exact.diagonal())
+        scale = float(diag.mean()) if diag.size and diag.mean() > 0 else 1.0
+        rho = self._penalty(J, scale)
+        rhs = -pf - (rho * (J.T @ r) if J.shape[0] else 0.0)
+        norm = float(np.linalg.norm(rhs))
+        if norm == 0.0:
             return None
-        return sol[:n]
+        if self.rhs0 is None:
+            self.rhs0 = norm
+        progress = min(1.0, norm / self.rhs0) if self.rhs0 > 0 else 1.0
+        # Levenberg-Marquardt: a shift that shrinks with the residual squared keeps the zero
+        # modes (rigid motions) harmless far away and vanishes fast enough near the minimum
+        # not to slow the soft modes (a volume-only gel's stiffness is tiny in shear)
+        mu = scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
+        rtol = max(min(0.25, progress), 1e-12)  # forcing term ~ |residual|: quadratic convergence
+        exact = self._system(H_exact, J, n_global, mu, rho)
+        convex = None
+        for attempt in range(2):
+            fresh = self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != rhs.size
+            if fresh:
+                # factor the exact matrix when it is positive definite (then CG converges at
+                # once), otherwise the convex model; until CG has seen the exact matrix
+                # without negative curvature, go straight to the convex model
+                self.preconditioner = _Preconditioner(exact) if self.exact_was_convex else None
+                self.factorizations += self.preconditioner is not None
+                self.stalls = 0
+                if not (self.preconditioner is not None and self.preconditioner.ok
+                        and self.preconditioner.positive_definite):
+                    convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
+                    self.preconditioner = _Preconditioner(convex)
+                    self.factorizations += 1
+                if not self.preconditioner.ok:
+                    self.preconditioner = None
+                    return None
+            best = None
+            for system_name in ("exact", "convex"):
+                if system_name == "convex":
+                    convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
+                system = exact if system_name == "exact" else convex
+                dx, its, status = pcg(system.matvec, rhs, self.preconditioner, rtol, self.cg_maxiter)
+                self.cg_iterations += its
+                if system_name == "exact":
+                    self.exact_was_convex = status != "negative curvature"
+                descent = dx is not None and float(pf @ dx) < 0
+                if status == "converged" and descent:
+                    self.stalls = 0
+                    return dx
+                if status == "maxiter" and descent and system_name == "exact" and (fresh or self.stalls < 1):
+                    # an inexact Newton step is still a good step; refactor when CG runs out
+                    # of iterations twice in a row
+                    self.stalls += 1
+                    return dx
+                if descent and best is None and system_name == "convex":
+                    best = dx  # CG iterates on a positive definite system still descend
+            if fresh:
+                return best
+            self.preconditioner = None  # stale: refactor from the current convex model
+        return None
 
-    def _positive_definite(self, Hf, Jl, Jg, mu, rho):
-        """Whether ``Hf + mu I`` is positive definite on the tangent space of the rows.
-
-        The sparse part ``A = Hf + mu I + rho Jl^T Jl`` (local rows are sparse) is factorized
-        with diagonal pivots in a symmetric ordering, so the signs of U's diagonal are its
-        inertia.  The dense global rows enter as ``rho Jg^T Jg`` through Haynsworth's
-        inertia additivity: ``neg(A + rho Jg^T Jg) = neg(A) + neg(-I/rho - Jg A^-1 Jg^T) - m``.
-        Positive definiteness of the augmented matrix for a large ``rho`` is positive
-        definiteness of ``Hf + mu I`` on the null space of the rows.
-        """
-        n = Hf.shape[0]
-        A = Hf + mu * sp.identity(n, format="csr")
-        if Jl.shape[0]:
-            A = A + rho * (Jl.T @ Jl)
-        try:
-            lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options={"SymmetricMode": True})
-        except RuntimeError:
-            return False
-        if not np.array_equal(lu.perm_r, lu.perm_c):
-            return False  # off-diagonal pivoting: the diagonal no longer gives the inertia
-        pivots = lu.U.diagonal()
-        if not np.all(np.isfinite(pivots)):
-            return False
-        negative = int(np.sum(pivots <= 0))
-        m = Jg.shape[0]
-        if m:
-            W = lu.solve(np.ascontiguousarray(Jg.T))
-            S = -np.eye(m) / rho - Jg @ W
-            negative += int(np.sum(np.linalg.eigvalsh(0.5 * (S + S.T)) < 0)) - m
-        return negative == 0
-
+    # -- the step -------------------------------------------------------------------------
     def step(self, point):
         driver = self.driver
         if point.force_norm == 0.0:
             return None
         if self.fallback is not None:
             return self.fallback.step(point)
-        try:
-            H = self._lagrangian_hessian(point)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
-            # a Hessian that cannot be evaluated here: take a safe gradient step instead
-            return backtrack(driver, point, -point.projected, driver.stepsize)
-        if H is None:
-            from .lbfgs import LBFGSStepper
-
-            self.fallback = LBFGSStepper(driver)
-            return self.fallback.step(point)
         free = driver.target.free
-        Hf = H[free][:, free].tocsr()
-        J = point.rows.jacobian[point.active][:, free].tocsr()
-        n_global = min(driver.target.n_global, J.shape[0])  # global rows come first and are always active
-        Jg = J[:n_global].toarray()
-        Jl = J[n_global:]
-        r = point.rows.residual[point.active]
-        gf = point.gradient[free]
-        pf = point.projected[free]
-        diag = np.abs(Hf.diagonal())
-        scale = float(diag.mean()) if diag.size and diag.mean() > 0 else 1.0
-        row_norms = np.asarray(J.multiply(J).sum(axis=1)).ravel()
-        rho = 10.0 * scale / float(row_norms.mean()) if row_norms.size and row_norms.mean() > 0 else 1.0
-        # after a full step the quadratic model was good: try the unshifted Newton step first
-        shift = 0.0 if self.full_step else self.shift
-        for _ in range(20):
-            mu = max(shift, 1e-10) * scale
-            dxf = None
-            if self._positive_definite(Hf, Jl, Jg, mu, rho):
-                dxf = self._solve(Hf, J, gf, r, mu)
-            if dxf is not None and float(pf @ dxf) < 0:
+        for _ in range(4):
+            try:
+                dxf = self._direction(point)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError):
+                dxf = None
+            if isinstance(dxf, str):
+                from .lbfgs import LBFGSStepper
+
+                self.fallback = LBFGSStepper(driver)
+                return self.fallback.step(point)
+            if dxf is None:
                 break
-            shift = max(10.0 * shift, 1e-8)
-        else:
-            return None
-        d = np.zeros_like(point.x)
-        d[free] = dxf
-        t = backtrack(driver, point, d, 1.0)
-        if t is None:
-            self.shift = max(10.0 * shift, 1e-6)
-            self.full_step = False
-            return backtrack(driver, point, -point.projected, driver.stepsize)
-        # a full step means the model is good: relax the shift; a short one: stiffen it
-        self.full_step = t.alpha >= 0.99
-        self.shift = shift / 10.0 if self.full_step else max(4.0 * shift, 1e-6)
-        if self.shift < 1e-10:
-            self.shift = 0.0
-        return t
+            d = np.zeros_like(point.x)
+            d[free] = dxf
+            slope = float(point.projected @ d)
+            E0 = point.energy
+            roundoff = 1e-12 * max(abs(E0), 1e-300)
+
+            def accept(t):
+                if t.energy <= E0 + 1e-4 * t.alpha * slope:
+                    return True
+                # at the limit of double precision the energy cannot decrease measurably:
+                # accept a step that stays within round-off of it and reduces the force
+                return abs(t.energy - E0) <= roundoff and driver.evaluate(t.x, t).force_norm < point.force_norm
+
+            t = driver.shortened_trial(point, d, 1.0, with_gradient=True, accept=accept)
+            if t is not None:
+                # a full step: the model is good, relax the shift; a short one: stiffen it
+                self.rel_shift = max(self.rel_shift / 10.0, 1e-12) if t.alpha >= 0.99 else self.rel_shift * 10.0
+                return t
+            self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
+        return backtrack(driver, point, -point.projected, driver.stepsize)
 
     def accepted(self, old, new):
         if self.fallback is not None:
             self.fallback.accepted(old, new)
+        elif old.active.shape != new.active.shape or np.any(old.active != new.active):
+            # a different active set changes the penalty rows: the factorization is stale
+            self.preconditioner = None

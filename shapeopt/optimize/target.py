@@ -94,13 +94,15 @@ class ShapeTarget(_Target):
     def has_hessian(self):
         return self.problem.has_hessians
 
-    def hessian(self, x):
+    def hessian(self, x, psd=False):
+        """Sparse Hessian of the energy; ``psd=True``: the sum of the energies' convex models."""
         m = self.at(x)
         self.n_hessian += 1
-        H = sp.csr_matrix((self.n, self.n))
+        H = None
         for e in self.problem.energies:
-            H = H + e.hessian(m)
-        return H.tocsr()
+            He = e.hessian(m, psd=psd)
+            H = He if H is None else H + He
+        return sp.csr_matrix((self.n, self.n)) if H is None else H.tocsr()
 
     # -- constraints --------------------------------------------------------------------
     def constraint_rows(self, x):
