@@ -51,8 +51,9 @@ def pcg(matvec, b, precondition, rtol, maxiter):
     """Preconditioned conjugate gradients for ``A x = b``.
 
     Returns ``(x, iterations, status)`` with status ``"converged"``, ``"maxiter"`` or
-    ``"negative curvature"`` (``A`` is not positive definite along a search direction; ``x``
-    is then None).
+    ``"negative curvature"`` (``A`` is not positive definite along a search direction).  On
+    negative curvature ``x`` is the last iterate before it (None if there was none): as in
+    truncated Newton (Steihaug), it is still a descent direction of the quadratic model.
     """
     x = np.zeros_like(b)
     r = b.copy()
@@ -66,7 +67,7 @@ def pcg(matvec, b, precondition, rtol, maxiter):
         Ap = matvec(p)
         pAp = float(p @ Ap)
         if not pAp > 0:
-            return None, k, "negative curvature"
+            return (x if k > 1 else None), k, "negative curvature"
         alpha = rz / pAp
         x += alpha * p
         r -= alpha * Ap
@@ -267,6 +268,8 @@ class NewtonStepper(Stepper):
                 if status == "converged" and descent:
                     self.stalls = 0
                     return dx
+                if status == "negative curvature" and descent:
+                    return dx  # truncated Newton: the exact model up to its negative curvature
                 if status == "maxiter" and descent and system_name == "exact" and (fresh or self.stalls < 1):
                     # an inexact Newton step is still a good step; refactor when CG runs out
                     # of iterations twice in a row
