@@ -133,7 +133,7 @@ def test_newton_converges_quadratically():
     f = res.force_history
     # below ~1e-11 the force is at the round-off floor of the energy (~5) and its gradient,
     # where no rate can be seen; judge the steps that land above it
-    near = np.flatnonzero((f[:-1] < 1e-3) & (f[1:] > 1e-11))
+    near = np.flatnonzero((f[:-1] < 2e-3) & (f[1:] > 1e-11))
     # near the minimum each force is at most a constant times the square of the previous one
     # (a linear rate of even 1/2 would fail this after the first such step)
     assert near.size >= 2
