@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 import shapeopt as so
-from shapeopt_hydrogel import Hydrogel
+from shapeopt_hydrogel import Hydrogel, swelling_ratio
 
 PAPER = dict(a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465, phi0=0.6)
-TARGET_RATIO = 5.961254451  # V_f / V_i: the true free-swelling root for phi0 = 0.6
+TARGET_RATIO = swelling_ratio(0.6)  # V_f / V_i = 5.961254451...: the true root for phi0 = 0.6, to full precision
 MESH = Path(__file__).resolve().parents[1] / "examples" / "data" / "sphereweighted.mesh"
 
 

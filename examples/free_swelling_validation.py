@@ -14,7 +14,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "benchmarks"))
 
 
-def make_plots(mesh=None, output_dir=None, relax_budget=60.0, relax_tolerance=1e-4, newton_tolerance=1e-12):
+def make_plots(mesh=None, output_dir=None, relax_budget=60.0, relax_tolerance=1e-4, newton_tolerance=1e-13):
     """Run relax and Newton on ``mesh`` (default: the paper's mesh) and save
     ``free_swelling_vs_iteration.png`` and ``free_swelling_vs_time.png`` in ``output_dir``
     (default docs/img).  Returns the two paths and the (errors, times) of each method."""
