@@ -31,6 +31,8 @@ def _gel_options(p, out_default):
     g.add_argument("--gel-radius", type=float, default=1.0, help="radius of the initial ball (default 1)")
     g.add_argument("--mesh-size", type=float, default=DEFAULT_MESH_SIZE, metavar="H",
                    help=f"edge length of the generated ball (default {DEFAULT_MESH_SIZE})")
+    g.add_argument("--surface-mesh-size", type=float, default=None, metavar="H",
+                   help="edge length on the ball's surface (default min(H, 0.18 R))")
     s = p.add_argument_group("solver")
     s.add_argument("--method", default="newton",
                    help="optimizer: newton (default), lbfgs, conjugate_gradient, linesearch, relax, "
@@ -80,7 +82,8 @@ def _parameters(args, **extra):
 
     return ConfinementParameters(
         swelling_ratio=args.swelling_ratio, chi=args.chi, phi_ref=args.phi_ref, elastic=args.elastic,
-        gel_radius=args.gel_radius, mesh_size=args.mesh_size, method=args.method,
+        gel_radius=args.gel_radius, mesh_size=args.mesh_size,
+        surface_mesh_size=args.surface_mesh_size, method=args.method,
         max_iterations=args.max_iterations, etol=args.etol, ctol=args.ctol, seed=args.seed, **extra)
 
 

@@ -88,6 +88,8 @@ class ConfinementParameters:
         Radius ``R`` of the initial (reference) ball.
     mesh_size : float
         Target edge length ``h`` of the generated ball.
+    surface_mesh_size : float, optional
+        Edge length on its sphere (default ``so.meshgen.ball``'s ``min(h, 0.18 R)``).
     method : str
         Optimizer for both equilibria: ``newton`` (default), ``lbfgs``,
         ``conjugate_gradient``, ``linesearch`` or ``relax``; several separated by ``+`` run in
@@ -110,6 +112,7 @@ class ConfinementParameters:
     elastic: float = 1.0
     gel_radius: float = 1.0
     mesh_size: float = DEFAULT_MESH_SIZE
+    surface_mesh_size: float = None
     method: str = "newton"
     max_iterations: int = 500
     etol: float = 1e-10
@@ -134,6 +137,8 @@ class ConfinementParameters:
                 bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
                 raise ParameterError(f"parameter {name} must be {kind}{bound}, got {value!r}")
 
+        if self.surface_mesh_size is not None:
+            number("surface_mesh_size", 0.0)
         number("beads", 0, low_open=False, integer=True)
         for name in ("bead_radius", "gel_radius", "mesh_size", "phi_ref", "etol", "ctol"):
             number(name, 0.0)
@@ -253,7 +258,8 @@ def reference_ball(params):
     """The reference (initial) gel: ``so.meshgen.ball(R, h)`` for the parameters."""
     import shapeopt as so
 
-    return so.meshgen.ball(radius=params.gel_radius, h=params.mesh_size, seed=params.seed)
+    return so.meshgen.ball(radius=params.gel_radius, h=params.mesh_size, seed=params.seed,
+                          surface_h=params.surface_mesh_size)
 
 
 def gel_functional(reference, params):

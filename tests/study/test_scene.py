@@ -1,0 +1,86 @@
+"""Scene files: validation with key and line, restricted expressions, nothing written on error."""
+
+import numpy as np
+import pytest
+
+from shapeopt_hydrogel.cli import main
+from shapeopt_hydrogel.scene import Expression, SceneError, load_scene, parse_scene
+
+GOOD = """\
+name = "tiny"
+
+[gel]
+radius = 1.0
+mesh_size = 0.5
+swelling_ratio = 3.0
+
+[[gel.region]]
+where = "z > 0.2"
+elastic = "1 + 0.5 * z"
+
+[[wall]]
+normal = [0.0, 0.0, 1.0]
+offset = -1.0
+
+[[energy]]
+functional = "SurfaceTension"
+parameters = { sigma = 0.01 }
+
+[solver]
+max_iterations = 20
+
+[output]
+write = ["summary", "meshes"]
+"""
+
+
+@pytest.mark.parametrize("text", ["__import__('os').system('true')", "x.__class__", "open('f')", "[1, 2]",
+                                  "lambda: 1", "q + 1", "'a'", "x[0]"])
+def test_expression_rejects_anything_but_arithmetic(text):
+    with pytest.raises(ValueError):
+        Expression(text)
+
+
+def test_expression_evaluates_on_points():
+    P = np.array([[0.0, 0.0, 1.0], [3.0, 4.0, 0.0]])
+    assert np.allclose(Expression("r + 2 * z")(P), [3.0, 5.0])
+    assert np.array_equal(Expression("z > 0.5 and x < 1")(P), [1.0, 0.0])
+    assert np.allclose(Expression("sqrt(x**2 + y**2) + pi")(P), [np.pi, 5 + np.pi])
+
+
+def test_unknown_key_names_key_and_line():
+    text = GOOD.replace("swelling_ratio = 3.0", "swelling_ratio = 3.0\ncolour = 1")
+    with pytest.raises(SceneError, match=r":7: gel.colour: unknown key"):
+        parse_scene(text)
+
+
+def test_bad_value_and_bad_expression_name_their_key():
+    with pytest.raises(SceneError, match=r":10: gel.region\[0\].elastic: bad expression"):
+        parse_scene(GOOD.replace('"1 + 0.5 * z"', '"__import__(1)"'))
+    with pytest.raises(SceneError, match=r":14: wall\[0\].offset"):
+        parse_scene(GOOD.replace("offset = -1.0", 'offset = "low"'))
+    with pytest.raises(SceneError, match=r"energy\[0\].functional: unknown functional"):
+        parse_scene(GOOD.replace('"SurfaceTension"', '"NoSuchThing"'))
+
+
+def test_bad_scene_leaves_the_output_directory_untouched(tmp_path, capsys):
+    scene = tmp_path / "bad.toml"
+    scene.write_text(GOOD.replace("[solver]", "[solver]\nmethod = 'teleport'"))
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 2
+    assert "solver.method" in capsys.readouterr().err
+    assert not out.exists()
+    # an error found while building (a wall cutting into the gel) also writes nothing
+    scene.write_text(GOOD.replace("offset = -1.0", "offset = 0.0"))
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 2
+    assert not out.exists()
+
+
+def test_good_scene_runs_and_builds_only_what_it_names(tmp_path):
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(GOOD)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
+    assert {p.name for p in out.iterdir()} == {"summary.json", "confined.vtu"}
+    loaded = load_scene(scene)
+    assert loaded.name == "tiny"
