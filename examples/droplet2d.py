@@ -60,7 +60,7 @@ def polygon_perimeter(n_edges, area):
 
 
 def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None, callback=None,
-            n_rings=4, n_boundary=24, regularize=0.0):
+            n_rings=4, n_boundary=24, regularize=0.0, contact="barrier"):
     """Relax a droplet from an ellipse of the given aspect ratio.
 
     Returns ``(mesh, result)``.  ``floor``: a height for the one-sided wall ``y >= floor``.
@@ -81,6 +81,7 @@ def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
     opt.etol = 1e-12
+    opt.contact = contact
     result = getattr(opt, method)(iterations, callback=callback)
     return mesh, result
 

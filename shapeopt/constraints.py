@@ -200,7 +200,7 @@ def constraint_violation(rows):
     return float(np.max(viol))
 
 
-def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True):
+def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True, hold=None):
     """Newton iterations on the constraint residuals back to the constraint set.
 
     Each iteration takes the minimum-norm correction ``dx = -J^T (J J^T)^-1 r`` over the
@@ -217,6 +217,8 @@ def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True):
     max_steps : int
         Cap on the Newton iterations; a :class:`~shapeopt.ShapeOptWarning` says when the cap
         stopped it before ``ctol`` was reached.
+    hold : (m,) bool array, optional
+        One-sided rows to hold at their bound as equalities (an active set's contacts).
 
     Returns
     -------
@@ -224,12 +226,15 @@ def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True):
     """
     x = np.array(x, dtype=float)
     rows = evaluate_rows(x)
-    held = np.zeros(rows.m, dtype=bool)
+    held = np.zeros(rows.m, dtype=bool) if hold is None else np.array(hold, dtype=bool)
     steps = 0
     while True:
         violation = constraint_violation(rows)
+        if hold is not None and rows.m:
+            # held one-sided rows are equalities here: they count while off their bound
+            violation = max(violation, float(np.max(np.abs(rows.residual[held]), initial=0.0)))
         if violation <= ctol or rows.m == 0:
-            return x, rows, violation, steps
+            return x, rows, constraint_violation(rows), steps
         if steps >= max_steps:
             break
         held |= rows.onesided & (rows.residual < 0)

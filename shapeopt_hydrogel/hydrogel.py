@@ -306,32 +306,6 @@ def _signed_tet_volume_T(XT):
     return det / 6.0
 
 
-def _skew(v):
-    """Cross-product matrices ``[v]_x`` ``(n, 3, 3)``: ``[v]_x w = v x w``."""
-    S = np.zeros(v.shape + (3,))
-    S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = -v[:, 1], v[:, 0]
-    return S
-
-
-def _add_tet_volume_hessian(H, X, scale):
-    """``H += scale * d2(6 V_signed)`` for tetrahedra ``X`` ``(n, 4, 3)``.
-
-    With edges ``E_a = x_a - x_0`` and ``S_a = [E_a]_x``, the signed volume is trilinear in
-    the edges, every diagonal block vanishes, and ``d2(6V)/dx_1 dx_2 = -S_3``,
-    ``d2(6V)/dx_1 dx_3 = S_2``, ``d2(6V)/dx_2 dx_3 = -S_1``; blocks with vertex 0 follow from
-    translation invariance (rows sum to zero) and symmetry (``B_ba = B_ab^T = -B_ab``).
-    """
-    E = X[:, 1:, :] - X[:, :1, :]
-    s = scale[:, None, None]
-    S1, S2, S3 = (_skew(E[:, a]) * s for a in range(3))
-    blocks = {(1, 2): -S3, (1, 3): S2, (2, 3): -S1, (0, 1): S2 - S3, (0, 2): S3 - S1, (0, 3): S1 - S2}
-    for (a, b), B in blocks.items():
-        H[:, a, :, b, :] += B
-        H[:, b, :, a, :] -= B  # B_ba = B_ab^T = -B_ab
-
-
 def _signed_tet_volume_gradient_T(XT):
     """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
     tetrahedron coordinates ``XT`` ``(3, 4, n)`` (``XT[j, a]``: coordinate j of vertex a)."""
@@ -423,6 +397,7 @@ class Hydrogel(Functional):
                 f"Hydrogel reference element {e} (vertices {reference_mesh.cells(self.grade)[e].tolist()}) has zero "
                 f"measure ({bad.size} degenerate reference element(s)); fix the reference mesh"
             )
+        self.reference = reference_mesh
         self._V0 = V0
         self._sign = sign
         self._phi0_near_one_warning()
@@ -612,7 +587,7 @@ class Hydrogel(Functional):
         # dP/dV dV dV^T, written straight into the output
         H = np.multiply(flat[:, :, None], (dPdV[:, None] * flat)[:, None, :]).reshape(n, kp1, dim, kp1, dim)
         if self._signed and el.grade == 3:
-            _add_tet_volume_hessian(H, el.X, P * el.data["sign"] / 6.0)
+            _measure.add_tet_volume_hessian(H, el.X, P * el.data["sign"] / 6.0)
         else:
             # measure_hessian uses the current orientation, equal to the reference's where ok
             H += _measure.measure_hessian(el.X) * P[:, None, None, None, None]

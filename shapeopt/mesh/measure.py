@@ -23,6 +23,7 @@ from math import factorial
 import numpy as np
 
 __all__ = [
+    "add_tet_volume_hessian",
     "edge_vectors",
     "measure",
     "measure_gradient",
@@ -190,12 +191,42 @@ def measure_gradient(X):
     return value, _spread_edge_gradient(value[:, None, None] * P)
 
 
+def _skew(v):
+    """Cross-product matrices ``[v]_x`` ``(n, 3, 3)``: ``[v]_x w = v x w``."""
+    S = np.zeros(v.shape + (3,))
+    S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = -v[:, 1], v[:, 0]
+    return S
+
+
+def add_tet_volume_hessian(H, X, scale):
+    """``H += scale * d2(6 V_signed)`` for tetrahedra ``X`` ``(n, 4, 3)``, in place.
+
+    The signed volume is trilinear in the edges ``E_a = x_a - x_0``: with ``S_a = [E_a]_x``,
+    every diagonal block vanishes, ``d2(6V)/dx_1 dx_2 = -S_3``, ``d2(6V)/dx_1 dx_3 = S_2``,
+    ``d2(6V)/dx_2 dx_3 = -S_1``, and the blocks with vertex 0 follow from translation
+    invariance; ``B_ba = B_ab^T = -B_ab``.
+    """
+    E = X[:, 1:, :] - X[:, :1, :]
+    s = scale[:, None, None]
+    S1, S2, S3 = (_skew(E[:, a]) * s for a in range(3))
+    blocks = {(1, 2): -S3, (1, 3): S2, (2, 3): -S1, (0, 1): S2 - S3, (0, 2): S3 - S1, (0, 3): S1 - S2}
+    for (a, b), B in blocks.items():
+        H[:, a, :, b, :] += B
+        H[:, b, :, a, :] -= B
+
+
 def measure_hessian(X):
     """Hessian blocks ``(n, k+1, dim, k+1, dim)`` of the unsigned measure."""
     n, kp1, d = X.shape
     k = kp1 - 1
     if k == 0:
         return np.zeros((n, 1, d, 1, d))
+    if k == 3 and d == 3:
+        H = np.zeros((n, 4, 3, 4, 3))
+        add_tet_volume_hessian(H, X, np.sign(signed_measure(X)) / 6.0)
+        return H
     E = edge_vectors(X)
     if k == d and k <= 3:
         sign = np.sign(signed_measure(X))

@@ -37,6 +37,7 @@ class Trial:
     violation: float
     alpha: float
     gradient: np.ndarray | None = None
+    blocked: bool = False  # shortened because longer steps were invalid (not by the energy)
 
 
 @dataclass
@@ -94,6 +95,16 @@ class Optimizer:
         Also converge when the norm of the projected force falls below it (off by default).
     activetol : float, 1e-8
         One-sided constraints with residual below this are active (at their bound).
+    contact : {"barrier", "active-set"}, "barrier"
+        How :meth:`newton` treats one-sided local constraints (obstacles).  ``"barrier"``
+        first solves the problem with each one-sided constraint replaced by a smooth barrier
+        energy (:class:`~shapeopt.functionals.barrier.Barrier`) that acts within
+        ``contact_gap`` of the bound, which finds the contacts robustly, then enforces the
+        contacts it found exactly with the active set.  ``"active-set"`` goes straight to
+        the active set.
+    contact_gap : float, 1e-2
+        Range of the last barrier, in units of the constraint's integrand (the barrier
+        phases use 0.1, then tenfold narrower ranges down to this one).
     """
 
     def __init__(self, problem, target):
@@ -108,6 +119,14 @@ class Optimizer:
         self.gtol = 0.0
         self.activetol = 1e-8
         self.max_shortenings = 30
+        # strict convergence (the barrier phases of newton): a step cut short because longer
+        # ones were invalid never counts as converged, and max_blocked such steps in a row
+        # count as stalled
+        self.strict_convergence = False
+        self.max_blocked = 20
+        self.contact = "barrier"
+        self.contact_gap = 1e-2
+        self.path_check = None  # callable(x_old, x_new) -> reason or None, checked on every trial
 
     # -- public helpers -----------------------------------------------------------------
     def total_energy(self):
@@ -159,7 +178,7 @@ class Optimizer:
             alpha = self.steplimit / size
         return alpha
 
-    def trial(self, point, d, alpha, with_gradient=False):
+    def trial(self, point, d, alpha, with_gradient=False, hold=None):
         """The reprojected point ``x + alpha d`` or None if it must be rejected.
 
         Functionals' warnings about a trial's state (an element compressed out of the energy's
@@ -167,16 +186,16 @@ class Optimizer:
         """
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ShapeOptWarning)
-            return self._trial(point, d, alpha, with_gradient)
+            return self._trial(point, d, alpha, with_gradient, hold)
 
-    def _trial(self, point, d, alpha, with_gradient):
+    def _trial(self, point, d, alpha, with_gradient, hold=None):
         x = point.x.copy()
         free = self.target.free
         x[free] += alpha * d[free]
         try:
             if point.rows.m:
                 x, rows, violation, _ = _c.reproject(
-                    x, self.constraint_rows, free, self.ctol, self.maxconstraintsteps, warn=False
+                    x, self.constraint_rows, free, self.ctol, self.maxconstraintsteps, warn=False, hold=hold
                 )
             else:
                 rows, violation = point.rows, 0.0
@@ -186,6 +205,8 @@ class Optimizer:
                 logger.debug("trial step %.3g rejected: constraint residual %.3g after reprojection", alpha, violation)
                 return None
             reason = self.target.invalid_reason(x, point.x)
+            if reason is None and self.path_check is not None:
+                reason = self.path_check(point.x, x)
             if reason is not None:
                 logger.debug("trial step %.3g rejected: %s", alpha, reason)
                 return None
@@ -202,12 +223,16 @@ class Optimizer:
             return None
         return Trial(x, float(energy), rows, violation, alpha, g)
 
-    def shortened_trial(self, point, d, alpha, with_gradient=False, accept=None):
-        """Try ``alpha``, halving it until the trial is valid (and ``accept(trial)`` holds)."""
+    def shortened_trial(self, point, d, alpha, with_gradient=False, accept=None, hold=None):
+        """Try ``alpha``, halving it until the trial is valid (and ``accept(trial)`` holds);
+        ``hold`` marks one-sided rows the reprojection keeps at their bound."""
+        blocked = False
         for _ in range(self.max_shortenings):
-            t = self.trial(point, d, alpha, with_gradient)
+            t = self.trial(point, d, alpha, with_gradient, hold)
             if t is not None and (accept is None or accept(t)):
+                t.blocked = blocked
                 return t
+            blocked |= t is None
             alpha *= 0.5
         return None
 
@@ -239,6 +264,7 @@ class Optimizer:
             history, forces, times = [point.energy], [point.force_norm], [0.0]
             iterations = 0
             force0 = max(point.force_norm, 1e-300)
+            blocked_run = 0
             for iterations in range(1, n + 1):
                 trial = stepper.step(point)
                 if trial is None:
@@ -272,8 +298,14 @@ class Optimizer:
                 change = abs(point.energy - previous.energy)
                 scale = max(abs(point.energy), 1e-300)
                 feasible = point.violation <= self.ctol
-                if feasible and change < self.etol * scale:
+                # a step cut short by invalid trials (elements about to invert) may change the
+                # energy little without being near a minimum
+                strict = self.strict_convergence
+                if feasible and change < self.etol * scale and not (strict and trial.blocked):
                     criterion = "etol"
+                blocked_run = blocked_run + 1 if trial.blocked else 0
+                if strict and blocked_run >= self.max_blocked:
+                    criterion = "stalled"  # every step cut short by invalid trials: stuck
                 if feasible and point.force_norm <= self.gtol:
                     criterion = "gtol"
                 if callback is not None:
@@ -347,6 +379,13 @@ class Optimizer:
         if not ok:
             logger.info("newton: %s; using lbfgs instead", reason)
             return self._run(LBFGSStepper, n, callback, method="newton->lbfgs")
+        onesided = [lc for lc in self.problem.local_constraints if lc.onesided]
+        if onesided and self.contact == "barrier" and self.target.kind == "shape":
+            from .contact import newton_with_barrier
+
+            return newton_with_barrier(self, n, callback)
+        if self.contact not in ("barrier", "active-set"):
+            raise ParameterError(f"contact must be 'barrier' or 'active-set', got {self.contact!r}")
         return self._run(NewtonStepper, n, callback)
 
     def __repr__(self):

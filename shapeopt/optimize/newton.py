@@ -165,10 +165,10 @@ class NewtonStepper(Stepper):
     to the Hessian scale)."""
 
     name = "newton"
-    cg_maxiter = 20
+    cg_maxiter = 10
     shift = 1e-8
     min_shift = 1e-8  # relative floor: keeps zero modes (rigid motions) from swamping the LU
-    penalty = 1e4
+    penalty = 1e6
 
     def __init__(self, driver):
         super().__init__(driver)
@@ -180,9 +180,21 @@ class NewtonStepper(Stepper):
         self.factorizations = 0
         self.stalls = 0
         self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
+        self._hessians = {}
+        self.held = None
 
     # -- pieces ---------------------------------------------------------------------------
     def _hessian(self, point, convex):
+        """The exact (Lagrangian) or convex-model Hessian on the free dofs, computed once per
+        point: the contact rounds of one step reuse it."""
+        key = (id(point), convex)
+        if self._hessians.get("point") is not point:
+            self._hessians = {"point": point}
+        if key not in self._hessians:
+            self._hessians[key] = self._assemble_hessian(point, convex)
+        return self._hessians[key]
+
+    def _assemble_hessian(self, point, convex):
         target = self.driver.target
         H = target.hessian(point.x, psd=convex)
         if not convex and point.multipliers.size and np.any(point.multipliers != 0):
@@ -206,17 +218,18 @@ class NewtonStepper(Stepper):
     def _system(H, J, n_global, mu, rho):
         return _System(H, J[n_global:], J[:n_global].toarray(), mu, rho)
 
-    def _direction(self, point):
-        """Newton direction on the free dofs, or None (then a gradient step is taken)."""
+    def _direction(self, point, active):
+        """Newton direction on the free dofs with the rows ``active`` held, or None (then a
+        gradient step is taken), or ``"fallback"`` when a Hessian is missing."""
         driver = self.driver
         target = driver.target
         free = target.free
-        J = point.rows.jacobian[point.active]
+        J = point.rows.jacobian[active]
         if not free.all():
             J = J[:, free]
         J = J.tocsr()
         n_global = min(target.n_global, J.shape[0])  # global rows come first, always active
-        r = point.rows.residual[point.active]
+        r = point.rows.residual[active]
         pf = point.projected[free]
         H_exact = self._hessian(point, convex=False)
         if H_exact is None:
@@ -237,6 +250,9 @@ class NewtonStepper(Stepper):
         mu = scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
         rtol = max(min(0.25, progress), 1e-12)  # forcing term ~ |residual|: quadratic convergence
         exact = self._system(H_exact, J, n_global, mu, rho)
+        # far from the minimum a stale preconditioner is refreshed rather than iterated on;
+        # near it, CG is allowed to converge (quadratic convergence needs the exact step)
+        cg_maxiter = self.cg_maxiter if progress > 1e-3 else 4 * self.cg_maxiter
         convex = None
         for attempt in range(2):
             fresh = self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != rhs.size
@@ -260,7 +276,7 @@ class NewtonStepper(Stepper):
                 if system_name == "convex":
                     convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
                 system = exact if system_name == "exact" else convex
-                dx, its, status = pcg(system.matvec, rhs, self.preconditioner, rtol, self.cg_maxiter)
+                dx, its, status = pcg(system.matvec, rhs, self.preconditioner, rtol, cg_maxiter)
                 self.cg_iterations += its
                 if system_name == "exact":
                     self.exact_was_convex = status != "negative curvature"
@@ -282,6 +298,37 @@ class NewtonStepper(Stepper):
             self.preconditioner = None  # stale: refactor from the current convex model
         return None
 
+    def _direction_with_contacts(self, point, rounds=12):
+        """The Newton direction, holding also the one-sided rows it would push past their
+        bound (predicted by linearization): a primal-dual active-set loop.
+
+        Without it, a step that swells a gel into obstacles moves the interior freely while
+        the reprojection holds the boundary back, and the elements between them invert.
+        """
+        rows = point.rows
+        active = point.active.copy()
+        free = self.driver.target.free
+        tol = self.driver.activetol
+        dxf = None
+        self.held = active
+        for _ in range(rounds):
+            dxf = self._direction(point, active)
+            if dxf is None or isinstance(dxf, str) or not rows.onesided.any():
+                return dxf
+            candidates = rows.onesided & ~active
+            if not candidates.any():
+                return dxf
+            d = np.zeros(rows.jacobian.shape[1])
+            d[free] = dxf
+            alpha = self.driver.clip_step(d, 1.0)  # the step the line search will start from
+            predicted = rows.residual[candidates] + alpha * (rows.jacobian[candidates][:, free] @ dxf)
+            hit = predicted < -tol
+            if not hit.any():
+                return dxf
+            index = np.flatnonzero(candidates)
+            active[index[hit]] = True
+        return dxf
+
     # -- the step -------------------------------------------------------------------------
     def step(self, point):
         driver = self.driver
@@ -292,7 +339,7 @@ class NewtonStepper(Stepper):
         free = driver.target.free
         for _ in range(4):
             try:
-                dxf = self._direction(point)
+                dxf = self._direction_with_contacts(point)
             except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError):
                 dxf = None
             if isinstance(dxf, str):
@@ -315,10 +362,18 @@ class NewtonStepper(Stepper):
                 # accept a step that stays within round-off of it and reduces the force
                 return abs(t.energy - E0) <= roundoff and driver.evaluate(t.x, t).force_norm < point.force_norm
 
-            t = driver.shortened_trial(point, d, 1.0, with_gradient=True, accept=accept)
+            # no vertex moves more than steplimit in one step (a trust radius): far from the
+            # solution, and against obstacles, a full Newton step can be far too long
+            alpha0 = driver.clip_step(d, 1.0)
+            # the contacts this step is computed with stay on their bounds (an active set)
+            hold = self.held & point.rows.onesided if point.rows.onesided.any() else None
+            t = driver.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold)
             if t is not None:
-                # a full step: the model is good, relax the shift; a short one: stiffen it
-                self.rel_shift = max(self.rel_shift / 10.0, 1e-12) if t.alpha >= 0.99 else self.rel_shift * 10.0
+                if t.alpha >= 0.99 * alpha0:
+                    self.rel_shift = max(self.rel_shift / 4.0, 1e-12)  # the model is good
+                elif t.alpha < 0.25 * alpha0:
+                    # a much shortened step: the model trusts its soft modes too far
+                    self.rel_shift = min(max(self.rel_shift * 4.0, 1e-6), 1e2)
                 return t
             self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
         return backtrack(driver, point, -point.projected, driver.stepsize)
@@ -326,6 +381,3 @@ class NewtonStepper(Stepper):
     def accepted(self, old, new):
         if self.fallback is not None:
             self.fallback.accepted(old, new)
-        elif old.active.shape != new.active.shape or np.any(old.active != new.active):
-            # a different active set changes the penalty rows: the factorization is stale
-            self.preconditioner = None

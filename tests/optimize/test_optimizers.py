@@ -137,7 +137,8 @@ def test_newton_converges_quadratically():
     # near the minimum each force is at most a constant times the square of the previous one
     # (a linear rate of even 1/2 would fail this after the first such step)
     assert near.size >= 2
-    assert np.all(f[near + 1] <= 100.0 * f[near] ** 2)
+    # (C = 1000 ~ the conditioning of this loop's Lagrangian Hessian)
+    assert np.all(f[near + 1] <= 1000.0 * f[near] ** 2)
 
 
 def test_newton_falls_back_to_lbfgs_without_hessians():

@@ -1,0 +1,151 @@
+"""The shear stiffness of the polymer network (the neo-Hookean completion of Flory–Rehner).
+
+The Flory–Rehner elastic term of :class:`~shapeopt_hydrogel.hydrogel.Hydrogel` assumes the
+network stretches isotropically: it depends on each element's volume only, through
+``alpha^2 = (V / V0)^(2/3)``.  The affine network model it comes from has energy density
+``~ tr(C) / 3`` in general, with ``C`` the right Cauchy–Green tensor, which equals
+``alpha^2`` exactly when the deformation is isotropic.  The difference is this functional:
+
+    W = modulus * V0 * (tr(C) / k - (V / V0)^(2/k)),      C = G_ref^-1 G
+
+per element of grade k (``G``, ``G_ref`` the Gram matrices of the current and reference edge
+vectors).  By the AM–GM inequality on the eigenvalues of ``C``, ``W >= 0``, with equality
+exactly for isotropic (pure swelling) deformations: free swelling is untouched, while the
+gel now resists shear like a rubber.  Without it the Hydrogel energy has no shear stiffness
+at all, so meshes of a confined gel distort without resistance and the optimization is
+ill-posed (many vertex positions have the same energy).
+
+For a gel built by ``Hydrogel(ref, ..., d, phiref, phi0)`` the network's modulus in these
+units is ``-d * (phiref / phi0)^(2/3)``: :meth:`NetworkShear.for_gel` reads it off.
+"""
+
+import numpy as np
+
+from shapeopt.errors import FunctionalError, MeshError, ParameterError
+from shapeopt.field import Field
+from shapeopt.functionals.base import Functional
+from shapeopt.mesh import measure as _measure
+
+__all__ = ["NetworkShear"]
+
+
+class NetworkShear(Functional):
+    """Shear energy of a swollen network (see the module docstring).
+
+    Parameters
+    ----------
+    reference_mesh : Mesh
+        The reference (as-prepared) state; its top-grade elements are the elements.
+    modulus : float or Field
+        Shear modulus in energy per reference measure (a Field on the top grade for
+        spatially varying networks).
+    grade : int, optional
+        Defaults to the reference's top grade.
+    """
+
+    def __init__(self, reference_mesh, modulus=1.0, grade=None):
+        super().__init__()
+        k = reference_mesh.max_grade if grade is None else int(grade)
+        if k < 1 or k > reference_mesh.max_grade:
+            raise ParameterError(f"NetworkShear grade must be between 1 and {reference_mesh.max_grade}, got {grade!r}")
+        self.grade = k
+        if isinstance(modulus, Field):
+            if modulus.grade != k or modulus.shape != ():
+                raise ParameterError(f"a NetworkShear modulus Field must hold one number per grade-{k} element")
+            values = modulus.values
+        else:
+            try:
+                values = float(modulus)
+            except (TypeError, ValueError):
+                raise ParameterError(f"NetworkShear modulus must be a number or a Field, got {modulus!r}") from None
+        if not np.all(np.isfinite(values)) or np.any(np.asarray(values) < 0):
+            raise ParameterError(f"NetworkShear modulus must be finite and >= 0, got {modulus!r}")
+        self.modulus = modulus
+        X = reference_mesh.element_coordinates(k)
+        E = _measure.edge_vectors(X)
+        S = np.einsum("nai,nbi->nab", E, E)
+        V0 = _measure.measure(X)
+        bad = np.flatnonzero(~(V0 > 0))
+        if bad.size:
+            raise MeshError(f"reference element {int(bad[0])} of NetworkShear is degenerate (zero measure)")
+        self._S_inv = np.linalg.inv(S)
+        self._V0 = V0
+        self._count = X.shape[0]
+
+    @classmethod
+    def for_gel(cls, gel):
+        """The network shear matching a :class:`~shapeopt_hydrogel.hydrogel.Hydrogel`'s
+        elastic term: modulus ``-d (phiref / phi0)^(2/3)`` on its reference."""
+        d = gel.d.values if isinstance(gel.d, Field) else gel.d
+        phi0 = gel.phi0.values if isinstance(gel.phi0, Field) else gel.phi0
+        modulus = -np.asarray(d, dtype=float) * np.cbrt((gel.phiref / np.asarray(phi0, dtype=float)) ** 2)
+        if np.ndim(modulus):
+            modulus = Field(gel.reference, modulus, grade=gel.grade if gel.grade is not None else gel.reference.max_grade)
+        else:
+            modulus = float(modulus)
+        return cls(gel.reference, modulus, grade=gel.grade)
+
+    def element_data(self, mesh, grade):
+        if mesh.count(grade) != self._count:
+            raise FunctionalError(
+                f"NetworkShear was built on a reference with {self._count} grade-{grade} elements; "
+                f"this mesh has {mesh.count(grade)}")
+        data = {"S_inv": self._S_inv, "V0": self._V0}
+        if isinstance(self.modulus, Field):
+            data["modulus"] = self.modulus.values
+        return data
+
+    def _modulus(self, el):
+        return el.data["modulus"] if "modulus" in el.data else self.modulus
+
+    def _parts(self, el):
+        E = _measure.edge_vectors(el.X)
+        Sinv = el.data["S_inv"]
+        V0 = el.data["V0"]
+        k = E.shape[1]
+        V, dV = _measure.measure_gradient(el.X)
+        ratio = V / V0
+        return E, Sinv, V0, k, V, dV, ratio
+
+    def element_values(self, el):
+        E, Sinv, V0, k, V, _, ratio = self._parts(el)
+        trace = np.einsum("nab,nai,nbi->n", Sinv, E, E)
+        return self._modulus(el) * V0 * (trace / k - ratio ** (2.0 / k))
+
+    def element_gradients(self, el):
+        E, Sinv, V0, k, V, dV, ratio = self._parts(el)
+        mu = self._modulus(el) * np.ones_like(V0)
+        trace = np.einsum("nab,nai,nbi->n", Sinv, E, E)
+        value = mu * V0 * (trace / k - ratio ** (2.0 / k))
+        dE = 2.0 * np.einsum("nab,nbi->nai", Sinv, E) / k  # d(tr/k)/d edges
+        grad = np.zeros_like(el.X)
+        grad[:, 1:] = dE
+        grad[:, 0] = -dE.sum(axis=1)
+        grad *= (mu * V0)[:, None, None]
+        # d/dx of V0 (V/V0)^(2/k) = (2/k) (V/V0)^(2/k - 1) dV
+        grad -= ((2.0 / k) * mu * ratio ** (2.0 / k - 1.0))[:, None, None] * dV
+        return value, grad
+
+    def element_hessians(self, el):
+        E, Sinv, V0, k, V, dV, ratio = self._parts(el)
+        mu = self._modulus(el) * np.ones_like(V0)
+        n, kp1, dim = el.X.shape
+        # tr(Sinv G)/k is quadratic: Hessian 2 Sinv_ab delta_ij / k on edges, spread to vertices
+        D = np.zeros((kp1, k))
+        D[1:, :] = np.eye(k)
+        D[0, :] = -1.0
+        M = (D @ Sinv @ D.T) * ((2.0 / k) * mu * V0)[:, None, None]  # vertex-vertex weights
+        H = np.zeros((n, kp1, dim, kp1, dim))
+        for i in range(dim):  # the quadratic term couples equal coordinates only
+            H[:, :, i, :, i] = M
+        p = 2.0 / k
+        c1 = mu * p * ratio ** (p - 1.0)  # coefficient of d2V
+        c2 = mu * p * (p - 1.0) * ratio ** (p - 2.0) / V0  # coefficient of dV dV^T
+        flat = dV.reshape(n, -1)
+        H -= (c2[:, None, None] * flat[:, :, None] * flat[:, None, :]).reshape(H.shape)
+        H -= c1[:, None, None, None, None] * _measure.measure_hessian(el.X)
+        return H
+
+    def __repr__(self):
+        m = "Field" if isinstance(self.modulus, Field) else f"{self.modulus:g}"
+        return f"NetworkShear(modulus={m}, grade={self.grade})"
