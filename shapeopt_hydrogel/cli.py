@@ -29,6 +29,9 @@ def _gel_options(p, out_default):
     g.add_argument("--phi-ref", type=float, default=0.0359465, help="reference polymer fraction (default 0.0359465)")
     g.add_argument("--elastic", type=float, default=1.0, help="relative elastic strength (default 1)")
     g.add_argument("--gel-radius", type=float, default=1.0, help="radius of the initial ball (default 1)")
+    g.add_argument("--network", choices=("neo-hookean", "isotropic"), default="neo-hookean",
+                   help="network elasticity: neo-hookean (resists shear; default) or isotropic "
+                        "(the paper's volume-only energy)")
     g.add_argument("--mesh-size", type=float, default=DEFAULT_MESH_SIZE, metavar="H",
                    help=f"edge length of the generated ball (default {DEFAULT_MESH_SIZE})")
     g.add_argument("--surface-mesh-size", type=float, default=None, metavar="H",
@@ -84,7 +87,8 @@ def _parameters(args, **extra):
         swelling_ratio=args.swelling_ratio, chi=args.chi, phi_ref=args.phi_ref, elastic=args.elastic,
         gel_radius=args.gel_radius, mesh_size=args.mesh_size,
         surface_mesh_size=args.surface_mesh_size, method=args.method,
-        max_iterations=args.max_iterations, etol=args.etol, ctol=args.ctol, seed=args.seed, **extra)
+        max_iterations=args.max_iterations, etol=args.etol, ctol=args.ctol, seed=args.seed,
+        network=args.network, **extra)
 
 
 def _bead_counts(text):

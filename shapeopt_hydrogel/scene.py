@@ -171,7 +171,7 @@ class Expression:
 SCENE_KEYS = {
     "": {"name", "description", "gel", "beads", "wall", "sphere", "ellipsoid", "superellipsoid", "energy",
          "solver", "output"},
-    "gel": {"mesh", "radius", "mesh_size", "seed", "chi", "phi_ref", "elastic", "swelling_ratio",
+    "gel": {"mesh", "radius", "mesh_size", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
             "phi_initial", "region"},
     "gel.region": {"where", "phi_initial", "elastic"},
     "beads": {"count", "centers", "radius", "seed"},
@@ -656,6 +656,10 @@ def _build(scene, progress):
     except ShapeOptError as err:
         raise scene.error(("gel",), str(err)) from None
     built["phi0"] = phi0 if isinstance(phi0, float) else "field"
+    network = gel.get("network", "neo-hookean")
+    if network not in ("neo-hookean", "isotropic"):
+        raise scene.error(("gel", "network"), f"must be 'neo-hookean' or 'isotropic', got {network!r}")
+    built["network"] = network
 
     obstacles, centers, bead_radius = [], None, None
     if "beads" in scene.data:
@@ -689,6 +693,11 @@ def _build(scene, progress):
                              f"(a boundary vertex starts inside it); move it outwards")
 
     extra = []
+    if network == "neo-hookean":
+        from .shear import NetworkShear
+
+        extra.append((NetworkShear.for_gel(hydrogel), 1.0))
+        built["energies"].append("NetworkShear")
     for i, e in enumerate(scene.data.get("energy", [])):
         cls = so.functionals.get(e["functional"])
         params = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in e.get("parameters", {}).items()}
@@ -739,6 +748,8 @@ def run_scene(scene, out_dir=None, progress=True):
         free = reference.copy()
         problem = so.OptimizationProblem(free)
         problem.add_energy(gel)
+        for functional, prefactor in extra:
+            problem.add_energy(functional, prefactor=prefactor)
         stages["free"] = solve_equilibrium(problem, free, "free", progress=progress, **solver)
         timings["free"] = stages["free"].seconds
     confined, stages["confined"] = confine(reference, gel, obstacles, progress=progress, extra_energies=extra, **solver)

@@ -53,6 +53,7 @@ __all__ = [
 #: The default edge length of the generated ball (chosen so ``hydrogel confine`` with its
 #: defaults finishes in well under a minute; see docs/study.md for the measurements).
 DEFAULT_MESH_SIZE = 0.3
+NETWORKS = ("neo-hookean", "isotropic")
 
 #: output name -> file written by :func:`write_outputs`
 FIGURES = {
@@ -102,6 +103,12 @@ class ConfinementParameters:
         Seed of the bead placement and of the mesh generator.
     image_resolution : int
         Voxels across the simulated image.
+    network : str
+        ``"neo-hookean"`` (default): the Flory–Rehner network also resists shear
+        (:class:`~shapeopt_hydrogel.shear.NetworkShear`, zero for pure swelling, so free
+        swelling is unchanged).  ``"isotropic"``: the paper's energy exactly, which depends
+        on element volumes only; a confined gel then has no shear stiffness, its mesh distorts
+        without resistance and its optimization is ill-posed (see ``docs/study.md``).
     """
 
     beads: int = 20
@@ -119,6 +126,7 @@ class ConfinementParameters:
     ctol: float = 1e-10
     seed: int = 0
     image_resolution: int = 128
+    network: str = "neo-hookean"
 
     def __post_init__(self):
         self.validate()
@@ -148,6 +156,8 @@ class ConfinementParameters:
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
         number("image_resolution", 8, low_open=False, integer=True)
+        if self.network not in NETWORKS:
+            raise ParameterError(f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
         if not isinstance(self.method, str) or not all(m in _METHODS for m in self.method.split("+")):
             raise ParameterError(f"parameter method must be one of {', '.join(_METHODS)} (or several joined by '+'), "
                                  f"got {self.method!r}")
@@ -270,6 +280,16 @@ def gel_functional(reference, params):
                                    elastic=params.elastic)
     return Hydrogel.flory_rehner(reference, chi=params.chi, phi_initial=phi0, phi_ref=params.phi_ref,
                                  elastic=params.elastic)
+
+
+def network_energies(gel, params):
+    """The energies besides ``gel`` that ``params.network`` asks for, as ``(functional,
+    prefactor)`` pairs: the network's shear stiffness for ``"neo-hookean"``."""
+    if params.network == "neo-hookean":
+        from .shear import NetworkShear
+
+        return [(NetworkShear.for_gel(gel), 1.0)]
+    return []
 
 
 def solve_equilibrium(problem, mesh, name, method="newton", max_iterations=500, etol=1e-10, ctol=1e-10,
@@ -712,6 +732,8 @@ def _free_stage(reference, gel, params, progress):
     free = reference.copy()
     problem = so.OptimizationProblem(free)
     problem.add_energy(gel)
+    for functional, prefactor in network_energies(gel, params):
+        problem.add_energy(functional, prefactor=prefactor)
     return free, solve_equilibrium(problem, free, "free", progress=progress, **_solver_options(params))
 
 
@@ -791,7 +813,8 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
         free_mesh, free_stage = free[1], free[2]
     timings["free"] = free_stage.seconds
     obstacles = [Beads(centers, params.bead_radius)] if params.beads else []
-    confined, conf_stage = confine(reference, gel, obstacles, progress=progress, **_solver_options(params))
+    confined, conf_stage = confine(reference, gel, obstacles, progress=progress,
+                                   extra_energies=network_energies(gel, params), **_solver_options(params))
     timings["confined"] = conf_stage.seconds
     with StageProgress("analysis", None, progress) as bar:
         result_analysis = analyze(free_mesh, confined, gel, centers if params.beads else None, params.bead_radius,

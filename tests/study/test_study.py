@@ -13,7 +13,9 @@ TINY = dict(mesh_size=0.5, surface_mesh_size=0.5, image_resolution=24)
 @pytest.fixture(scope="module")
 def suppression():
     """c for N_b = 5, 20, 40 at R_b = 0.7, r_sw = 3 (same mesh; iteration cap keeps it fast)."""
-    return {n: run_confinement(ConfinementParameters(beads=n, max_iterations=60, **TINY), progress=False,
+    # the surface must be fine enough that boundary facets cannot slip between beads
+    params = dict(TINY, surface_mesh_size=0.3)
+    return {n: run_confinement(ConfinementParameters(beads=n, max_iterations=150, **params), progress=False,
                                outputs=("summary",))
             for n in (5, 20, 40)}
 
@@ -47,8 +49,9 @@ def test_suppression_increases_with_bead_count(suppression):
 
 
 def test_strain_is_localized_at_the_surface():
-    res = run_confinement(ConfinementParameters(beads=10, max_iterations=200, mesh_size=0.4, surface_mesh_size=0.4),
+    res = run_confinement(ConfinementParameters(beads=10, max_iterations=200, mesh_size=0.4, surface_mesh_size=0.3),
                           progress=False, outputs=("summary",))
+    assert res.stages["confined"].converged
     I1, I3 = res.analysis.I1, res.analysis.I3
     centres = an.element_centroids(res.confined)
     r = np.linalg.norm(centres - an.gel_centroid(res.confined), axis=1)
@@ -56,6 +59,29 @@ def test_strain_is_localized_at_the_surface():
     inner, outer = r < 1 / 3, r > 2 / 3
     assert inner.sum() >= 10 and outer.sum() >= 10
     assert I1[outer].mean() > I1[inner].mean()
-    # the core is compressed, but not far from isotropic volume change (the paper's "core
-    # I3 near 1" is not reached here: the confined Newton solve stops at its cap, core I3 0.7-0.9)
-    assert 0.5 < I3[inner].mean() <= 1.05
+    # The shear is localized: I1 / (3 I3^(1/3)) is 1 exactly for a pure volume change (AM-GM on
+    # the stretches) and grows with shear.  With the network's shear stiffness (the default)
+    # the confined core is compressed almost isotropically relative to the free gel (measured
+    # 1.0004, I3 ~ 0.42) while the outer third shears (measured 1.05).  The paper's "core I3
+    # near 1" belongs to its volume-only energy, under which this mesh lets the gel slip past
+    # the beads altogether (docs/study.md).
+    shear = I1 / (3.0 * np.cbrt(I3))
+    assert shear[inner].mean() == pytest.approx(1.0, abs=0.01)
+    assert shear[outer].mean() > shear[inner].mean() + 0.02
+    assert 0.2 < I3[inner].mean() < 1.0
+
+
+def test_few_separated_beads_press_a_hertzian_contact():
+    """Four beads of R_b = 0.5 (well apart) on a gel swelling to r_sw = 2: near the contact
+    centre (d/R_b <= 0.4) the bead-averaged pressure follows p = a sqrt(1 - (d/d0)^2)."""
+    from shapeopt_hydrogel.analysis import fit_hertz
+
+    res = run_confinement(ConfinementParameters(beads=4, bead_radius=0.5, swelling_ratio=2.0, mesh_size=0.4,
+                                                surface_mesh_size=0.2, image_resolution=24),
+                          progress=False, outputs=("summary", "contact"))
+    assert res.stages["confined"].converged
+    profile = res.analysis.contact_profile
+    fit = fit_hertz(profile.d, profile.mean, d_max=0.4)
+    assert fit.n_points >= 5
+    assert fit.r_squared > 0.9  # measured 0.92 on this mesh
+    assert fit.a > 0 and fit.d0 > 0.4
