@@ -1,7 +1,8 @@
 """shapeopt_hydrogel: Flory-Rehner hydrogels under confinement, as a shapeopt plugin.
 
 Functionals (registered under the ``shapeopt.functionals`` entry points): :class:`Hydrogel`,
-:class:`ScalarPotential`, :class:`PairwisePotential`; obstacles (level-set potentials for
+:class:`ScalarPotential`, :class:`PairwisePotential`, :class:`NetworkShear` (the network's
+shear stiffness); obstacles (level-set potentials for
 one-sided constraints): :class:`Sphere`, :class:`Ellipsoid`, :class:`Superellipsoid`,
 :class:`Plane`, :class:`Beads`; bead placement: :func:`place_beads`; and the scalar swelling
 physics: :func:`equilibrium_phi`, :func:`phi0_for_swelling_ratio`, :func:`swelling_ratio`,
@@ -32,6 +33,7 @@ _LAZY = {
     "Superellipsoid": "shapeopt_hydrogel.obstacles",
     "Plane": "shapeopt_hydrogel.obstacles",
     "Beads": "shapeopt_hydrogel.obstacles",
+    "NetworkShear": "shapeopt_hydrogel.shear",
     "place_beads": "shapeopt_hydrogel.beads",
     "bead_overlap": "shapeopt_hydrogel.beads",
 }

@@ -83,6 +83,7 @@ def _cases():
         "Hydrogel": (_hydrogel, cube_mesh, True),
         "ScalarPotential": (lambda m: ScalarPotential(lambda x, y, z: x * x + y * z), cube_mesh, False),
         "PairwisePotential": (lambda m: PairwisePotential(lambda r: 1.0 / r), cube_mesh, True),
+        "NetworkShear": (lambda m: __import__("shapeopt_hydrogel").NetworkShear(_deformed(m), 1.3), cube_mesh, True),
     }
 
 
