@@ -294,40 +294,6 @@ def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PAR
 # --------------------------------------------------------------------------------------
 # the functional
 # --------------------------------------------------------------------------------------
-_CYCLIC = ((1, 2), (2, 0), (0, 1))
-
-
-def _signed_tet_volume_T(XT):
-    """Signed volumes ``(n,)`` from coordinate-major coordinates ``XT`` ``(3, 4, n)``."""
-    E = XT[:, 1:, :] - XT[:, :1, :]
-    det = E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
-    det += E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
-    det += E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2])
-    return det / 6.0
-
-
-def _signed_tet_volume_gradient_T(XT):
-    """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
-    tetrahedron coordinates ``XT`` ``(3, 4, n)`` (``XT[j, a]``: coordinate j of vertex a)."""
-    n = XT.shape[2]
-    E = XT[:, 1:, :] - XT[:, :1, :]  # (coordinate, edge, n)
-    G = np.empty((3, 4, n))
-    tmp = np.empty(n)
-    # d det / d E_a = E_b x E_c (cyclic a, b, c)
-    for a, (b, c) in enumerate(_CYCLIC):
-        for j, (p, q) in enumerate(_CYCLIC):
-            out = G[j, a + 1]
-            np.multiply(E[p, b], E[q, c], out=out)
-            np.multiply(E[q, b], E[p, c], out=tmp)
-            out -= tmp
-    det = E[0, 0] * G[0, 1]
-    det += E[1, 0] * G[1, 1]
-    det += E[2, 0] * G[2, 1]
-    G[:, 1:] *= 1.0 / 6.0
-    np.sum(G[:, 1:], axis=1, out=G[:, 0])
-    G[:, 0] *= -1.0
-    return det / 6.0, G
-
 class Hydrogel(Functional):
     """Flory-Rehner free energy of a hydrogel, per top-grade element (Morpho's coefficient form).
 
@@ -544,7 +510,7 @@ class Hydrogel(Functional):
 
     def element_values(self, el):
         if self._signed and el.grade == 3:
-            V = _signed_tet_volume_T(el.XT) * el.data["sign"]
+            V = _measure.signed_tet_volume_T(el.XT) * el.data["sign"]
         else:
             V, _ = self._state(el, need_gradient=False)
         phi, ok = self._phi(el, V)
@@ -562,7 +528,7 @@ class Hydrogel(Functional):
 
     def _tet_gradients(self, el):
         """The 3D fast path on coordinate-major coordinates (unit-stride arithmetic)."""
-        Vs, G = _signed_tet_volume_gradient_T(el.XT)
+        Vs, G = _measure.signed_tet_volume_gradient_T(el.XT)
         sign = el.data["sign"]
         V = Vs * sign
         phi, ok = self._phi(el, V)

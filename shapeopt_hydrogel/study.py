@@ -52,7 +52,7 @@ __all__ = [
 
 #: The default edge length of the generated ball (chosen so ``hydrogel confine`` with its
 #: defaults finishes in well under a minute; see docs/study.md for the measurements).
-DEFAULT_MESH_SIZE = 0.3
+DEFAULT_MESH_SIZE = 0.2
 NETWORKS = ("neo-hookean", "isotropic")
 
 #: output name -> file written by :func:`write_outputs`

@@ -30,6 +30,8 @@ __all__ = [
     "measure_hessian",
     "signed_measure",
     "signed_measure_gradient",
+    "signed_tet_volume_T",
+    "signed_tet_volume_gradient_T",
 ]
 
 
@@ -256,12 +258,23 @@ def measure_hessian(X):
 _CYCLIC = ((1, 2), (2, 0), (0, 1))
 
 
-def _tet_volume_gradient_T(XT):
+def signed_tet_volume_T(XT):
+    """Signed volumes ``(n,)`` of tetrahedra from coordinate-major ``XT`` ``(3, 4, n)``."""
+    E = XT[:, 1:, :] - XT[:, :1, :]
+    det = (E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
+           + E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
+           + E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2]))
+    return det / 6.0
+
+
+def signed_tet_volume_gradient_T(XT):
+    """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
+    tetrahedron coordinates ``XT`` ``(3, 4, n)``."""
     n = XT.shape[2]
     E = XT[:, 1:, :] - XT[:, :1, :]  # (3 coords, 3 edges, n)
     G = np.empty((3, 4, n))
     tmp = np.empty(n)
-    # cofactor of edge a is the cross product of the other two edges (cyclic order)
+    # the cofactor of edge a is the cross product of the other two edges (cyclic order)
     for a, (b, c) in enumerate(_CYCLIC):
         for j, (p, q) in enumerate(_CYCLIC):
             out = G[j, a + 1]
@@ -269,11 +282,16 @@ def _tet_volume_gradient_T(XT):
             np.multiply(E[q, b], E[p, c], out=tmp)
             out -= tmp
     det = E[0, 0] * G[0, 1] + E[1, 0] * G[1, 1] + E[2, 0] * G[2, 1]
-    scale = np.sign(det) / 6.0
-    G[:, 1:] *= scale
+    G[:, 1:] *= 1.0 / 6.0
     np.sum(G[:, 1:], axis=1, out=G[:, 0])
     G[:, 0] *= -1.0
-    return np.abs(det) / 6.0, G
+    return det / 6.0, G
+
+
+def _tet_volume_gradient_T(XT):
+    signed, G = signed_tet_volume_gradient_T(XT)
+    G *= np.sign(signed)
+    return np.abs(signed), G
 
 
 def _triangle_area_gradient_T(XT):
@@ -314,9 +332,5 @@ def measure_T(XT):
     """Unsigned measure on coordinate-major input ``XT`` ``(dim, k+1, n)``."""
     d, kp1, _ = XT.shape
     if kp1 == 4 and d == 3:
-        E = XT[:, 1:, :] - XT[:, :1, :]
-        det = (E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
-               + E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
-               + E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2]))
-        return np.abs(det) / 6.0
+        return np.abs(signed_tet_volume_T(XT))
     return measure(XT.transpose(2, 1, 0))
