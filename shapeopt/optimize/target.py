@@ -31,6 +31,12 @@ class _Target:
     def n_global(self):
         return len(self.problem.constraints)
 
+    def energy(self, x):
+        """The problem's total energy at ``x``."""
+        m = self.at(x)
+        self.n_energy += 1
+        return float(sum(e.prefactor * e.functional.total(m, e.selection) for e in self.problem.energies))
+
 
 class ShapeTarget(_Target):
     """Optimize the vertex positions of ``mesh``; ``x`` is ``mesh.vertices.ravel()``.
@@ -73,11 +79,6 @@ class ShapeTarget(_Target):
         return float(np.max(np.sqrt(np.einsum("ij,ij->i", d, d)))) if d.size else 0.0
 
     # -- energy -------------------------------------------------------------------------
-    def energy(self, x):
-        m = self.at(x)
-        self.n_energy += 1
-        return float(sum(e.prefactor * e.functional.total(m, e.selection) for e in self.problem.energies))
-
     def energy_and_gradient(self, x):
         m = self.at(x)
         self.n_energy += 1
@@ -231,11 +232,6 @@ class FieldTarget(_Target):
 
     def _depends(self, functional):
         return any(f is self.field for f in getattr(functional, "fields", ()))
-
-    def energy(self, x):
-        m = self.at(x)
-        self.n_energy += 1
-        return float(sum(e.prefactor * e.functional.total(m, e.selection) for e in self.problem.energies))
 
     def energy_and_gradient(self, x):
         m = self.at(x)
