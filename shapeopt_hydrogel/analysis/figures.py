@@ -67,12 +67,13 @@ def _plotter(window_size):
     import pyvista
 
     pyvista.OFF_SCREEN = True
-    try:  # VTK complains on stderr when there is no X server, then renders off-screen anyway
+    # VTK complains on stderr when there is no X server, then renders off-screen anyway
+    import importlib.util
+
+    if importlib.util.find_spec("vtkmodules.vtkCommonCore") is not None:
         from vtkmodules.vtkCommonCore import vtkLogger
 
         vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
-    except ImportError:
-        pass
     plotter = pyvista.Plotter(off_screen=True, window_size=list(window_size))
     plotter.set_background("white")
     return pyvista, plotter
