@@ -1,4 +1,7 @@
-"""Structured meshes of a given size for benchmarks (no dependence on the generators)."""
+"""Shared benchmark helpers: structured meshes of a given size (independent of the
+generators) and a best-of-n timer."""
+
+import time
 
 import numpy as np
 
@@ -27,3 +30,13 @@ def cube_grid(n_tets, jitter=0.1, seed=0):
 def surface_of(mesh):
     """The boundary triangles of a tetrahedral mesh as a surface mesh (same vertices)."""
     return so.Mesh(mesh.vertices, mesh.cells(2)[mesh.boundary(2)])
+
+
+def best_time(fn, repeat):
+    """Shortest wall time of ``repeat`` calls of ``fn`` (seconds)."""
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best

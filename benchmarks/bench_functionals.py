@@ -10,23 +10,13 @@ per second for Volume value+gradient at 10^6 on one core.
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 
 import shapeopt as so  # noqa: E402
-from _meshes import cube_grid  # noqa: E402
-
-
-def best_time(fn, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+from _meshes import best_time, cube_grid  # noqa: E402
 
 
 def loop_volume_gradient(mesh):

@@ -15,26 +15,16 @@ import argparse
 import math
 import os
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from _meshes import cube_grid  # noqa: E402
+from _meshes import best_time, cube_grid  # noqa: E402
 
 from shapeopt_hydrogel import Hydrogel  # noqa: E402
 
 PARAMS = dict(a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465, phi0=0.3)
-
-
-def best_time(fn, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def loop_value_and_gradient(reference, mesh, a, b, c, d, phiref, phi0):
