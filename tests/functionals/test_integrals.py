@@ -1,6 +1,5 @@
 """LineIntegral, AreaIntegral, VolumeIntegral: values, derivatives, fields, warnings."""
 
-import itertools
 import warnings
 
 import numpy as np
@@ -15,20 +14,8 @@ x, y, z = sp.symbols("x y z")
 
 
 def grid_mesh(n, dim):
-    """Kuhn triangulation of the unit square (dim 2) or cube (dim 3), n cells per side."""
-    axes = np.meshgrid(*[np.arange(n + 1)] * dim, indexing="ij")
-    vertices = np.stack([a.ravel() for a in axes], axis=1) / n
-    index = np.arange((n + 1) ** dim).reshape((n + 1,) * dim)
-    corners = np.stack([a.ravel() for a in np.meshgrid(*[np.arange(n)] * dim, indexing="ij")], axis=1)
-    cells = []
-    for perm in itertools.permutations(range(dim)):
-        path = [corners.copy()]
-        for axis in perm:
-            step = path[-1].copy()
-            step[:, axis] += 1
-            path.append(step)
-        cells.append(np.stack([index[tuple(p.T)] for p in path], axis=1))
-    return so.Mesh(vertices, np.concatenate(cells))
+    """The unit square (dim 2) or cube (dim 3) with n cells per side (so.meshgen.box)."""
+    return so.meshgen.box([0.0] * dim, [1.0] * dim, 1.0 / n)
 
 
 def disk_mesh(rings):
