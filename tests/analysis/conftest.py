@@ -5,19 +5,9 @@ import pytest
 
 import shapeopt as so
 
-# the unit cube as 6 tetrahedra around the main diagonal (corner index = x + 2y + 4z)
-_CUBE_TETS = np.array([[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7], [0, 4, 6, 7]])
-
-
 def cube_mesh(n=2):
     """n^3 cubes of 6 tetrahedra each filling the unit cube."""
-    g = np.arange(n + 1)
-    X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
-    V = np.c_[X.ravel(), Y.ravel(), Z.ravel()].astype(float) / n
-    vid = lambda i, j, k: (i * (n + 1) + j) * (n + 1) + k  # noqa: E731
-    i, j, k = (a.ravel() for a in np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij"))
-    corners = np.stack([vid(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1)) for c in range(8)], axis=1)
-    return so.Mesh(V, corners[:, _CUBE_TETS].reshape(-1, 4))
+    return so.meshgen.box([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 1.0 / n)
 
 
 @pytest.fixture(scope="session")
