@@ -11,10 +11,13 @@ from ..errors import ParameterError
 from ..field import Field
 from ..mesh import Mesh
 from .driver import Optimizer
+from .linalg import LINEAR_SOLVERS, LinearSolver, register_linear_solver
+from .methods import METHODS, Method, register_method
 from .result import MESSAGES, OptimizeResult, OptimizeState
 from .target import FieldTarget, ShapeTarget
 
-__all__ = ["ShapeOptimizer", "FieldOptimizer", "OptimizeResult", "OptimizeState", "Optimizer", "MESSAGES"]
+__all__ = ["ShapeOptimizer", "FieldOptimizer", "OptimizeResult", "OptimizeState", "Optimizer", "MESSAGES",
+           "METHODS", "Method", "register_method", "LINEAR_SOLVERS", "LinearSolver", "register_linear_solver"]
 
 
 class ShapeOptimizer(Optimizer):

@@ -25,8 +25,8 @@ class ConjugateGradientStepper(Stepper):
 
     name = "conjugate_gradient"
 
-    def __init__(self, driver):
-        super().__init__(driver)
+    def __init__(self, driver, options=None):
+        super().__init__(driver, options)
         self.direction = None
         self.alpha = driver.stepsize
 
@@ -36,10 +36,12 @@ class ConjugateGradientStepper(Stepper):
         d = -point.projected if self.direction is None else self.direction
         if float(d @ point.projected) >= 0:
             d = -point.projected
-        t = line_minimize(self.driver, point, d, self.alpha)
+        o = self.options
+        search = {"tol": o.tol, "maxiter": o.maxiter, "maxbracket": o.maxbracket}
+        t = line_minimize(self.driver, point, d, self.alpha, **search)
         if t is None and self.direction is not None:
             d = -point.projected
-            t = line_minimize(self.driver, point, d, self.driver.stepsize)
+            t = line_minimize(self.driver, point, d, self.driver.stepsize, **search)
         if t is not None:
             self.alpha = max(t.alpha, 1e-12)
         self._last = d
@@ -49,6 +51,6 @@ class ConjugateGradientStepper(Stepper):
         if not np.array_equal(old.active, new.active):
             self.direction = None
             return
-        beta = hager_zhang_beta(new.projected, old.projected, self._last)
+        beta = hager_zhang_beta(new.projected, old.projected, self._last, eta=self.options.eta)
         d = -new.projected + beta * self._last
         self.direction = self.driver.project_direction(d, new)

@@ -106,7 +106,7 @@ def _path_check(driver, records):
     return check
 
 
-def newton_with_barrier(driver, n, callback=None):
+def newton_with_barrier(driver, n, callback=None, options=None):
     """The two-phase Newton for problems with one-sided local constraints (module doc)."""
     from ..problem import OptimizationProblem
     from . import ShapeOptimizer
@@ -120,7 +120,7 @@ def newton_with_barrier(driver, n, callback=None):
     target.start(x0)
     # just clear of the bounds (the barrier is finite for any positive residual): pushing
     # vertices further in could invert thin boundary elements
-    x1 = _push_clear(driver, x0, 1e-3 * max(_gaps(driver)))
+    x1 = _push_clear(driver, x0, 1e-3 * max(_gaps(options.contact_gap)))
     reason = target.invalid_reason(x1, x0)
     if reason is not None:
         raise OptimizationError(
@@ -137,7 +137,7 @@ def newton_with_barrier(driver, n, callback=None):
 
     results = []
     budget = int(n)
-    for gap in _gaps(driver):
+    for gap in _gaps(options.contact_gap):
         barrier_problem = OptimizationProblem(mesh)
         barrier_problem.energies = list(problem.energies)
         barrier_problem.constraints = list(problem.constraints)
@@ -152,7 +152,7 @@ def newton_with_barrier(driver, n, callback=None):
             setattr(sub, option, getattr(driver, option))
         sub.path_check = _path_check(sub, onesided)
         sub.strict_convergence = True
-        result = sub._run(NewtonStepper, max(budget, 1), callback, method="newton")
+        result = sub._run(lambda d: NewtonStepper(d, options), max(budget, 1), callback, method="newton")
         results.append(result)
         budget -= result.iterations
         logger.info("newton: barrier with gap %.3g %s after %d iterations (%.2f s, stiffness %.3g)",
@@ -164,14 +164,14 @@ def newton_with_barrier(driver, n, callback=None):
             # start again from the beginning with the active set alone
             logger.info("newton: the barrier phase stalled; restarting with the active set")
             target.commit(x0)
-            fallback = driver._run(NewtonStepper, int(n), callback, method="newton")  # a fresh budget
+            fallback = driver._run(lambda d: NewtonStepper(d, options), int(n), callback, method="newton")  # a fresh budget
             fallback.method = "newton (active set; the barrier stalled)"
             fallback.iterations += sum(r.iterations for r in results)
             return fallback
-    gap = float(driver.contact_gap)
+    gap = float(options.contact_gap)
 
     _snap_contacts(driver, gap)
-    final = driver._run(NewtonStepper, max(budget, 1), callback, method="newton")
+    final = driver._run(lambda d: NewtonStepper(d, options), max(budget, 1), callback, method="newton")
     logger.info("newton: active-set phase %s after %d iterations (%.2f s)", final.criterion, final.iterations,
                 final.times[-1])
     results.append(final)
@@ -189,6 +189,7 @@ def newton_with_barrier(driver, n, callback=None):
         n_energy=sum(r.n_energy for r in results),
         n_gradient=sum(r.n_gradient for r in results),
         n_hessian=sum(r.n_hessian for r in results),
+        rejected_trials=sum(r.rejected_trials for r in results),
         method="newton (barrier, then active set)",
     )
 
@@ -223,10 +224,10 @@ def _snap_contacts(driver, gap):
                 target.invalid_reason(x1, x) or f"residual {violation:.3g}")
 
 
-def _gaps(driver):
+def _gaps(contact_gap):
     """Barrier ranges from 0.1 down to ``contact_gap`` by factors of 10: a wide barrier
     finds the contacts from afar, narrower ones bring them to the bound."""
-    final = float(driver.contact_gap)
+    final = float(contact_gap)
     gaps = [final]
     while gaps[-1] * 10.0 <= 0.1 * (1 + 1e-12):
         gaps.append(gaps[-1] * 10.0)

@@ -14,15 +14,20 @@ current state; the driver owns everything they share:
 import logging
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import constraints as _c
 from ..errors import ParameterError, ShapeOptWarning
+from .methods import get_method
 from .result import MESSAGES, OptimizeResult, OptimizeState
 
-__all__ = ["Optimizer", "Point", "Trial"]
+__all__ = ["Optimizer", "Point", "Trial", "DRIVER_OPTIONS"]
+
+#: options every method shares (attributes of the optimizer, Morpho's names)
+DRIVER_OPTIONS = ("stepsize", "steplimit", "etol", "ctol", "maxconstraintsteps", "quiet", "gtol", "activetol",
+                  "max_shortenings", "strict_convergence", "max_blocked")
 
 logger = logging.getLogger("shapeopt.optimize")
 
@@ -124,8 +129,8 @@ class Optimizer:
         # count as stalled
         self.strict_convergence = False
         self.max_blocked = 20
-        self.contact = "barrier"
-        self.contact_gap = 1e-2
+        self._method_options = {}
+        self.rejected_trials = 0
         self.path_check = None  # callable(x_old, x_new) -> reason or None, checked on every trial
 
     # -- public helpers -----------------------------------------------------------------
@@ -186,7 +191,9 @@ class Optimizer:
         """
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ShapeOptWarning)
-            return self._trial(point, d, alpha, with_gradient, hold)
+            t = self._trial(point, d, alpha, with_gradient, hold)
+        self.rejected_trials += t is None
+        return t
 
     def _trial(self, point, d, alpha, with_gradient, hold=None):
         x = point.x.copy()
@@ -237,11 +244,12 @@ class Optimizer:
         return None
 
     # -- the loop -----------------------------------------------------------------------
-    def _run(self, stepper_class, n, callback=None, method=None):
+    def _run(self, make_stepper, n, callback=None, method=None):
         self._check_options()
         n = _positive("n", n, integer=True)
         target = self.target
         target.reset_counters()
+        self.rejected_trials = 0
         x0 = target.get()
         target.start(x0)
         started = time.perf_counter()
@@ -259,7 +267,7 @@ class Optimizer:
                     accepted = x1
                     target.commit(accepted)
             point = self.evaluate(accepted)
-            stepper = stepper_class(self)
+            stepper = make_stepper(self)
             name = method or stepper.name
             history, forces, times = [point.energy], [point.force_norm], [0.0]
             iterations = 0
@@ -336,57 +344,90 @@ class Optimizer:
             n_energy=target.n_energy,
             n_gradient=target.n_gradient,
             n_hessian=target.n_hessian,
+            rejected_trials=self.rejected_trials,
             method=name,
         )
 
     # -- the methods --------------------------------------------------------------------
-    def relax(self, n=1, callback=None):
+    def method_options(self, method):
+        """This optimizer's default options of ``method`` (a dataclass instance; change its
+        fields to change the default of every later run of that method on this optimizer)."""
+        spec = get_method(method)
+        if spec.name not in self._method_options:
+            self._method_options[spec.name] = spec.options()
+        return self._method_options[spec.name]
+
+    def minimize(self, method, n=1, callback=None, **options):
+        """Run ``n`` iterations of the registered ``method`` (a name in
+        :data:`~shapeopt.optimize.methods.METHODS`); returns an :class:`OptimizeResult`.
+
+        ``options`` are the method's own (its options dataclass, e.g. ``memory`` for lbfgs)
+        and, for this run only, any of the optimizer's shared options (``etol``, ``gtol``,
+        ``stepsize``...).  ``callback(state)`` is called after every accepted iteration;
+        returning True or raising ``StopIteration`` stops the run.
+        """
+        spec = get_method(method)
+        own = set(spec.option_names())
+        unknown = sorted(set(options) - own - set(DRIVER_OPTIONS))
+        if unknown:
+            raise ParameterError(
+                f"{spec.name} has no option {', '.join(map(repr, unknown))}; its options: "
+                f"{', '.join(sorted(own)) or 'none'}; shared options: {', '.join(DRIVER_OPTIONS)}")
+        method_options = replace(self.method_options(spec.name), **{k: v for k, v in options.items() if k in own})
+        shared = {k: v for k, v in options.items() if k not in own}
+        saved = {k: getattr(self, k) for k in shared}
+        try:
+            for k, v in shared.items():
+                setattr(self, k, v)
+            if spec.solve is not None:
+                return spec.solve(self, n, callback, method_options)
+            return self._run(lambda driver: spec.stepper(driver, method_options), n, callback, method=spec.name)
+        finally:
+            for k, v in saved.items():
+                setattr(self, k, v)
+
+    def relax(self, n=1, callback=None, **options):
         """``n`` steps of fixed-step gradient descent (``x -= stepsize * force``), Morpho's
         method and the paper's; a step that would be invalid is halved until it is not."""
-        from .relax import RelaxStepper
+        return self.minimize("relax", n, callback, **options)
 
-        return self._run(RelaxStepper, n, callback)
-
-    def linesearch(self, n=1, callback=None):
+    def linesearch(self, n=1, callback=None, **options):
         """``n`` iterations of steepest descent with a line minimization (bracket, then
         Brent to a relative tolerance of 1e-3 in at most 10 iterations)."""
-        from .linesearch import LineSearchStepper
+        return self.minimize("linesearch", n, callback, **options)
 
-        return self._run(LineSearchStepper, n, callback)
-
-    def conjugate_gradient(self, n=1, callback=None):
+    def conjugate_gradient(self, n=1, callback=None, **options):
         """``n`` iterations of nonlinear conjugate gradients with the Hager–Zhang beta."""
-        from .cg import ConjugateGradientStepper
+        return self.minimize("conjugate_gradient", n, callback, **options)
 
-        return self._run(ConjugateGradientStepper, n, callback)
+    def lbfgs(self, n=1, callback=None, **options):
+        """``n`` iterations of limited-memory BFGS on the projected gradient (``memory=10``)."""
+        return self.minimize("lbfgs", n, callback, **options)
 
-    def lbfgs(self, n=1, callback=None, memory=10):
-        """``n`` iterations of limited-memory BFGS on the projected gradient."""
-        from .lbfgs import LBFGSStepper
-
-        stepper = type("LBFGS", (LBFGSStepper,), {"memory": int(memory)})
-        return self._run(stepper, n, callback)
-
-    def newton(self, n=1, callback=None):
+    def newton(self, n=1, callback=None, **options):
         """``n`` iterations of constrained Newton: the sparse Hessian of the Lagrangian solved
         in the tangent space of the active constraints (a regularized KKT system), with a
         backtracking line search.  Falls back to :meth:`lbfgs` when a functional has no
-        Hessian."""
-        from .lbfgs import LBFGSStepper
-        from .newton import NewtonStepper, newton_available
+        Hessian.  Options: :class:`~shapeopt.optimize.methods.NewtonOptions`."""
+        return self.minimize("newton", n, callback, **options)
 
-        ok, reason = newton_available(self)
-        if not ok:
-            logger.info("newton: %s; using lbfgs instead", reason)
-            return self._run(LBFGSStepper, n, callback, method="newton->lbfgs")
-        onesided = [lc for lc in self.problem.local_constraints if lc.onesided]
-        if onesided and self.contact == "barrier" and self.target.kind == "shape":
-            from .contact import newton_with_barrier
+    @property
+    def contact(self):
+        """Shorthand for ``method_options("newton").contact``."""
+        return self.method_options("newton").contact
 
-            return newton_with_barrier(self, n, callback)
-        if self.contact not in ("barrier", "active-set"):
-            raise ParameterError(f"contact must be 'barrier' or 'active-set', got {self.contact!r}")
-        return self._run(NewtonStepper, n, callback)
+    @contact.setter
+    def contact(self, value):
+        self._method_options["newton"] = replace(self.method_options("newton"), contact=value)
+
+    @property
+    def contact_gap(self):
+        """Shorthand for ``method_options("newton").contact_gap``."""
+        return self.method_options("newton").contact_gap
+
+    @contact_gap.setter
+    def contact_gap(self, value):
+        self._method_options["newton"] = replace(self.method_options("newton"), contact_gap=value)
 
     def __repr__(self):
         return (

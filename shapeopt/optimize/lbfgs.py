@@ -32,11 +32,10 @@ class LBFGSStepper(Stepper):
     when the set of active one-sided constraints changes."""
 
     name = "lbfgs"
-    memory = 10
 
-    def __init__(self, driver):
-        super().__init__(driver)
-        self.pairs = deque(maxlen=self.memory)
+    def __init__(self, driver, options=None):
+        super().__init__(driver, options)
+        self.pairs = deque(maxlen=10 if options is None else options.memory)
 
     def step(self, point):
         if point.force_norm == 0.0:

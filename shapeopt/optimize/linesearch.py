@@ -82,14 +82,16 @@ class LineSearchStepper(Stepper):
 
     name = "linesearch"
 
-    def __init__(self, driver):
-        super().__init__(driver)
+    def __init__(self, driver, options=None):
+        super().__init__(driver, options)
         self.alpha = driver.stepsize
 
     def step(self, point):
         if point.force_norm == 0.0:
             return None
-        t = line_minimize(self.driver, point, -point.projected, self.alpha)
+        o = self.options
+        t = line_minimize(self.driver, point, -point.projected, self.alpha, tol=o.tol, maxiter=o.maxiter,
+                          maxbracket=o.maxbracket)
         if t is not None:
             self.alpha = max(t.alpha, 1e-12)
         return t

@@ -24,16 +24,35 @@ the convex model instead, which always gives a descent direction.  Near a minimu
 Hessian is positive definite and convergence is quadratic.
 """
 
-import warnings
-
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from .linalg import get_linear_solver
 from .linesearch import backtrack
 from .relax import Stepper
 
-__all__ = ["NewtonStepper", "newton_available", "pcg"]
+__all__ = ["NewtonStepper", "newton_available", "pcg", "solve_newton"]
+
+
+def solve_newton(optimizer, n, callback, options):
+    """Run Newton: its fallback when a Hessian is missing, the barrier-then-active-set
+    phases when the problem has one-sided constraints, else one run of the stepper."""
+    from .methods import get_method
+
+    ok, reason = newton_available(optimizer)
+    if not ok:
+        import logging
+
+        fallback = get_method(options.fallback)
+        logging.getLogger("shapeopt.optimize").info("newton: %s; using %s instead", reason, fallback.name)
+        return optimizer._run(lambda d: fallback.stepper(d, fallback.options()), n, callback,
+                              method=f"newton->{fallback.name}")
+    onesided = [lc for lc in optimizer.problem.local_constraints if lc.onesided]
+    if onesided and options.contact == "barrier" and optimizer.target.kind == "shape":
+        from .contact import newton_with_barrier
+
+        return newton_with_barrier(optimizer, n, callback, options)
+    return optimizer._run(lambda d: NewtonStepper(d, options), n, callback)
 
 
 def newton_available(driver):
@@ -82,21 +101,6 @@ def pcg(matvec, b, precondition, rtol, maxiter):
     return x, maxiter, "maxiter"
 
 
-def _factorize(A):
-    """Sparse LU of a symmetric positive definite matrix (symmetric ordering first)."""
-    A = A.tocsc()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", spla.MatrixRankWarning)
-        try:
-            return spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                             options={"SymmetricMode": True})
-        except RuntimeError:
-            try:
-                return spla.splu(A)
-            except RuntimeError:
-                return None
-
-
 class _System:
     """The Newton matrix at one point, for one Hessian model, applied without forming the
     dense low-rank part of the global constraint rows."""
@@ -110,6 +114,10 @@ class _System:
         self.Jg = Jg
         self.rho = rho
 
+    def factor(self, solver):
+        """The preconditioner: ``solver``'s factorization of this whole matrix."""
+        return solver.setup(self.sparse, low_rank=(self.Jg, self.rho) if self.Jg.shape[0] else None)
+
     def matvec(self, v):
         out = self.sparse @ v
         if self.Jg.shape[0]:
@@ -117,62 +125,22 @@ class _System:
         return out
 
 
-class _Preconditioner:
-    """Sparse LU of a Newton matrix, with the global rows added exactly by the Woodbury
-    identity (``m`` extra solves at factorization time).
-
-    ``positive_definite`` says whether the whole matrix (sparse part plus ``rho Jg^T Jg``) is
-    positive definite: the LU uses diagonal pivots in a symmetric ordering, so the signs of
-    U's diagonal are the sparse part's inertia, and Haynsworth's inertia additivity accounts
-    for the global rows: ``neg(A + rho Jg^T Jg) = neg(A) + neg(-I/rho - Jg A^-1 Jg^T) - m``.
-    """
-
-    def __init__(self, system):
-        self.lu = _factorize(system.sparse)
-        self.ok = self.lu is not None
-        self.Jg = system.Jg
-        self.rho = system.rho
-        self.size = system.sparse.shape[0]
-        self.positive_definite = False
-        if not self.ok:
-            return
-        m = self.Jg.shape[0]
-        symmetric_pivots = np.array_equal(self.lu.perm_r, self.lu.perm_c)
-        pivots = self.lu.U.diagonal()
-        negative = int(np.sum(pivots <= 0)) if np.all(np.isfinite(pivots)) else self.size
-        if m:
-            W = self.lu.solve(np.ascontiguousarray(self.Jg.T))
-            S = np.eye(m) / self.rho + self.Jg @ W
-            self.W = W
-            try:
-                self.S_inv = np.linalg.inv(S)
-            except np.linalg.LinAlgError:
-                self.ok = False
-                return
-            negative += int(np.sum(np.linalg.eigvalsh(-0.5 * (S + S.T)) < 0)) - m
-        self.positive_definite = symmetric_pivots and negative == 0
-
-    def __call__(self, r):
-        y = self.lu.solve(r)
-        if self.Jg.shape[0]:
-            y = y - self.W @ (self.S_inv @ (self.Jg @ y))
-        return y
-
-
 class NewtonStepper(Stepper):
-    """See the module docstring.  Tunables (class attributes): ``cg_maxiter``, ``shift``
-    (initial relative LM shift), ``min_shift`` (its floor) and ``penalty`` (``rho`` relative
-    to the Hessian scale)."""
+    """See the module docstring; its tunables are :class:`~shapeopt.optimize.methods.NewtonOptions`."""
 
     name = "newton"
-    cg_maxiter = 10
-    shift = 1e-8
-    min_shift = 1e-8  # relative floor: keeps zero modes (rigid motions) from swamping the LU
-    penalty = 1e6
 
-    def __init__(self, driver):
-        super().__init__(driver)
-        self.rel_shift = self.shift
+    def __init__(self, driver, options=None):
+        if options is None:
+            from .methods import NewtonOptions
+
+            options = NewtonOptions()
+        super().__init__(driver, options)
+        self.cg_maxiter = options.cg_maxiter
+        self.min_shift = options.min_shift  # relative floor: keeps zero modes (rigid motions) from swamping the LU
+        self.penalty = options.penalty
+        self.rel_shift = options.shift
+        self.solver = get_linear_solver(options.linear_solver)
         self.fallback = None
         self.preconditioner = None
         self.rhs0 = None
@@ -260,13 +228,13 @@ class NewtonStepper(Stepper):
                 # factor the exact matrix when it is positive definite (then CG converges at
                 # once), otherwise the convex model; until CG has seen the exact matrix
                 # without negative curvature, go straight to the convex model
-                self.preconditioner = _Preconditioner(exact) if self.exact_was_convex else None
+                self.preconditioner = exact.factor(self.solver) if self.exact_was_convex else None
                 self.factorizations += self.preconditioner is not None
                 self.stalls = 0
                 if not (self.preconditioner is not None and self.preconditioner.ok
                         and self.preconditioner.positive_definite):
                     convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
-                    self.preconditioner = _Preconditioner(convex)
+                    self.preconditioner = convex.factor(self.solver)
                     self.factorizations += 1
                 if not self.preconditioner.ok:
                     self.preconditioner = None
@@ -343,9 +311,10 @@ class NewtonStepper(Stepper):
             except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError):
                 dxf = None
             if isinstance(dxf, str):
-                from .lbfgs import LBFGSStepper
+                from .methods import get_method
 
-                self.fallback = LBFGSStepper(driver)
+                fallback = get_method(self.options.fallback)
+                self.fallback = fallback.stepper(driver, fallback.options())
                 return self.fallback.step(point)
             if dxf is None:
                 break

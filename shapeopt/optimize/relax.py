@@ -10,8 +10,9 @@ class Stepper(ABC):
 
     name = "stepper"
 
-    def __init__(self, driver):
+    def __init__(self, driver, options=None):
         self.driver = driver
+        self.options = options
 
     @abstractmethod
     def step(self, point):

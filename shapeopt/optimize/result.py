@@ -63,6 +63,9 @@ class OptimizeResult:
         Largest constraint residual at the end.
     n_energy, n_gradient, n_hessian : int
         Evaluations of the energy, its gradient and its Hessian.
+    rejected_trials : int
+        Trial points rejected as invalid (an element inverted or collapsed, the energy not
+        finite, the constraints not restored, a step through an obstacle); each was shortened.
     method : str
         The method that ran (``"newton->lbfgs"`` when Newton fell back).
     """
@@ -79,6 +82,7 @@ class OptimizeResult:
     n_energy: int = 0
     n_gradient: int = 0
     n_hessian: int = 0
+    rejected_trials: int = 0
     method: str = ""
 
     @property

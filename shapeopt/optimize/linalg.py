@@ -1,0 +1,188 @@
+"""Linear-solver backends: the factorizations Newton preconditions its Krylov solves with.
+
+A backend is a :class:`LinearSolver`: ``setup(A, low_rank=None)`` factors the symmetric
+matrix ``A + rho U^T U`` — ``A`` sparse, ``low_rank = (U, rho)`` a few dense rows (the global
+constraints' augmented-Lagrangian term, which would fill the sparse factor if formed) — and
+returns a :class:`Factorization`: ``apply(r)`` solves with it, ``positive_definite`` says
+whether the whole matrix is (``None``: the backend cannot tell), ``ok`` whether the
+factorization succeeded.
+
+Backends are looked up by name in :data:`LINEAR_SOLVERS` (``NewtonOptions.linear_solver``);
+:func:`register_linear_solver` adds one, e.g. an algebraic-multigrid preconditioner or a
+sparse Cholesky, without touching Newton::
+
+    class MySolver(LinearSolver):
+        name = "mine"
+
+        def setup(self, A, low_rank=None):
+            ...
+            return Factorization(apply, positive_definite=None, size=A.shape[0])
+
+    register_linear_solver(MySolver())
+"""
+
+import warnings
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from ..errors import ParameterError
+
+__all__ = ["Factorization", "LinearSolver", "SuperLU", "DenseSolver", "LINEAR_SOLVERS",
+           "register_linear_solver", "get_linear_solver"]
+
+
+class Factorization:
+    """A factored matrix: ``apply(r)`` (also ``self(r)``) returns ``M^-1 r``.
+
+    Attributes
+    ----------
+    ok : bool
+        False when the backend could not factor the matrix (then ``apply`` must not be used).
+    positive_definite : bool or None
+        Whether the factored matrix is positive definite; None when the backend cannot tell.
+    size : int
+        Its order.
+    """
+
+    def __init__(self, apply=None, positive_definite=None, size=0, ok=True):
+        self._apply = apply
+        self.positive_definite = positive_definite
+        self.size = int(size)
+        self.ok = bool(ok) and apply is not None
+
+    def apply(self, r):
+        return self._apply(r)
+
+    def __call__(self, r):
+        return self._apply(r)
+
+    @classmethod
+    def failed(cls, size):
+        return cls(None, False, size, ok=False)
+
+
+class LinearSolver:
+    """Base of the backends: subclasses set ``name`` and implement :meth:`setup`."""
+
+    name = "linear solver"
+
+    def setup(self, A, low_rank=None):
+        """Factor ``A + rho U^T U`` (``low_rank = (U, rho)``, ``U`` dense ``(m, n)``);
+        returns a :class:`Factorization`."""
+        raise ParameterError(f"{type(self).__name__} does not implement setup(A, low_rank)")
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+
+class SuperLU(LinearSolver):
+    """Sparse LU (SuperLU, symmetric mode: a symmetric fill-reducing ordering, diagonal
+    pivots) with the low-rank rows added exactly by the Woodbury identity (``m`` extra
+    solves at factorization time).
+
+    Definiteness: with diagonal pivots in a symmetric ordering, the signs of U's diagonal
+    are the sparse part's inertia, and Haynsworth's inertia additivity accounts for the
+    low-rank rows: ``neg(A + rho U^T U) = neg(A) + neg(-I/rho - U A^-1 U^T) - m``.
+    """
+
+    name = "superlu"
+
+    @staticmethod
+    def _factorize(A):
+        A = A.tocsc()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            try:
+                return spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                 options={"SymmetricMode": True})
+            except RuntimeError:
+                try:
+                    return spla.splu(A)
+                except RuntimeError:
+                    return None
+
+    def setup(self, A, low_rank=None):
+        size = A.shape[0]
+        lu = self._factorize(A)
+        if lu is None:
+            return Factorization.failed(size)
+        U, rho = low_rank if low_rank is not None else (np.zeros((0, size)), 1.0)
+        m = U.shape[0]
+        symmetric_pivots = np.array_equal(lu.perm_r, lu.perm_c)
+        pivots = lu.U.diagonal()
+        negative = int(np.sum(pivots <= 0)) if np.all(np.isfinite(pivots)) else size
+        if not m:
+            return Factorization(lu.solve, symmetric_pivots and negative == 0, size)
+        W = lu.solve(np.ascontiguousarray(U.T))
+        S = np.eye(m) / rho + U @ W
+        try:
+            S_inv = np.linalg.inv(S)
+        except np.linalg.LinAlgError:
+            return Factorization.failed(size)
+        negative += int(np.sum(np.linalg.eigvalsh(-0.5 * (S + S.T)) < 0)) - m
+
+        def apply(r):
+            y = lu.solve(r)
+            return y - W @ (S_inv @ (U @ y))
+
+        return Factorization(apply, symmetric_pivots and negative == 0, size)
+
+
+class DenseSolver(LinearSolver):
+    """Dense Cholesky (LU where the matrix is indefinite) of the whole matrix: exact
+    definiteness, no fill-in worries, ``O(n^3)`` — for small systems and for checking
+    the sparse backends against."""
+
+    name = "dense"
+
+    def setup(self, A, low_rank=None):
+        M = A.toarray() if hasattr(A, "toarray") else np.array(A, dtype=float)
+        if low_rank is not None and low_rank[0].shape[0]:
+            U, rho = low_rank
+            M = M + rho * (U.T @ U)
+        size = M.shape[0]
+        if not np.all(np.isfinite(M)):
+            return Factorization.failed(size)
+        try:
+            factor = sla.cho_factor(M)
+            return Factorization(lambda r: sla.cho_solve(factor, r), True, size)
+        except np.linalg.LinAlgError:
+            pass
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", sla.LinAlgWarning)
+                factor = sla.lu_factor(M)
+        except (ValueError, np.linalg.LinAlgError):
+            return Factorization.failed(size)
+        if not np.all(np.isfinite(factor[0])) or np.any(np.diag(factor[0]) == 0):
+            return Factorization.failed(size)
+        return Factorization(lambda r: sla.lu_solve(factor, r), False, size)
+
+
+#: name -> backend instance
+LINEAR_SOLVERS = {}
+
+
+def register_linear_solver(solver):
+    """Make a :class:`LinearSolver` instance available by its ``name``; returns it."""
+    if not isinstance(solver, LinearSolver):
+        raise ParameterError(f"register_linear_solver needs a LinearSolver instance, got {type(solver).__name__}")
+    LINEAR_SOLVERS[solver.name] = solver
+    return solver
+
+
+def get_linear_solver(solver):
+    """A backend from its name or itself."""
+    if isinstance(solver, LinearSolver):
+        return solver
+    try:
+        return LINEAR_SOLVERS[solver]
+    except (KeyError, TypeError):
+        raise ParameterError(f"unknown linear solver {solver!r}; registered: {', '.join(LINEAR_SOLVERS)} "
+                             "(or pass a LinearSolver instance)") from None
+
+
+register_linear_solver(SuperLU())
+register_linear_solver(DenseSolver())

@@ -1,0 +1,216 @@
+"""The registry of optimization methods and the options each one takes.
+
+``METHODS`` maps a method's name to a :class:`Method`: its stepper (the algorithm on flat
+vectors) and the dataclass of its options.  :meth:`Optimizer.minimize
+<shapeopt.optimize.driver.Optimizer.minimize>` looks the name up here, so a new method is
+one stepper module plus one :func:`register_method` call::
+
+    opt.minimize("lbfgs", 200, memory=20)
+    opt.minimize("newton", 50, contact="active-set", linear_solver="dense")
+
+Options are per run: the dataclass instance a run uses is a copy, so tuning one run never
+changes another (or another optimizer).
+"""
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = [
+    "Method", "METHODS", "register_method", "get_method",
+    "RelaxOptions", "LineSearchOptions", "ConjugateGradientOptions", "LBFGSOptions", "NewtonOptions",
+]
+
+
+def _check_number(owner, name, value, low=0.0, integer=False, strict=False):
+    try:
+        v = int(value) if integer else float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner} option {name} must be a number, got {value!r}") from None
+    if integer and float(value) != v:
+        raise ParameterError(f"{owner} option {name} must be an integer, got {value!r}")
+    if not np.isfinite(v) or (v <= low if strict else v < low):
+        raise ParameterError(f"{owner} option {name} must be a finite number {'>' if strict else '>='} {low:g}, "
+                             f"got {value!r}")
+    return v
+
+
+@dataclass
+class RelaxOptions:
+    """``relax`` has no options of its own: its step is the optimizer's ``stepsize``."""
+
+
+@dataclass
+class LineSearchOptions:
+    """Line minimization (Morpho's): bracket by halving/doubling, then Brent.
+
+    Attributes
+    ----------
+    tol : float
+        Relative tolerance of Brent's method (1e-3).
+    maxiter : int
+        Brent iterations at most (10).
+    maxbracket : int
+        Halvings or doublings while bracketing, at most (20).
+    """
+
+    tol: float = 1e-3
+    maxiter: int = 10
+    maxbracket: int = 20
+
+    def __post_init__(self):
+        self.tol = _check_number("line search", "tol", self.tol, strict=True)
+        self.maxiter = _check_number("line search", "maxiter", self.maxiter, low=1, integer=True)
+        self.maxbracket = _check_number("line search", "maxbracket", self.maxbracket, low=1, integer=True)
+
+
+@dataclass
+class ConjugateGradientOptions(LineSearchOptions):
+    """Nonlinear CG: the line search's options and ``eta``, the Hager–Zhang truncation (0.01)."""
+
+    eta: float = 0.01
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.eta = _check_number("conjugate_gradient", "eta", self.eta, strict=True)
+
+
+@dataclass
+class LBFGSOptions:
+    """``memory``: curvature pairs kept (10)."""
+
+    memory: int = 10
+
+    def __post_init__(self):
+        self.memory = _check_number("lbfgs", "memory", self.memory, low=1, integer=True)
+
+
+@dataclass
+class NewtonOptions:
+    """Options of the Newton–Krylov method (see :mod:`shapeopt.optimize.newton`).
+
+    Attributes
+    ----------
+    cg_maxiter : int
+        Conjugate-gradient iterations per Newton step before the preconditioner is refreshed
+        (10; four times as many near the minimum).
+    shift : float
+        Initial Levenberg–Marquardt shift, relative to the Hessian's scale (1e-8).
+    min_shift : float
+        Its floor (1e-8): keeps zero modes (rigid motions) from swamping the factorization.
+    penalty : float
+        Augmented-Lagrangian penalty ``rho`` relative to the Hessian's scale (1e6).
+    linear_solver : str or LinearSolver
+        Backend that factors the preconditioner: a name from
+        :data:`shapeopt.optimize.linalg.LINEAR_SOLVERS` (``"superlu"``, the default, or
+        ``"dense"`` for small systems) or a :class:`~shapeopt.optimize.linalg.LinearSolver`.
+    contact : {"barrier", "active-set"}
+        How one-sided local constraints (obstacles) are treated: ``"barrier"`` first solves
+        with each replaced by a smooth barrier energy, which finds the contacts robustly, then
+        holds the contacts it found exactly with the active set
+        (:class:`~shapeopt.optimize.contact.BarrierContact`); ``"active-set"`` goes straight
+        to the active set.
+    contact_gap : float
+        Range of the last barrier, in the units of the constraint's residual (1e-2; the
+        barrier phases use 0.1, then tenfold narrower ranges down to this one).
+    fallback : str
+        Method run instead when a term has no exact Hessian (``"lbfgs"``).
+    """
+
+    cg_maxiter: int = 10
+    shift: float = 1e-8
+    min_shift: float = 1e-8
+    penalty: float = 1e6
+    linear_solver: object = "superlu"
+    contact: str = "barrier"
+    contact_gap: float = 1e-2
+    fallback: str = "lbfgs"
+
+    def __post_init__(self):
+        self.cg_maxiter = _check_number("newton", "cg_maxiter", self.cg_maxiter, low=1, integer=True)
+        self.shift = _check_number("newton", "shift", self.shift)
+        self.min_shift = _check_number("newton", "min_shift", self.min_shift)
+        self.penalty = _check_number("newton", "penalty", self.penalty, strict=True)
+        self.contact_gap = _check_number("newton", "contact_gap", self.contact_gap, strict=True)
+        if self.contact not in ("barrier", "active-set"):
+            raise ParameterError(f"newton option contact must be 'barrier' or 'active-set', got {self.contact!r}")
+        if self.fallback == "newton" or self.fallback not in METHODS:
+            raise ParameterError(f"newton option fallback must name another method ({', '.join(m for m in METHODS if m != 'newton')}), "
+                                 f"got {self.fallback!r}")
+        from .linalg import get_linear_solver
+
+        get_linear_solver(self.linear_solver)  # fails early, naming the known backends
+
+
+@dataclass(frozen=True)
+class Method:
+    """One registered optimization method.
+
+    Attributes
+    ----------
+    name : str
+        The name ``minimize`` takes (and the optimizer's alias method, for the built-ins).
+    stepper : type
+        A :class:`~shapeopt.optimize.steppers.Stepper` subclass: ``stepper(engine, options)``
+        proposes each accepted point.
+    options : type
+        The dataclass of its options (validated in ``__post_init__``).
+    summary : str
+        One line for tables and ``--help`` texts.
+    solve : callable, optional
+        ``solve(optimizer, n, callback, settings, options) -> OptimizeResult`` for methods that
+        need more than one run of their stepper (Newton: its fallback and contact phases).
+        Default: one run of ``stepper`` through the engine.
+    """
+
+    name: str
+    stepper: type
+    options: type
+    summary: str = ""
+    solve: object = None
+
+    def option_names(self):
+        return [f.name for f in fields(self.options)]
+
+
+#: name -> :class:`Method`, in the order tables list them
+METHODS = {}
+
+
+def register_method(method):
+    """Add (or replace) a :class:`Method` in :data:`METHODS`; returns it."""
+    if not isinstance(method, Method):
+        raise ParameterError(f"register_method needs a Method, got {type(method).__name__}")
+    METHODS[method.name] = method
+    return method
+
+
+def get_method(name):
+    """The :class:`Method` registered under ``name``."""
+    try:
+        return METHODS[name]
+    except (KeyError, TypeError):
+        raise ParameterError(f"unknown optimization method {name!r}; registered: {', '.join(METHODS)}") from None
+
+
+def _register_builtins():
+    from .cg import ConjugateGradientStepper
+    from .lbfgs import LBFGSStepper
+    from .linesearch import LineSearchStepper
+    from .newton import NewtonStepper, solve_newton
+    from .relax import RelaxStepper
+
+    register_method(Method("relax", RelaxStepper, RelaxOptions,
+                           "fixed step x -= stepsize * force (Morpho's, the paper's)"))
+    register_method(Method("linesearch", LineSearchStepper, LineSearchOptions,
+                           "steepest descent with a line minimization"))
+    register_method(Method("conjugate_gradient", ConjugateGradientStepper, ConjugateGradientOptions,
+                           "nonlinear conjugate gradients (Hager-Zhang)"))
+    register_method(Method("lbfgs", LBFGSStepper, LBFGSOptions, "limited-memory BFGS"))
+    register_method(Method("newton", NewtonStepper, NewtonOptions,
+                           "Newton-Krylov on the Lagrangian's exact Hessian", solve=solve_newton))
+
+
+_register_builtins()
