@@ -1,94 +1,30 @@
-"""The optimization problem: plain data that says what to minimize and what to hold fixed.
+"""The optimization problem: plain data that says what to minimize and what to hold.
 
-An :class:`OptimizationProblem` collects energies (functional, selection, prefactor), global
-constraints (a functional's total held at a target), local constraints (one equation or
-inequality per element of the functional's grade) and fixed vertices.  It contains no
-algorithm: :class:`~shapeopt.ShapeOptimizer` and :class:`~shapeopt.FieldOptimizer` read it.
-Every record is a small dataclass that can be inspected and printed.
+An :class:`OptimizationProblem` collects energy terms (a functional with a selection and a
+prefactor, or any :class:`~shapeopt.terms.Term`), constraints (a functional's total held at a
+target, one equation or inequality per element, or any
+:class:`~shapeopt.constraints.Constraint`), fixed vertices and extra
+:class:`~shapeopt.dofs.Unknowns`.  It contains no algorithm: the optimizers read it.  Every
+record is a small object that can be inspected and printed.
 """
-
-from dataclasses import dataclass
 
 import numpy as np
 
+from .constraints import Constraint, GlobalConstraint, LocalConstraint
+from .dofs import Unknowns
 from .errors import ParameterError, SelectionError
 from .field import Field
 from .functionals.base import Functional
 from .selection import Selection
+from .terms import Energy, ScaledTerm, Term
 
 __all__ = ["Energy", "GlobalConstraint", "LocalConstraint", "OptimizationProblem"]
 
 
-def _describe_selection(selection):
-    if selection is None:
-        return "all"
-    return repr(selection)
-
-
-@dataclass
-class Energy:
-    """One energy term: ``prefactor * functional.total(mesh, selection)``."""
-
-    functional: Functional
-    selection: Selection | None = None
-    prefactor: float = 1.0
-
-    def value_and_gradient(self, mesh):
-        value, grad = self.functional.value_and_gradient(mesh, self.selection)
-        return self.prefactor * value, self.prefactor * grad
-
-    def hessian(self, mesh, psd=False):
-        """The weighted Hessian; ``psd=True`` asks for the functional's convex model (a negative
-        prefactor turns that model concave, so the exact Hessian is returned then)."""
-        if psd and self.prefactor > 0:
-            return self.prefactor * self.functional.hessian(mesh, self.selection, psd=True)
-        return self.prefactor * self.functional.hessian(mesh, self.selection)
-
-    def field_value_and_gradient(self, mesh, field):
-        value = self.functional.total(mesh, self.selection)
-        if not any(f is field for f in getattr(self.functional, "fields", ())):
-            return self.prefactor * value, np.zeros_like(field.values)
-        grad = self.functional.field_gradient(mesh, field, self.selection)
-        return self.prefactor * value, self.prefactor * grad
-
-    def __str__(self):
-        return f"energy {self.prefactor:g} * {self.functional!r} on {_describe_selection(self.selection)}"
-
-
-@dataclass
-class GlobalConstraint:
-    """The functional's total over the selection stays at ``target``."""
-
-    functional: Functional
-    selection: Selection | None = None
-    target: float | None = None
-
-    def __str__(self):
-        target = "its initial value" if self.target is None else f"{self.target:.12g}"
-        return f"constraint {self.functional!r} on {_describe_selection(self.selection)} == {target}"
-
-
-@dataclass
-class LocalConstraint:
-    """Each element of the functional's grade: ``integrand == target`` (``>=`` if one-sided)."""
-
-    functional: Functional
-    selection: Selection | None = None
-    onesided: bool = False
-    target: float = 0.0
-
-    def __str__(self):
-        op = ">=" if self.onesided else "=="
-        return (
-            f"local constraint {self.functional!r} on {_describe_selection(self.selection)}: "
-            f"integrand {op} {self.target:g} per element"
-        )
-
-
-def _check_functional(functional, what):
+def _check_functional(functional, what, also=""):
     if not isinstance(functional, Functional):
         raise ParameterError(
-            f"{what} needs a shapeopt Functional (e.g. so.Area()), got {type(functional).__name__}; "
+            f"{what} needs a shapeopt Functional (e.g. so.Area()){also}, got {type(functional).__name__}; "
             "did you pass the class instead of an instance?"
         )
 
@@ -104,7 +40,7 @@ def _finite_number(name, value):
 
 
 class OptimizationProblem:
-    """Energies, constraints and fixed vertices of a shape (or field) optimization.
+    """Energies, constraints, fixed vertices and extra unknowns of an optimization.
 
     Parameters
     ----------
@@ -113,6 +49,16 @@ class OptimizationProblem:
         constraint at the functional's current total when :meth:`add_constraint` is called
         without a target (Morpho's rule); without a mesh the target is frozen when an
         optimizer first sees the problem.
+
+    Attributes
+    ----------
+    energies : list of Term
+        Summed into the objective (:class:`~shapeopt.terms.Energy` records for functionals).
+    constraints : list of Constraint
+        Every constraint, in the order added (global, local, or your own classes);
+        :attr:`global_constraints` and :attr:`local_constraints` select by kind.
+    unknowns : list of Unknowns
+        Extra degrees of freedom optimized along with the optimizer's own (vertices, or a field).
 
     Examples
     --------
@@ -129,8 +75,8 @@ class OptimizationProblem:
         self.mesh = mesh
         self.energies = []
         self.constraints = []
-        self.local_constraints = []
         self.fields = []
+        self.unknowns = []
         self._fixed = []  # Selections or vertex-id arrays, resolved against the optimizer's mesh
 
     # -- building -----------------------------------------------------------------------
@@ -140,21 +86,42 @@ class OptimizationProblem:
         return selection
 
     def add_energy(self, functional, selection=None, prefactor=1.0):
-        """Add ``prefactor * functional`` (over ``selection``) to the energy; returns the record."""
-        _check_functional(functional, "add_energy")
-        record = Energy(functional, self._check_selection(selection), _finite_number("prefactor", prefactor))
+        """Add ``prefactor * functional`` (over ``selection``) to the energy; returns the record.
+
+        ``functional`` may also be a :class:`~shapeopt.terms.Term` (an energy that is not a
+        functional of the mesh, e.g. over extra unknowns); a selection does not apply then.
+        """
+        prefactor = _finite_number("prefactor", prefactor)
+        if isinstance(functional, Term):
+            if selection is not None:
+                raise SelectionError(f"a selection applies to functionals, not to the term {functional.name}")
+            record = functional if prefactor == 1.0 else ScaledTerm(functional, prefactor)
+        else:
+            _check_functional(functional, "add_energy", " or a shapeopt Term")
+            record = Energy(functional, self._check_selection(selection), prefactor)
         self.energies.append(record)
         return record
 
     def add_constraint(self, functional, selection=None, target=None):
-        """Hold the functional's total at ``target`` (default: its value now); returns the record."""
-        _check_functional(functional, "add_constraint")
+        """Hold the functional's total at ``target`` (default: its value now); returns the record.
+
+        ``functional`` may also be a :class:`~shapeopt.constraints.Constraint` object, added
+        as it is.
+        """
+        if isinstance(functional, Constraint):
+            if selection is not None or target is not None:
+                raise ParameterError("a Constraint object carries its own selection and target")
+            if self.mesh is not None:
+                functional.freeze(self.mesh)
+            self.constraints.append(functional)
+            return functional
+        _check_functional(functional, "add_constraint", " or a shapeopt Constraint")
         selection = self._check_selection(selection)
-        if target is None and self.mesh is not None:
-            target = functional.total(self.mesh, selection)
         if target is not None:
             target = _finite_number("target", target)
         record = GlobalConstraint(functional, selection, target)
+        if self.mesh is not None:
+            record.freeze(self.mesh)
         self.constraints.append(record)
         return record
 
@@ -165,7 +132,7 @@ class OptimizationProblem:
         record = LocalConstraint(
             functional, self._check_selection(selection), bool(onesided), _finite_number("target", target)
         )
-        self.local_constraints.append(record)
+        self.constraints.append(record)
         return record
 
     def fix(self, selection):
@@ -189,7 +156,37 @@ class OptimizationProblem:
             self.fields.append(field)
         return field
 
+    def add_unknowns(self, unknowns):
+        """Register extra :class:`~shapeopt.dofs.Unknowns` (e.g. bead centres) that every
+        optimizer of this problem moves along with its own unknowns; returns them."""
+        if not isinstance(unknowns, Unknowns):
+            raise ParameterError(f"add_unknowns needs shapeopt Unknowns, got {type(unknowns).__name__}")
+        if not any(u is unknowns for u in self.unknowns):
+            self.unknowns.append(unknowns)
+        return unknowns
+
+    def copy(self, energies=None, constraints=None):
+        """A new problem with the same mesh, fixed vertices, fields and unknowns, and these
+        ``energies`` and ``constraints`` (default: the same ones; the records are shared)."""
+        new = OptimizationProblem(self.mesh)
+        new.energies = list(self.energies if energies is None else energies)
+        new.constraints = list(self.constraints if constraints is None else constraints)
+        new.fields = list(self.fields)
+        new.unknowns = list(self.unknowns)
+        new._fixed = list(self._fixed)
+        return new
+
     # -- reading ------------------------------------------------------------------------
+    @property
+    def global_constraints(self):
+        """The :class:`GlobalConstraint` records, in order."""
+        return tuple(c for c in self.constraints if isinstance(c, GlobalConstraint))
+
+    @property
+    def local_constraints(self):
+        """The :class:`LocalConstraint` records, in order."""
+        return tuple(c for c in self.constraints if isinstance(c, LocalConstraint))
+
     def fixed_vertices(self, mesh):
         """Sorted ids of the fixed vertices of ``mesh``."""
         ids = [np.zeros(0, dtype=np.int64)]
@@ -203,28 +200,25 @@ class OptimizationProblem:
         return np.unique(np.concatenate(ids))
 
     def freeze_targets(self, mesh):
-        """Give every global constraint without a target the functional's current total."""
+        """Give every constraint without a target the functional's current total."""
         for c in self.constraints:
-            if c.target is None:
-                c.target = float(c.functional.total(mesh, c.selection))
-
-    @property
-    def has_hessians(self):
-        """Whether every energy and global constraint provides an exact Hessian."""
-        return all(e.functional.has_hessian for e in self.energies) and all(
-            c.functional.has_hessian for c in self.constraints
-        )
+            c.freeze(mesh)
 
     def __repr__(self):
+        n_global, n_local = len(self.global_constraints), len(self.local_constraints)
+        other = len(self.constraints) - n_global - n_local
         return (
-            f"OptimizationProblem({len(self.energies)} energies, {len(self.constraints)} constraints, "
-            f"{len(self.local_constraints)} local constraints, {len(self._fixed)} fixed sets)"
+            f"OptimizationProblem({len(self.energies)} energies, {n_global} constraints, "
+            f"{n_local} local constraints{f', {other} other constraints' if other else ''}, "
+            f"{len(self._fixed)} fixed sets{f', {len(self.unknowns)} unknowns' if self.unknowns else ''})"
         )
 
     def __str__(self):
         lines = [repr(self)]
-        lines += ["  " + str(r) for r in self.energies + self.constraints + self.local_constraints]
+        lines += ["  " + str(r) for r in self.energies + self.constraints]
         for item in self._fixed:
             n = item.count(0) if isinstance(item, Selection) else item.size
             lines.append(f"  fixed: {n} vertices")
+        for u in self.unknowns:
+            lines.append(f"  unknowns: {u.name} {u.shape}")
         return "\n".join(lines)

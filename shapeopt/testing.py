@@ -6,7 +6,7 @@ largest entry of the analytic result, so ``1e-6`` means six correct digits every
 
 import numpy as np
 
-__all__ = ["check_gradient", "check_hessian", "check_field_gradient", "random_perturbation"]
+__all__ = ["check_gradient", "check_hessian", "check_field_gradient", "check_field_hessian", "random_perturbation"]
 
 
 def _coordinates(mesh, n_coords, rng):
@@ -94,6 +94,30 @@ def check_field_gradient(functional, mesh, field, selection=None, h=1e-6, n_valu
     finally:
         field.values[...] = original
     return _relative(numeric, analytic[idx])
+
+
+def check_field_hessian(functional, mesh, field, selection=None, h=1e-6, n_values=None, seed=0):
+    """Max relative error of ``functional.field_hessian`` against central differences of
+    ``field_gradient`` (columns of the chosen field values)."""
+    rng = np.random.default_rng(seed)
+    H = functional.field_hessian(mesh, field, selection).tocsc()
+    flat = field.values.reshape(-1)
+    idx = np.arange(flat.size) if n_values is None or n_values >= flat.size else np.sort(
+        rng.choice(flat.size, size=n_values, replace=False))
+    numeric = np.empty((flat.size, idx.size))
+    original = field.values.copy()
+    try:
+        for i, c in enumerate(idx):
+            v0 = flat[c]
+            flat[c] = v0 + h
+            gp = np.asarray(functional.field_gradient(mesh, field, selection)).ravel()
+            flat[c] = v0 - h
+            gm = np.asarray(functional.field_gradient(mesh, field, selection)).ravel()
+            flat[c] = v0
+            numeric[:, i] = (gp - gm) / (2 * h)
+    finally:
+        field.values[...] = original
+    return _relative(numeric, H[:, idx].toarray())
 
 
 def random_perturbation(mesh, scale=0.05, seed=0):

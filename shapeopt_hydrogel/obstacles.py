@@ -17,12 +17,20 @@ positive side), as in the paper's Morpho scripts::
   evaluations.
 
 Values, gradients and Hessians are exact and vectorized.  ``contains(points)`` says which
-points are strictly inside (``f < 0``).
+points are strictly inside (``f < 0``).  Each obstacle also knows its geometry in lengths:
+``depth_at(points)`` is how deep a point is inside (negative outside) and ``tunnel_depth``
+the depth past which a straight step must have gone *through* the obstacle rather than
+around it — the sagitta ``r (1 - 1/sqrt 2)`` of a chord spanning a quarter turn of a sphere
+of radius ``r`` (infinite for a plane: a half-space is convex, so no straight step between
+two points outside it ever enters it).  Newton's barrier phases refuse such steps.
 """
 
 import numpy as np
 
 from shapeopt.errors import FunctionalError, ParameterError
+
+#: a chord across a quarter turn of a unit circle dips this deep below the arc
+_QUARTER_TURN_SAGITTA = 1.0 - np.sqrt(0.5)
 
 from .potentials import ScalarPotential
 
@@ -114,6 +122,17 @@ class Superellipsoid(Obstacle):
         H[:, idx, idx] = diag
         return H
 
+    def depth_at(self, points):
+        """Depth inside along the scaled radius, in units of the smallest radius: exact for a
+        sphere, ``(1 - rho) min(radii)`` with ``rho = (sum |u_i|^n)^(1/n)`` otherwise."""
+        u = self._scaled(self._points(points))
+        rho = np.sqrt(np.einsum("pi,pi->p", u, u)) if self.n == 2 else np.sum(np.abs(u) ** self.n, axis=1) ** (1 / self.n)
+        return (1.0 - rho) * float(self.radii.min())
+
+    @property
+    def tunnel_depth(self):
+        return _QUARTER_TURN_SAGITTA * float(self.radii.min())
+
     def __repr__(self):
         return f"Superellipsoid(center={self.center.tolist()}, radii={self.radii.tolist()}, n={self.n:g})"
 
@@ -166,6 +185,14 @@ class Plane(Obstacle):
     def _level_hessian(self, P):
         self._check_dim(P, self.normal.size)
         return np.zeros(P.shape + (P.shape[1],))
+
+    def depth_at(self, points):
+        """Distance behind the plane (negative on the allowed side)."""
+        P = self._points(points)
+        self._check_dim(P, self.normal.size)
+        return (self.offset - P @ self.normal) / float(np.linalg.norm(self.normal))
+
+    tunnel_depth = np.inf  # a half-space is convex: no straight step between outside points enters it
 
     def __repr__(self):
         return f"Plane(normal={self.normal.tolist()}, offset={self.offset!r})"
@@ -228,6 +255,15 @@ class Beads(Obstacle):
         idx = np.arange(P.shape[1])
         H[:, idx, idx] = 2.0 / self.radius ** 2
         return H
+
+    def depth_at(self, points):
+        """Depth inside the nearest bead, ``R_b - |x - c|`` (negative outside every bead)."""
+        u = self._offsets(self._points(points))
+        return (1.0 - np.sqrt(np.einsum("pi,pi->p", u, u))) * self.radius
+
+    @property
+    def tunnel_depth(self):
+        return _QUARTER_TURN_SAGITTA * self.radius
 
     def __repr__(self):
         return f"Beads({self.centers.shape[0]} beads, radius={self.radius!r})"

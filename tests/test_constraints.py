@@ -58,7 +58,7 @@ def test_a_vertex_on_two_level_sets_reprojects_onto_their_intersection():
     prob = so.OptimizationProblem(mesh)
     prob.add_local_constraint(ScalarPotential(lambda x: np.sum(x * x, axis=1) - 1.0))
     prob.add_local_constraint(ScalarPotential(lambda x: x[:, 2]))
-    target = so.optimize.ShapeTarget(prob, mesh)
+    target = so.ShapeOptimizer(prob, mesh).target
     x, r, violation, steps = C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 20)
     V = x.reshape(-1, 3)
     assert violation <= 1e-12 and steps > 1
@@ -72,7 +72,7 @@ def test_reprojection_warns_when_capped():
     mesh = so.Mesh(np.array([[3.0, 0.0, 0.0]]))
     prob = so.OptimizationProblem(mesh)
     prob.add_local_constraint(ScalarPotential(lambda x: np.sum(x * x, axis=1) - 1.0))
-    target = so.optimize.ShapeTarget(prob, mesh)
+    target = so.ShapeOptimizer(prob, mesh).target
     with pytest.warns(so.ShapeOptWarning, match="maxconstraintsteps=1"):
         _, _, violation, _ = C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 1)
     assert violation > 1e-3
@@ -83,8 +83,10 @@ def test_reprojection_warns_when_capped():
 
 def test_local_rows_of_higher_grade_elements_use_element_gradients():
     mesh = so.Mesh([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [[0, 1], [1, 2], [2, 3], [3, 0]])
-    lc = so.OptimizationProblem(mesh).add_local_constraint(so.Length(), target=1.0)
-    r = C.local_constraint_rows(lc, mesh)
+    prob = so.OptimizationProblem(mesh)
+    lc = prob.add_local_constraint(so.Length(), target=1.0)
+    r = so.ShapeOptimizer(prob, mesh).target.constraint_rows(mesh.vertices.ravel())
+    assert r.span(lc) == slice(0, 4)
     assert np.allclose(r.residual, 0.0)
     assert r.jacobian.shape == (4, 8) and r.jacobian.nnz == 4 * 4
     assert np.allclose(r.jacobian.toarray().sum(axis=1), 0.0)  # translation invariance

@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["HessianPattern", "dof_index", "scatter_gradient", "scatter_hessian", "scatter_values"]
+__all__ = ["HessianPattern", "dof_index", "scatter_gradient", "scatter_hessian", "scatter_values", "element_jacobian"]
 
 
 def dof_index(cells, dim):
@@ -29,6 +29,17 @@ def scatter_gradient(cells, grads, nv, cells_T=None):
     index = dof_index(cells, dim)
     flat = np.bincount(index.ravel(), weights=np.ascontiguousarray(grads).ravel(), minlength=nv * dim)
     return flat.reshape(nv, dim)
+
+
+def element_jacobian(cells, grads, n_columns, width=None):
+    """Sparse ``(n, n_columns)`` matrix whose row ``e`` is element ``e``'s gradient
+    ``grads[e]`` (``(k+1, width)`` per element) placed at its vertices' entries
+    ``v*width + j``: the Jacobian of per-element values, one row per element."""
+    n = cells.shape[0]
+    width = grads.shape[-1] if width is None else width
+    cols = (cells[:, :, None] * width + np.arange(width)).reshape(n, -1)
+    rows = np.repeat(np.arange(n), cols.shape[1])
+    return sp.csr_matrix((grads.reshape(n, -1).ravel(), (rows, cols.ravel())), shape=(n, n_columns))
 
 
 def scatter_values(cells, values, nv):

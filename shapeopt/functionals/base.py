@@ -8,6 +8,9 @@ vectorized kernels that see an :class:`Elements` batch (stacked coordinates ``X`
 * ``element_gradients(el)`` -> ``(values (n,), gradients (n, k+1, dim))``
 * ``element_hessians(el)`` -> ``(n, k+1, dim, k+1, dim)`` (optional)
 * ``element_field_gradients(el)`` -> one array per field in ``self.fields`` (optional)
+* ``element_field_hessians(el)`` -> one array of Hessian blocks per field (optional):
+  ``(n, k+1, w, k+1, w)`` for a vertex field with ``w`` numbers per vertex, ``(n, w, w)``
+  for a field on the elements themselves
 
 The base class turns those into ``integrand``, ``total``, ``gradient``, ``hessian`` and
 ``field_gradient``, applies selections, and owns the scatter to vertices
@@ -112,6 +115,9 @@ class Functional:
     def element_field_gradients(self, el):
         raise FunctionalError(f"{type(self).__name__} does not depend on a field")
 
+    def element_field_hessians(self, el):
+        raise FunctionalError(f"{type(self).__name__} has no field Hessian; use a gradient-based method")
+
     def element_data(self, mesh, grade):
         """Per-element arrays for the whole grade (e.g. reference measures); sliced to the
         selection before the kernels see them."""
@@ -126,6 +132,12 @@ class Functional:
         """Whether an exact Hessian is available."""
         own = type(self).element_hessians is not Functional.element_hessians
         return own or type(self).hessian is not Functional.hessian
+
+    @property
+    def has_field_hessian(self):
+        """Whether an exact Hessian with respect to the field values is available."""
+        own = type(self).element_field_hessians is not Functional.element_field_hessians
+        return own or type(self).field_hessian is not Functional.field_hessian
 
     # -- the machinery ------------------------------------------------------------------
     def element_grade(self, mesh):
@@ -228,6 +240,26 @@ class Functional:
         out = np.zeros_like(field.values)
         np.add.at(out, el.ids, grads)
         return out
+
+    def field_hessian(self, mesh, field, selection=None, psd=False):
+        """Sparse Hessian with respect to ``field``'s values (flattened, element-major);
+        ``psd=True`` projects every element's block onto the PSD cone first."""
+        for index, f in enumerate(self.fields):
+            if f is field:
+                break
+        else:
+            raise FieldError(f"{type(self).__name__} does not depend on this field")
+        el = self.elements(mesh, selection)
+        blocks = self.element_field_hessians(el)[index]
+        if field.grade == 0:
+            blocks = blocks.reshape(el.n, el.cells.shape[1], field.values[0].size, el.cells.shape[1], -1)
+            cells, count = el.cells, mesh.nv
+        else:
+            blocks = blocks.reshape(el.n, 1, field.values[0].size, 1, -1)
+            cells, count = el.ids[:, None], mesh.count(field.grade)
+        if psd:
+            blocks = psd_blocks(blocks)
+        return assemble.scatter_hessian(cells, blocks, count)
 
     def __repr__(self):
         params = {k: v for k, v in vars(self).items() if not k.startswith("_") and k != "fields"}

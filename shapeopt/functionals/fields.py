@@ -119,6 +119,18 @@ class GradSq(Functional):
         dphi = _spread(2.0 * m[:, None, None] * GinvD)  # (n, k+1, c)
         return (dphi.reshape((n, kp1) + self.field.shape),)
 
+    def element_field_hessians(self, el):
+        # e = m tr(D^T G^-1 D) is quadratic in the field: d2e/dphi_a,c dphi_b,c' =
+        # 2 m (S^T G^-1 S)_ab delta_cc' with S = [-1 | I] mapping vertex values to differences
+        n, kp1, _ = el.X.shape
+        E = _m.edge_vectors(el.X)
+        Ginv = np.linalg.inv(np.einsum("nai,nbi->nab", E, E))
+        k = kp1 - 1
+        S = np.concatenate([-np.ones((k, 1)), np.eye(k)], axis=1)
+        K = 2.0 * _m.measure(el.X)[:, None, None] * np.einsum("ca,ncd,db->nab", S, Ginv, S)
+        c = int(np.prod(self.field.shape)) if self.field.shape else 1
+        return (np.einsum("nab,ij->naibj", K, np.eye(c)),)
+
 
 class NormSq(Functional):
     """Morpho's ``NormSq``: the squared norm ``|phi|^2`` of a field at every element of the
@@ -149,3 +161,7 @@ class NormSq(Functional):
     def element_field_gradients(self, el):
         # gathered vertex values are (n, 1, *shape) on grade 0; element values (n, *shape)
         return (2.0 * el.fields[0],)
+
+    def element_field_hessians(self, el):
+        c = int(np.prod(self.field.shape)) if self.field.shape else 1
+        return (np.broadcast_to(2.0 * np.eye(c), (el.n, c, c)).copy(),)

@@ -1,27 +1,41 @@
 """Optimizers: fixed-step relax (the paper's), line search, conjugate gradients, L-BFGS and
-constrained Newton, for shapes (:class:`ShapeOptimizer`) and fields (:class:`FieldOptimizer`).
+constrained Newton–Krylov, for shapes (:class:`ShapeOptimizer`), fields
+(:class:`FieldOptimizer`), any layout of unknowns (:class:`Optimizer`) and plain vectors
+(:func:`minimize_vector`).
 
-Every method returns an :class:`OptimizeResult`.  Each algorithm is a stepper on flat
-vectors (:mod:`.relax`, :mod:`.linesearch`, :mod:`.cg`, :mod:`.lbfgs`, :mod:`.newton`); the
-driver (:mod:`.driver`) owns constraints, safety and the loop; the adapters
-(:mod:`.target`) turn meshes and fields into flat vectors.
+``opt.minimize(method, n, **options)`` is the one entry: :data:`METHODS` maps each method's
+name to its stepper (:mod:`.relax`, :mod:`.linesearch`, :mod:`.cg`, :mod:`.lbfgs`,
+:mod:`.newton`; each an algorithm on flat vectors) and its options dataclass.  An
+:class:`~shapeopt.optimize.engine.Engine` runs a stepper: trial points, constraints, safety,
+convergence, the loop.  The problem target (:mod:`.target`) turns the problem's blocks of
+unknowns into flat vectors; Newton factors through a linear-solver backend (:mod:`.linalg`);
+obstacles are found by the barrier strategy (:mod:`.contact`).  Every run returns an
+:class:`OptimizeResult`.
 """
 
+from ..dofs import DofLayout, FieldBlock, Unknowns, VertexBlock
 from ..errors import ParameterError
 from ..field import Field
 from ..mesh import Mesh
+from .contact import BarrierContact
 from .driver import Optimizer
-from .linalg import LINEAR_SOLVERS, LinearSolver, register_linear_solver
-from .methods import METHODS, Method, register_method
+from .engine import Engine, Settings
+from .linalg import LINEAR_SOLVERS, LinearSolver, get_linear_solver, register_linear_solver
+from .methods import METHODS, Method, get_method, register_method
 from .result import MESSAGES, OptimizeResult, OptimizeState
-from .target import FieldTarget, ShapeTarget
+from .stepper import Stepper
+from .target import ProblemTarget
+from .vector import FunctionTerm, minimize_vector
 
-__all__ = ["ShapeOptimizer", "FieldOptimizer", "OptimizeResult", "OptimizeState", "Optimizer", "MESSAGES",
-           "METHODS", "Method", "register_method", "LINEAR_SOLVERS", "LinearSolver", "register_linear_solver"]
+__all__ = ["ShapeOptimizer", "FieldOptimizer", "Optimizer", "OptimizeResult", "OptimizeState", "MESSAGES",
+           "METHODS", "Method", "register_method", "get_method", "Stepper", "Engine", "Settings",
+           "LINEAR_SOLVERS", "LinearSolver", "register_linear_solver", "get_linear_solver",
+           "ProblemTarget", "BarrierContact", "minimize_vector", "FunctionTerm"]
 
 
 class ShapeOptimizer(Optimizer):
-    """Optimize the vertex positions of ``mesh`` for ``problem``.
+    """Optimize the vertex positions of ``mesh`` (and the problem's extra
+    :class:`~shapeopt.dofs.Unknowns`, if any) for ``problem``.
 
     Parameters
     ----------
@@ -49,15 +63,17 @@ class ShapeOptimizer(Optimizer):
         if not isinstance(mesh, Mesh):
             raise ParameterError("ShapeOptimizer needs a Mesh (pass it, or build the problem with one)")
         self.mesh = mesh
-        super().__init__(problem, ShapeTarget(problem, mesh))
+        super().__init__(problem, DofLayout([VertexBlock(mesh)] + list(problem.unknowns)))
 
 
 class FieldOptimizer(Optimizer):
-    """Optimize the values of ``field`` (on its mesh) for ``problem``."""
+    """Optimize the values of ``field`` (on its mesh, or ``mesh``) and the problem's extra
+    :class:`~shapeopt.dofs.Unknowns`, if any, for ``problem``."""
 
     def __init__(self, problem, field, mesh=None):
         if not isinstance(field, Field):
             raise ParameterError("FieldOptimizer needs a shapeopt Field")
         self.field = field
         problem.add_field(field)
-        super().__init__(problem, FieldTarget(problem, field, mesh))
+        layout = DofLayout([FieldBlock(field)] + list(problem.unknowns), mesh=field.mesh if mesh is None else mesh)
+        super().__init__(problem, layout)

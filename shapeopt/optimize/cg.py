@@ -3,7 +3,7 @@
 import numpy as np
 
 from .linesearch import line_minimize
-from .relax import Stepper
+from .stepper import Stepper
 
 __all__ = ["ConjugateGradientStepper", "hager_zhang_beta"]
 
@@ -25,10 +25,10 @@ class ConjugateGradientStepper(Stepper):
 
     name = "conjugate_gradient"
 
-    def __init__(self, driver, options=None):
-        super().__init__(driver, options)
+    def __init__(self, engine, options=None):
+        super().__init__(engine, options)
         self.direction = None
-        self.alpha = driver.stepsize
+        self.alpha = engine.settings.stepsize
 
     def step(self, point):
         if point.force_norm == 0.0:
@@ -38,10 +38,10 @@ class ConjugateGradientStepper(Stepper):
             d = -point.projected
         o = self.options
         search = {"tol": o.tol, "maxiter": o.maxiter, "maxbracket": o.maxbracket}
-        t = line_minimize(self.driver, point, d, self.alpha, **search)
+        t = line_minimize(self.engine, point, d, self.alpha, **search)
         if t is None and self.direction is not None:
             d = -point.projected
-            t = line_minimize(self.driver, point, d, self.driver.stepsize, **search)
+            t = line_minimize(self.engine, point, d, self.engine.settings.stepsize, **search)
         if t is not None:
             self.alpha = max(t.alpha, 1e-12)
         self._last = d
@@ -53,4 +53,4 @@ class ConjugateGradientStepper(Stepper):
             return
         beta = hager_zhang_beta(new.projected, old.projected, self._last, eta=self.options.eta)
         d = -new.projected + beta * self._last
-        self.direction = self.driver.project_direction(d, new)
+        self.direction = self.engine.project_direction(d, new)

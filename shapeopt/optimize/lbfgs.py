@@ -5,7 +5,7 @@ from collections import deque
 import numpy as np
 
 from .linesearch import backtrack, line_minimize
-from .relax import Stepper
+from .stepper import Stepper
 
 __all__ = ["LBFGSStepper", "two_loop"]
 
@@ -33,24 +33,24 @@ class LBFGSStepper(Stepper):
 
     name = "lbfgs"
 
-    def __init__(self, driver, options=None):
-        super().__init__(driver, options)
+    def __init__(self, engine, options=None):
+        super().__init__(engine, options)
         self.pairs = deque(maxlen=10 if options is None else options.memory)
 
     def step(self, point):
         if point.force_norm == 0.0:
             return None
         if self.pairs:
-            d = -self.driver.project_direction(two_loop(point.projected, list(self.pairs)), point)
+            d = -self.engine.project_direction(two_loop(point.projected, list(self.pairs)), point)
             if float(d @ point.projected) >= 0:
                 self.pairs.clear()
         if not self.pairs:
             # no curvature yet: a line minimization along the force sets the scale
-            return line_minimize(self.driver, point, -point.projected, self.driver.stepsize)
-        t = backtrack(self.driver, point, d, 1.0)
+            return line_minimize(self.engine, point, -point.projected, self.engine.settings.stepsize)
+        t = backtrack(self.engine, point, d, 1.0)
         if t is None:
             self.pairs.clear()
-            t = line_minimize(self.driver, point, -point.projected, self.driver.stepsize)
+            t = line_minimize(self.engine, point, -point.projected, self.engine.settings.stepsize)
         return t
 
     def accepted(self, old, new):

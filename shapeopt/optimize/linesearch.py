@@ -3,12 +3,12 @@
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .relax import Stepper
+from .stepper import Stepper
 
 __all__ = ["line_minimize", "backtrack", "LineSearchStepper"]
 
 
-def line_minimize(driver, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20, with_gradient=True):
+def line_minimize(engine, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20, with_gradient=True):
     """Minimize the energy along ``x + alpha d`` (each trial reprojected); Morpho's scheme.
 
     Brackets a minimum by halving or doubling ``alpha0`` (at most ``maxbracket`` times, never
@@ -18,12 +18,12 @@ def line_minimize(driver, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20,
     """
     E0 = point.energy
     barrier = E0 + abs(E0) + 1e10  # finite stand-in for "rejected", so Brent stays well defined
-    alpha_max = driver.clip_step(d, np.inf)
+    alpha_max = engine.clip_step(d, np.inf)
     cache = {}
 
     def trial(alpha):
         if alpha not in cache:
-            cache[alpha] = driver.trial(point, d, alpha, with_gradient=False)
+            cache[alpha] = engine.trial(point, d, alpha, with_gradient=False)
         return cache[alpha]
 
     def phi(alpha):
@@ -60,19 +60,19 @@ def line_minimize(driver, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20,
     if best is None or best.energy >= E0:
         return None
     if with_gradient:
-        energy, g = driver.target.energy_and_gradient(best.x)
+        energy, g = engine.target.energy_and_gradient(best.x)
         best.energy, best.gradient = energy, g
     return best
 
 
-def backtrack(driver, point, d, alpha0, c1=1e-4, with_gradient=True):
+def backtrack(engine, point, d, alpha0, c1=1e-4, with_gradient=True):
     """Armijo backtracking from ``alpha0`` (halving); None if no sufficient decrease."""
     slope = float(point.projected @ d)
     if not slope < 0:
         return None
     E0 = point.energy
-    alpha0 = driver.clip_step(d, alpha0)
-    return driver.shortened_trial(
+    alpha0 = engine.clip_step(d, alpha0)
+    return engine.shortened_trial(
         point, d, alpha0, with_gradient, accept=lambda t: t.energy <= E0 + c1 * t.alpha * slope
     )
 
@@ -82,15 +82,15 @@ class LineSearchStepper(Stepper):
 
     name = "linesearch"
 
-    def __init__(self, driver, options=None):
-        super().__init__(driver, options)
-        self.alpha = driver.stepsize
+    def __init__(self, engine, options=None):
+        super().__init__(engine, options)
+        self.alpha = engine.settings.stepsize
 
     def step(self, point):
         if point.force_norm == 0.0:
             return None
         o = self.options
-        t = line_minimize(self.driver, point, -point.projected, self.alpha, tol=o.tol, maxiter=o.maxiter,
+        t = line_minimize(self.engine, point, -point.projected, self.alpha, tol=o.tol, maxiter=o.maxiter,
                           maxbracket=o.maxbracket)
         if t is not None:
             self.alpha = max(t.alpha, 1e-12)

@@ -153,7 +153,7 @@ class Method:
     name : str
         The name ``minimize`` takes (and the optimizer's alias method, for the built-ins).
     stepper : type
-        A :class:`~shapeopt.optimize.steppers.Stepper` subclass: ``stepper(engine, options)``
+        A :class:`~shapeopt.optimize.stepper.Stepper` subclass: ``stepper(engine, options)``
         proposes each accepted point.
     options : type
         The dataclass of its options (validated in ``__post_init__``).
@@ -161,8 +161,9 @@ class Method:
         One line for tables and ``--help`` texts.
     solve : callable, optional
         ``solve(optimizer, n, callback, settings, options) -> OptimizeResult`` for methods that
-        need more than one run of their stepper (Newton: its fallback and contact phases).
-        Default: one run of ``stepper`` through the engine.
+        need more than one run of their stepper (Newton: its fallback and contact phases;
+        ``settings`` are the run's shared options, ``options`` the method's).  Default: one
+        run of ``stepper`` through an engine.
     """
 
     name: str

@@ -8,7 +8,7 @@ their bound after release), residuals ``r``, multipliers ``lambda`` and projecte
 
 on the free degrees of freedom, with ``H`` the Hessian of the Lagrangian (energy Hessians
 minus multiplier-weighted constraint curvature).  ``rho`` is a large penalty: the solution is
-the tangent-space Newton step up to ``O(|delta lambda| / rho)``, and the driver reprojects
+the tangent-space Newton step up to ``O(|delta lambda| / rho)``, and the engine reprojects
 every trial point onto the constraints anyway.  ``mu`` is a small Levenberg–Marquardt shift
 that keeps zero modes (rigid motions of a free body; the many volume-preserving modes of the
 Hydrogel energy) harmless.
@@ -24,45 +24,46 @@ the convex model instead, which always gives a descent direction.  Near a minimu
 Hessian is positive definite and convergence is quadratic.
 """
 
+import logging
+
 import numpy as np
 import scipy.sparse as sp
 
 from .linalg import get_linear_solver
 from .linesearch import backtrack
-from .relax import Stepper
+from .stepper import Stepper
 
 __all__ = ["NewtonStepper", "newton_available", "pcg", "solve_newton"]
 
+logger = logging.getLogger("shapeopt.optimize")
 
-def solve_newton(optimizer, n, callback, options):
-    """Run Newton: its fallback when a Hessian is missing, the barrier-then-active-set
-    phases when the problem has one-sided constraints, else one run of the stepper."""
+
+def solve_newton(optimizer, n, callback, settings, options):
+    """Run Newton on ``optimizer``: its fallback method when a Hessian is missing, the
+    barrier-then-active-set strategy (:class:`~shapeopt.optimize.contact.BarrierContact`)
+    when the problem has one-sided constraints on vertex positions, else one engine run."""
     from .methods import get_method
 
-    ok, reason = newton_available(optimizer)
+    ok, reason = newton_available(optimizer.target)
     if not ok:
-        import logging
-
         fallback = get_method(options.fallback)
-        logging.getLogger("shapeopt.optimize").info("newton: %s; using %s instead", reason, fallback.name)
-        return optimizer._run(lambda d: fallback.stepper(d, fallback.options()), n, callback,
-                              method=f"newton->{fallback.name}")
-    onesided = [lc for lc in optimizer.problem.local_constraints if lc.onesided]
-    if onesided and options.contact == "barrier" and optimizer.target.kind == "shape":
-        from .contact import newton_with_barrier
+        logger.info("newton: %s; using %s instead", reason, fallback.name)
+        return optimizer.run(fallback.stepper, n, callback, settings, optimizer.method_options(fallback.name),
+                             method=f"newton->{fallback.name}")
+    onesided = [c for c in optimizer.problem.constraints if c.onesided]
+    if onesided and options.contact == "barrier" and optimizer.layout.vertex_block is not None:
+        from .contact import BarrierContact
 
-        return newton_with_barrier(optimizer, n, callback, options)
-    return optimizer._run(lambda d: NewtonStepper(d, options), n, callback)
+        return BarrierContact().solve(optimizer, n, callback, settings, options)
+    return optimizer.run(NewtonStepper, n, callback, settings, options, method="newton")
 
 
-def newton_available(driver):
-    """``(ok, reason)``: whether every energy has an exact Hessian."""
-    target = driver.target
-    if not target.has_hessian:
-        missing = [type(e.functional).__name__ for e in driver.problem.energies if not e.functional.has_hessian]
-        missing += [type(c.functional).__name__ for c in driver.problem.constraints if not c.functional.has_hessian]
-        what = ", ".join(sorted(set(missing))) or "the field target"
-        return False, f"no exact Hessian for {what}"
+def newton_available(target):
+    """``(ok, reason)``: whether every term and equality constraint has exact second
+    derivatives on the target's unknowns."""
+    missing = target.missing_hessians()
+    if missing:
+        return False, f"no exact Hessian for {', '.join(missing)}"
     return True, ""
 
 
@@ -130,12 +131,12 @@ class NewtonStepper(Stepper):
 
     name = "newton"
 
-    def __init__(self, driver, options=None):
+    def __init__(self, engine, options=None):
         if options is None:
             from .methods import NewtonOptions
 
             options = NewtonOptions()
-        super().__init__(driver, options)
+        super().__init__(engine, options)
         self.cg_maxiter = options.cg_maxiter
         self.min_shift = options.min_shift  # relative floor: keeps zero modes (rigid motions) from swamping the LU
         self.penalty = options.penalty
@@ -163,10 +164,10 @@ class NewtonStepper(Stepper):
         return self._hessians[key]
 
     def _assemble_hessian(self, point, convex):
-        target = self.driver.target
+        target = self.engine.target
         H = target.hessian(point.x, psd=convex)
         if not convex and point.multipliers.size and np.any(point.multipliers != 0):
-            Hc = target.constraint_curvature(point.x, point.multipliers, point.active)
+            Hc = target.constraint_curvature(point.x, point.rows, point.weights())
             if Hc is None:
                 return None
             H = H - Hc
@@ -183,20 +184,21 @@ class NewtonStepper(Stepper):
         return self.penalty * scale / mean if mean > 0 else 1.0
 
     @staticmethod
-    def _system(H, J, n_global, mu, rho):
-        return _System(H, J[n_global:], J[:n_global].toarray(), mu, rho)
+    def _system(H, J, dense, mu, rho):
+        """The Newton matrix; ``dense`` rows (global constraints) stay a low-rank term."""
+        return _System(H, J[~dense], J[dense].toarray(), mu, rho)
 
     def _direction(self, point, active):
         """Newton direction on the free dofs with the rows ``active`` held, or None (then a
         gradient step is taken), or ``"fallback"`` when a Hessian is missing."""
-        driver = self.driver
-        target = driver.target
+        engine = self.engine
+        target = engine.target
         free = target.free
         J = point.rows.jacobian[active]
         if not free.all():
             J = J[:, free]
         J = J.tocsr()
-        n_global = min(target.n_global, J.shape[0])  # global rows come first, always active
+        dense = point.rows.dense[active]
         r = point.rows.residual[active]
         pf = point.projected[free]
         H_exact = self._hessian(point, convex=False)
@@ -217,7 +219,7 @@ class NewtonStepper(Stepper):
         # not to slow the soft modes (a volume-only gel's stiffness is tiny in shear)
         mu = scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
         rtol = max(min(0.25, progress), 1e-12)  # forcing term ~ |residual|: quadratic convergence
-        exact = self._system(H_exact, J, n_global, mu, rho)
+        exact = self._system(H_exact, J, dense, mu, rho)
         # far from the minimum a stale preconditioner is refreshed rather than iterated on;
         # near it, CG is allowed to converge (quadratic convergence needs the exact step)
         cg_maxiter = self.cg_maxiter if progress > 1e-3 else 4 * self.cg_maxiter
@@ -233,7 +235,7 @@ class NewtonStepper(Stepper):
                 self.stalls = 0
                 if not (self.preconditioner is not None and self.preconditioner.ok
                         and self.preconditioner.positive_definite):
-                    convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
+                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho)
                     self.preconditioner = convex.factor(self.solver)
                     self.factorizations += 1
                 if not self.preconditioner.ok:
@@ -242,7 +244,7 @@ class NewtonStepper(Stepper):
             best = None
             for system_name in ("exact", "convex"):
                 if system_name == "convex":
-                    convex = convex or self._system(self._hessian(point, convex=True), J, n_global, mu, rho)
+                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho)
                 system = exact if system_name == "exact" else convex
                 dx, its, status = pcg(system.matvec, rhs, self.preconditioner, rtol, cg_maxiter)
                 self.cg_iterations += its
@@ -275,8 +277,8 @@ class NewtonStepper(Stepper):
         """
         rows = point.rows
         active = point.active.copy()
-        free = self.driver.target.free
-        tol = self.driver.activetol
+        free = self.engine.target.free
+        tol = self.engine.settings.activetol
         dxf = None
         self.held = active
         for _ in range(rounds):
@@ -288,7 +290,7 @@ class NewtonStepper(Stepper):
                 return dxf
             d = np.zeros(rows.jacobian.shape[1])
             d[free] = dxf
-            alpha = self.driver.clip_step(d, 1.0)  # the step the line search will start from
+            alpha = self.engine.clip_step(d, 1.0)  # the step the line search will start from
             predicted = rows.residual[candidates] + alpha * (rows.jacobian[candidates][:, free] @ dxf)
             hit = predicted < -tol
             if not hit.any():
@@ -299,12 +301,12 @@ class NewtonStepper(Stepper):
 
     # -- the step -------------------------------------------------------------------------
     def step(self, point):
-        driver = self.driver
+        engine = self.engine
         if point.force_norm == 0.0:
             return None
         if self.fallback is not None:
             return self.fallback.step(point)
-        free = driver.target.free
+        free = engine.target.free
         for _ in range(4):
             try:
                 dxf = self._direction_with_contacts(point)
@@ -314,7 +316,8 @@ class NewtonStepper(Stepper):
                 from .methods import get_method
 
                 fallback = get_method(self.options.fallback)
-                self.fallback = fallback.stepper(driver, fallback.options())
+                self.fallback = fallback.stepper(engine, fallback.options())
+                logger.info("newton: a constraint has no curvature here; continuing with %s", fallback.name)
                 return self.fallback.step(point)
             if dxf is None:
                 break
@@ -329,14 +332,14 @@ class NewtonStepper(Stepper):
                     return True
                 # at the limit of double precision the energy cannot decrease measurably:
                 # accept a step that stays within round-off of it and reduces the force
-                return abs(t.energy - E0) <= roundoff and driver.evaluate(t.x, t).force_norm < point.force_norm
+                return abs(t.energy - E0) <= roundoff and engine.evaluate(t.x, t).force_norm < point.force_norm
 
             # no vertex moves more than steplimit in one step (a trust radius): far from the
             # solution, and against obstacles, a full Newton step can be far too long
-            alpha0 = driver.clip_step(d, 1.0)
+            alpha0 = engine.clip_step(d, 1.0)
             # the contacts this step is computed with stay on their bounds (an active set)
             hold = self.held & point.rows.onesided if point.rows.onesided.any() else None
-            t = driver.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold)
+            t = engine.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold)
             if t is not None:
                 if t.alpha >= 0.99 * alpha0:
                     self.rel_shift = max(self.rel_shift / 4.0, 1e-12)  # the model is good
@@ -345,7 +348,7 @@ class NewtonStepper(Stepper):
                     self.rel_shift = min(max(self.rel_shift * 4.0, 1e-6), 1e2)
                 return t
             self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
-        return backtrack(driver, point, -point.projected, driver.stepsize)
+        return backtrack(engine, point, -point.projected, engine.settings.stepsize)
 
     def accepted(self, old, new):
         if self.fallback is not None:

@@ -68,6 +68,8 @@ class OptimizeResult:
         finite, the constraints not restored, a step through an obstacle); each was shortened.
     method : str
         The method that ran (``"newton->lbfgs"`` when Newton fell back).
+    x : ndarray
+        The final (last accepted) point as a flat vector of the unknowns.
     """
 
     converged: bool
@@ -84,6 +86,37 @@ class OptimizeResult:
     n_hessian: int = 0
     rejected_trials: int = 0
     method: str = ""
+    x: np.ndarray = field(repr=False, default=None)
+
+    @classmethod
+    def chain(cls, results, method, judge=None):
+        """One result for runs made one after the other (the phases of a strategy): summed
+        iterations and evaluations, histories joined, times continued, the final state's
+        energy, residual and point.  The outcome is that of ``judge`` (default: all runs):
+        converged if each of them converged, else the criterion of the first that did not."""
+        results = list(results)
+        last = results[-1]
+        judged = results if judge is None else list(judge)
+        failed = [r for r in judged if not r.converged]
+        outcome = failed[0] if failed else judged[-1]
+        offsets = np.cumsum([0.0] + [r.times[-1] for r in results[:-1]])
+        return cls(
+            converged=not failed,
+            criterion=outcome.criterion,
+            message=outcome.message,
+            iterations=sum(r.iterations for r in results),
+            energy=last.energy,
+            history=np.concatenate([results[0].history] + [r.history[1:] for r in results[1:]]),
+            force_history=np.concatenate([results[0].force_history] + [r.force_history[1:] for r in results[1:]]),
+            times=np.concatenate([results[0].times] + [o + r.times[1:] for o, r in zip(offsets[1:], results[1:])]),
+            constraint_violation=last.constraint_violation,
+            n_energy=sum(r.n_energy for r in results),
+            n_gradient=sum(r.n_gradient for r in results),
+            n_hessian=sum(r.n_hessian for r in results),
+            rejected_trials=sum(r.rejected_trials for r in results),
+            method=method,
+            x=last.x,
+        )
 
     @property
     def success(self):

@@ -1,12 +1,8 @@
-"""Constraint handling on flat vectors: force projection, one-sided active sets, reprojection.
+"""Constraint algebra on flat vectors: force projection, one-sided active sets, reprojection.
 
-All constraints of a problem are rows of one residual vector ``r`` and one sparse Jacobian
-``J`` (rows: constraints, columns: degrees of freedom):
-
-* a global constraint is one row, ``r = total - target`` with a dense gradient row;
-* a local constraint gives one row per element of its functional's grade,
-  ``r_e = integrand_e - target``.  For grade-0 functionals (level sets such as a
-  ScalarPotential) the rows touch one vertex each, so the Jacobian is block diagonal.
+Every function here reads :class:`~shapeopt.constraints.rows.ConstraintRows` (residuals,
+sparse Jacobian, one-sided flags) and knows nothing of meshes or of which constraint owns
+which row.
 
 The projection of a force uses the Gram matrix ``G = J J^T`` of *all* active rows jointly
 (several global constraints at once, a vertex on two level sets), never one row at a time.
@@ -16,122 +12,14 @@ Fixed degrees of freedom are removed from every column before anything is solved
 """
 
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import ShapeOptWarning
-from .functionals import assemble
-from .functionals.base import Functional
-from .errors import FunctionalError
+from ..errors import ShapeOptWarning
 
-__all__ = [
-    "ConstraintRows",
-    "local_constraint_rows",
-    "local_constraint_curvature",
-    "gram_solve",
-    "project",
-    "project_with_active_set",
-    "reproject",
-    "constraint_violation",
-]
-
-
-@dataclass
-class ConstraintRows:
-    """Residuals and Jacobian of every constraint row at one point.
-
-    Attributes
-    ----------
-    residual : (m,) array
-        ``value - target`` per row.
-    jacobian : scipy.sparse.csr_matrix (m, n)
-        d residual / d degrees of freedom.
-    onesided : (m,) bool array
-        Rows that are inequalities ``residual >= 0``.
-    """
-
-    residual: np.ndarray
-    jacobian: sp.csr_matrix
-    onesided: np.ndarray
-
-    @property
-    def m(self):
-        return self.residual.shape[0]
-
-    @staticmethod
-    def empty(n):
-        return ConstraintRows(np.zeros(0), sp.csr_matrix((0, n)), np.zeros(0, dtype=bool))
-
-    @staticmethod
-    def stack(blocks, n):
-        blocks = [b for b in blocks if b.m]
-        if not blocks:
-            return ConstraintRows.empty(n)
-        return ConstraintRows(
-            np.concatenate([b.residual for b in blocks]),
-            sp.vstack([b.jacobian for b in blocks], format="csr"),
-            np.concatenate([b.onesided for b in blocks]),
-        )
-
-
-def _has_kernel(functional, name):
-    return getattr(type(functional), name) is not getattr(Functional, name)
-
-
-def local_constraint_rows(record, mesh):
-    """Rows of one local constraint record: one per element of the functional's grade.
-
-    Element-sum functionals give their per-element gradients through their kernel, so the
-    sparse Jacobian is built for any grade.  A grade-0 functional that only overrides the
-    public methods is handled through ``gradient``: at grade 0 the gradient restricted to a
-    vertex *is* the gradient of that vertex's integrand.
-    """
-    f = record.functional
-    k = f.element_grade(mesh)
-    dim = mesh.dim
-    n = mesh.nv * dim
-    if _has_kernel(f, "element_gradients"):
-        el = f.elements(mesh, record.selection)
-        values, grads = f.element_gradients(el)
-        cols = assemble.dof_index(el.cells, dim).reshape(el.n, -1)
-        data = grads.reshape(el.n, -1)
-    elif k == 0:
-        sel = record.selection if record.selection is not None else f.default_selection(mesh)
-        ids = np.arange(mesh.nv) if sel is None else sel.ids(0)
-        values = f.integrand(mesh, record.selection)[ids]
-        grads = f.gradient(mesh, record.selection)[ids]
-        cols = ids[:, None] * dim + np.arange(dim)
-        data = grads
-    else:
-        raise FunctionalError(
-            f"{type(f).__name__} as a local constraint needs an element_gradients kernel "
-            f"(per-element gradients) on grade {k}"
-        )
-    rows = np.repeat(np.arange(values.shape[0]), cols.shape[1])
-    J = sp.csr_matrix((data.ravel(), (rows, cols.ravel())), shape=(values.shape[0], n))
-    residual = np.asarray(values, dtype=float) - record.target
-    return ConstraintRows(residual, J, np.full(residual.shape[0], record.onesided))
-
-
-def local_constraint_curvature(record, mesh, weights):
-    """``sum_e weights_e * Hessian(integrand_e)`` as a sparse matrix, or None if unavailable."""
-    f = record.functional
-    k = f.element_grade(mesh)
-    if _has_kernel(f, "element_hessians"):
-        el = f.elements(mesh, record.selection)
-        blocks = f.element_hessians(el) * weights[:, None, None, None, None]
-        return assemble.scatter_hessian(el.cells, blocks, mesh.nv)
-    if k == 0 and f.has_hessian:
-        sel = record.selection if record.selection is not None else f.default_selection(mesh)
-        ids = np.arange(mesh.nv) if sel is None else sel.ids(0)
-        per_vertex = np.zeros(mesh.nv)
-        per_vertex[ids] = weights
-        # grade-0 Hessians are block diagonal: weighting rows weights each vertex's block
-        return sp.diags(np.repeat(per_vertex, mesh.dim)) @ f.hessian(mesh, record.selection)
-    return None
+__all__ = ["gram_solve", "project", "active_rows", "project_with_active_set", "reproject", "constraint_violation"]
 
 
 def gram_solve(Jf, b):

@@ -1,0 +1,19 @@
+"""Constraints: the protocol, the functional-based constraints, their rows, and the algebra
+(projection, active sets, reprojection) on flat vectors."""
+
+from .base import Constraint
+from .functional import ConstraintBarrier, GlobalConstraint, LocalConstraint
+from .projection import (
+    active_rows,
+    constraint_violation,
+    gram_solve,
+    project,
+    project_with_active_set,
+    reproject,
+)
+from .rows import ConstraintRows
+
+__all__ = [
+    "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows",
+    "active_rows", "constraint_violation", "gram_solve", "project", "project_with_active_set", "reproject",
+]

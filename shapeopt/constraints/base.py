@@ -1,0 +1,73 @@
+"""The constraint protocol: what a constraint gives an optimizer.
+
+A :class:`Constraint` contributes rows to the problem's constraint system at a point
+(:class:`~shapeopt.dofs.State`): residuals, their Jacobian over the
+:class:`~shapeopt.dofs.DofLayout`'s unknowns, and whether they are equalities
+(``residual == 0``) or one-sided (``residual >= 0``).  For Newton it also gives the curvature
+of its rows (the multiplier-weighted sum of their Hessians); a one-sided constraint gives the
+smooth barrier energy that stands in for it while contacts are found, and says how far a
+point is *through* it (so a step that carries a vertex across an obstacle is refused).
+
+The optimizer treats every constraint through this protocol only; the rows of each are kept
+in blocks by owner (:class:`~shapeopt.constraints.rows.ConstraintRows`).  A new kind of
+constraint (a two-sided bound, one constraint per bead, a constraint on extra unknowns) is
+one small subclass: see ``docs/architecture.md``.
+"""
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["Constraint"]
+
+
+class Constraint(ABC):
+    """Base of the constraints.
+
+    Class attributes
+    ----------------
+    onesided : bool
+        The rows are inequalities ``residual >= 0`` (held by an active set), else equalities.
+    dense : bool
+        The rows couple many unknowns at once (a global constraint's gradient touches every
+        vertex): Newton adds them to its sparse matrix as an exact low-rank term instead.
+    """
+
+    onesided = False
+    dense = False
+
+    @abstractmethod
+    def rows(self, state, layout):
+        """The :class:`~shapeopt.constraints.rows.ConstraintRows` of this constraint at
+        ``state``: residual ``(m,)``, Jacobian ``(m, layout.n)``, one-sided flags."""
+
+    def curvature(self, state, layout, weights):
+        """``sum_i weights_i * Hessian(residual_i)``, sparse ``(layout.n, layout.n)``, or None
+        when the constraint has no second derivatives."""
+        return None
+
+    def has_curvature(self, layout):
+        """Whether :meth:`curvature` is available (Newton needs it for equality rows)."""
+        return False
+
+    def freeze(self, mesh):
+        """Fix any target left open (a global constraint's default: its value now)."""
+        return None
+
+    def barrier(self, gap, stiffness):
+        """A :class:`~shapeopt.terms.Term` that keeps this one-sided constraint's residuals
+        positive: zero beyond ``gap`` (in the residual's units), infinite at the bound."""
+        raise ParameterError(f"{type(self).__name__} has no barrier: only one-sided constraints have one")
+
+    def penetration(self, state):
+        """How far each row is past its bound (0 where it holds), in the constraint's own
+        units: a length when it knows its geometry, else the residual's."""
+        rows = self.rows(state, state.layout)
+        return np.maximum(-rows.residual, 0.0)
+
+    def through(self, state):
+        """Boolean mask of the rows whose element is *through* the bound, not merely on or
+        near it (a vertex carried across an obstacle).  Default: none (no geometry known)."""
+        return np.zeros(self.rows(state, state.layout).m, dtype=bool)

@@ -1,0 +1,79 @@
+"""The rows of every constraint at one point, kept in blocks by the constraint that owns them."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["ConstraintRows"]
+
+
+@dataclass
+class ConstraintRows:
+    """Residuals and Jacobian of constraint rows at one point.
+
+    Attributes
+    ----------
+    residual : (m,) array
+        ``value - target`` per row.
+    jacobian : scipy.sparse.csr_matrix (m, n)
+        d residual / d degrees of freedom.
+    onesided : (m,) bool array
+        Rows that are inequalities ``residual >= 0``.
+    owners : list of (constraint, start, stop)
+        Which constraint owns which rows (``rows.span(c)`` is its slice); empty for rows
+        built by hand.
+    """
+
+    residual: np.ndarray
+    jacobian: sp.csr_matrix
+    onesided: np.ndarray
+    owners: list = field(default_factory=list)
+
+    @property
+    def m(self):
+        return self.residual.shape[0]
+
+    @staticmethod
+    def empty(n):
+        return ConstraintRows(np.zeros(0), sp.csr_matrix((0, n)), np.zeros(0, dtype=bool))
+
+    @staticmethod
+    def of(owner, residual, jacobian, onesided=False):
+        """The rows of one constraint ``owner``."""
+        residual = np.asarray(residual, dtype=float).reshape(-1)
+        flags = np.full(residual.shape[0], bool(onesided)) if np.ndim(onesided) == 0 else np.asarray(onesided, bool)
+        return ConstraintRows(residual, jacobian.tocsr(), flags, [(owner, 0, residual.shape[0])])
+
+    @staticmethod
+    def stack(blocks, n):
+        """One set of rows from several (their owners' spans shifted to the new rows)."""
+        blocks = [b for b in blocks if b.m]
+        if not blocks:
+            return ConstraintRows.empty(n)
+        owners, start = [], 0
+        for b in blocks:
+            owners += [(owner, start + lo, start + hi) for owner, lo, hi in b.owners]
+            start += b.m
+        return ConstraintRows(
+            np.concatenate([b.residual for b in blocks]),
+            sp.vstack([b.jacobian for b in blocks], format="csr"),
+            np.concatenate([b.onesided for b in blocks]),
+            owners,
+        )
+
+    def span(self, owner):
+        """The slice of ``owner``'s rows."""
+        for o, lo, hi in self.owners:
+            if o is owner:
+                return slice(lo, hi)
+        raise KeyError(f"{owner!r} owns no rows here")
+
+    @property
+    def dense(self):
+        """Rows whose owner couples many unknowns at once (``owner.dense``: a global
+        constraint); solvers keep them out of sparse factorizations."""
+        mask = np.zeros(self.m, dtype=bool)
+        for owner, lo, hi in self.owners:
+            mask[lo:hi] = bool(getattr(owner, "dense", False))
+        return mask
