@@ -23,7 +23,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .. import constraints as _c
-from ..errors import ParameterError, ShapeOptWarning
+from ..errors import OptimizationError, ParameterError, ShapeOptWarning
 from .result import MESSAGES, OptimizeResult, OptimizeState
 
 __all__ = ["Engine", "Settings", "Point", "Trial"]
@@ -246,6 +246,28 @@ class Engine:
         return None
 
     # -- the loop -----------------------------------------------------------------------
+    def _feasible_start(self, x0):
+        """``x0`` moved onto its constraints; an error if that leaves the mesh invalid or the
+        energy infinite (a body started deep inside an obstacle, say)."""
+        s, target = self.settings, self.target
+        x1, _, violation, _ = _c.reproject(x0, self.constraint_rows, target.free, s.ctol, s.maxconstraintsteps)
+        if not np.all(np.isfinite(x1)):
+            return x0  # the constraints cannot be met from here: the steps will say so
+        reason = target.invalid_reason(x1, x0)
+        if reason is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ShapeOptWarning)
+                if not np.isfinite(target.energy(x1)):
+                    reason = "the energy infinite (elements squeezed out of the energy's domain)"
+        else:
+            reason = f"the mesh invalid ({reason})"
+        if reason is not None:
+            raise OptimizationError(
+                f"the start violates its constraints (largest residual {_c.constraint_violation(self.constraint_rows(x0)):.3g}) "
+                f"and moving it onto them leaves {reason}; start the body outside its obstacles, "
+                "or refine the mesh near them")
+        return x1
+
     def run(self, make_stepper, n, callback=None, method=None):
         """Up to ``n`` iterations of the stepper ``make_stepper(engine)``; returns the
         :class:`OptimizeResult`.  ``method`` names the run (default: the stepper's name)."""
@@ -264,11 +286,8 @@ class Engine:
             rows0 = self.constraint_rows(x0)
             if _c.constraint_violation(rows0) > s.ctol:
                 # the start is off the constraint set (a random start for a level set, say)
-                x1, _, violation, _ = _c.reproject(x0, self.constraint_rows, target.free, s.ctol,
-                                                   s.maxconstraintsteps)
-                if np.all(np.isfinite(x1)) and target.invalid_reason(x1, x0) is None:
-                    accepted = x1
-                    target.commit(accepted)
+                accepted = self._feasible_start(x0)
+                target.commit(accepted)
             point = self.evaluate(accepted)
             stepper = make_stepper(self)
             name = method or stepper.name

@@ -347,33 +347,48 @@ def test_one_tetrahedron_swells_to_r_sw(phi0):
 
 
 def test_bead_overlapping_the_initial_gel_pushes_the_vertices_out():
-    # a bead of radius 1 centred at z = 1.5 overlaps the unit gel to a depth of 0.5: the first
-    # reprojection moves the boundary vertices inside it onto its surface, then the gel swells
-    # around it; no NaN, no vertex inside, the bead's centre not engulfed by the gel
+    # a bead of radius 1 centred at z = 1.7 overlaps the unit gel to a depth of 0.3 (three
+    # boundary vertices inside): the start is pushed clear of it, then the gel swells; one
+    # bead cannot confine it, so it swells freely beside the bead: no NaN, no vertex inside,
+    # the bead's centre not engulfed, the free swelling ratio reached
     ref = coarse_ball(3)
-    bead = Sphere((0.0, 0.0, 1.5), 1.0)
-    assert bead.contains(ref.vertices).any()  # it really overlaps the start
+    bead = Sphere((0.0, 0.0, 1.7), 1.0)
+    assert bead.contains(ref.vertices).sum() == 3  # it really overlaps the start
     gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), **PAPER)
     worst, callback = _check_never_inside([bead])
-    try:
-        mesh, _ = optimize(ref, [(gel, 1.0)], obstacles=[bead], iterations=40, callback=callback)
-    except so.ShapeOptError as error:  # the other allowed outcome: a clear error
-        assert "constraint" in str(error).lower() or "obstacle" in str(error).lower()
-        return
-    assert np.all(np.isfinite(mesh.vertices))
+    mesh, result = optimize(ref, [(gel, 1.0)], obstacles=[bead], iterations=60, callback=callback)
+    assert result.converged
     assert worst[0] > -1e-9 and not bead.contains(mesh.vertices, tol=1e-9).any()
-    assert np.isfinite(gel.total(mesh))
+    assert volume(mesh) / volume(ref) == pytest.approx(3.0, rel=1e-6)
     X = mesh.vertices[mesh.cells(3)]
     from shapeopt.mesh.measure import signed_measure
 
     # barycentric test: the bead centre lies in no tetrahedron of the final gel
-    c = np.array([0.0, 0.0, 1.5])
+    c = np.array([0.0, 0.0, 1.7])
     inside = np.ones(len(X), dtype=bool)
     for k in range(4):
         Y = X.copy()
         Y[:, k] = c
         inside &= np.sign(signed_measure(Y)) == np.sign(signed_measure(X))
     assert not inside.any()
+
+
+@pytest.mark.parametrize("contact", ["barrier", "active-set"])
+def test_a_bead_deep_in_the_initial_gel_is_a_clear_error(contact):
+    # 0.5 deep into the reference ball: moving its boundary vertices out of the bead squeezes
+    # elements past phi = 1, so no valid start exists on this mesh; the error says so
+    ref = coarse_ball(3)
+    mesh = ref.copy()
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), **PAPER))
+    prob.add_local_constraint(Sphere((0.0, 0.0, 1.5), 1.0), selection=so.Selection(mesh, boundary=True),
+                              onesided=True)
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    with pytest.raises(so.OptimizationError, match="outside its obstacles") as error:
+        opt.newton(20, contact=contact)
+    assert "energy infinite" in str(error.value)
+    assert np.array_equal(mesh.vertices, ref.vertices)  # nothing was accepted
 
 
 # ---------------------------------------------------------------------------------------
