@@ -81,8 +81,8 @@ def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
     opt.etol = 1e-12
-    opt.contact = contact
-    result = getattr(opt, method)(iterations, callback=callback)
+    options = {"contact": contact} if method == "newton" else {}  # how Newton treats the floor
+    result = opt.minimize(method, iterations, callback=callback, **options)
     return mesh, result
 
 

@@ -30,7 +30,7 @@ from .functionals.geometry import Area, AreaEnclosed, Length, Volume, VolumeEncl
 from .functionals.physics import Gravity, SurfaceTension
 from .mesh import Mesh
 from .selection import Selection
-from .testing import check_field_gradient, check_gradient, check_hessian
+from .testing import check_field_gradient, check_field_hessian, check_gradient, check_hessian
 
 __version__ = "0.1.0"
 
@@ -55,6 +55,11 @@ _LAZY = {
     "LineCurvatureSq": "shapeopt.functionals.curvature",
     "MeanCurvatureSq": "shapeopt.functionals.curvature",
     "OptimizationProblem": "shapeopt.problem",
+    "Term": "shapeopt.terms",
+    "Constraint": "shapeopt.constraints",
+    "Unknowns": "shapeopt.dofs",
+    "DofLayout": "shapeopt.dofs",
+    "Optimizer": "shapeopt.optimize",
     "ShapeOptimizer": "shapeopt.optimize",
     "FieldOptimizer": "shapeopt.optimize",
     "OptimizeResult": "shapeopt.optimize",
@@ -64,8 +69,8 @@ __all__ = [
     "Area", "AreaEnclosed", "Field", "FieldError", "Functional", "FunctionalError", "Gravity",
     "Length", "Mesh", "MeshError", "MeshFormatError", "OptimizationError", "ParameterError",
     "PluginError", "Selection", "SelectionError", "ShapeOptError", "ShapeOptWarning",
-    "SurfaceTension", "Volume", "VolumeEnclosed", "check_field_gradient", "check_gradient",
-    "check_hessian",
+    "SurfaceTension", "Volume", "VolumeEnclosed", "check_field_gradient", "check_field_hessian",
+    "check_gradient", "check_hessian",
 ] + sorted(_LAZY) + sorted(_LAZY_MODULES)
 
 

@@ -6,7 +6,8 @@ largest entry of the analytic result, so ``1e-6`` means six correct digits every
 
 import numpy as np
 
-__all__ = ["check_gradient", "check_hessian", "check_field_gradient", "check_field_hessian", "random_perturbation"]
+__all__ = ["check_gradient", "check_hessian", "check_field_gradient", "check_field_hessian",
+           "check_problem_derivatives", "random_perturbation"]
 
 
 def _coordinates(mesh, n_coords, rng):
@@ -118,6 +119,34 @@ def check_field_hessian(functional, mesh, field, selection=None, h=1e-6, n_value
     finally:
         field.values[...] = original
     return _relative(numeric, H[:, idx].toarray())
+
+
+def check_problem_derivatives(optimizer, h=1e-6, n_coords=None, seed=0):
+    """``(gradient_error, hessian_error)`` of a whole problem over all the optimizer's
+    unknowns (vertices, fields, extra unknowns, mixed blocks) at its current point, against
+    central differences of the total energy and of its gradient.  ``hessian_error`` is None
+    when some term has no Hessian.  The unknowns are restored afterwards."""
+    rng = np.random.default_rng(seed)
+    target = optimizer.target
+    x = target.get()
+    coords = np.arange(x.size) if n_coords is None or n_coords >= x.size else np.sort(
+        rng.choice(x.size, size=n_coords, replace=False))
+    try:
+        g = target.energy_and_gradient(x)[1]
+        H = target.hessian(x).tocsc() if target.has_hessian else None
+        dg = np.empty(coords.size)
+        dH = np.empty((x.size, coords.size))
+        for i, c in enumerate(coords):
+            xp, xm = x.copy(), x.copy()
+            xp[c] += h
+            xm[c] -= h
+            (ep, gp), (em, gm) = target.energy_and_gradient(xp), target.energy_and_gradient(xm)
+            dg[i] = (ep - em) / (2 * h)
+            dH[:, i] = (gp - gm) / (2 * h)
+    finally:
+        target.commit(x)
+    hessian_error = None if H is None else _relative(dH, H[:, coords].toarray())
+    return _relative(dg, g[coords]), hessian_error
 
 
 def random_perturbation(mesh, scale=0.05, seed=0):
