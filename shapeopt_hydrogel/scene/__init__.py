@@ -1,0 +1,31 @@
+"""Scene files: a declarative TOML description of a gel, its obstacles, extra energies,
+solver settings and outputs, run by ``hydrogel run SCENE.toml``.
+
+A scene is untrusted input.  It is parsed with ``tomllib`` (``tomli`` before Python 3.11),
+then every key and value is validated before anything is built or written: an unknown key or
+a bad value raises :class:`SceneError` naming the key and its line in the file.  Expressions
+(spatially varying fields and region conditions) are parsed by a small interpreter over
+Python's ``ast`` that accepts only numbers, the coordinates ``x, y, z, r``, the constants
+``pi, e``, arithmetic, comparisons, ``and/or/not`` and a fixed list of math functions;
+nothing is ever passed to ``eval``.  Only what the scene names is built (energies,
+constraints, the free reference state, the analyses of the requested outputs), and it runs
+through the study's one pipeline (:mod:`shapeopt_hydrogel.study.pipeline`).
+
+The modules: :mod:`.expression` (the restricted interpreter), :mod:`.document` (a scene file,
+its errors and their lines), :mod:`.values` (the value checks), :mod:`.obstacle_kinds` (the
+one table of obstacle kinds), :mod:`.schema` (the allowed keys and the validation),
+:mod:`.build` (a validated scene -> the pipeline's case), :mod:`.run` (:func:`run_scene`).
+
+See docs/study.md for the reference of every key and a complete example.
+"""
+
+from ..study.results import SceneResult
+from .build import build_case
+from .document import Scene, SceneError
+from .expression import Expression
+from .obstacle_kinds import OBSTACLE_KINDS, ObstacleKind
+from .run import run_scene
+from .schema import SCENE_KEYS, load_scene, parse_scene
+
+__all__ = ["SceneError", "Scene", "SceneResult", "Expression", "load_scene", "parse_scene", "run_scene",
+           "SCENE_KEYS", "OBSTACLE_KINDS", "ObstacleKind", "build_case"]

@@ -1,0 +1,191 @@
+"""From a validated scene to the study pipeline's :class:`~shapeopt_hydrogel.study.Case`:
+the reference mesh, the gel (with its spatially varying fields), the obstacles, the extra
+energies, the solver settings and the outputs.  Only what the scene names is built, and
+every error names its key before anything is written."""
+
+from pathlib import Path
+
+import numpy as np
+
+from shapeopt.errors import ShapeOptError
+
+from ..study.parameters import DEFAULT_MESH_SIZE, ConfinementParameters
+from ..study.pipeline import Case
+from ..study.solver import SolverSettings
+from .document import key_text
+from .expression import Expression
+from .obstacle_kinds import OBSTACLE_KINDS
+from .schema import SCENE_KEYS
+from .values import check_tables
+
+__all__ = ["DEFAULT_WRITE", "build_case", "scene_outputs"]
+
+#: what a scene writes when its ``[output]`` has no ``write``
+DEFAULT_WRITE = ("summary", "meshes")
+
+_DEFAULTS = ConfinementParameters.defaults()
+
+
+def scene_outputs(scene):
+    """The outputs the scene asks for (names in :data:`~shapeopt_hydrogel.study.OUTPUTS`)."""
+    return tuple(scene.get("output", "write", default=DEFAULT_WRITE))
+
+
+def build_case(scene, progress=True):
+    """The :class:`~shapeopt_hydrogel.study.Case` of ``scene`` and a record of what was
+    built (energies, constraints, phi0, network: the ``built`` entry of summary.json).
+
+    Raises :class:`~shapeopt_hydrogel.scene.SceneError` naming the key of anything that
+    cannot be built.
+    """
+    from ..obstacles import Beads
+
+    built = {"energies": ["Hydrogel"], "constraints": []}
+    reference = _reference_mesh(scene)
+    gel, built["phi0"] = _gel(scene, reference)
+    network = scene.get("gel", "network", default=_DEFAULTS["network"])
+    built["network"] = network
+    obstacles = _obstacles(scene, reference, progress, built["constraints"])
+    beads = [o for o in obstacles if isinstance(o, Beads)]
+    energies = _energies(scene, gel, network, built["energies"])
+    s = scene.get("solver", default={})
+    solver = SolverSettings(method=s.get("method", _DEFAULTS["method"]),
+                            max_iterations=int(s.get("max_iterations", _DEFAULTS["max_iterations"])),
+                            etol=float(s.get("etol", _DEFAULTS["etol"])), ctol=float(s.get("ctol", _DEFAULTS["ctol"])))
+    outputs = scene_outputs(scene)
+    # the free state: when asked for, and for the outputs that compare the confined state with it
+    need_free = bool(scene.get("output", "free_reference", default=False)) or bool({"slice", "profiles"} & set(outputs))
+    case = Case(reference=reference, gel=gel, energies=energies, obstacles=obstacles,
+                bead_centers=beads[0].centers if beads else None, bead_radius=beads[0].radius if beads else None,
+                solver=solver, outputs=outputs, free=need_free,
+                image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
+                label=scene.name)
+    return case, built
+
+
+def _reference_mesh(scene):
+    import shapeopt as so
+
+    gel = scene.data["gel"]
+    if "mesh" in gel:
+        mesh_path = Path(gel["mesh"])
+        if not mesh_path.is_absolute() and scene.path is not None:
+            mesh_path = scene.path.parent / mesh_path
+        try:
+            reference = so.read(mesh_path)
+        except (OSError, ShapeOptError) as err:
+            raise scene.error(("gel", "mesh"), f"cannot read {mesh_path}: {err}") from None
+        if reference.max_grade != 3 or reference.dim != 3:
+            raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
+                                               f"{reference.max_grade} in {reference.dim}D")
+        return reference
+    try:
+        return so.meshgen.ball(radius=float(gel.get("radius", _DEFAULTS["gel_radius"])),
+                               h=float(gel.get("mesh_size", DEFAULT_MESH_SIZE)),
+                               seed=int(gel.get("seed", _DEFAULTS["seed"])))
+    except ShapeOptError as err:
+        raise scene.error(("gel", "mesh_size"), str(err)) from None
+
+
+def _gel(scene, reference):
+    """The Flory–Rehner gel of ``[gel]`` and its ``[[gel.region]]``s; returns ``(gel, phi0)``
+    (``phi0`` a number, or ``"field"`` when it varies)."""
+    from ..analysis import element_centroids
+    from ..hydrogel import Hydrogel, phi0_for_swelling_ratio
+
+    gel = scene.data["gel"]
+    chi = float(gel.get("chi", _DEFAULTS["chi"]))
+    phi_ref = float(gel.get("phi_ref", _DEFAULTS["phi_ref"]))
+    elastic_base = gel.get("elastic", _DEFAULTS["elastic"])
+    if "phi_initial" in gel:
+        phi_base = gel["phi_initial"]
+    else:
+        if not isinstance(elastic_base, (int, float)):
+            raise scene.error(("gel", "swelling_ratio"),
+                              "needs a uniform elastic; with a varying elastic give phi_initial")
+        try:
+            phi_base = phi0_for_swelling_ratio(float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"])), chi=chi,
+                                               phi_ref=phi_ref, elastic=float(elastic_base))
+        except ShapeOptError as err:
+            raise scene.error(("gel", "swelling_ratio"), str(err)) from None
+    regions = gel.get("region", [])
+    centroids = element_centroids(reference)
+    phi0 = _region_field(scene, reference, phi_base, "phi_initial", 0.0, 1.0, centroids, regions)
+    elastic = _region_field(scene, reference, elastic_base, "elastic", -1e-300, None, centroids, regions)
+    try:
+        hydrogel = Hydrogel.flory_rehner(reference, chi=chi, phi_initial=phi0, phi_ref=phi_ref, elastic=elastic)
+    except ShapeOptError as err:
+        raise scene.error(("gel",), str(err)) from None
+    return hydrogel, (phi0 if isinstance(phi0, float) else "field")
+
+
+def _region_field(scene, reference, base, key, low, high, centroids, regions):
+    """Per-element values of ``key`` (phi_initial or elastic): the gel's base value, then
+    each region that sets it, in order (later regions win)."""
+    from shapeopt import Field
+
+    def values(v, path):
+        if isinstance(v, (int, float)):
+            return np.full(len(centroids), float(v))
+        out = Expression(v, key_text(path))(centroids)
+        bad = ~np.isfinite(out) | (out <= low) | ((out >= high) if high is not None else False)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            rng = f"({low}, {high})" if high is not None else f"> {low}"
+            raise scene.error(path, f"evaluates to {out[i]!r} at the element centroid "
+                                    f"{centroids[i].round(4).tolist()}, outside {rng}")
+        return out
+
+    vals = values(base, ("gel", key))
+    varying = not isinstance(base, (int, float))
+    for i, reg in enumerate(regions):
+        if key in reg:
+            mask = Expression(reg["where"])(centroids) != 0
+            vals = np.where(mask, values(reg[key], ("gel", "region", i, key)), vals)
+            varying = True
+    if not varying:
+        return float(vals[0])
+    return Field(reference, vals, grade=reference.max_grade)
+
+
+def _obstacles(scene, reference, progress, labels):
+    """Every obstacle the scene names, kind by kind (:data:`~.obstacle_kinds.OBSTACLE_KINDS`);
+    their labels are appended to ``labels``.  An obstacle that already cuts into the
+    reference gel is an error: the constraint cannot be satisfied from there."""
+    obstacles = []
+    for kind in OBSTACLE_KINDS.values():
+        for path, table in kind.tables(scene):
+            obstacle = kind.build(kind.values(scene, path, table), reference, progress)
+            obstacles.append(obstacle)
+            labels.append(kind.label(obstacle))
+    bnd = reference.vertices[reference.boundary(0)]
+    for obstacle, label in zip(obstacles, labels):
+        if np.any(obstacle.values_at(bnd) < -1e-9):
+            raise scene.file_error(f"the obstacle {label} overlaps the initial gel "
+                                   f"(a boundary vertex starts inside it); move it outwards")
+    return obstacles
+
+
+def _energies(scene, gel, network, names):
+    """The energies besides the gel: its network's, then the scene's ``[[energy]]`` tables,
+    as ``(functional, prefactor)`` pairs; their names are appended to ``names``."""
+    import shapeopt as so
+
+    from ..study.model import network_energies
+
+    energies = network_energies(gel, network)
+    names.extend(type(functional).__name__ for functional, _ in energies)
+    for i, e in enumerate(check_tables(scene, "energy", SCENE_KEYS["energy"])):
+        cls = so.functionals.get(e["functional"])
+        params = {k: (np.array(v, dtype=float) if isinstance(v, list) else v)
+                  for k, v in e.get("parameters", {}).items()}
+        try:
+            functional = cls(**params)
+        except TypeError as err:
+            raise scene.error(("energy", i, "parameters"),
+                              f"{e['functional']} does not take these parameters: {err}") from None
+        except ShapeOptError as err:
+            raise scene.error(("energy", i, "parameters"), str(err)) from None
+        energies.append((functional, float(e.get("prefactor", 1.0))))
+        names.append(e["functional"])
+    return energies

@@ -1,0 +1,146 @@
+"""The parameters of one confined-bead run, and the one place their defaults live.
+
+The Flory–Rehner defaults are the paper's (``shapeopt_hydrogel.hydrogel.PAPER_PARAMETERS``);
+the rest are its Fig. 3 case and the study's solver settings.  The command line
+(``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
+"""
+
+from dataclasses import MISSING, dataclass, fields
+
+import numpy as np
+
+from shapeopt.errors import ParameterError
+
+from ..hydrogel import PAPER_PARAMETERS
+
+__all__ = ["DEFAULT_MESH_SIZE", "DEFAULT_BEAD_COUNTS", "NETWORKS", "ConfinementParameters", "method_names",
+           "check_method"]
+
+#: The default edge length of the generated ball, for the study and for scene files (chosen
+#: so ``hydrogel confine`` with its defaults finishes in well under a minute; see
+#: docs/study.md for the measurements).
+DEFAULT_MESH_SIZE = 0.2
+
+#: The bead counts of the default sweep (the paper's Fig. 3G).
+DEFAULT_BEAD_COUNTS = tuple(range(5, 41, 5))
+
+#: The network elasticities a gel can have (see :class:`ConfinementParameters`).
+NETWORKS = ("neo-hookean", "isotropic")
+
+
+def method_names():
+    """The optimizer methods a stage can run: the names registered in
+    ``shapeopt.optimize.METHODS``."""
+    from shapeopt.optimize import METHODS
+
+    return tuple(METHODS)
+
+
+def check_method(method):
+    """``None`` if ``method`` names a registered optimizer method, or several joined by ``+``
+    (run in turn, e.g. ``lbfgs+newton``); otherwise the sentence saying what it must be."""
+    names = method_names()
+    if isinstance(method, str) and all(m in names for m in method.split("+")):
+        return None
+    return f"must be one of {', '.join(names)} (or several joined by '+'), got {method!r}"
+
+
+@dataclass
+class ConfinementParameters:
+    """Every parameter of one confined-bead run (the defaults are the paper's Fig. 3 case).
+
+    Attributes
+    ----------
+    beads : int
+        Number of beads ``N_b`` (0: no confinement).
+    bead_radius : float
+        ``R_b`` in units of the initial gel radius.
+    swelling_ratio : float
+        ``r_sw = V_free / V_i`` of the unconfined gel; sets ``phi0``.
+    chi, phi_ref, elastic : float
+        Flory–Rehner parameters (default: the paper's, ``PAPER_PARAMETERS``).
+    gel_radius : float
+        Radius ``R`` of the initial (reference) ball.
+    mesh_size : float
+        Target edge length ``h`` of the generated ball (:data:`DEFAULT_MESH_SIZE`).
+    surface_mesh_size : float, optional
+        Edge length on its sphere (default ``so.meshgen.ball``'s ``min(h, 0.18 R)``).
+    method : str
+        Optimizer for both equilibria: a method registered in ``shapeopt.optimize.METHODS``
+        (``newton``, the default, ``lbfgs``, ``conjugate_gradient``, ``linesearch``,
+        ``relax``...); several separated by ``+`` run in turn (e.g. ``lbfgs+newton``).
+    max_iterations : int
+        Iteration cap of each optimizer call.
+    etol, ctol : float
+        Convergence tolerances: relative energy change, constraint residual.
+    seed : int
+        Seed of the bead placement and of the mesh generator.
+    image_resolution : int
+        Voxels across the simulated image.
+    network : str
+        ``"neo-hookean"`` (default): the Flory–Rehner network also resists shear
+        (:class:`~shapeopt_hydrogel.shear.NetworkShear`, zero for pure swelling, so free
+        swelling is unchanged).  ``"isotropic"``: the paper's energy exactly, which depends
+        on element volumes only; a confined gel then has no shear stiffness, its mesh distorts
+        without resistance and its optimization is ill-posed (see ``docs/study.md``).
+    """
+
+    beads: int = 20
+    bead_radius: float = 0.7
+    swelling_ratio: float = 3.0
+    chi: float = PAPER_PARAMETERS["chi"]
+    phi_ref: float = PAPER_PARAMETERS["phi_ref"]
+    elastic: float = PAPER_PARAMETERS["elastic"]
+    gel_radius: float = 1.0
+    mesh_size: float = DEFAULT_MESH_SIZE
+    surface_mesh_size: float = None
+    method: str = "newton"
+    max_iterations: int = 500
+    etol: float = 1e-10
+    ctol: float = 1e-10
+    seed: int = 0
+    image_resolution: int = 128
+    network: str = NETWORKS[0]
+
+    def __post_init__(self):
+        self.validate()
+
+    @classmethod
+    def defaults(cls):
+        """``{name: default}`` of every parameter (what the CLI and scene files fall back to)."""
+        return {f.name: f.default for f in fields(cls) if f.default is not MISSING}
+
+    def validate(self):
+        """Raise :class:`~shapeopt.errors.ParameterError` naming the first bad parameter."""
+        def number(name, low=None, low_open=True, integer=False):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            if ok and integer:
+                ok = float(value).is_integer()
+            if ok:
+                ok = bool(np.isfinite(value)) and (low is None or (value > low if low_open else value >= low))
+            if not ok:
+                kind = "an integer" if integer else "a finite number"
+                bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
+                raise ParameterError(f"parameter {name} must be {kind}{bound}, got {value!r}")
+
+        if self.surface_mesh_size is not None:
+            number("surface_mesh_size", 0.0)
+        number("beads", 0, low_open=False, integer=True)
+        for name in ("bead_radius", "gel_radius", "mesh_size", "phi_ref", "etol", "ctol"):
+            number(name, 0.0)
+        number("swelling_ratio", 1.0)
+        number("chi")
+        number("elastic", 0.0)
+        number("max_iterations", 1, low_open=False, integer=True)
+        number("seed", 0, low_open=False, integer=True)
+        number("image_resolution", 8, low_open=False, integer=True)
+        if self.network not in NETWORKS:
+            raise ParameterError(f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
+        complaint = check_method(self.method)
+        if complaint is not None:
+            raise ParameterError(f"parameter method {complaint}")
+
+    def as_dict(self):
+        """The parameters as a plain dict (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}

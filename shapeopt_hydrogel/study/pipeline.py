@@ -1,0 +1,148 @@
+"""The one pipeline every run goes through: a :class:`Case` (what to solve and what to
+write) run as the stages free -> confined -> analysis -> outputs.
+
+:func:`~shapeopt_hydrogel.study.run_confinement`, :func:`~shapeopt_hydrogel.study.run_free`,
+:func:`~shapeopt_hydrogel.study.run_sweep` and :func:`~shapeopt_hydrogel.scene.run_scene`
+differ only in how they build their case and which result they make of it.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+from ..progress import StageProgress
+from .analyze import analyze
+from .outputs import OUTPUTS, write_outputs, write_summary
+from .results import Analysis
+from .solver import SolverSettings, confine
+
+__all__ = ["Case", "CaseRun", "run_case"]
+
+
+@dataclass
+class Case:
+    """One run, described.
+
+    Attributes
+    ----------
+    reference : shapeopt.Mesh
+        The initial (reference) gel; every stage starts from it.
+    gel : Hydrogel
+        The gel's functional.
+    energies : list of (functional, prefactor)
+        Energies besides the gel (the network's shear stiffness, surface tension...), in
+        every stage.
+    obstacles : list
+        Level-set potentials, each a one-sided constraint on the boundary vertices of the
+        confined stage.
+    bead_centers : ndarray (N_b, 3), optional
+    bead_radius : float, optional
+        The beads, for the analyses and figures that need them.
+    solver : SolverSettings
+    outputs : tuple of str
+        Names in :data:`~.outputs.OUTPUTS`: what is written, and so what is analysed.
+    free : bool
+        Solve the free (unconfined) equilibrium.
+    confined : bool
+        Solve the confined equilibrium (``False``: the free state alone).
+    free_state : (Mesh, StageResult), optional
+        A free equilibrium solved before for this reference and gel: the free stage uses it.
+    image_resolution : int
+        Voxels across the simulated image.
+    label : str, optional
+        What the figures' titles call the run.
+    """
+
+    reference: object
+    gel: object
+    energies: list = field(default_factory=list)
+    obstacles: list = field(default_factory=list)
+    bead_centers: object = None
+    bead_radius: float = None
+    solver: SolverSettings = field(default_factory=SolverSettings)
+    outputs: tuple = OUTPUTS
+    free: bool = True
+    confined: bool = True
+    free_state: tuple = None
+    image_resolution: int = 128
+    label: str = None
+
+
+@dataclass
+class CaseRun:
+    """What the pipeline computed for a :class:`Case` (the states that were not asked for
+    are ``None``)."""
+
+    case: Case
+    free: object
+    confined: object
+    stages: dict
+    analysis: Analysis
+    V_i: float
+    V_free: float
+    V_conf: float
+    timings: dict
+    files: list = field(default_factory=list)
+
+
+def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None):
+    """Run ``case`` as the stages free -> confined -> analysis -> outputs.
+
+    Parameters
+    ----------
+    case : Case
+    make_result : callable, optional
+        ``make_result(CaseRun)`` -> the run's result (an object with ``files``, ``timings``
+        and ``summary()``), made before anything is written.  Default: the
+        :class:`CaseRun` itself (which has no summary).
+    out_dir : str or Path, optional
+        Where the case's outputs go (``summary.json`` last, after the total wall time);
+        nothing is written without it.
+    progress : bool
+        A progress bar per stage on stderr.
+    timings : dict, optional
+        Wall seconds of the stages that built the case; the pipeline adds its own.
+    started : float, optional
+        ``time.perf_counter()`` when the run began (for ``timings["total"]``).
+
+    Returns
+    -------
+    What ``make_result`` returned (or the :class:`CaseRun`), with ``files`` set.
+    """
+    import shapeopt as so
+
+    started = time.perf_counter() if started is None else started
+    timings = {} if timings is None else timings
+    solver = case.solver.as_dict()
+    stages = {}
+    free = confined = None
+    if case.free_state is not None:
+        free, stages["free"] = case.free_state
+    elif case.free:
+        free, stages["free"] = confine(case.reference, case.gel, (), name="free", progress=progress,
+                                       extra_energies=case.energies, **solver)
+    if "free" in stages:
+        timings["free"] = stages["free"].seconds
+    analysis = Analysis()
+    if case.confined:
+        confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
+                                               extra_energies=case.energies, **solver)
+        timings["confined"] = stages["confined"].seconds
+        with StageProgress("analysis", None, progress) as bar:
+            analysis = analyze(free, confined, case.gel, case.bead_centers, case.bead_radius, outputs=case.outputs,
+                               image_resolution=case.image_resolution)
+        timings["analysis"] = bar.seconds
+    vol = so.Volume()
+    V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
+    run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings)
+    result = run if make_result is None else make_result(run)
+    result.files = []
+    if out_dir is not None:
+        with StageProgress("output", None, progress) as bar:
+            result.files = write_outputs(out_dir, [o for o in case.outputs if o != "summary"], case.gel, free,
+                                         confined, case.bead_centers, case.bead_radius, analysis, history=stages,
+                                         label=case.label)
+        timings["output"] = bar.seconds
+    timings["total"] = time.perf_counter() - started
+    if out_dir is not None and "summary" in case.outputs:
+        result.files.append(write_summary(out_dir, result.summary()))
+    return result

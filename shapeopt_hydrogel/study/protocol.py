@@ -1,0 +1,168 @@
+"""The paper's protocol for a :class:`~.parameters.ConfinementParameters`: the confined-bead
+run, the free equilibrium alone and the sweep over bead counts, each a
+:class:`~.pipeline.Case` run by the one pipeline."""
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from shapeopt.errors import ParameterError
+
+from ..progress import StageProgress
+from .analyze import swelling_suppression
+from .execution import map_in_processes, worker_count
+from .model import gel_functional, network_energies, reference_ball
+from .outputs import OUTPUTS, write_sweep
+from .parameters import DEFAULT_BEAD_COUNTS, ConfinementParameters
+from .pipeline import Case, run_case
+from .results import ConfinementResult, FreeResult, SweepResult, finite_or_none, mesh_statistics
+from .solver import SolverSettings
+
+__all__ = ["confinement_case", "run_confinement", "run_free", "run_sweep", "sweep_point"]
+
+
+def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=None):
+    """The :class:`~.pipeline.Case` of ``params``: the reference ball (or ``free[0]``), its
+    gel and network, and ``params.beads`` beads placed on the shell.
+
+    ``free``: ``(reference, free_equilibrium, stage)`` solved before (see
+    :func:`run_confinement`).  The wall times of the mesh and bead stages go into ``timings``.
+    Returns ``(case, bead_centers)`` (``bead_centers`` of shape ``(0, 3)`` without beads).
+    """
+    from ..beads import place_beads
+    from ..obstacles import Beads
+
+    timings = {} if timings is None else timings
+    with StageProgress("mesh", None, progress) as bar:
+        reference = reference_ball(params) if free is None else free[0]
+        gel = gel_functional(reference, params)
+    timings["mesh"] = bar.seconds
+    with StageProgress("beads", None, progress) as bar:
+        centers = (place_beads(params.beads, params.bead_radius, params.gel_radius, seed=params.seed)
+                   if params.beads else np.zeros((0, 3)))
+    timings["beads"] = bar.seconds
+    case = Case(
+        reference=reference, gel=gel, energies=network_energies(gel, params.network),
+        obstacles=[Beads(centers, params.bead_radius)] if params.beads else [],
+        bead_centers=centers if params.beads else None, bead_radius=params.bead_radius,
+        solver=SolverSettings.of(params), outputs=tuple(outputs),
+        free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
+        label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}")
+    return case, centers
+
+
+def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None):
+    """The paper's confined-bead study for one ``(N_b, R_b, r_sw)``; returns a
+    :class:`~.results.ConfinementResult`.
+
+    Parameters
+    ----------
+    params : ConfinementParameters, optional
+        Default: the paper's Fig. 3 case (20 beads of radius 0.7, r_sw = 3).
+    out_dir : str or Path, optional
+        Where to write ``outputs``; nothing is written without it.
+    progress : bool
+        Show a progress bar per stage on stderr.
+    outputs : iterable of str
+        Names from :data:`~.outputs.OUTPUTS`; only the analyses they need are computed.
+    free : (Mesh, Mesh, StageResult), optional
+        ``(reference, free_equilibrium, stage)`` computed before for the same gel parameters
+        and mesh (as :func:`run_sweep` does): the free stage is then skipped.
+    """
+    params = params or ConfinementParameters()
+    started = time.perf_counter()
+    timings = {}
+    case, centers = confinement_case(params, outputs, free, progress, timings)
+
+    def result(run):
+        return ConfinementResult(
+            parameters=params, reference=case.reference, free=run.free, confined=run.confined,
+            bead_centers=centers, V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf,
+            c=swelling_suppression(run.V_i, run.V_free, run.V_conf), stages=run.stages, timings=run.timings,
+            analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.mesh_size))
+
+    return run_case(case, result, out_dir, progress, timings, started)
+
+
+def run_free(params=None, out_dir=None, progress=True):
+    """The unconfined equilibrium alone; returns a :class:`~.results.FreeResult`.
+
+    Writes ``summary.json``, ``free.vtu`` and ``render.png`` into ``out_dir`` when given.
+    """
+    params = params or ConfinementParameters()
+    started = time.perf_counter()
+    timings = {}
+    with StageProgress("mesh", None, progress) as bar:
+        reference = reference_ball(params)
+        gel = gel_functional(reference, params)
+    timings["mesh"] = bar.seconds
+    case = Case(reference=reference, gel=gel, energies=network_energies(gel, params.network),
+                solver=SolverSettings.of(params), outputs=("summary", "meshes", "render"), confined=False)
+
+    def result(run):
+        return FreeResult(params, reference, run.free, run.V_i, run.V_free, run.stages["free"], run.timings,
+                          mesh_statistics(reference, params.mesh_size))
+
+    return run_case(case, result, out_dir, progress, timings, started)
+
+
+def sweep_point(task):
+    """One ``N_b`` of a sweep (runs in a worker process): the confined solve only.
+
+    ``task``: ``(reference vertices, reference tetrahedra, free vertices, free StageResult,
+    ConfinementParameters)``.  Returns the sweep's row.
+    """
+    vertices, tets, free_vertices, free_stage, params = task
+    import shapeopt as so
+
+    reference = so.Mesh(vertices, tets)
+    free = reference.with_vertices(free_vertices)
+    t = time.perf_counter()
+    res = run_confinement(params, progress=False, outputs=(), free=(reference, free, free_stage))
+    st = res.stages["confined"]
+    return {"beads": params.beads, "c": res.c, "V_conf": res.V_conf, "converged": st.converged,
+            "iterations": st.iterations, "seconds": time.perf_counter() - t,
+            "closest_distance": finite_or_none(res.closest_bead_distance)}
+
+
+def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=None, progress=True):
+    """Swelling suppression ``c`` against ``N_b`` (the paper's Fig. 3G); returns a
+    :class:`~.results.SweepResult`.
+
+    The free equilibrium does not depend on the beads: it is computed once, and the confined
+    runs (one per ``N_b``) go to ``jobs`` worker processes (default: all cores;
+    ``jobs=1`` runs in this process).  Writes ``sweep.csv``, ``sweep.png`` and
+    ``summary.json`` into ``out_dir`` when given.
+    """
+    params = params or ConfinementParameters()
+    counts = [int(n) for n in bead_counts]
+    if not counts or min(counts) < 1:
+        raise ParameterError(f"a sweep needs bead counts >= 1, got {bead_counts!r}")
+    started = time.perf_counter()
+    reference = reference_ball(params)
+    gel = gel_functional(reference, params)
+    free_case = Case(reference=reference, gel=gel, energies=network_energies(gel, params.network),
+                     solver=SolverSettings.of(params), outputs=(), confined=False)
+    free = run_case(free_case, progress=progress)
+    free_stage = free.stages["free"]
+    tasks = [(reference.vertices, reference.cells(3), free.free.vertices, free_stage, replace(params, beads=n))
+             for n in counts]
+    jobs = worker_count(len(tasks), jobs)
+    with StageProgress("sweep", len(tasks), progress) as bar:
+        def show(row):
+            bar.update(1, N_b=row["beads"], c=f"{row['c']:.1f}%")
+
+        if jobs == 1:
+            rows = []
+            for task in tasks:
+                rows.append(sweep_point(task))
+                show(rows[-1])
+        else:
+            rows = map_in_processes(sweep_point, tasks, jobs, on_result=show)
+    rows.sort(key=lambda r: r["beads"])
+    result = SweepResult(params, free.V_i, free.V_free, free_stage, rows, time.perf_counter() - started,
+                         mesh_stats=mesh_statistics(reference, params.mesh_size))
+    if out_dir is not None:
+        result.files = write_sweep(result, out_dir)
+    return result

@@ -1,0 +1,408 @@
+"""What the study's runs return: one result type per run, each with ``summary()`` (the
+JSON-ready content of ``summary.json``) and ``table()`` (the terminal table), and the
+conversions they share."""
+
+import platform
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .analyze import closest_distance
+from .model import initial_phi
+from .parameters import ConfinementParameters
+
+__all__ = ["StageResult", "Analysis", "ConfinementResult", "FreeResult", "SweepResult", "SceneResult",
+           "mesh_statistics", "package_versions", "jsonable", "format_table", "finite_or_none"]
+
+
+@dataclass
+class StageResult:
+    """What one solver stage did.
+
+    Attributes
+    ----------
+    name : str
+        ``free`` or ``confined`` (or a scene's stage name).
+    method : str
+    converged : bool
+    iterations : int
+    criterion, message : str
+        Why it stopped (a key of ``shapeopt.optimize.result.MESSAGES`` and its sentence).
+    energy : float
+    n_energy, n_gradient, n_hessian : int
+        Evaluations.
+    constraint_violation : float
+    seconds : float
+        Wall time of the stage.
+    history : ndarray
+        Energy after every accepted iteration (not written to summary.json).
+    rejected_trials : int
+        Trial steps the optimizer rejected (they left the energy's domain, inverted an
+        element, ...), summed over the methods of a ``+``-joined chain.
+    """
+
+    name: str
+    method: str
+    converged: bool
+    iterations: int
+    criterion: str
+    message: str
+    energy: float
+    n_energy: int
+    n_gradient: int
+    n_hessian: int
+    constraint_violation: float
+    seconds: float
+    history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    rejected_trials: int = 0
+
+    def as_dict(self):
+        """JSON-ready fields (without the history)."""
+        d = asdict(self)
+        d.pop("history")
+        return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
+
+    def status(self):
+        """One line for a terminal table: iterations, time, converged or not and why."""
+        flag = "converged" if self.converged else "NOT converged"
+        return f"{self.iterations} it, {self.seconds:.2f} s, {flag} ({self.criterion})"
+
+
+@dataclass
+class Analysis:
+    """The measurements of one confined equilibrium (entries not asked for are ``None``).
+
+    Attributes
+    ----------
+    I1, I3 : ndarray (n_tets,)
+        Invariants of the Cauchy–Green tensor of the confined state relative to the free one.
+    profiles : dict
+        ``{"I1": RadialProfile, "I3": RadialProfile}`` vs normalized radius.
+    strain_slice : MeshSlice
+        ``tr CG`` on the plane ``z = 0``.
+    forces : ndarray (nv, 3)
+        Contact forces ``-dE/dx`` on the boundary vertices of the confined state.
+    pressure : ContactPressure
+    contact_profile : ContactProfile
+    hertz : HertzFit
+    image : ProjectionImage
+    """
+
+    I1: np.ndarray = None
+    I3: np.ndarray = None
+    profiles: dict = None
+    strain_slice: object = None
+    forces: np.ndarray = None
+    pressure: object = None
+    contact_profile: object = None
+    hertz: object = None
+    image: object = None
+
+    def hertz_summary(self):
+        """The Hertz fit's parameters as a dict (``None`` without a fit)."""
+        h = self.hertz
+        if h is None:
+            return None
+        return {"a": h.a, "d0": h.d0, "r_squared": h.r_squared, "n_points": h.n_points}
+
+
+@dataclass
+class ConfinementResult:
+    """Everything one confined-bead run produced.
+
+    Attributes
+    ----------
+    parameters : ConfinementParameters
+    reference, free, confined : shapeopt.Mesh
+        The initial ball and the two equilibria (same topology).
+    bead_centers : ndarray (N_b, 3)
+    V_i, V_free, V_conf : float
+        Volumes of the reference, free and confined states.
+    c : float
+        Swelling suppression in percent.
+    stages : dict
+        ``{"free": StageResult, "confined": StageResult}``.
+    timings : dict
+        Wall seconds per stage (mesh, beads, free, confined, analysis, output, total).
+    analysis : Analysis
+    mesh_stats : dict
+    files : list of Path
+        Files written (empty without ``out_dir``).
+    """
+
+    parameters: ConfinementParameters
+    reference: object
+    free: object
+    confined: object
+    bead_centers: np.ndarray
+    V_i: float
+    V_free: float
+    V_conf: float
+    c: float
+    stages: dict
+    timings: dict
+    analysis: Analysis
+    mesh_stats: dict
+    files: list = field(default_factory=list)
+
+    @property
+    def closest_bead_distance(self):
+        """Smallest distance between two bead centres (< 2 R_b: neighbouring beads overlap)."""
+        return closest_distance(self.bead_centers)
+
+    def summary(self):
+        """The JSON-ready summary written to ``summary.json``."""
+        p = self.parameters
+        a = self.analysis
+        out = {
+            "parameters": p.as_dict(),
+            "phi0": float(initial_phi(p)),
+            "mesh": self.mesh_stats,
+            "V_i": self.V_i, "V_free": self.V_free, "V_conf": self.V_conf,
+            "free_swelling_ratio": self.V_free / self.V_i, "confined_swelling_ratio": self.V_conf / self.V_i,
+            "c": self.c,
+            "beads": {"count": int(len(self.bead_centers)), "radius": p.bead_radius,
+                      "shell_radius": p.gel_radius + p.bead_radius,
+                      "closest_distance": finite_or_none(self.closest_bead_distance),
+                      "overlapping": bool(self.closest_bead_distance < 2 * p.bead_radius),
+                      "centers": self.bead_centers.tolist()},
+            "solver": {k: v.as_dict() for k, v in self.stages.items()},
+            "timings": self.timings,
+            "seed": p.seed,
+            "versions": package_versions(),
+        }
+        if a.I1 is not None:
+            out["strain"] = {"I1_mean": float(np.mean(a.I1)), "I3_mean": float(np.mean(a.I3)),
+                             "I1_max": float(np.max(a.I1)), "I3_min": float(np.min(a.I3))}
+        if a.forces is not None:
+            out["contact"] = {"max_force": float(np.linalg.norm(a.forces, axis=1).max()),
+                              "max_pressure": float(np.max(a.pressure.magnitude))}
+        if a.hertz is not None:
+            out["hertz"] = a.hertz_summary()
+        return jsonable(out)
+
+    def table(self):
+        """The terminal table: volumes, suppression, iterations and timings."""
+        rows = [("V_i", f"{self.V_i:.6f}"),
+                ("V_free", f"{self.V_free:.6f}  (V/V_i = {self.V_free / self.V_i:.4f})"),
+                ("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"),
+                ("c", f"{self.c:.2f} %"),
+                ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
+        rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
+        if self.analysis.hertz is not None:
+            h = self.analysis.hertz
+            rows.append(("Hertz fit", f"a = {h.a:.4g}, d0/R_b = {h.d0:.3g}, R^2 = {h.r_squared:.3f}"))
+        rows.append(("wall time", _timings_text(self.timings)))
+        return format_table(rows, f"hydrogel confine: N_b = {len(self.bead_centers)}, R_b = "
+                                  f"{self.parameters.bead_radius:g}, r_sw = {self.parameters.swelling_ratio:g}")
+
+
+@dataclass
+class FreeResult:
+    """The unconfined equilibrium alone (:func:`~shapeopt_hydrogel.study.run_free`)."""
+
+    parameters: ConfinementParameters
+    reference: object
+    free: object
+    V_i: float
+    V_free: float
+    stage: StageResult
+    timings: dict
+    mesh_stats: dict
+    files: list = field(default_factory=list)
+
+    def summary(self):
+        """The JSON-ready summary written to ``summary.json``."""
+        p = self.parameters
+        return jsonable({
+            "parameters": p.as_dict(), "phi0": float(initial_phi(p)), "mesh": self.mesh_stats,
+            "V_i": self.V_i, "V_free": self.V_free, "free_swelling_ratio": self.V_free / self.V_i,
+            "expected_swelling_ratio": p.swelling_ratio, "solver": {"free": self.stage.as_dict()},
+            "timings": self.timings, "seed": p.seed, "versions": package_versions(),
+        })
+
+    def table(self):
+        """The terminal table."""
+        rows = [("V_i", f"{self.V_i:.6f}"),
+                ("V_free", f"{self.V_free:.6f}  (V/V_i = {self.V_free / self.V_i:.6f}, "
+                           f"target r_sw = {self.parameters.swelling_ratio:g})"),
+                ("free solve", self.stage.status()),
+                ("wall time", _timings_text(self.timings))]
+        return format_table(rows, f"hydrogel free: r_sw = {self.parameters.swelling_ratio:g}")
+
+
+@dataclass
+class SweepResult:
+    """Swelling suppression against the number of beads
+    (:func:`~shapeopt_hydrogel.study.run_sweep`, Fig. 3G).
+
+    ``rows`` holds one dict per ``N_b``: ``beads, c, V_conf, converged, iterations, seconds,
+    closest_distance``.
+    """
+
+    parameters: ConfinementParameters
+    V_i: float
+    V_free: float
+    free_stage: StageResult
+    rows: list
+    seconds: float
+    files: list = field(default_factory=list)
+    mesh_stats: dict = None
+
+    @property
+    def bead_counts(self):
+        return np.array([r["beads"] for r in self.rows])
+
+    @property
+    def c(self):
+        return np.array([r["c"] for r in self.rows])
+
+    def summary(self):
+        """The JSON-ready summary written to ``summary.json``."""
+        return jsonable({
+            "parameters": self.parameters.as_dict(), "bead_counts": [r["beads"] for r in self.rows],
+            "V_i": self.V_i, "V_free": self.V_free, "free_solver": self.free_stage.as_dict(), "rows": self.rows,
+            "seconds": self.seconds, "mesh": self.mesh_stats, "versions": package_versions()})
+
+    def table(self):
+        """The terminal table."""
+        rows = [(f"N_b = {r['beads']}", f"c = {r['c']:6.2f} %   V_conf/V_i = {r['V_conf'] / self.V_i:.4f}   "
+                                         f"{r['iterations']} it  {r['seconds']:.1f} s"
+                                         f"{'' if r['converged'] else '  NOT converged'}") for r in self.rows]
+        rows.append(("wall time", f"{self.seconds:.1f} s"))
+        p = self.parameters
+        return format_table(rows, f"hydrogel sweep: R_b = {p.bead_radius:g}, r_sw = {p.swelling_ratio:g}, "
+                                  f"V_free/V_i = {self.V_free / self.V_i:.4f}")
+
+
+@dataclass
+class SceneResult:
+    """What :func:`~shapeopt_hydrogel.scene.run_scene` produced.
+
+    Attributes
+    ----------
+    scene : shapeopt_hydrogel.scene.Scene
+    out_dir : Path
+    reference, free, confined : shapeopt.Mesh
+        ``free`` is ``None`` unless the scene asked for the free reference state.
+    bead_centers : ndarray or None
+    V_i, V_free, V_conf : float (``V_free`` None without a free state)
+    c : float or None
+        Swelling suppression (percent) when the free state was computed.
+    stages : dict of StageResult
+    analysis : Analysis
+    timings : dict
+    files : list of Path
+    built : dict
+        What the scene built: energies, constraints, phi0, network.
+    """
+
+    scene: object
+    out_dir: Path
+    reference: object
+    free: object
+    confined: object
+    bead_centers: object
+    V_i: float
+    V_free: object
+    V_conf: float
+    c: object
+    stages: dict
+    analysis: object
+    timings: dict
+    files: list = field(default_factory=list)
+    built: dict = field(default_factory=dict)
+
+    def summary(self):
+        """The JSON-ready summary written to ``summary.json``."""
+        out = {"scene": self.scene.data, "scene_file": str(self.scene.path) if self.scene.path else None,
+               "built": self.built, "mesh": mesh_statistics(self.reference),
+               "V_i": self.V_i, "V_free": self.V_free, "V_conf": self.V_conf, "c": self.c,
+               "solver": {k: v.as_dict() for k, v in self.stages.items()}, "timings": self.timings,
+               "versions": package_versions()}
+        if self.bead_centers is not None:
+            out["beads"] = {"centers": self.bead_centers, "closest_distance": closest_distance(self.bead_centers)}
+        if self.analysis.hertz is not None:
+            out["hertz"] = self.analysis.hertz_summary()
+        return jsonable(out)
+
+    def table(self):
+        """The terminal table."""
+        rows = [("V_i", f"{self.V_i:.6f}")]
+        if self.V_free is not None:
+            rows.append(("V_free", f"{self.V_free:.6f}  (V/V_i = {self.V_free / self.V_i:.4f})"))
+        rows.append(("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"))
+        if self.c is not None:
+            rows.append(("c", f"{self.c:.2f} %"))
+        rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
+        rows.append(("wall time", _timings_text(self.timings)))
+        return format_table(rows, f"hydrogel run: {self.scene.name}")
+
+
+# ---------------------------------------------------------------------------------------
+# what every summary and table shares
+# ---------------------------------------------------------------------------------------
+def mesh_statistics(mesh, mesh_size=None):
+    """Counts and edge lengths of a tetrahedral mesh (for summary.json)."""
+    edges = mesh.measures(1)
+    stats = {
+        "vertices": int(mesh.nv),
+        "tetrahedra": int(mesh.count(mesh.max_grade)),
+        "boundary_vertices": int(len(mesh.boundary(0))),
+        "boundary_triangles": int(len(mesh.boundary(mesh.max_grade - 1))),
+        "edge_length_min": float(edges.min()),
+        "edge_length_mean": float(edges.mean()),
+        "edge_length_max": float(edges.max()),
+    }
+    if mesh_size is not None:
+        stats["mesh_size"] = float(mesh_size)
+    return stats
+
+
+def package_versions():
+    """Versions of Python and the packages a run depends on."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for name in ("shapeopt", "numpy", "scipy", "meshio", "pyvista", "matplotlib", "sympy", "tqdm"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def finite_or_none(x):
+    """``float(x)``, or ``None`` for an infinite or NaN ``x`` (JSON has neither)."""
+    return float(x) if np.isfinite(x) else None
+
+
+def jsonable(obj):
+    """``obj`` with numpy arrays and scalars, paths and tuples turned into JSON types (and
+    non-finite floats into ``None``)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def format_table(rows, title):
+    """``(label, text)`` rows under ``title``, labels aligned: a terminal table."""
+    width = max(len(k) for k, _ in rows)
+    lines = [title, "-" * max(len(title), 40)]
+    lines += [f"{k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines)
+
+
+def _timings_text(timings):
+    return "  ".join(f"{k} {v:.2f}s" for k, v in timings.items())
