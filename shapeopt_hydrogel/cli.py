@@ -19,46 +19,71 @@ from shapeopt.errors import ShapeOptError
 __all__ = ["main", "build_parser"]
 
 
-def _gel_options(p, out_default):
-    from .study import DEFAULT_MESH_SIZE
+def _defaults():
+    from .study.parameters import ConfinementParameters
 
+    return ConfinementParameters.defaults()
+
+
+def _method_help():
+    from .study.parameters import method_names
+
+    names = method_names()
+    default = _defaults()["method"]
+    listed = ", ".join(f"{n} (default)" if n == default else n for n in names)
+    return f"optimizer: {listed}, or several joined by '+'"
+
+
+def _gel_options(p, out_default):
+    from .study.parameters import NETWORKS
+
+    d = _defaults()
     g = p.add_argument_group("gel")
-    g.add_argument("--swelling-ratio", type=float, default=3.0, metavar="R",
-                   help="free swelling ratio r_sw = V_free / V_i (default 3)")
-    g.add_argument("--chi", type=float, default=0.499, help="Flory-Huggins parameter (default 0.499)")
-    g.add_argument("--phi-ref", type=float, default=0.0359465, help="reference polymer fraction (default 0.0359465)")
-    g.add_argument("--elastic", type=float, default=1.0, help="relative elastic strength (default 1)")
-    g.add_argument("--gel-radius", type=float, default=1.0, help="radius of the initial ball (default 1)")
-    g.add_argument("--network", choices=("neo-hookean", "isotropic"), default="neo-hookean",
-                   help="network elasticity: neo-hookean (resists shear; default) or isotropic "
-                        "(the paper's volume-only energy)")
-    g.add_argument("--mesh-size", type=float, default=DEFAULT_MESH_SIZE, metavar="H",
-                   help=f"edge length of the generated ball (default {DEFAULT_MESH_SIZE})")
-    g.add_argument("--surface-mesh-size", type=float, default=None, metavar="H",
+    g.add_argument("--swelling-ratio", type=float, default=d["swelling_ratio"], metavar="R",
+                   help=f"free swelling ratio r_sw = V_free / V_i (default {d['swelling_ratio']:g})")
+    g.add_argument("--chi", type=float, default=d["chi"], help=f"Flory-Huggins parameter (default {d['chi']:g})")
+    g.add_argument("--phi-ref", type=float, default=d["phi_ref"],
+                   help=f"reference polymer fraction (default {d['phi_ref']:g})")
+    g.add_argument("--elastic", type=float, default=d["elastic"],
+                   help=f"relative elastic strength (default {d['elastic']:g})")
+    g.add_argument("--gel-radius", type=float, default=d["gel_radius"],
+                   help=f"radius of the initial ball (default {d['gel_radius']:g})")
+    g.add_argument("--network", choices=NETWORKS, default=d["network"],
+                   help=f"network elasticity: neo-hookean (resists shear) or isotropic "
+                        f"(the paper's volume-only energy); default {d['network']}")
+    g.add_argument("--mesh-size", type=float, default=d["mesh_size"], metavar="H",
+                   help=f"edge length of the generated ball (default {d['mesh_size']:g})")
+    g.add_argument("--surface-mesh-size", type=float, default=d["surface_mesh_size"], metavar="H",
                    help="edge length on the ball's surface (default min(H, 0.18 R))")
     s = p.add_argument_group("solver")
-    s.add_argument("--method", default="newton",
-                   help="optimizer: newton (default), lbfgs, conjugate_gradient, linesearch, relax, "
-                        "or several joined by '+'")
-    s.add_argument("--max-iterations", type=int, default=500, metavar="N", help="iteration cap per solve (default 500)")
-    s.add_argument("--etol", type=float, default=1e-10, help="relative energy change to stop at (default 1e-10)")
-    s.add_argument("--ctol", type=float, default=1e-10, help="constraint tolerance (default 1e-10)")
+    s.add_argument("--method", default=d["method"], help=_method_help())
+    s.add_argument("--max-iterations", type=int, default=d["max_iterations"], metavar="N",
+                   help=f"iteration cap per solve (default {d['max_iterations']})")
+    s.add_argument("--etol", type=float, default=d["etol"],
+                   help=f"relative energy change to stop at (default {d['etol']:g})")
+    s.add_argument("--ctol", type=float, default=d["ctol"], help=f"constraint tolerance (default {d['ctol']:g})")
     o = p.add_argument_group("output")
-    o.add_argument("--seed", type=int, default=0, help="seed of the bead placement and the mesh (default 0)")
+    o.add_argument("--seed", type=int, default=d["seed"],
+                   help=f"seed of the bead placement and the mesh (default {d['seed']})")
     o.add_argument("--out", default=out_default, metavar="DIR", help=f"output directory (default {out_default})")
     o.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def _bead_options(p, with_count=True):
+    d = _defaults()
     if with_count:
-        p.add_argument("--beads", type=int, default=20, metavar="N", help="number of beads N_b (default 20)")
-    p.add_argument("--bead-radius", type=float, default=0.7, metavar="R_B", help="bead radius R_b (default 0.7)")
-    p.add_argument("--image-resolution", type=int, default=128, metavar="N",
-                   help="voxels across the simulated image (default 128)")
+        p.add_argument("--beads", type=int, default=d["beads"], metavar="N",
+                       help=f"number of beads N_b (default {d['beads']})")
+    p.add_argument("--bead-radius", type=float, default=d["bead_radius"], metavar="R_B",
+                   help=f"bead radius R_b (default {d['bead_radius']:g})")
+    p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
+                   help=f"voxels across the simulated image (default {d['image_resolution']})")
 
 
 def build_parser():
     """The argument parser of ``hydrogel`` (one subparser per subcommand)."""
+    from .study.parameters import DEFAULT_BEAD_COUNTS
+
     parser = argparse.ArgumentParser(prog="hydrogel", description="Hydrogel swelling under confinement "
                                      "(the paper's confined-bead study).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,run}")
@@ -68,8 +93,9 @@ def build_parser():
     free = sub.add_parser("free", help="the unconfined equilibrium alone")
     _gel_options(free, "results/free")
     sweep = sub.add_parser("sweep", help="swelling suppression c vs N_b (Fig. 3G), in parallel")
-    sweep.add_argument("--bead-counts", default="5,10,15,20,25,30,35,40", metavar="LIST",
-                       help="comma-separated N_b values (default 5,10,...,40)")
+    counts = ",".join(str(n) for n in DEFAULT_BEAD_COUNTS)
+    sweep.add_argument("--bead-counts", default=counts, metavar="LIST",
+                       help=f"comma-separated N_b values (default {counts})")
     sweep.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
     _bead_options(sweep, with_count=False)
     _gel_options(sweep, "results/sweep")
@@ -80,15 +106,13 @@ def build_parser():
     return parser
 
 
-def _parameters(args, **extra):
+def _parameters(args):
+    """The :class:`ConfinementParameters` of the options (each option that names a parameter
+    sets it; the others keep their defaults)."""
     from .study import ConfinementParameters
 
-    return ConfinementParameters(
-        swelling_ratio=args.swelling_ratio, chi=args.chi, phi_ref=args.phi_ref, elastic=args.elastic,
-        gel_radius=args.gel_radius, mesh_size=args.mesh_size,
-        surface_mesh_size=args.surface_mesh_size, method=args.method,
-        max_iterations=args.max_iterations, etol=args.etol, ctol=args.ctol, seed=args.seed,
-        network=args.network, **extra)
+    given = vars(args)
+    return ConfinementParameters(**{k: given[k] for k in ConfinementParameters.defaults() if k in given})
 
 
 def _bead_counts(text):
@@ -110,9 +134,7 @@ def main(argv=None):
         if args.command == "confine":
             from .study import run_confinement
 
-            params = _parameters(args, beads=args.beads, bead_radius=args.bead_radius,
-                                 image_resolution=args.image_resolution)
-            result = run_confinement(params, out_dir=args.out, progress=progress)
+            result = run_confinement(_parameters(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             converged = all(s.converged for s in result.stages.values())
@@ -126,8 +148,7 @@ def main(argv=None):
         elif args.command == "sweep":
             from .study import run_sweep
 
-            params = _parameters(args, bead_radius=args.bead_radius, image_resolution=args.image_resolution)
-            result = run_sweep(_bead_counts(args.bead_counts), params, jobs=args.jobs, out_dir=args.out,
+            result = run_sweep(_bead_counts(args.bead_counts), _parameters(args), jobs=args.jobs, out_dir=args.out,
                                progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
