@@ -5,7 +5,7 @@ import numpy as np
 
 from shapeopt.errors import OptimizationError, ParameterError
 
-__all__ = ["place_beads", "bead_overlap", "thomson_energy"]
+__all__ = ["place_beads", "bead_overlap", "closest_distance", "thomson_energy"]
 
 
 def thomson_energy(centers):
@@ -62,12 +62,17 @@ def place_beads(n, bead_radius, gel_radius=1.0, seed=None, iterations=500):
     return centers
 
 
-def bead_overlap(centers, bead_radius):
-    """Largest overlap ``2 R_b - min_{i<j} |c_i - c_j|`` of equal beads (``<= 0``: none overlap)."""
+def closest_distance(centers):
+    """Smallest distance between two of the ``centers`` (inf for fewer than two)."""
     C = np.asarray(centers, dtype=float)
     if C.shape[0] < 2:
-        return -np.inf
+        return float("inf")
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(C).query(C, k=2)
-    return float(2.0 * bead_radius - d[:, 1].min())
+    return float(d[:, 1].min())
+
+
+def bead_overlap(centers, bead_radius):
+    """Largest overlap ``2 R_b - min_{i<j} |c_i - c_j|`` of equal beads (``<= 0``: none overlap)."""
+    return float(2.0 * bead_radius - closest_distance(centers))

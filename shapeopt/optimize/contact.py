@@ -69,8 +69,6 @@ class BarrierContact:
 
     def solve(self, optimizer, n, callback, settings, options):
         """Run the phases within ``n`` iterations in all; returns one :class:`OptimizeResult`."""
-        from .driver import Optimizer
-
         problem = optimizer.problem
         target = optimizer.target
         onesided = [c for c in problem.constraints if c.onesided]
@@ -90,7 +88,7 @@ class BarrierContact:
             barrier_problem = problem.copy(constraints=[c for c in problem.constraints if not c.onesided])
             for c in onesided:
                 barrier_problem.add_energy(c.barrier(gap, stiffness))
-            phase = Optimizer(barrier_problem, optimizer.layout, settings)
+            phase = optimizer.for_problem(barrier_problem, settings)
             done = sum(r.iterations for r in results)
             result = phase.minimize("newton", max(budget, 1), _continuing(callback, done),
                                     strict_convergence=True, **newton)

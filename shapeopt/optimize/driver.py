@@ -59,6 +59,11 @@ class Optimizer:
         values.update(overrides)
         return Settings(**values)
 
+    def for_problem(self, problem, settings=None):
+        """An :class:`Optimizer` of another ``problem`` over the same unknowns, with these
+        ``settings`` (default: this optimizer's); a strategy runs its phases on such."""
+        return Optimizer(problem, self.layout, settings or self.settings())
+
     def method_options(self, method):
         """This optimizer's default options of ``method`` (a dataclass instance; change its
         fields to change the default of every later run of that method on this optimizer)."""

@@ -12,14 +12,18 @@ Options are per run: the dataclass instance a run uses is a copy, so tuning one 
 changes another (or another optimizer).
 """
 
+import logging
 from dataclasses import dataclass, fields
+from functools import partial
 
 import numpy as np
 
 from ..errors import ParameterError
 
+logger = logging.getLogger("shapeopt.optimize")
+
 __all__ = [
-    "Method", "METHODS", "register_method", "get_method",
+    "Method", "METHODS", "register_method", "get_method", "solve_newton",
     "RelaxOptions", "LineSearchOptions", "ConjugateGradientOptions", "LBFGSOptions", "NewtonOptions",
 ]
 
@@ -196,11 +200,32 @@ def get_method(name):
         raise ParameterError(f"unknown optimization method {name!r}; registered: {', '.join(METHODS)}") from None
 
 
+def solve_newton(optimizer, n, callback, settings, options):
+    """Newton's ``solve``: its fallback method when a Hessian is missing, the
+    barrier-then-active-set strategy (:class:`~shapeopt.optimize.contact.BarrierContact`)
+    when the problem has one-sided constraints on vertex positions, else one engine run."""
+    from .contact import BarrierContact
+    from .newton import NewtonStepper, newton_available
+
+    fallback = get_method(options.fallback)
+    fallback_options = optimizer.method_options(fallback.name)
+    ok, reason = newton_available(optimizer.target)
+    if not ok:
+        logger.info("newton: %s; using %s instead", reason, fallback.name)
+        return optimizer.run(fallback.stepper, n, callback, settings, fallback_options,
+                             method=f"newton->{fallback.name}")
+    onesided = [c for c in optimizer.problem.constraints if c.onesided]
+    if onesided and options.contact == "barrier" and optimizer.layout.vertex_block is not None:
+        return BarrierContact().solve(optimizer, n, callback, settings, options)
+    stepper = partial(NewtonStepper, fallback=lambda engine: fallback.stepper(engine, fallback_options))
+    return optimizer.run(stepper, n, callback, settings, options, method="newton")
+
+
 def _register_builtins():
     from .cg import ConjugateGradientStepper
     from .lbfgs import LBFGSStepper
     from .linesearch import LineSearchStepper
-    from .newton import NewtonStepper, solve_newton
+    from .newton import NewtonStepper
     from .relax import RelaxStepper
 
     register_method(Method("relax", RelaxStepper, RelaxOptions,

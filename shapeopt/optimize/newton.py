@@ -33,29 +33,9 @@ from .linalg import get_linear_solver
 from .linesearch import backtrack
 from .stepper import Stepper
 
-__all__ = ["NewtonStepper", "newton_available", "pcg", "solve_newton"]
+__all__ = ["NewtonStepper", "newton_available", "pcg"]
 
 logger = logging.getLogger("shapeopt.optimize")
-
-
-def solve_newton(optimizer, n, callback, settings, options):
-    """Run Newton on ``optimizer``: its fallback method when a Hessian is missing, the
-    barrier-then-active-set strategy (:class:`~shapeopt.optimize.contact.BarrierContact`)
-    when the problem has one-sided constraints on vertex positions, else one engine run."""
-    from .methods import get_method
-
-    ok, reason = newton_available(optimizer.target)
-    if not ok:
-        fallback = get_method(options.fallback)
-        logger.info("newton: %s; using %s instead", reason, fallback.name)
-        return optimizer.run(fallback.stepper, n, callback, settings, optimizer.method_options(fallback.name),
-                             method=f"newton->{fallback.name}")
-    onesided = [c for c in optimizer.problem.constraints if c.onesided]
-    if onesided and options.contact == "barrier" and optimizer.layout.vertex_block is not None:
-        from .contact import BarrierContact
-
-        return BarrierContact().solve(optimizer, n, callback, settings, options)
-    return optimizer.run(NewtonStepper, n, callback, settings, options, method="newton")
 
 
 def newton_available(target):
@@ -127,16 +107,16 @@ class _System:
 
 
 class NewtonStepper(Stepper):
-    """See the module docstring; its tunables are :class:`~shapeopt.optimize.methods.NewtonOptions`."""
+    """See the module docstring; its tunables are :class:`~shapeopt.optimize.methods.NewtonOptions`.
+
+    ``fallback(engine)`` makes the stepper that takes over when a constraint turns out to
+    have no curvature where it is active (None: Newton then takes gradient steps)."""
 
     name = "newton"
 
-    def __init__(self, engine, options=None):
-        if options is None:
-            from .methods import NewtonOptions
-
-            options = NewtonOptions()
+    def __init__(self, engine, options, fallback=None):
         super().__init__(engine, options)
+        self.make_fallback = fallback
         self.cg_maxiter = options.cg_maxiter
         self.min_shift = options.min_shift  # relative floor: keeps zero modes (rigid motions) from swamping the LU
         self.penalty = options.penalty
@@ -312,13 +292,12 @@ class NewtonStepper(Stepper):
                 dxf = self._direction_with_contacts(point)
             except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError):
                 dxf = None
-            if isinstance(dxf, str):
-                from .methods import get_method
-
-                fallback = get_method(self.options.fallback)
-                self.fallback = fallback.stepper(engine, fallback.options())
-                logger.info("newton: a constraint has no curvature here; continuing with %s", fallback.name)
+            if isinstance(dxf, str) and self.make_fallback is not None:
+                self.fallback = self.make_fallback(engine)
+                logger.info("newton: a constraint has no curvature here; continuing with %s", self.fallback.name)
                 return self.fallback.step(point)
+            if isinstance(dxf, str):
+                dxf = None
             if dxf is None:
                 break
             d = np.zeros_like(point.x)

@@ -1,10 +1,12 @@
-"""The measurements of a run: swelling suppression, bead spacing, and the analyses of
-``shapeopt_hydrogel.analysis`` that the requested outputs need."""
+"""The measurements of a run: swelling suppression, bead spacing (``closest_distance``, from
+:mod:`shapeopt_hydrogel.beads`), and the analyses of ``shapeopt_hydrogel.analysis`` that the
+requested outputs need."""
 
 import numpy as np
 
 from shapeopt.errors import ParameterError
 
+from ..beads import closest_distance
 from .outputs import OUTPUTS
 
 __all__ = ["swelling_suppression", "closest_distance", "analyze"]
@@ -16,17 +18,6 @@ def swelling_suppression(V_i, V_free, V_conf):
     if not dV_free > 0:
         raise ParameterError(f"swelling suppression needs a gel that swells freely (V_free - V_i = {dV_free:g} <= 0)")
     return float((dV_free - (V_conf - V_i)) / dV_free * 100.0)
-
-
-def closest_distance(centers):
-    """Smallest distance between two of the ``centers`` (inf for fewer than two)."""
-    C = np.asarray(centers, dtype=float)
-    if C.shape[0] < 2:
-        return float("inf")
-    from scipy.spatial import cKDTree
-
-    d, _ = cKDTree(C).query(C, k=2)
-    return float(d[:, 1].min())
 
 
 def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analyze import closest_distance
+from ..beads import closest_distance
 from .model import initial_phi
 from .parameters import ConfinementParameters
 
