@@ -213,8 +213,10 @@ class NewtonStepper(Stepper):
                 self.preconditioner = exact.factor(self.solver) if self.exact_was_convex else None
                 self.factorizations += self.preconditioner is not None
                 self.stalls = 0
+                # (a backend that cannot tell definiteness, None, is trusted: CG finds any
+                # negative curvature of the exact matrix itself)
                 if not (self.preconditioner is not None and self.preconditioner.ok
-                        and self.preconditioner.positive_definite):
+                        and self.preconditioner.positive_definite is not False):
                     convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho)
                     self.preconditioner = convex.factor(self.solver)
                     self.factorizations += 1
