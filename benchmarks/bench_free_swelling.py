@@ -56,7 +56,7 @@ def run(ref, method, tolerance, budget, stepsize=0.1, max_iterations=10**7):
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", so.ShapeOptWarning)  # rejected trial steps warn
-        result = getattr(opt, method)(max_iterations, callback=callback)
+        result = opt.minimize(method, max_iterations, callback=callback)
     seconds = time.perf_counter() - started
     return result.iterations, seconds, errors[-1], np.array(errors), np.array(times)
 

@@ -21,7 +21,7 @@ import shapeopt as so  # noqa: E402
 import cube_to_sphere  # noqa: E402
 import thomson  # noqa: E402
 
-METHODS = ["relax", "linesearch", "conjugate_gradient", "lbfgs", "newton"]
+METHODS = list(so.optimize.METHODS)
 
 
 def cube_setup(n=8):
@@ -61,7 +61,7 @@ def run(setup, method, reference, budget):
                 reached[tol] = now
         return err < 1e-10 or now > budget
 
-    res = getattr(opt, method)(10**7, callback=watch)
+    res = opt.minimize(method, 10**7, callback=watch)
     wall = time.perf_counter() - start
     err = abs(res.energy - reference) / abs(reference)
     return dict(method=method, iterations=res.iterations, n_energy=res.n_energy, n_gradient=res.n_gradient,

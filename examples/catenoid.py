@@ -44,7 +44,7 @@ def soap_film(radius=1.0, half_height=0.5, n_theta=24, n_z=8, method="newton", i
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
     opt.etol = 1e-12
-    result = getattr(opt, method)(iterations)
+    result = opt.minimize(method, iterations)
     return so.Area().total(mesh), result, mesh
 
 

@@ -50,7 +50,7 @@ def relax_cube(n=4, method="newton", iterations=500, etol=1e-12, stepsize=None):
     opt.etol = etol
     if stepsize is not None:
         opt.stepsize = stepsize
-    result = getattr(opt, method)(iterations)
+    result = opt.minimize(method, iterations)
     return so.Area().total(mesh), so.VolumeEnclosed().total(mesh), result
 
 

@@ -47,7 +47,7 @@ def thomson(n=12, seed=0, method="newton", iterations=500, potentials=None, etol
     # a few fixed steps first (as the paper does) take the random start off its worst overlaps
     opt.stepsize = 0.01 / np.sqrt(n)
     opt.relax(5)
-    result = getattr(opt, method)(iterations)
+    result = opt.minimize(method, iterations)
     return result.energy, result, mesh
 
 

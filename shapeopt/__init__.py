@@ -39,6 +39,9 @@ _LAZY_MODULES = {
     "functionals": "shapeopt.functionals",
     "meshgen": "shapeopt.mesh.generate",
     "io": "shapeopt.io",
+    "optimize": "shapeopt.optimize",
+    "constraints": "shapeopt.constraints",
+    "dofs": "shapeopt.dofs",
 }
 
 # name -> module that defines it (imported on first attribute access)
