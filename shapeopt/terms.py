@@ -119,16 +119,6 @@ class Energy(Term):
             return self.prefactor * self.functional.hessian(mesh, self.selection, psd=True)
         return self.prefactor * self.functional.hessian(mesh, self.selection)
 
-    def field_value_and_gradient(self, mesh, field):
-        value = self.functional.total(mesh, self.selection)
-        if not self._reads(field):
-            return self.prefactor * value, np.zeros_like(field.values)
-        grad = self.functional.field_gradient(mesh, field, self.selection)
-        return self.prefactor * value, self.prefactor * grad
-
-    def _reads(self, field):
-        return any(f is field for f in getattr(self.functional, "fields", ()))
-
     def _field_blocks(self, layout):
         blocks = (layout.field_block(f) for f in getattr(self.functional, "fields", ()))
         return [b for b in blocks if b is not None]

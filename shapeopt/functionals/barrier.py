@@ -10,7 +10,7 @@ at least ``gap``, grows without bound as ``c -> 0`` and is ``+inf`` at or past t
 potential contact), so Newton's method sees a smooth, unconstrained problem whose iterates
 never cross the bound: a line search simply rejects the infinite energy.  Only elements
 closer than ``gap`` contribute, so the cost is local.  Newton uses it to find which contacts
-are active before it enforces them exactly (see :mod:`shapeopt.optimize.driver`); it is
+are active before it enforces them exactly (see :mod:`shapeopt.optimize.contact`); it is
 also a functional like any other.
 """
 
