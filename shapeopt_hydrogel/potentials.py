@@ -16,10 +16,10 @@ exact kernels.
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from shapeopt import symbolic
 from shapeopt.errors import FunctionalError, ParameterError, SelectionError, ShapeOptWarning
+from shapeopt.functionals import assemble
 from shapeopt.functionals.base import Functional
 
 __all__ = ["ScalarPotential", "PairwisePotential"]
@@ -415,12 +415,14 @@ class PairwisePotential(Functional):
         return pairs, D, r
 
     # -- public API (not an element sum) ---------------------------------------------------------
+    # The pairs are assembled as two-vertex elements (m, 2): gradients (m, 2, dim) and Hessian
+    # blocks (m, 2, dim, 2, dim) go through the one scatter in shapeopt.functionals.assemble.
     def integrand(self, mesh, selection=None):
         """Per vertex: half the energy of every pair it belongs to, shape ``(nv,)``."""
         pairs, _, r = self._geometry(mesh, selection)
         with np.errstate(all="ignore"):
             e = 0.5 * self.radial.value(r)
-        return np.bincount(pairs.ravel(), weights=np.repeat(e, 2), minlength=mesh.nv)
+        return assemble.scatter_values(pairs, np.repeat(e[:, None], 2, axis=1), mesh.nv)
 
     def total(self, mesh, selection=None):
         _, _, r = self._geometry(mesh, selection)
@@ -432,10 +434,7 @@ class PairwisePotential(Functional):
         with np.errstate(all="ignore"):
             value = float(np.sum(self.radial.value(r)))
             force = (self.radial.derivative(r) / r)[:, None] * D  # phi'(r) r_hat, on vertex i
-        g = np.zeros((mesh.nv, mesh.dim))
-        for k in range(mesh.dim):
-            g[:, k] = (np.bincount(pairs[:, 0], weights=force[:, k], minlength=mesh.nv)
-                       - np.bincount(pairs[:, 1], weights=force[:, k], minlength=mesh.nv))
+        g = assemble.scatter_gradient(pairs, np.stack([force, -force], axis=1), mesh.nv, by_slot=True)
         return value, g
 
     def gradient(self, mesh, selection=None):
@@ -457,14 +456,10 @@ class PairwisePotential(Functional):
                 d2 = np.maximum(d2, 0.0)
             uu = u[:, :, None] * u[:, None, :]
             K = d2[:, None, None] * uu + (d1 / r)[:, None, None] * (np.eye(dim)[None] - uu)
-        i = pairs[:, 0, None] * dim + np.arange(dim)  # (m, dim) dof ids
-        j = pairs[:, 1, None] * dim + np.arange(dim)
-        blocks = [(i, i, K), (j, j, K), (i, j, -K), (j, i, -K)]
-        rows = np.concatenate([np.repeat(a, dim, axis=1).ravel() for a, _, _ in blocks])
-        cols = np.concatenate([np.tile(b, (1, dim)).ravel() for _, b, _ in blocks])
-        vals = np.concatenate([k.ravel() for _, _, k in blocks])
-        n = mesh.nv * dim
-        return sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+        blocks = np.empty((K.shape[0], 2, dim, 2, dim))
+        blocks[:, 0, :, 0] = blocks[:, 1, :, 1] = K
+        blocks[:, 0, :, 1] = blocks[:, 1, :, 0] = -K
+        return assemble.scatter_hessian(pairs, blocks, mesh.nv, by_slot=True)
 
     def element_gradients(self, el):
         raise FunctionalError("PairwisePotential is a sum over pairs, not elements: use value_and_gradient")

@@ -11,14 +11,27 @@ def dof_index(cells, dim):
     return cells[:, :, None] * dim + np.arange(dim)
 
 
-def scatter_gradient(cells, grads, nv, cells_T=None):
+def scatter_gradient(cells, grads, nv, cells_T=None, by_slot=False):
     """Sum element gradients ``(n, k+1, dim)`` onto vertices: returns ``(nv, dim)``.
 
     ``grads`` may be any strided view of that shape; a coordinate-major one (the transpose of
     a contiguous ``(dim, k+1, n)`` array, as the fast kernels return) is scattered row by row
     without a copy, using ``cells_T`` (``cells.T`` contiguous) when given.
+
+    ``by_slot=True`` sums each local vertex slot ``a`` with its own bincount and adds the
+    ``k+1`` partial sums in slot order.  The result is the same up to rounding; for
+    two-vertex elements with gradients ``(f, -f)`` it rounds exactly as
+    ``bincount(i, f) - bincount(j, f)``, which is what ``shapeopt_hydrogel``'s
+    ``PairwisePotential`` has always computed: the Thomson bead placement it drives has
+    rotationally degenerate minima, so a change in the last bit of a gradient moves the beads.
     """
     dim = grads.shape[-1]
+    if by_slot:
+        out = np.zeros((nv, dim))
+        for a in range(cells.shape[1]):
+            for j in range(dim):
+                out[:, j] += np.bincount(cells[:, a], weights=grads[:, a, j], minlength=nv)
+        return out
     GT = grads.transpose(2, 1, 0)
     if GT.flags.c_contiguous:
         index = (np.ascontiguousarray(cells.T) if cells_T is None else cells_T).ravel()
@@ -89,14 +102,28 @@ class HessianPattern:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
-def scatter_hessian(cells, blocks, nv, dim=None, pattern=None):
+def scatter_hessian(cells, blocks, nv, dim=None, pattern=None, by_slot=False):
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
     ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass a cached
-    :class:`HessianPattern` for these cells."""
+    :class:`HessianPattern` for these cells.
+
+    ``by_slot=True`` lists the entries grouped by slot pair rather than element by element:
+    every element's diagonal blocks ``(a, a)`` first, then the off-diagonal ones ``(a, b)``
+    in row-major order.  scipy sums duplicates in an order that follows the input, so this
+    fixes the rounding the pair potential's Hessian has always had (see
+    :func:`scatter_gradient` for why the bead placement needs that).
+    """
     if pattern is not None:
         return pattern.assemble(blocks)
     n, kp1, d = blocks.shape[:3]
     dim = d if dim is None else dim
+    if by_slot:
+        slots = [(a, a) for a in range(kp1)] + [(a, b) for a in range(kp1) for b in range(kp1) if a != b]
+        dofs = dof_index(cells, d)
+        rows = np.concatenate([np.repeat(dofs[:, a], d, axis=1).ravel() for a, _ in slots])
+        cols = np.concatenate([np.tile(dofs[:, b], (1, d)).ravel() for _, b in slots])
+        values = np.concatenate([blocks[:, a, :, b].ravel() for a, b in slots])
+        return sp.coo_matrix((values, (rows, cols)), shape=(nv * dim, nv * dim)).tocsr()
     m = kp1 * d
     idx = dof_index(cells, d).reshape(n, m)
     rows = np.repeat(idx, m, axis=1).ravel()

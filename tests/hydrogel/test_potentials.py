@@ -175,3 +175,28 @@ def test_a_one_argument_callable_receives_the_points(mesh):
     assert so.check_hessian(pot, mesh) < 1e-6
     traced = ScalarPotential(lambda p: (p ** 2).sum(axis=1))
     assert traced._functions(mesh.dim)["kind"] == "symbolic"
+
+
+def test_pairwise_gradient_and_hessian_keep_their_rounding():
+    # the Thomson bead placement is degenerate under rotation: a change in the last bit of
+    # these sums moves the beads, so the pair scatter must round as it always has
+    m = random_perturbation(cube_mesh(2), 0.2, seed=4)
+    pp = PairwisePotential(1 / r)
+    pairs = pp.pairs(m)
+    i, j = pairs[:, 0], pairs[:, 1]
+    D = m.vertices[i] - m.vertices[j]
+    dist = np.sqrt(np.einsum("pi,pi->p", D, D))
+    force = (-1.0 / dist**2 / dist)[:, None] * D
+    g = pp.gradient(m)
+    for k in range(3):
+        old = np.bincount(i, weights=force[:, k], minlength=m.nv) - np.bincount(j, weights=force[:, k], minlength=m.nv)
+        assert np.array_equal(g[:, k], old)
+    H = pp.hessian(m).toarray()
+    dense = np.zeros_like(H)
+    u = D / dist[:, None]
+    uu = u[:, :, None] * u[:, None, :]
+    K = (2.0 / dist**3)[:, None, None] * uu + (-1.0 / dist**3)[:, None, None] * (np.eye(3) - uu)
+    for p, (a, b) in enumerate(pairs):
+        for s, t, sign in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+            dense[3 * s:3 * s + 3, 3 * t:3 * t + 3] += sign * K[p]
+    np.testing.assert_allclose(H, dense, rtol=1e-12, atol=1e-12)
