@@ -3,7 +3,9 @@
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["HessianPattern", "dof_index", "scatter_gradient", "scatter_hessian", "scatter_values"]
+__all__ = [
+    "HessianPattern", "dof_index", "scatter_element_values", "scatter_gradient", "scatter_hessian", "scatter_values",
+]
 
 
 def dof_index(cells, dim):
@@ -44,13 +46,24 @@ def scatter_gradient(cells, grads, nv, cells_T=None, by_slot=False):
     return flat.reshape(nv, dim)
 
 
+def _scatter_rows(rows, values, n):
+    """Sum ``values`` ``(*rows.shape, *shape)`` into rows ``rows`` of an ``(n, *shape)`` zero array."""
+    shape = values.shape[rows.ndim:]
+    width = int(np.prod(shape)) if shape else 1
+    index = (rows.reshape(-1, 1) * width + np.arange(width)).ravel()
+    flat = np.bincount(index, weights=values.reshape(-1), minlength=n * width)
+    return flat.reshape((n,) + shape)
+
+
 def scatter_values(cells, values, nv):
     """Sum per-element-vertex values ``(n, k+1, *shape)`` onto vertices: ``(nv, *shape)``."""
-    shape = values.shape[2:]
-    width = int(np.prod(shape)) if shape else 1
-    index = (cells[:, :, None] * width + np.arange(width)).ravel()
-    flat = np.bincount(index, weights=values.reshape(-1), minlength=nv * width)
-    return flat.reshape((nv,) + shape)
+    return _scatter_rows(cells, values, nv)
+
+
+def scatter_element_values(ids, values, n):
+    """Per-element values ``(m, *shape)`` of the grade-k elements ``ids`` as an array over the
+    whole grade, ``(n, *shape)``: zero for the elements not in ``ids`` (a repeated id sums)."""
+    return _scatter_rows(np.asarray(ids), np.asarray(values, dtype=float), n)
 
 
 class HessianPattern:

@@ -178,9 +178,7 @@ class Functional:
     def integrand(self, mesh, selection=None):
         """One value per grade-k element (zero outside the selection)."""
         el = self.elements(mesh, selection)
-        out = np.zeros(mesh.count(el.grade))
-        out[el.ids] = self.element_values(el)
-        return out
+        return assemble.scatter_element_values(el.ids, self.element_values(el), mesh.count(el.grade))
 
     def total(self, mesh, selection=None):
         """The functional's value: the sum of its integrand."""
@@ -225,9 +223,7 @@ class Functional:
         grads = self.element_field_gradients(el)[index]
         if field.grade == 0:
             return assemble.scatter_values(el.cells, grads, mesh.nv)
-        out = np.zeros_like(field.values)
-        np.add.at(out, el.ids, grads)
-        return out
+        return assemble.scatter_element_values(el.ids, grads, field.values.shape[0])
 
     def __repr__(self):
         params = {k: v for k, v in vars(self).items() if not k.startswith("_") and k != "fields"}

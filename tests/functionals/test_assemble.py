@@ -76,3 +76,13 @@ def test_scatter_values_keeps_the_value_shape():
     out = assemble.scatter_values(cells, values, 4)
     assert out.shape == (4, 3)
     np.testing.assert_array_equal(out, [values[0, 0], values[0, 1] + values[1, 0], values[1, 1], np.zeros(3)])
+
+
+def test_scatter_element_values_places_the_selected_elements():
+    values = np.array([[1.0, 2.0], [3.0, 4.0], [-0.5, 0.25]])
+    out = assemble.scatter_element_values(np.array([4, 0, 2]), values, 6)
+    assert out.shape == (6, 2)
+    np.testing.assert_array_equal(out, [[3, 4], [0, 0], [-0.5, 0.25], [0, 0], [1, 2], [0, 0]])
+    np.testing.assert_array_equal(assemble.scatter_element_values(np.array([1, 1]), np.array([2.0, 3.0]), 3),
+                                  [0.0, 5.0, 0.0])
+    assert assemble.scatter_element_values(np.array([], dtype=int), np.zeros(0), 2).tolist() == [0.0, 0.0]

@@ -144,6 +144,16 @@ def test_phi0_and_d_fields_and_their_field_gradients():
     assert so.check_hessian(gel, cur) < 1e-6
     assert so.check_field_gradient(gel, cur, phi0) < 1e-7
     assert so.check_field_gradient(gel, cur, d) < 1e-7
+    # a selection keeps the field gradient of its elements and zeroes the others
+    sel = so.Selection(cur, lambda P: P[:, 0] > 0.9)
+    inside = np.zeros(n, dtype=bool)
+    inside[sel.ids(2)] = True
+    assert 0 < inside.sum() < n
+    full = gel.field_gradient(cur, phi0)
+    part = gel.field_gradient(cur, phi0, sel)
+    assert part.shape == phi0.values.shape
+    np.testing.assert_array_equal(part[inside], full[inside])
+    assert np.all(part[~inside] == 0)
 
 
 def test_mixed_orientations_give_the_same_energy():
