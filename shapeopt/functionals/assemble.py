@@ -3,9 +3,7 @@
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = [
-    "HessianPattern", "dof_index", "scatter_element_values", "scatter_gradient", "scatter_hessian", "scatter_values",
-]
+__all__ = ["dof_index", "scatter_element_values", "scatter_gradient", "scatter_hessian", "scatter_values"]
 
 
 def dof_index(cells, dim):
@@ -66,59 +64,12 @@ def scatter_element_values(ids, values, n):
     return _scatter_rows(np.asarray(ids), np.asarray(values, dtype=float), n)
 
 
-class HessianPattern:
-    """The sparsity pattern of a Hessian assembled from blocks on fixed ``cells``.
-
-    Built once per topology; each assembly is then a single ``np.bincount`` into the CSR
-    data array, many times faster than building a COO matrix and converting it.  Every
-    pair of vertices sharing an element couples through a dense ``dim x dim`` block, so the
-    pattern is found on the (small) vertex graph and expanded to degrees of freedom.
-    """
-
-    def __init__(self, cells, nv, dim):
-        n, kp1 = cells.shape
-        self.shape = (nv * dim, nv * dim)
-        self.n_blocks = n
-        # vertex pairs (u, v) of every element, and the vertex-level CSR they form
-        u = np.repeat(cells, kp1, axis=1).ravel().astype(np.int64)
-        v = np.tile(cells, (1, kp1)).ravel().astype(np.int64)
-        keys = u * nv + v
-        unique = np.unique(keys)
-        vrow = unique // nv
-        vindices = unique % nv
-        degree = np.bincount(vrow, minlength=nv)
-        vindptr = np.concatenate([[0], np.cumsum(degree)])
-        pair_slot = np.searchsorted(unique, keys)  # position of each element pair in the vertex CSR
-        q = pair_slot - vindptr[u]  # rank of v among u's neighbours
-        # dof (dim*u + i, dim*v + j) sits at dim^2 vindptr[u] + i dim deg(u) + dim q + j
-        i = np.arange(dim)[:, None]
-        j = np.arange(dim)[None, :]
-        base = (dim * dim * vindptr[u] + dim * q)[:, None, None]
-        slots = base + i[None] * (dim * degree[u])[:, None, None] + j[None]
-        # reorder to the block layout (n, a, i, b, j)
-        self._slot = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
-        self.nnz = int(unique.size * dim * dim)
-        row_lengths = np.repeat(dim * degree, dim)
-        self.indptr = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
-        # column ids: for each vertex row u and component i, the neighbours' dofs in order
-        cols = (dim * vindices[:, None] + np.arange(dim)).ravel()  # per vertex-CSR entry, dim columns
-        starts = dim * vindptr[:nv]
-        # each of a vertex's dim rows repeats that vertex's column list
-        rep_start = np.repeat(starts, dim)
-        rep_len = np.repeat(dim * degree, dim)
-        offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
-        self.indices = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
-
-    def assemble(self, blocks):
-        """CSR matrix from blocks ``(n, k+1, dim, k+1, dim)`` on this pattern's cells."""
-        data = np.bincount(self._slot, weights=blocks.reshape(-1), minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
-
-
 def scatter_hessian(cells, blocks, nv, dim=None, pattern=None, by_slot=False):
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
-    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass a cached
-    :class:`HessianPattern` for these cells.
+    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass the
+    :class:`~shapeopt.mesh.mesh.HessianPattern` of these cells (``mesh.hessian_pattern(k)``
+    when they are all the grade-k elements): the blocks are then summed into its CSR data
+    with one bincount.
 
     ``by_slot=True`` lists the entries grouped by slot pair rather than element by element:
     every element's diagonal blocks ``(a, a)`` first, then the off-diagonal ones ``(a, b)``
@@ -127,7 +78,7 @@ def scatter_hessian(cells, blocks, nv, dim=None, pattern=None, by_slot=False):
     :func:`scatter_gradient` for why the bead placement needs that).
     """
     if pattern is not None:
-        return pattern.assemble(blocks)
+        return pattern.csr(np.bincount(pattern.slots, weights=blocks.reshape(-1), minlength=pattern.nnz))
     n, kp1, d = blocks.shape[:3]
     dim = d if dim is None else dim
     if by_slot:

@@ -9,6 +9,23 @@ vectorized kernels that see an :class:`Elements` batch (stacked coordinates ``X`
 * ``element_hessians(el)`` -> ``(n, k+1, dim, k+1, dim)`` (optional)
 * ``element_field_gradients(el)`` -> one array per field in ``self.fields`` (optional)
 
+and, where they need them, two kinds of precomputed data:
+
+* ``element_data(mesh, grade)`` -> per-element arrays for the whole grade (reference
+  measures, say), sliced to the selection: ``el.data``;
+* ``prepare(mesh, grade)`` -> whatever the kernels need that follows from the connectivity
+  alone (neighbour lists, index arrays, a default selection).  The base class computes it
+  once per mesh topology and keeps it with the mesh under one key, ``(functional, grade)``
+  (:meth:`~shapeopt.Mesh.prepared`), so the ``mesh.with_vertices`` copies an optimizer makes
+  share it; kernels read it as ``el.prepared`` (for the whole grade, not sliced), and
+  functionals that override the public methods call ``self.prepared(mesh)``.  ``prepare``
+  must not read the vertex positions.
+
+Arrays that belong to the mesh itself (``mesh.cells_T(k)``, ``mesh.hessian_pattern(k)``,
+``mesh.boundary(k)``, ``mesh.oriented_boundary()``, the incidence matrices) are Mesh
+methods, cached per topology the same way: a functional never keeps its own cache on the
+mesh.
+
 The base class turns those into ``integrand``, ``total``, ``gradient``, ``hessian`` and
 ``field_gradient``, applies selections, and owns the scatter to vertices
 (:mod:`shapeopt.functionals.assemble`).  Kernels never see selections or prefactors.
@@ -23,6 +40,8 @@ from ..errors import FieldError, FunctionalError, SelectionError
 from . import assemble
 
 __all__ = ["Elements", "Functional", "psd_blocks"]
+
+_UNSET = object()
 
 
 def psd_blocks(blocks):
@@ -41,10 +60,11 @@ class Elements:
     """A batch of grade-k elements as a kernel sees it.
 
     ``X`` ``(n, k+1, dim)`` and the coordinate-major ``XT`` ``(dim, k+1, n)`` are gathered on
-    first use, so a kernel pays only for the layout it reads.
+    first use, and ``prepared`` (the functional's per-topology data) is fetched on first use,
+    so a kernel pays only for what it reads.
     """
 
-    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None):
+    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None, prepare=None):
         self.mesh = mesh
         self.grade = grade
         self.ids = ids  # (n,) element ids within the grade
@@ -52,8 +72,18 @@ class Elements:
         self.fields = fields  # per field: (n, k+1, *shape) vertex fields, (n, *shape) grade-k fields
         self.data = {} if data is None else data  # per-element arrays restricted to ids
         self._cells_T = cells_T
+        self._prepare = prepare  # () -> the functional's prepared data
+        self._prepared = _UNSET
         self._X = None
         self._XT = None
+
+    @property
+    def prepared(self):
+        """What the functional's ``prepare`` step gave for this mesh's topology (``None``
+        without one); for the whole grade, whatever the selection."""
+        if self._prepared is _UNSET:
+            self._prepared = None if self._prepare is None else self._prepare()
+        return self._prepared
 
     @property
     def n(self):
@@ -117,6 +147,14 @@ class Functional:
         selection before the kernels see them."""
         return {}
 
+    def prepare(self, mesh, grade):
+        """Data that follows from the connectivity alone (``None``: nothing to prepare).
+
+        Called once per mesh topology by :meth:`prepared`; must not read the vertex positions
+        (the result is shared by every mesh with this topology) and is never changed in place.
+        """
+        return None
+
     def default_selection(self, mesh):
         """Selection used when none is given (``None``: every element)."""
         return None
@@ -128,6 +166,13 @@ class Functional:
         return own or type(self).hessian is not Functional.hessian
 
     # -- the machinery ------------------------------------------------------------------
+    def prepared(self, mesh, grade=None):
+        """This functional's :meth:`prepare` result for ``mesh``'s topology, computed once
+        and kept with the mesh (:meth:`shapeopt.Mesh.prepared`).  ``grade`` defaults to
+        :meth:`element_grade`."""
+        k = self.element_grade(mesh) if grade is None else int(grade)
+        return mesh.prepared(self, k)
+
     def element_grade(self, mesh):
         """The grade this functional integrates over on ``mesh``."""
         k = mesh.max_grade if self.grade is None else int(self.grade)
@@ -155,14 +200,15 @@ class Functional:
         if ids is None:
             ids = np.arange(all_cells.shape[0])
             cells = all_cells
-            cells_T = mesh._cached(("cells_T", k), lambda: np.ascontiguousarray(all_cells.T))
+            cells_T = mesh.cells_T(k)
             data = self.element_data(mesh, k)
         else:
             cells = all_cells[ids]
             cells_T = None
             data = {key: value[ids] for key, value in self.element_data(mesh, k).items()}
         fields = tuple(self._gather_field(f, mesh, k, cells, ids) for f in self.fields)
-        return Elements(mesh, k, ids, cells, fields=fields, data=data, cells_T=cells_T)
+        return Elements(mesh, k, ids, cells, fields=fields, data=data, cells_T=cells_T,
+                        prepare=lambda: self.prepared(mesh, k))
 
     @staticmethod
     def _gather_field(f, mesh, k, cells, ids):
@@ -206,10 +252,7 @@ class Functional:
         blocks = self.element_hessians(el)
         if psd:
             blocks = psd_blocks(blocks)
-        pattern = None
-        if el.cells is mesh.cells(el.grade):
-            pattern = mesh._cached(("hessian_pattern", el.grade),
-                                   lambda: assemble.HessianPattern(el.cells, mesh.nv, mesh.dim))
+        pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
     def field_gradient(self, mesh, field, selection=None):

@@ -57,23 +57,6 @@ class _VertexFunctional(Functional):
         return float(np.sum(values * weights)), grad
 
 
-def _line_triplets(mesh):
-    """For every vertex with exactly two edges: ``(a, v, b)``, its neighbours and itself."""
-
-    def build():
-        edges = mesh.cells(1)
-        v = edges.ravel()
-        other = edges[:, ::-1].ravel()
-        order = np.argsort(v, kind="stable")
-        counts = np.bincount(v, minlength=mesh.nv)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        middle = np.flatnonzero(counts == 2)
-        neighbours = other[order]
-        return neighbours[starts[middle]], middle, neighbours[starts[middle] + 1]
-
-    return mesh._cached(("line_curvature_triplets",), build)
-
-
 def _as_3d(vectors):
     """Pad ``(n, dim)`` vectors with zeros to 3 components (cross products in 1D/2D)."""
     if vectors.shape[1] == 3:
@@ -99,10 +82,23 @@ class LineCurvatureSq(_VertexFunctional):
     ``p`` and outgoing ``q``, which stays finite on straight curves.
     """
 
+    def prepare(self, mesh, grade):
+        """For every vertex with exactly two edges: its neighbours ``a``, ``b`` and itself ``v``."""
+        edges = mesh.cells(1)
+        v = edges.ravel()
+        other = edges[:, ::-1].ravel()
+        order = np.argsort(v, kind="stable")
+        counts = np.bincount(v, minlength=mesh.nv)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        middle = np.flatnonzero(counts == 2)
+        neighbours = other[order]
+        return {"a": neighbours[starts[middle]], "v": middle, "b": neighbours[starts[middle] + 1]}
+
     def _evaluate(self, mesh, weights, want_gradient):
         if mesh.max_grade < 1:
             raise FunctionalError(f"LineCurvatureSq needs edges; this mesh has none ({mesh!r})")
-        a, v, b = _line_triplets(mesh)
+        triplets = self.prepared(mesh)
+        a, v, b = triplets["a"], triplets["v"], triplets["b"]
         X = mesh.vertices
         p = X[v] - X[a]  # incoming edge
         q = X[b] - X[v]  # outgoing edge
@@ -200,8 +196,7 @@ class MeanCurvatureSq(_VertexFunctional):
         nv = mesh.nv
         X = mesh.vertices[tris]
         area, dA = _m.measure_gradient(X)
-        index = mesh._cached(("dof_index", 2), lambda: assemble.dof_index(tris, mesh.dim))
-        g = assemble.scatter_gradient(tris, dA, nv, index)
+        g = assemble.scatter_gradient(tris, dA, nv)
         vertex_area = np.bincount(tris.ravel(), weights=np.repeat(area / 3.0, 3), minlength=nv)
         ok = vertex_area > 0
         A_safe = np.where(ok, vertex_area, 1.0)
@@ -213,7 +208,7 @@ class MeanCurvatureSq(_VertexFunctional):
         lam = (w / (2.0 * A_safe))[:, None] * g  # d value / d g_v
         c = w * g2 / (12.0 * A_safe**2)  # -(d value / d A_v) / 3
         grads = _area_directional_gradient(X, lam[tris]) - c[tris].sum(axis=1)[:, None, None] * dA
-        return values, assemble.scatter_gradient(tris, grads, nv, index)
+        return values, assemble.scatter_gradient(tris, grads, nv)
 
     def __repr__(self):
         return "MeanCurvatureSq()"

@@ -36,10 +36,14 @@ class SurfaceTension(Functional):
     def element_grade(self, mesh):
         return max(mesh.max_grade - 1, 0)
 
-    def default_selection(self, mesh):
+    def prepare(self, mesh, grade):
+        """The boundary selection, the default one."""
         from ..selection import Selection
 
-        return mesh._cached(("boundary_selection",), lambda: Selection(mesh, boundary=True))
+        return {"boundary": Selection(mesh, boundary=True)}
+
+    def default_selection(self, mesh):
+        return self.prepared(mesh)["boundary"]
 
     def element_values(self, el):
         return self.sigma * _m.measure_T(el.XT)

@@ -17,16 +17,6 @@ __all__ = ["EquiElement"]
 _EPS = np.finfo(float).eps
 
 
-def _vertex_element_pairs(mesh, k):
-    """``(vertex, element)`` for every vertex of every grade-k element (cached per mesh)."""
-
-    def build():
-        cells = mesh.cells(k)
-        return cells.ravel(), np.repeat(np.arange(cells.shape[0]), k + 1)
-
-    return mesh._cached(("equielement_pairs", k), build)
-
-
 class EquiElement(Functional):
     """Variance of the sizes of the elements around each vertex (Morpho's ``EquiElement``).
 
@@ -67,6 +57,13 @@ class EquiElement(Functional):
 
     def element_grade(self, mesh):
         return 0
+
+    def prepare(self, mesh, grade):
+        """``(vertex, element)`` for every vertex of every element whose size is equalized:
+        the per-vertex sums run over these pairs."""
+        k = self._size_grade(mesh)
+        cells = mesh.cells(k)
+        return {"vertex": cells.ravel(), "element": np.repeat(np.arange(cells.shape[0]), k + 1)}
 
     def _size_grade(self, mesh):
         k = mesh.max_grade if self.size_grade is None else self.size_grade
@@ -109,7 +106,8 @@ class EquiElement(Functional):
             sizes, dsizes = _m.measure_gradient(X)
         else:
             sizes = _m.measure(X)
-        v, e = _vertex_element_pairs(mesh, k)
+        pairs = self.prepared(mesh)
+        v, e = pairs["vertex"], pairs["element"]
         count = np.bincount(v, minlength=nv).astype(float)
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = np.bincount(v, weights=sizes[e], minlength=nv) / count
@@ -136,8 +134,7 @@ class EquiElement(Functional):
         d_pair = (-2.0 * t * a / safe_mean[v] + 2.0 * (B / (safe_mean**2 * n_safe))[v]) * active[v]
         d_sizes = np.bincount(e, weights=d_pair, minlength=cells.shape[0])
         grads = dsizes * d_sizes[:, None, None]
-        index = mesh._cached(("dof_index", k), lambda: assemble.dof_index(cells, mesh.dim))
-        return values, assemble.scatter_gradient(cells, grads, nv, index)
+        return values, assemble.scatter_gradient(cells, grads, nv)
 
     # -- public API (per-vertex integrand) -------------------------------------------------
     def integrand(self, mesh, selection=None):

@@ -1,12 +1,13 @@
 """The simplicial mesh: vertex positions plus elements of each grade, with cached topology."""
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import MeshError
 from . import measure as _measure
 from . import topology as _topology
 
-__all__ = ["Mesh"]
+__all__ = ["HessianPattern", "Mesh"]
 
 _GRADE_NAMES = {0: "vertex", 1: "edge", 2: "triangle", 3: "tetrahedron"}
 _GRADE_PLURALS = {0: "vertices", 1: "edges", 2: "triangles", 3: "tetrahedra"}
@@ -51,6 +52,57 @@ def _as_cells(array, grade, nv):
     return np.ascontiguousarray(cells)
 
 
+class HessianPattern:
+    """The CSR sparsity pattern of a Hessian assembled from blocks on fixed ``cells``.
+
+    Every pair of vertices sharing an element couples through a dense ``dim x dim`` block,
+    so the pattern is found on the (small) vertex graph and expanded to degrees of freedom.
+    ``slots`` gives, for every entry of the blocks ``(n, k+1, dim, k+1, dim)`` in C order,
+    its position in the CSR data array: assembling is then a single ``np.bincount``
+    (:func:`shapeopt.functionals.assemble.scatter_hessian`), many times faster than
+    building a COO matrix and converting it.  Built once per topology by
+    :meth:`Mesh.hessian_pattern`.
+    """
+
+    def __init__(self, cells, nv, dim):
+        n, kp1 = cells.shape
+        self.shape = (nv * dim, nv * dim)
+        self.n_blocks = n
+        # vertex pairs (u, v) of every element, and the vertex-level CSR they form
+        u = np.repeat(cells, kp1, axis=1).ravel().astype(np.int64)
+        v = np.tile(cells, (1, kp1)).ravel().astype(np.int64)
+        keys = u * nv + v
+        unique = np.unique(keys)
+        vrow = unique // nv
+        vindices = unique % nv
+        degree = np.bincount(vrow, minlength=nv)
+        vindptr = np.concatenate([[0], np.cumsum(degree)])
+        pair_slot = np.searchsorted(unique, keys)  # position of each element pair in the vertex CSR
+        q = pair_slot - vindptr[u]  # rank of v among u's neighbours
+        # dof (dim*u + i, dim*v + j) sits at dim^2 vindptr[u] + i dim deg(u) + dim q + j
+        i = np.arange(dim)[:, None]
+        j = np.arange(dim)[None, :]
+        base = (dim * dim * vindptr[u] + dim * q)[:, None, None]
+        slots = base + i[None] * (dim * degree[u])[:, None, None] + j[None]
+        # reorder to the block layout (n, a, i, b, j)
+        self.slots = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
+        self.nnz = int(unique.size * dim * dim)
+        row_lengths = np.repeat(dim * degree, dim)
+        self.indptr = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
+        # column ids: for each vertex row u and component i, the neighbours' dofs in order
+        cols = (dim * vindices[:, None] + np.arange(dim)).ravel()  # per vertex-CSR entry, dim columns
+        starts = dim * vindptr[:nv]
+        # each of a vertex's dim rows repeats that vertex's column list
+        rep_start = np.repeat(starts, dim)
+        rep_len = np.repeat(dim * degree, dim)
+        offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
+        self.indices = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
+
+    def csr(self, data):
+        """The CSR matrix with this pattern and the given ``(nnz,)`` data."""
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
 class Mesh:
     """A simplicial mesh in 1, 2 or 3 dimensions.
 
@@ -66,6 +118,13 @@ class Mesh:
     connectivity is cached until the topology changes.  Vertex positions may be changed in
     place (``mesh.vertices[...] = ...``) or replaced (``mesh.vertices = new``) without
     invalidating the topology.
+
+    Everything derived from the connectivity is computed on first use and cached per
+    topology, shared by the :meth:`with_vertices` copies an optimizer makes: the incidence
+    matrices, :meth:`boundary`, :meth:`oriented_boundary`, the coordinate-major index
+    layout :meth:`cells_T`, the :meth:`hessian_pattern` of each grade, and each
+    functional's own per-topology data (:meth:`prepared`, what
+    :meth:`shapeopt.Functional.prepare` returns).
     """
 
     def __init__(self, vertices, cells=None):
@@ -203,6 +262,33 @@ class Mesh:
             value = self._cache[key] = build()
             return value
 
+    # -- per-topology data for kernels and assembly ---------------------------------------------
+    def cells_T(self, k):
+        """``cells(k).T`` as a contiguous ``(k+1, n_k)`` array: the index layout that the
+        coordinate-major kernels (``Elements.XT``) and the scatter read row by row."""
+        k = int(k)
+        return self._cached(("cells_T", k), lambda: np.ascontiguousarray(self.cells(k).T))
+
+    def hessian_pattern(self, k):
+        """The :class:`HessianPattern` of Hessians assembled from blocks on all grade-k elements."""
+        k = int(k)
+        return self._cached(("hessian_pattern", k), lambda: HessianPattern(self.cells(k), self.nv, self.dim))
+
+    def prepared(self, functional, grade):
+        """``functional.prepare(self, grade)``, computed once for this topology.
+
+        This is where :meth:`shapeopt.Functional.prepared` keeps every functional's
+        per-topology data.  Like the connectivity it is shared by :meth:`with_vertices` copies,
+        so ``prepare`` may read the connectivity only (never the vertex positions), and its
+        result is never changed in place.  An entry belongs to one functional object and grade
+        and keeps that functional alive as long as the topology.
+        """
+        grade = int(grade)
+        # keyed by identity (functionals need not be hashable); the entry holds the
+        # functional, so its id cannot be reused while the entry exists
+        key = ("prepared", id(functional), grade)
+        return self._cached(key, lambda: (functional, functional.prepare(self, grade)))[1]
+
     # -- connectivity -------------------------------------------------------------------
     def incidence(self, low, high):
         """Sparse ``(n_low, n_high)`` 0/1 matrix: which grade-``low`` elements bound which
@@ -260,6 +346,47 @@ class Mesh:
             return np.unique(B[:, faces].tocoo().row)
 
         return self._cached(("boundary", k), build)
+
+    def oriented_boundary(self):
+        """The boundary faces as vertex-id rows ``(n_faces, dim)``, each ordered so that its
+        normal points out of the mesh.
+
+        For a full-dimensional mesh (tetrahedra in 3D, triangles in 2D): the faces of
+        :meth:`boundary`, in that order, with the first two vertices swapped where the
+        sorted row would face inwards.  The normal of a triangle ``(a, b, c)`` is
+        ``cross(b - a, c - a)``; that of an edge ``(a, b)`` is ``b - a`` rotated clockwise.
+        The orientation is decided from the vertex positions of the first call and then
+        cached with the topology (it changes only where an element inverts).
+        """
+        top = self.max_grade
+        if self.dim not in (2, 3) or top != self.dim:
+            raise MeshError(
+                f"oriented boundary faces need tetrahedra in 3D or triangles in 2D, got {self!r}"
+            )
+
+        def build():
+            faces_ids = self.boundary(top - 1)
+            faces = self.cells(top - 1)[faces_ids]
+            owner = self.incidence(top - 1, top)[faces_ids].tocsr()
+            owner.sort_indices()
+            # a boundary face has exactly one owner element: its one stored column
+            element = owner.indices[owner.indptr[:-1]]
+            cells = self.cells(top)[element]
+            # the vertex of the owner that is not on the face
+            opposite = cells.sum(axis=1) - faces.sum(axis=1)
+            V = self._vertices
+            X = V[faces]
+            if top == 3:
+                n = 0.5 * np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+            else:
+                t = X[:, 1] - X[:, 0]
+                n = np.c_[t[:, 1], -t[:, 0]]
+            inward = np.einsum("nd,nd->n", n, V[opposite] - V[faces[:, 0]]) > 0
+            oriented = faces.copy()
+            oriented[inward, 0], oriented[inward, 1] = faces[inward, 1], faces[inward, 0]
+            return oriented
+
+        return self._cached(("oriented_boundary",), build)
 
     # -- geometry -----------------------------------------------------------------------
     def element_coordinates(self, k, ids=None):

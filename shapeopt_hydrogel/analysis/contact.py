@@ -34,7 +34,8 @@ def boundary_facets(mesh):
     the top grade that belong to exactly one element, each oriented so that its normal
     (``cross(b - a, c - a)`` for a triangle; the edge direction rotated clockwise for an
     edge) points out of the mesh.  For a surface mesh (triangles in 3D, edges in 2D) the
-    top-grade elements themselves are returned as stored.
+    top-grade elements themselves are returned as stored.  (The oriented faces of a volume
+    mesh come from :meth:`shapeopt.Mesh.oriented_boundary`, cached with the topology.)
 
     Returns
     -------
@@ -46,27 +47,7 @@ def boundary_facets(mesh):
         return mesh.cells(mesh.max_grade)
     if mesh.max_grade != mesh.dim:
         raise MeshError(f"boundary facets need a volume or surface mesh, got {mesh!r}")
-
-    def build():
-        top = mesh.max_grade
-        faces_ids = mesh.boundary(top - 1)
-        faces = mesh.cells(top - 1)[faces_ids]
-        A = mesh.incidence(top - 1, top) if top > 1 else mesh.incidence(0, top)
-        owner = A[faces_ids].tocsr()
-        owner.sort_indices()
-        # a boundary face has exactly one owner element: its one stored column
-        element = owner.indices[owner.indptr[:-1]]
-        cells = mesh.cells(top)[element]
-        # the vertex of the owner that is not on the face
-        opposite = cells.sum(axis=1) - faces.sum(axis=1)
-        V = mesh.vertices
-        n = _facet_normals(V, faces)
-        inward = np.einsum("nd,nd->n", n, V[opposite] - V[faces[:, 0]]) > 0
-        oriented = faces.copy()
-        oriented[inward, 0], oriented[inward, 1] = faces[inward, 1], faces[inward, 0]
-        return oriented
-
-    return mesh._cached(("analysis.boundary_facets",), build)
+    return mesh.oriented_boundary()
 
 
 def _facet_normals(V, facets):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from shapeopt.functionals import assemble
+from shapeopt.mesh.mesh import HessianPattern
 
 
 def random_cells(n, kp1, nv, seed):
@@ -65,7 +66,7 @@ def test_scatter_hessian_matches_dense_blocks(kp1, dim, by_slot):
     H = assemble.scatter_hessian(cells, blocks, nv, by_slot=by_slot)
     assert H.shape == (nv * dim, nv * dim)
     np.testing.assert_allclose(H.toarray(), expected, atol=1e-13)
-    pattern = assemble.HessianPattern(cells, nv, dim)
+    pattern = HessianPattern(cells, nv, dim)
     np.testing.assert_allclose(assemble.scatter_hessian(cells, blocks, nv, pattern=pattern).toarray(), expected,
                                atol=1e-13)
 

@@ -121,3 +121,69 @@ def test_vertices_setter_validates_shape():
 
 def test_repr_lists_grades():
     assert "2 tetrahedra" in repr(two_tets())
+
+
+# -- per-topology data ------------------------------------------------------------------------
+def test_cells_T_and_hessian_pattern_are_cached_per_topology():
+    m = so.meshgen.box((0, 0, 0), (1, 1, 1), 0.5)
+    cT = m.cells_T(3)
+    assert cT.flags.c_contiguous and np.array_equal(cT, m.cells(3).T)
+    pattern = m.hessian_pattern(3)
+    assert pattern.shape == (m.nv * 3, m.nv * 3)
+    moved = m.with_vertices(m.vertices * 2.0)
+    assert moved.cells_T(3) is cT and moved.hessian_pattern(3) is pattern
+    # the pattern holds every pair of vertices that share a tetrahedron, and nothing else
+    blocks = np.ones((m.count(3), 4, 3, 4, 3))
+    data = np.bincount(pattern.slots, weights=blocks.ravel(), minlength=pattern.nnz)
+    H = pattern.csr(data)
+    A = m.incidence(0, 3)
+    coupled = (A @ A.T).toarray() > 0
+    assert np.array_equal(H.toarray().reshape(m.nv, 3, m.nv, 3)[:, 0, :, 0] > 0, coupled)
+
+
+class _Counting:
+    """The least a functional needs to be prepared: a ``prepare`` step."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def prepare(self, mesh, grade):
+        self.calls += 1
+        return {"grade": grade, "n": mesh.count(grade)}
+
+
+def test_prepared_runs_prepare_once_per_topology_and_functional():
+    m = two_tets()
+    f, g = _Counting(), _Counting()
+    assert m.prepared(f, 2) == {"grade": 2, "n": 7}
+    assert m.with_vertices(m.vertices + 1.0).prepared(f, 2) is m.prepared(f, 2)
+    assert f.calls == 1
+    m.prepared(f, 3)
+    m.prepared(g, 2)
+    assert (f.calls, g.calls) == (2, 1)
+    # another mesh with the same arrays but its own topology cache prepares again
+    other = so.Mesh(m.vertices, m.cells(3))
+    other.prepared(f, 2)
+    assert f.calls == 3
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_oriented_boundary_faces_point_outward(dim):
+    m = so.meshgen.ball(radius=1.0, h=0.5, dim=dim)
+    faces = m.oriented_boundary()
+    assert np.array_equal(np.sort(faces, axis=1), m.cells(dim - 1)[m.boundary(dim - 1)])
+    X = m.vertices[faces]
+    if dim == 3:
+        normals = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+    else:
+        t = X[:, 1] - X[:, 0]
+        normals = np.c_[t[:, 1], -t[:, 0]]
+    # the boundary of a ball centred at the origin: outward means away from the centre
+    assert np.all(np.einsum("nd,nd->n", normals, X.mean(axis=1)) > 0)
+    assert m.with_vertices(m.vertices * 3.0).oriented_boundary() is faces
+
+
+def test_oriented_boundary_needs_a_full_dimensional_mesh():
+    surface = so.Mesh(TET, [[0, 1, 2], [0, 1, 3]])
+    with pytest.raises(MeshError, match="tetrahedra in 3D or triangles in 2D"):
+        surface.oriented_boundary()
