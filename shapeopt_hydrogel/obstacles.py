@@ -16,7 +16,8 @@ positive side), as in the paper's Morpho scripts::
   KD-tree built once, so 40 beads on 10^4 vertices cost one tree query, not 4*10^5
   evaluations.
 
-Values, gradients and Hessians are exact and vectorized.  ``contains(points)`` says which
+Values, gradients and Hessians are exact and vectorized, and handed to the ScalarPotential
+as its point functions, so nothing is traced with sympy.  ``contains(points)`` says which
 points are strictly inside (``f < 0``).
 """
 
@@ -50,23 +51,15 @@ def _positive(name, value, owner, size=None):
 
 class Obstacle(ScalarPotential):
     """Base of the analytic level sets: subclasses implement ``_level(P)``,
-    ``_level_gradient(P)`` and ``_level_hessian(P)`` on points ``(n, dim)``."""
+    ``_level_gradient(P)`` and ``_level_hessian(P)`` on points ``(n, dim)``, and the
+    ScalarPotential evaluates them as given (nothing is traced)."""
 
     def __init__(self):
-        super().__init__(potential=self._level)
+        super().__init__(self._level, gradient=self._level_gradient, hessian=self._level_hessian)
 
     def _check_dim(self, P, size):
         if P.shape[1] != size:
             raise FunctionalError(f"{type(self).__name__} is {size}-dimensional; the points are {P.shape[1]}-dimensional")
-
-    def values_at(self, points):
-        return self._level(self._points(points))
-
-    def gradient_at(self, points):
-        return self._level_gradient(self._points(points))
-
-    def hessian_at(self, points):
-        return self._level_hessian(self._points(points))
 
     def contains(self, points, tol=0.0):
         """Boolean mask of points strictly inside the obstacle (``f < -tol``)."""

@@ -9,8 +9,8 @@ arithmetic, ``**`` and sympy functions), and otherwise from central differences,
 
 A ScalarPotential is used as an energy (``prob.add_energy``) or as a local constraint
 (``prob.add_local_constraint(pot, onesided=True)`` keeps every vertex where ``f >= 0``);
-the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials with hand-written
-exact kernels.
+the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials given their
+analytic level set, gradient and Hessian.
 """
 
 import warnings
@@ -53,6 +53,8 @@ def _as_points_function(fn):
 
 def _broadcast_values(out, n, what):
     arr = np.asarray(out, dtype=float)
+    if arr.shape == (n,):
+        return arr
     if arr.ndim == 0:
         return np.full(n, float(arr))
     arr = arr.reshape(-1) if arr.size == n else arr
@@ -76,6 +78,26 @@ def _vector_components(out, n, dim, what):
     if arr.shape == (dim,):
         return np.broadcast_to(arr, (n, dim)).copy()
     raise FunctionalError(f"the {what} returned shape {arr.shape}; expected ({n}, {dim}) or {dim} components")
+
+
+def _matrix_components(out, n, dim):
+    """A user Hessian's output as ``(n, dim, dim)``."""
+    arr = np.asarray(out, dtype=float)
+    if arr.shape == (n, dim, dim):
+        return arr
+    return arr.reshape(n, dim, dim)
+
+
+def _quiet(fn):
+    """``fn`` with floating-point warnings silenced.  Line searches evaluate a traced or
+    differenced potential outside its domain; the optimizer rejects such steps on the NaN,
+    so the warnings say nothing.  Point functions given in full run as given."""
+
+    def quiet(P):
+        with np.errstate(all="ignore"):
+            return fn(P)
+
+    return quiet
 
 
 class _NumericPoint:
@@ -134,6 +156,12 @@ class ScalarPotential(Functional):
         ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
         symbolic or traceable, else central differences (a warning says so).
 
+    A callable potential given with a callable ``gradient`` and ``hessian`` is used exactly
+    as given: nothing is traced or compiled (sympy is not even imported), and its
+    floating-point warnings are not silenced.  This is how the obstacles of
+    :mod:`shapeopt_hydrogel.obstacles` pass their analytic level sets, and the fast path for
+    any potential whose derivatives are known.
+
     Examples
     --------
     ``ScalarPotential(lambda x, y, z: x**2 + y**2 + z**2 - 1)`` is traced by sympy (exact
@@ -161,26 +189,40 @@ class ScalarPotential(Functional):
 
     # -- compilation, once per dimension ------------------------------------------------
     def _functions(self, dim):
-        if dim not in self._compiled:
-            self._compiled[dim] = self._compile(dim)
-        return self._compiled[dim]
+        try:
+            return self._compiled[dim]
+        except KeyError:
+            funcs = self._compiled[dim] = self._compile(dim)
+            return funcs
 
     def _compile(self, dim):
         pot = self.potential
+        user_grad = self._user_gradient
         expr = None
+        given = False
         if callable(pot) and not symbolic.is_expression(pot):
-            expr = symbolic.trace(_as_points_function(pot), dim)
             value = _as_points_function(pot)
             value_fn = lambda P: _broadcast_values(value(P), P.shape[0], "potential")  # noqa: E731
+            # with both derivatives at hand a trace could only supply what is already given
+            given = (callable(user_grad) and not symbolic.is_expression(user_grad)
+                     and self._user_hessian is not None)
+            if not given:
+                expr = symbolic.trace(value, dim)
         else:
             expr = symbolic.as_expression(pot)
         exact = symbolic.SymbolicFunction(expr, dim) if expr is not None else None
         if exact is not None and not callable(pot):
             value_fn = exact.value
-        funcs = {"value": value_fn, "exact": exact is not None, "kind": "symbolic" if exact is not None else "numeric"}
+        kind = "given" if given else "symbolic" if exact is not None else "numeric"
+        funcs = {"value": value_fn, "exact": given or exact is not None, "kind": kind}
+        if given:
+            g = _as_points_function(user_grad)
+            h = _as_points_function(self._user_hessian)
+            funcs["gradient"] = lambda P: _vector_components(g(P), P.shape[0], dim, "gradient")
+            funcs["hessian"] = lambda P: _matrix_components(h(P), P.shape[0], dim)
+            return funcs
         numeric = _NumericPoint(value_fn)
 
-        user_grad = self._user_gradient
         if user_grad is not None:
             if callable(user_grad) and not symbolic.is_expression(user_grad):
                 g = _as_points_function(user_grad)
@@ -201,7 +243,7 @@ class ScalarPotential(Functional):
 
         if self._user_hessian is not None:
             h = _as_points_function(self._user_hessian)
-            funcs["hessian"] = lambda P: np.asarray(h(P), dtype=float).reshape(P.shape[0], dim, dim)
+            funcs["hessian"] = lambda P: _matrix_components(h(P), P.shape[0], dim)
         elif exact is not None:
             funcs["hessian"] = exact.hessian
         else:
@@ -222,7 +264,15 @@ class ScalarPotential(Functional):
                     return 0.5 * (H + H.transpose(0, 2, 1))
 
                 funcs["hessian"] = hessian_from_gradient
+        for key in ("value", "gradient", "hessian"):
+            funcs[key] = _quiet(funcs[key])
         return funcs
+
+    def __getstate__(self):
+        # the compiled point functions are closures, rebuilt on demand: keep pickles valid
+        state = self.__dict__.copy()
+        state["_compiled"] = {}
+        return state
 
     # -- point evaluation (public: obstacles and tests use it) ---------------------------------
     def _points(self, points):
@@ -236,20 +286,17 @@ class ScalarPotential(Functional):
     def values_at(self, points):
         """``f`` at points ``(n, dim)``: ``(n,)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["value"](P)
+        return self._functions(P.shape[1])["value"](P)
 
     def gradient_at(self, points):
         """``df/dx`` at points: ``(n, dim)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["gradient"](P)
+        return self._functions(P.shape[1])["gradient"](P)
 
     def hessian_at(self, points):
         """``d2f/dx2`` at points: ``(n, dim, dim)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["hessian"](P)
+        return self._functions(P.shape[1])["hessian"](P)
 
     # -- element kernels (grade 0: one vertex per element) -------------------------------
     def element_values(self, el):

@@ -94,3 +94,28 @@ def test_obstacle_errors():
         Beads([[0, 0, 0], [1, 1, 1]], [0.1, 0.2])
     with pytest.raises(so.FunctionalError, match="3-dimensional"):
         Sphere((0, 0, 0), 1).total(square_mesh(2))
+
+
+@pytest.mark.parametrize("index", range(6), ids=["sphere", "ellipsoid", "super4", "super3.5", "plane", "beads"])
+def test_obstacles_are_scalar_potentials_of_their_analytic_functions(monkeypatch, index):
+    # nothing is traced: the point functions are the obstacle's own, evaluated by the
+    # ScalarPotential machinery it inherits (no public method is overridden)
+    monkeypatch.setattr("shapeopt.symbolic.trace", lambda *a, **k: pytest.fail("an obstacle was traced"))
+    obstacle = obstacles(3)[index]
+    for name in ("values_at", "gradient_at", "hessian_at", "element_values", "element_gradients"):
+        assert getattr(type(obstacle), name) is getattr(ScalarPotential, name)
+    P = np.random.default_rng(index).uniform(-1, 1, (40, 3))
+    assert np.array_equal(obstacle.values_at(P), obstacle._level(P))
+    assert np.array_equal(obstacle.gradient_at(P), obstacle._level_gradient(P))
+    assert np.array_equal(obstacle.hessian_at(P), obstacle._level_hessian(P))
+    assert obstacle._functions(3)["kind"] == "given"
+
+
+def test_obstacles_survive_pickling_after_use(mesh):
+    import pickle
+
+    for obstacle in obstacles(mesh.dim):
+        before = obstacle.gradient(mesh)
+        clone = pickle.loads(pickle.dumps(obstacle))
+        assert np.array_equal(clone.gradient(mesh), before)
+        assert repr(clone) == repr(obstacle)

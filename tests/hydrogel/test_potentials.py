@@ -200,3 +200,25 @@ def test_pairwise_gradient_and_hessian_keep_their_rounding():
         for s, t, sign in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
             dense[3 * s:3 * s + 3, 3 * t:3 * t + 3] += sign * K[p]
     np.testing.assert_allclose(H, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_given_gradient_and_hessian_are_used_without_tracing(monkeypatch, mesh):
+    monkeypatch.setattr("shapeopt.symbolic.trace", lambda *a, **k: pytest.fail("traced"))
+    dim = mesh.dim
+    pot = ScalarPotential(lambda p: np.sum(p**3, axis=1), gradient=lambda p: 3.0 * p**2,
+                          hessian=lambda p: np.einsum("ni,ij->nij", 6.0 * p, np.eye(dim)))
+    assert pot._functions(dim)["kind"] == "given"
+    np.testing.assert_allclose(pot.integrand(mesh), np.sum(mesh.vertices**3, axis=1))
+    assert so.check_gradient(pot, mesh) < 1e-8
+    assert so.check_hessian(pot, mesh) < 1e-6
+    # per-coordinate callables and component lists work the same way
+    comp = ScalarPotential(lambda *c: sum(ci**3 for ci in c), gradient=lambda *c: [3.0 * ci**2 for ci in c],
+                           hessian=lambda *c: np.einsum("in,ij->nij", 6.0 * np.array(c), np.eye(dim)))
+    assert np.array_equal(comp.gradient(mesh), pot.gradient(mesh))
+    assert np.array_equal(comp.hessian(mesh).toarray(), pot.hessian(mesh).toarray())
+
+
+def test_only_a_gradient_still_traces_for_the_hessian(mesh):
+    pot = ScalarPotential(lambda p: np.sum(p * p, axis=1), gradient=lambda p: 2.0 * p)
+    assert pot._functions(mesh.dim)["kind"] == "symbolic"
+    np.testing.assert_allclose(pot.hessian_at(mesh.vertices[:2]), [2.0 * np.eye(mesh.dim)] * 2)
