@@ -107,9 +107,27 @@ def _check_field_values(name, values, low=None, high=None):
 # --------------------------------------------------------------------------------------
 # scalar physics (vectorized over phi; coefficient form)
 # --------------------------------------------------------------------------------------
+def _mixing_pressure_of(phi, log_solvent, a, b, c):
+    """d(f(phi) V)/dV at fixed polymer content, c phi^2 + b (phi + ln(1-phi)) - a phi, from
+    ``log_solvent = ln(1-phi)``."""
+    P = c * phi * phi + b * (phi + log_solvent)
+    if isinstance(a, np.ndarray) or a != 0.0:
+        P = P - a * phi
+    return P
+
+
+def _pressure_of(phi, log_solvent, cbrt_phi, a, b, c, d, c23, phi0):
+    """``P = dE/dV`` from the transcendental values the energy shares with it:
+    ``log_solvent = ln(1-phi)``, ``cbrt_phi = phi^(1/3)`` and ``c23 = phiref^(2/3)``.
+
+    The one place the pressure is written: the fused energy-and-gradient kernel, the
+    Hessians and the scalar helpers all evaluate it here, in this order of operations."""
+    return _mixing_pressure_of(phi, log_solvent, a, b, c) + (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * c23 * cbrt_phi)
+
+
 def _mixing_pressure(phi, a, b, c):
     """d(f(phi) V)/dV at fixed polymer content: -a phi + b (phi + ln(1-phi)) + c phi^2."""
-    return -a * phi + b * (phi + np.log1p(-phi)) + c * phi * phi
+    return _mixing_pressure_of(phi, np.log1p(-phi), a, b, c)
 
 
 def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0):
@@ -120,8 +138,7 @@ def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0):
     """
     phi = np.asarray(phi, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        elastic = (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * np.cbrt(phiref * phiref) * np.cbrt(phi))
-        return _mixing_pressure(phi, a, b, c) + elastic
+        return _pressure_of(phi, np.log1p(-phi), np.cbrt(phi), a, b, c, d, np.cbrt(phiref * phiref), phi0)
 
 
 def _pressure_slope(phi, a, b, c, d, phiref, phi0):
@@ -479,10 +496,7 @@ class Hydrogel(Functional):
             E[~ok] = np.inf
             if not with_pressure:
                 return E
-            P = self.c * phi * phi + self.b * (phi + log_solvent)
-            if self.a != 0.0:
-                P -= self.a * phi
-            P += (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * c23 * cbrt_phi)
+            P = _pressure_of(phi, log_solvent, cbrt_phi, self.a, self.b, self.c, d, c23, phi0)
             P[~ok] = np.nan
         return E, P
 

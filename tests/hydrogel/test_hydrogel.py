@@ -74,6 +74,24 @@ def test_triangle_and_interval_values_match_the_formula():
                                rtol=1e-12)
 
 
+@pytest.mark.parametrize("a", [0.0, 0.2])
+@pytest.mark.parametrize("make", [lambda: square_mesh(3), lambda: cube_mesh(2)], ids=["2D", "3D"])
+def test_every_path_uses_the_same_pressure(make, a):
+    # the gradient's fused kernel, the Hessian and element_pressure share one formula: the
+    # same bits, so a Newton model and the forces it is built from never disagree
+    ref = mixed_orientation(make())
+    cur = random_perturbation(ref.with_vertices(ref.vertices * 1.6), 0.1, seed=2)
+    d = so.Field(ref, -np.random.default_rng(0).uniform(0.5, 1.5, ref.count(ref.max_grade)), grade=ref.max_grade)
+    gel = Hydrogel(ref, a=a, b=1.0, c=0.499, d=d, phiref=0.0359465, phi0=0.45)
+    el = gel.elements(cur)
+    V, _ = gel._state(el, need_gradient=False)
+    phi, ok = gel._phi(el, V)
+    _, P = gel._energy(el, V, phi, ok, with_pressure=True)
+    assert np.all(ok)
+    assert np.array_equal(gel.element_pressure(cur), P)
+    assert np.array_equal(element_pressure_of_phi(phi, a, 1.0, 0.499, d.values, 0.0359465, 0.45), P)
+
+
 def test_energy_in_the_reference_state_is_the_density_times_V0():
     ref = random_perturbation(cube_mesh(2), 0.1, seed=3)
     gel = Hydrogel(ref, phi0=0.4, **PAPER)
