@@ -424,10 +424,6 @@ class Hydrogel(Functional):
                 ShapeOptWarning, stacklevel=3)
 
     # -- parameters per element -----------------------------------------------------------
-    @staticmethod
-    def _value_of(parameter, el, index):
-        return el.fields[index] if isinstance(parameter, Field) else parameter
-
     def _parameters(self, el):
         i = 0
         if isinstance(self.phi0, Field):
