@@ -110,16 +110,23 @@ class _NumericPoint:
     def _steps(P, power):
         return (_EPS ** power) * np.maximum(1.0, np.abs(P))
 
-    def gradient(self, P):
+    @classmethod
+    def derivative(cls, f, P):
+        """``df/dP`` by central differences: ``f(P)`` of shape ``(n, *shape)`` gives
+        ``(n, *shape, dim)``, the last axis the coordinate differentiated."""
         n, dim = P.shape
-        h = self._steps(P, 1 / 3)
-        G = np.empty((n, dim))
-        for i in range(dim):
+        h = cls._steps(P, 1 / 3)
+        columns = []
+        for j in range(dim):
             Pp, Pm = P.copy(), P.copy()
-            Pp[:, i] += h[:, i]
-            Pm[:, i] -= h[:, i]
-            G[:, i] = (self.value(Pp) - self.value(Pm)) / (2 * h[:, i])
-        return G
+            Pp[:, j] += h[:, j]
+            Pm[:, j] -= h[:, j]
+            diff = f(Pp) - f(Pm)
+            columns.append(diff / (2 * h[:, j]).reshape((n,) + (1,) * (diff.ndim - 1)))
+        return np.stack(columns, axis=-1)
+
+    def gradient(self, P):
+        return self.derivative(self.value, P)
 
     def hessian(self, P):
         n, dim = P.shape
@@ -253,14 +260,7 @@ class ScalarPotential(Functional):
 
                 def hessian_from_gradient(P):
                     # central differences of the exact gradient: ~8 digits
-                    n = P.shape[0]
-                    step = _NumericPoint._steps(P, 1 / 3)
-                    H = np.empty((n, dim, dim))
-                    for j in range(dim):
-                        Pp, Pm = P.copy(), P.copy()
-                        Pp[:, j] += step[:, j]
-                        Pm[:, j] -= step[:, j]
-                        H[:, :, j] = (grad(Pp) - grad(Pm)) / (2 * step[:, j, None])
+                    H = _NumericPoint.derivative(grad, P)
                     return 0.5 * (H + H.transpose(0, 2, 1))
 
                 funcs["hessian"] = hessian_from_gradient
