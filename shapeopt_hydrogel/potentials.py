@@ -9,17 +9,17 @@ arithmetic, ``**`` and sympy functions), and otherwise from central differences,
 
 A ScalarPotential is used as an energy (``prob.add_energy``) or as a local constraint
 (``prob.add_local_constraint(pot, onesided=True)`` keeps every vertex where ``f >= 0``);
-the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials with hand-written
-exact kernels.
+the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials given their
+analytic level set, gradient and Hessian.
 """
 
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from shapeopt import symbolic
 from shapeopt.errors import FunctionalError, ParameterError, SelectionError, ShapeOptWarning
+from shapeopt.functionals import assemble
 from shapeopt.functionals.base import Functional
 
 __all__ = ["ScalarPotential", "PairwisePotential"]
@@ -53,6 +53,8 @@ def _as_points_function(fn):
 
 def _broadcast_values(out, n, what):
     arr = np.asarray(out, dtype=float)
+    if arr.shape == (n,):
+        return arr
     if arr.ndim == 0:
         return np.full(n, float(arr))
     arr = arr.reshape(-1) if arr.size == n else arr
@@ -78,6 +80,26 @@ def _vector_components(out, n, dim, what):
     raise FunctionalError(f"the {what} returned shape {arr.shape}; expected ({n}, {dim}) or {dim} components")
 
 
+def _matrix_components(out, n, dim):
+    """A user Hessian's output as ``(n, dim, dim)``."""
+    arr = np.asarray(out, dtype=float)
+    if arr.shape == (n, dim, dim):
+        return arr
+    return arr.reshape(n, dim, dim)
+
+
+def _quiet(fn):
+    """``fn`` with floating-point warnings silenced.  Line searches evaluate a traced or
+    differenced potential outside its domain; the optimizer rejects such steps on the NaN,
+    so the warnings say nothing.  Point functions given in full run as given."""
+
+    def quiet(P):
+        with np.errstate(all="ignore"):
+            return fn(P)
+
+    return quiet
+
+
 class _NumericPoint:
     """Value, gradient and Hessian of a point function by central differences."""
 
@@ -88,16 +110,23 @@ class _NumericPoint:
     def _steps(P, power):
         return (_EPS ** power) * np.maximum(1.0, np.abs(P))
 
-    def gradient(self, P):
+    @classmethod
+    def derivative(cls, f, P):
+        """``df/dP`` by central differences: ``f(P)`` of shape ``(n, *shape)`` gives
+        ``(n, *shape, dim)``, the last axis the coordinate differentiated."""
         n, dim = P.shape
-        h = self._steps(P, 1 / 3)
-        G = np.empty((n, dim))
-        for i in range(dim):
+        h = cls._steps(P, 1 / 3)
+        columns = []
+        for j in range(dim):
             Pp, Pm = P.copy(), P.copy()
-            Pp[:, i] += h[:, i]
-            Pm[:, i] -= h[:, i]
-            G[:, i] = (self.value(Pp) - self.value(Pm)) / (2 * h[:, i])
-        return G
+            Pp[:, j] += h[:, j]
+            Pm[:, j] -= h[:, j]
+            diff = f(Pp) - f(Pm)
+            columns.append(diff / (2 * h[:, j]).reshape((n,) + (1,) * (diff.ndim - 1)))
+        return np.stack(columns, axis=-1)
+
+    def gradient(self, P):
+        return self.derivative(self.value, P)
 
     def hessian(self, P):
         n, dim = P.shape
@@ -134,6 +163,12 @@ class ScalarPotential(Functional):
         ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
         symbolic or traceable, else central differences (a warning says so).
 
+    A callable potential given with a callable ``gradient`` and ``hessian`` is used exactly
+    as given: nothing is traced or compiled (sympy is not even imported), and its
+    floating-point warnings are not silenced.  This is how the obstacles of
+    :mod:`shapeopt_hydrogel.obstacles` pass their analytic level sets, and the fast path for
+    any potential whose derivatives are known.
+
     Examples
     --------
     ``ScalarPotential(lambda x, y, z: x**2 + y**2 + z**2 - 1)`` is traced by sympy (exact
@@ -161,26 +196,40 @@ class ScalarPotential(Functional):
 
     # -- compilation, once per dimension ------------------------------------------------
     def _functions(self, dim):
-        if dim not in self._compiled:
-            self._compiled[dim] = self._compile(dim)
-        return self._compiled[dim]
+        try:
+            return self._compiled[dim]
+        except KeyError:
+            funcs = self._compiled[dim] = self._compile(dim)
+            return funcs
 
     def _compile(self, dim):
         pot = self.potential
+        user_grad = self._user_gradient
         expr = None
+        given = False
         if callable(pot) and not symbolic.is_expression(pot):
-            expr = symbolic.trace(_as_points_function(pot), dim)
             value = _as_points_function(pot)
             value_fn = lambda P: _broadcast_values(value(P), P.shape[0], "potential")  # noqa: E731
+            # with both derivatives at hand a trace could only supply what is already given
+            given = (callable(user_grad) and not symbolic.is_expression(user_grad)
+                     and self._user_hessian is not None)
+            if not given:
+                expr = symbolic.trace(value, dim)
         else:
             expr = symbolic.as_expression(pot)
         exact = symbolic.SymbolicFunction(expr, dim) if expr is not None else None
         if exact is not None and not callable(pot):
             value_fn = exact.value
-        funcs = {"value": value_fn, "exact": exact is not None, "kind": "symbolic" if exact is not None else "numeric"}
+        kind = "given" if given else "symbolic" if exact is not None else "numeric"
+        funcs = {"value": value_fn, "exact": given or exact is not None, "kind": kind}
+        if given:
+            g = _as_points_function(user_grad)
+            h = _as_points_function(self._user_hessian)
+            funcs["gradient"] = lambda P: _vector_components(g(P), P.shape[0], dim, "gradient")
+            funcs["hessian"] = lambda P: _matrix_components(h(P), P.shape[0], dim)
+            return funcs
         numeric = _NumericPoint(value_fn)
 
-        user_grad = self._user_gradient
         if user_grad is not None:
             if callable(user_grad) and not symbolic.is_expression(user_grad):
                 g = _as_points_function(user_grad)
@@ -201,7 +250,7 @@ class ScalarPotential(Functional):
 
         if self._user_hessian is not None:
             h = _as_points_function(self._user_hessian)
-            funcs["hessian"] = lambda P: np.asarray(h(P), dtype=float).reshape(P.shape[0], dim, dim)
+            funcs["hessian"] = lambda P: _matrix_components(h(P), P.shape[0], dim)
         elif exact is not None:
             funcs["hessian"] = exact.hessian
         else:
@@ -211,18 +260,19 @@ class ScalarPotential(Functional):
 
                 def hessian_from_gradient(P):
                     # central differences of the exact gradient: ~8 digits
-                    n = P.shape[0]
-                    step = _NumericPoint._steps(P, 1 / 3)
-                    H = np.empty((n, dim, dim))
-                    for j in range(dim):
-                        Pp, Pm = P.copy(), P.copy()
-                        Pp[:, j] += step[:, j]
-                        Pm[:, j] -= step[:, j]
-                        H[:, :, j] = (grad(Pp) - grad(Pm)) / (2 * step[:, j, None])
+                    H = _NumericPoint.derivative(grad, P)
                     return 0.5 * (H + H.transpose(0, 2, 1))
 
                 funcs["hessian"] = hessian_from_gradient
+        for key in ("value", "gradient", "hessian"):
+            funcs[key] = _quiet(funcs[key])
         return funcs
+
+    def __getstate__(self):
+        # the compiled point functions are closures, rebuilt on demand: keep pickles valid
+        state = self.__dict__.copy()
+        state["_compiled"] = {}
+        return state
 
     # -- point evaluation (public: obstacles and tests use it) ---------------------------------
     def _points(self, points):
@@ -236,20 +286,17 @@ class ScalarPotential(Functional):
     def values_at(self, points):
         """``f`` at points ``(n, dim)``: ``(n,)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["value"](P)
+        return self._functions(P.shape[1])["value"](P)
 
     def gradient_at(self, points):
         """``df/dx`` at points: ``(n, dim)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["gradient"](P)
+        return self._functions(P.shape[1])["gradient"](P)
 
     def hessian_at(self, points):
         """``d2f/dx2`` at points: ``(n, dim, dim)``."""
         P = self._points(points)
-        with np.errstate(all="ignore"):
-            return self._functions(P.shape[1])["hessian"](P)
+        return self._functions(P.shape[1])["hessian"](P)
 
     # -- element kernels (grade 0: one vertex per element) -------------------------------
     def element_values(self, el):
@@ -415,12 +462,14 @@ class PairwisePotential(Functional):
         return pairs, D, r
 
     # -- public API (not an element sum) ---------------------------------------------------------
+    # The pairs are assembled as two-vertex elements (m, 2): gradients (m, 2, dim) and Hessian
+    # blocks (m, 2, dim, 2, dim) go through the one scatter in shapeopt.functionals.assemble.
     def integrand(self, mesh, selection=None):
         """Per vertex: half the energy of every pair it belongs to, shape ``(nv,)``."""
         pairs, _, r = self._geometry(mesh, selection)
         with np.errstate(all="ignore"):
             e = 0.5 * self.radial.value(r)
-        return np.bincount(pairs.ravel(), weights=np.repeat(e, 2), minlength=mesh.nv)
+        return assemble.scatter_values(pairs, np.repeat(e[:, None], 2, axis=1), mesh.nv)
 
     def total(self, mesh, selection=None):
         _, _, r = self._geometry(mesh, selection)
@@ -432,10 +481,7 @@ class PairwisePotential(Functional):
         with np.errstate(all="ignore"):
             value = float(np.sum(self.radial.value(r)))
             force = (self.radial.derivative(r) / r)[:, None] * D  # phi'(r) r_hat, on vertex i
-        g = np.zeros((mesh.nv, mesh.dim))
-        for k in range(mesh.dim):
-            g[:, k] = (np.bincount(pairs[:, 0], weights=force[:, k], minlength=mesh.nv)
-                       - np.bincount(pairs[:, 1], weights=force[:, k], minlength=mesh.nv))
+        g = assemble.scatter_gradient(pairs, np.stack([force, -force], axis=1), mesh.nv, by_slot=True)
         return value, g
 
     def gradient(self, mesh, selection=None):
@@ -457,14 +503,10 @@ class PairwisePotential(Functional):
                 d2 = np.maximum(d2, 0.0)
             uu = u[:, :, None] * u[:, None, :]
             K = d2[:, None, None] * uu + (d1 / r)[:, None, None] * (np.eye(dim)[None] - uu)
-        i = pairs[:, 0, None] * dim + np.arange(dim)  # (m, dim) dof ids
-        j = pairs[:, 1, None] * dim + np.arange(dim)
-        blocks = [(i, i, K), (j, j, K), (i, j, -K), (j, i, -K)]
-        rows = np.concatenate([np.repeat(a, dim, axis=1).ravel() for a, _, _ in blocks])
-        cols = np.concatenate([np.tile(b, (1, dim)).ravel() for _, b, _ in blocks])
-        vals = np.concatenate([k.ravel() for _, _, k in blocks])
-        n = mesh.nv * dim
-        return sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+        blocks = np.empty((K.shape[0], 2, dim, 2, dim))
+        blocks[:, 0, :, 0] = blocks[:, 1, :, 1] = K
+        blocks[:, 0, :, 1] = blocks[:, 1, :, 0] = -K
+        return assemble.scatter_hessian(pairs, blocks, mesh.nv, by_slot=True)
 
     def element_gradients(self, el):
         raise FunctionalError("PairwisePotential is a sum over pairs, not elements: use value_and_gradient")

@@ -3,7 +3,8 @@
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["HessianPattern", "dof_index", "scatter_gradient", "scatter_hessian", "scatter_values", "element_jacobian"]
+__all__ = ["dof_index", "element_jacobian", "scatter_element_values", "scatter_gradient", "scatter_hessian",
+           "scatter_values"]
 
 
 def dof_index(cells, dim):
@@ -11,14 +12,27 @@ def dof_index(cells, dim):
     return cells[:, :, None] * dim + np.arange(dim)
 
 
-def scatter_gradient(cells, grads, nv, cells_T=None):
+def scatter_gradient(cells, grads, nv, cells_T=None, by_slot=False):
     """Sum element gradients ``(n, k+1, dim)`` onto vertices: returns ``(nv, dim)``.
 
     ``grads`` may be any strided view of that shape; a coordinate-major one (the transpose of
     a contiguous ``(dim, k+1, n)`` array, as the fast kernels return) is scattered row by row
     without a copy, using ``cells_T`` (``cells.T`` contiguous) when given.
+
+    ``by_slot=True`` sums each local vertex slot ``a`` with its own bincount and adds the
+    ``k+1`` partial sums in slot order.  The result is the same up to rounding; for
+    two-vertex elements with gradients ``(f, -f)`` it rounds exactly as
+    ``bincount(i, f) - bincount(j, f)``, which is what ``shapeopt_hydrogel``'s
+    ``PairwisePotential`` has always computed: the Thomson bead placement it drives has
+    rotationally degenerate minima, so a change in the last bit of a gradient moves the beads.
     """
     dim = grads.shape[-1]
+    if by_slot:
+        out = np.zeros((nv, dim))
+        for a in range(cells.shape[1]):
+            for j in range(dim):
+                out[:, j] += np.bincount(cells[:, a], weights=grads[:, a, j], minlength=nv)
+        return out
     GT = grads.transpose(2, 1, 0)
     if GT.flags.c_contiguous:
         index = (np.ascontiguousarray(cells.T) if cells_T is None else cells_T).ravel()
@@ -42,72 +56,50 @@ def element_jacobian(cells, grads, n_columns, width=None):
     return sp.csr_matrix((grads.reshape(n, -1).ravel(), (rows, cols.ravel())), shape=(n, n_columns))
 
 
+def _scatter_rows(rows, values, n):
+    """Sum ``values`` ``(*rows.shape, *shape)`` into rows ``rows`` of an ``(n, *shape)`` zero array."""
+    shape = values.shape[rows.ndim:]
+    width = int(np.prod(shape)) if shape else 1
+    index = (rows.reshape(-1, 1) * width + np.arange(width)).ravel()
+    flat = np.bincount(index, weights=values.reshape(-1), minlength=n * width)
+    return flat.reshape((n,) + shape)
+
+
 def scatter_values(cells, values, nv):
     """Sum per-element-vertex values ``(n, k+1, *shape)`` onto vertices: ``(nv, *shape)``."""
-    shape = values.shape[2:]
-    width = int(np.prod(shape)) if shape else 1
-    index = (cells[:, :, None] * width + np.arange(width)).ravel()
-    flat = np.bincount(index, weights=values.reshape(-1), minlength=nv * width)
-    return flat.reshape((nv,) + shape)
+    return _scatter_rows(cells, values, nv)
 
 
-class HessianPattern:
-    """The sparsity pattern of a Hessian assembled from blocks on fixed ``cells``.
-
-    Built once per topology; each assembly is then a single ``np.bincount`` into the CSR
-    data array, many times faster than building a COO matrix and converting it.  Every
-    pair of vertices sharing an element couples through a dense ``dim x dim`` block, so the
-    pattern is found on the (small) vertex graph and expanded to degrees of freedom.
-    """
-
-    def __init__(self, cells, nv, dim):
-        n, kp1 = cells.shape
-        self.shape = (nv * dim, nv * dim)
-        self.n_blocks = n
-        # vertex pairs (u, v) of every element, and the vertex-level CSR they form
-        u = np.repeat(cells, kp1, axis=1).ravel().astype(np.int64)
-        v = np.tile(cells, (1, kp1)).ravel().astype(np.int64)
-        keys = u * nv + v
-        unique = np.unique(keys)
-        vrow = unique // nv
-        vindices = unique % nv
-        degree = np.bincount(vrow, minlength=nv)
-        vindptr = np.concatenate([[0], np.cumsum(degree)])
-        pair_slot = np.searchsorted(unique, keys)  # position of each element pair in the vertex CSR
-        q = pair_slot - vindptr[u]  # rank of v among u's neighbours
-        # dof (dim*u + i, dim*v + j) sits at dim^2 vindptr[u] + i dim deg(u) + dim q + j
-        i = np.arange(dim)[:, None]
-        j = np.arange(dim)[None, :]
-        base = (dim * dim * vindptr[u] + dim * q)[:, None, None]
-        slots = base + i[None] * (dim * degree[u])[:, None, None] + j[None]
-        # reorder to the block layout (n, a, i, b, j)
-        self._slot = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
-        self.nnz = int(unique.size * dim * dim)
-        row_lengths = np.repeat(dim * degree, dim)
-        self.indptr = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
-        # column ids: for each vertex row u and component i, the neighbours' dofs in order
-        cols = (dim * vindices[:, None] + np.arange(dim)).ravel()  # per vertex-CSR entry, dim columns
-        starts = dim * vindptr[:nv]
-        # each of a vertex's dim rows repeats that vertex's column list
-        rep_start = np.repeat(starts, dim)
-        rep_len = np.repeat(dim * degree, dim)
-        offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
-        self.indices = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
-
-    def assemble(self, blocks):
-        """CSR matrix from blocks ``(n, k+1, dim, k+1, dim)`` on this pattern's cells."""
-        data = np.bincount(self._slot, weights=blocks.reshape(-1), minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+def scatter_element_values(ids, values, n):
+    """Per-element values ``(m, *shape)`` of the grade-k elements ``ids`` as an array over the
+    whole grade, ``(n, *shape)``: zero for the elements not in ``ids`` (a repeated id sums)."""
+    return _scatter_rows(np.asarray(ids), np.asarray(values, dtype=float), n)
 
 
-def scatter_hessian(cells, blocks, nv, dim=None, pattern=None):
+def scatter_hessian(cells, blocks, nv, dim=None, pattern=None, by_slot=False):
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
-    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass a cached
-    :class:`HessianPattern` for these cells."""
+    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass the
+    :class:`~shapeopt.mesh.mesh.HessianPattern` of these cells (``mesh.hessian_pattern(k)``
+    when they are all the grade-k elements): the blocks are then summed into its CSR data
+    with one bincount.
+
+    ``by_slot=True`` lists the entries grouped by slot pair rather than element by element:
+    every element's diagonal blocks ``(a, a)`` first, then the off-diagonal ones ``(a, b)``
+    in row-major order.  scipy sums duplicates in an order that follows the input, so this
+    fixes the rounding the pair potential's Hessian has always had (see
+    :func:`scatter_gradient` for why the bead placement needs that).
+    """
     if pattern is not None:
-        return pattern.assemble(blocks)
+        return pattern.csr(np.bincount(pattern.slots, weights=blocks.reshape(-1), minlength=pattern.nnz))
     n, kp1, d = blocks.shape[:3]
     dim = d if dim is None else dim
+    if by_slot:
+        slots = [(a, a) for a in range(kp1)] + [(a, b) for a in range(kp1) for b in range(kp1) if a != b]
+        dofs = dof_index(cells, d)
+        rows = np.concatenate([np.repeat(dofs[:, a], d, axis=1).ravel() for a, _ in slots])
+        cols = np.concatenate([np.tile(dofs[:, b], (1, d)).ravel() for _, b in slots])
+        values = np.concatenate([blocks[:, a, :, b].ravel() for a, b in slots])
+        return sp.coo_matrix((values, (rows, cols)), shape=(nv * dim, nv * dim)).tocsr()
     m = kp1 * d
     idx = dof_index(cells, d).reshape(n, m)
     rows = np.repeat(idx, m, axis=1).ravel()

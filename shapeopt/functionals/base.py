@@ -12,6 +12,23 @@ vectorized kernels that see an :class:`Elements` batch (stacked coordinates ``X`
   ``(n, k+1, w, k+1, w)`` for a vertex field with ``w`` numbers per vertex, ``(n, w, w)``
   for a field on the elements themselves
 
+and, where they need them, two kinds of precomputed data:
+
+* ``element_data(mesh, grade)`` -> per-element arrays for the whole grade (reference
+  measures, say), sliced to the selection: ``el.data``;
+* ``prepare(mesh, grade)`` -> whatever the kernels need that follows from the connectivity
+  alone (neighbour lists, index arrays, a default selection).  The base class computes it
+  once per mesh topology and keeps it with the mesh under one key, ``(functional, grade)``
+  (:meth:`~shapeopt.Mesh.prepared`), so the ``mesh.with_vertices`` copies an optimizer makes
+  share it; kernels read it as ``el.prepared`` (for the whole grade, not sliced), and
+  functionals that override the public methods call ``self.prepared(mesh)``.  ``prepare``
+  must not read the vertex positions.
+
+Arrays that belong to the mesh itself (``mesh.cells_T(k)``, ``mesh.hessian_pattern(k)``,
+``mesh.boundary(k)``, ``mesh.oriented_boundary()``, the incidence matrices) are Mesh
+methods, cached per topology the same way: a functional never keeps its own cache on the
+mesh.
+
 The base class turns those into ``integrand``, ``total``, ``gradient``, ``hessian`` and
 ``field_gradient``, applies selections, and owns the scatter to vertices
 (:mod:`shapeopt.functionals.assemble`).  Kernels never see selections or prefactors.
@@ -26,6 +43,8 @@ from ..errors import FieldError, FunctionalError, SelectionError
 from . import assemble
 
 __all__ = ["Elements", "Functional", "psd_blocks"]
+
+_UNSET = object()
 
 
 def psd_blocks(blocks):
@@ -44,10 +63,11 @@ class Elements:
     """A batch of grade-k elements as a kernel sees it.
 
     ``X`` ``(n, k+1, dim)`` and the coordinate-major ``XT`` ``(dim, k+1, n)`` are gathered on
-    first use, so a kernel pays only for the layout it reads.
+    first use, and ``prepared`` (the functional's per-topology data) is fetched on first use,
+    so a kernel pays only for what it reads.
     """
 
-    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None):
+    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None, prepare=None):
         self.mesh = mesh
         self.grade = grade
         self.ids = ids  # (n,) element ids within the grade
@@ -55,8 +75,18 @@ class Elements:
         self.fields = fields  # per field: (n, k+1, *shape) vertex fields, (n, *shape) grade-k fields
         self.data = {} if data is None else data  # per-element arrays restricted to ids
         self._cells_T = cells_T
+        self._prepare = prepare  # () -> the functional's prepared data
+        self._prepared = _UNSET
         self._X = None
         self._XT = None
+
+    @property
+    def prepared(self):
+        """What the functional's ``prepare`` step gave for this mesh's topology (``None``
+        without one); for the whole grade, whatever the selection."""
+        if self._prepared is _UNSET:
+            self._prepared = None if self._prepare is None else self._prepare()
+        return self._prepared
 
     @property
     def n(self):
@@ -123,6 +153,14 @@ class Functional:
         selection before the kernels see them."""
         return {}
 
+    def prepare(self, mesh, grade):
+        """Data that follows from the connectivity alone (``None``: nothing to prepare).
+
+        Called once per mesh topology by :meth:`prepared`; must not read the vertex positions
+        (the result is shared by every mesh with this topology) and is never changed in place.
+        """
+        return None
+
     def default_selection(self, mesh):
         """Selection used when none is given (``None``: every element)."""
         return None
@@ -140,6 +178,13 @@ class Functional:
         return own or type(self).field_hessian is not Functional.field_hessian
 
     # -- the machinery ------------------------------------------------------------------
+    def prepared(self, mesh, grade=None):
+        """This functional's :meth:`prepare` result for ``mesh``'s topology, computed once
+        and kept with the mesh (:meth:`shapeopt.Mesh.prepared`).  ``grade`` defaults to
+        :meth:`element_grade`."""
+        k = self.element_grade(mesh) if grade is None else int(grade)
+        return mesh.prepared(self, k)
+
     def element_grade(self, mesh):
         """The grade this functional integrates over on ``mesh``."""
         k = mesh.max_grade if self.grade is None else int(self.grade)
@@ -167,14 +212,15 @@ class Functional:
         if ids is None:
             ids = np.arange(all_cells.shape[0])
             cells = all_cells
-            cells_T = mesh._cached(("cells_T", k), lambda: np.ascontiguousarray(all_cells.T))
+            cells_T = mesh.cells_T(k)
             data = self.element_data(mesh, k)
         else:
             cells = all_cells[ids]
             cells_T = None
             data = {key: value[ids] for key, value in self.element_data(mesh, k).items()}
         fields = tuple(self._gather_field(f, mesh, k, cells, ids) for f in self.fields)
-        return Elements(mesh, k, ids, cells, fields=fields, data=data, cells_T=cells_T)
+        return Elements(mesh, k, ids, cells, fields=fields, data=data, cells_T=cells_T,
+                        prepare=lambda: self.prepared(mesh, k))
 
     @staticmethod
     def _gather_field(f, mesh, k, cells, ids):
@@ -190,9 +236,7 @@ class Functional:
     def integrand(self, mesh, selection=None):
         """One value per grade-k element (zero outside the selection)."""
         el = self.elements(mesh, selection)
-        out = np.zeros(mesh.count(el.grade))
-        out[el.ids] = self.element_values(el)
-        return out
+        return assemble.scatter_element_values(el.ids, self.element_values(el), mesh.count(el.grade))
 
     def total(self, mesh, selection=None):
         """The functional's value: the sum of its integrand."""
@@ -220,10 +264,7 @@ class Functional:
         blocks = self.element_hessians(el)
         if psd:
             blocks = psd_blocks(blocks)
-        pattern = None
-        if el.cells is mesh.cells(el.grade):
-            pattern = mesh._cached(("hessian_pattern", el.grade),
-                                   lambda: assemble.HessianPattern(el.cells, mesh.nv, mesh.dim))
+        pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
     def field_gradient(self, mesh, field, selection=None):
@@ -237,9 +278,7 @@ class Functional:
         grads = self.element_field_gradients(el)[index]
         if field.grade == 0:
             return assemble.scatter_values(el.cells, grads, mesh.nv)
-        out = np.zeros_like(field.values)
-        np.add.at(out, el.ids, grads)
-        return out
+        return assemble.scatter_element_values(el.ids, grads, field.values.shape[0])
 
     def field_hessian(self, mesh, field, selection=None, psd=False):
         """Sparse Hessian with respect to ``field``'s values (flattened, element-major);

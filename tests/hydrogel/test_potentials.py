@@ -175,3 +175,50 @@ def test_a_one_argument_callable_receives_the_points(mesh):
     assert so.check_hessian(pot, mesh) < 1e-6
     traced = ScalarPotential(lambda p: (p ** 2).sum(axis=1))
     assert traced._functions(mesh.dim)["kind"] == "symbolic"
+
+
+def test_pairwise_gradient_and_hessian_keep_their_rounding():
+    # the Thomson bead placement is degenerate under rotation: a change in the last bit of
+    # these sums moves the beads, so the pair scatter must round as it always has
+    m = random_perturbation(cube_mesh(2), 0.2, seed=4)
+    pp = PairwisePotential(1 / r)
+    pairs = pp.pairs(m)
+    i, j = pairs[:, 0], pairs[:, 1]
+    D = m.vertices[i] - m.vertices[j]
+    dist = np.sqrt(np.einsum("pi,pi->p", D, D))
+    force = (-1.0 / dist**2 / dist)[:, None] * D
+    g = pp.gradient(m)
+    for k in range(3):
+        old = np.bincount(i, weights=force[:, k], minlength=m.nv) - np.bincount(j, weights=force[:, k], minlength=m.nv)
+        assert np.array_equal(g[:, k], old)
+    H = pp.hessian(m).toarray()
+    dense = np.zeros_like(H)
+    u = D / dist[:, None]
+    uu = u[:, :, None] * u[:, None, :]
+    K = (2.0 / dist**3)[:, None, None] * uu + (-1.0 / dist**3)[:, None, None] * (np.eye(3) - uu)
+    for p, (a, b) in enumerate(pairs):
+        for s, t, sign in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+            dense[3 * s:3 * s + 3, 3 * t:3 * t + 3] += sign * K[p]
+    np.testing.assert_allclose(H, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_given_gradient_and_hessian_are_used_without_tracing(monkeypatch, mesh):
+    monkeypatch.setattr("shapeopt.symbolic.trace", lambda *a, **k: pytest.fail("traced"))
+    dim = mesh.dim
+    pot = ScalarPotential(lambda p: np.sum(p**3, axis=1), gradient=lambda p: 3.0 * p**2,
+                          hessian=lambda p: np.einsum("ni,ij->nij", 6.0 * p, np.eye(dim)))
+    assert pot._functions(dim)["kind"] == "given"
+    np.testing.assert_allclose(pot.integrand(mesh), np.sum(mesh.vertices**3, axis=1))
+    assert so.check_gradient(pot, mesh) < 1e-8
+    assert so.check_hessian(pot, mesh) < 1e-6
+    # per-coordinate callables and component lists work the same way
+    comp = ScalarPotential(lambda *c: sum(ci**3 for ci in c), gradient=lambda *c: [3.0 * ci**2 for ci in c],
+                           hessian=lambda *c: np.einsum("in,ij->nij", 6.0 * np.array(c), np.eye(dim)))
+    assert np.array_equal(comp.gradient(mesh), pot.gradient(mesh))
+    assert np.array_equal(comp.hessian(mesh).toarray(), pot.hessian(mesh).toarray())
+
+
+def test_only_a_gradient_still_traces_for_the_hessian(mesh):
+    pot = ScalarPotential(lambda p: np.sum(p * p, axis=1), gradient=lambda p: 2.0 * p)
+    assert pot._functions(mesh.dim)["kind"] == "symbolic"
+    np.testing.assert_allclose(pot.hessian_at(mesh.vertices[:2]), [2.0 * np.eye(mesh.dim)] * 2)
