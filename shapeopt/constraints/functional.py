@@ -137,10 +137,9 @@ class LocalConstraint(Constraint):
         f = self.functional
         if not _has_kernel(f, "element_field_gradients"):
             raise FunctionalError(f"{type(f).__name__} as a local field constraint needs element_field_gradients")
-        index = next(i for i, g in enumerate(f.fields) if g is block.field)
         el = f.elements(mesh, self.selection)
         values = f.element_values(el)
-        grads = f.element_field_gradients(el)[index]
+        grads = f.element_field_gradients(el)[f.field_index(block.field)]
         w = block.width
         cells = el.cells if block.field.grade == 0 else el.ids[:, None]
         return values, assemble.element_jacobian(cells, grads.reshape(el.n, cells.shape[1], w), block.size, w)

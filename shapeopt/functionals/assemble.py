@@ -51,7 +51,7 @@ def element_jacobian(cells, grads, n_columns, width=None):
     ``v*width + j``: the Jacobian of per-element values, one row per element."""
     n = cells.shape[0]
     width = grads.shape[-1] if width is None else width
-    cols = (cells[:, :, None] * width + np.arange(width)).reshape(n, -1)
+    cols = dof_index(cells, width).reshape(n, -1)
     rows = np.repeat(np.arange(n), cols.shape[1])
     return sp.csr_matrix((grads.reshape(n, -1).ravel(), (rows, cols.ravel())), shape=(n, n_columns))
 

@@ -267,13 +267,16 @@ class Functional:
         pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
-    def field_gradient(self, mesh, field, selection=None):
-        """d total / d field values, shape of ``field.values``."""
+    def field_index(self, field):
+        """Position of ``field`` in ``self.fields`` (the kernels' per-field outputs follow it)."""
         for index, f in enumerate(self.fields):
             if f is field:
-                break
-        else:
-            raise FieldError(f"{type(self).__name__} does not depend on this field")
+                return index
+        raise FieldError(f"{type(self).__name__} does not depend on this field")
+
+    def field_gradient(self, mesh, field, selection=None):
+        """d total / d field values, shape of ``field.values``."""
+        index = self.field_index(field)
         el = self.elements(mesh, selection)
         grads = self.element_field_gradients(el)[index]
         if field.grade == 0:
@@ -283,11 +286,7 @@ class Functional:
     def field_hessian(self, mesh, field, selection=None, psd=False):
         """Sparse Hessian with respect to ``field``'s values (flattened, element-major);
         ``psd=True`` projects every element's block onto the PSD cone first."""
-        for index, f in enumerate(self.fields):
-            if f is field:
-                break
-        else:
-            raise FieldError(f"{type(self).__name__} does not depend on this field")
+        index = self.field_index(field)
         el = self.elements(mesh, selection)
         blocks = self.element_field_hessians(el)[index]
         if field.grade == 0:
