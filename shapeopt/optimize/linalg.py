@@ -137,6 +137,14 @@ class DenseSolver(LinearSolver):
 
     name = "dense"
 
+    @staticmethod
+    def _cholesky(M):
+        """The Cholesky factor, or None where ``M`` is not positive definite."""
+        try:
+            return sla.cho_factor(M)
+        except np.linalg.LinAlgError:
+            return None
+
     def setup(self, A, low_rank=None):
         M = A.toarray() if hasattr(A, "toarray") else np.array(A, dtype=float)
         if low_rank is not None and low_rank[0].shape[0]:
@@ -145,11 +153,9 @@ class DenseSolver(LinearSolver):
         size = M.shape[0]
         if not np.all(np.isfinite(M)):
             return Factorization.failed(size)
-        try:
-            factor = sla.cho_factor(M)
-            return Factorization(lambda r: sla.cho_solve(factor, r), True, size)
-        except np.linalg.LinAlgError:
-            pass
+        cholesky = self._cholesky(M)
+        if cholesky is not None:
+            return Factorization(lambda r: sla.cho_solve(cholesky, r), True, size)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", sla.LinAlgWarning)
