@@ -35,7 +35,7 @@ def run(ref, method, tolerance, budget, stepsize=0.1, max_iterations=10**7):
     prob.add_energy(gel)
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = 0.0  # stop on the volume error only
+    opt.etol = opt.gtol = 0.0  # stop on the volume error only
     opt.stepsize = stepsize
     target = TARGET_RATIO * ref.measures(3).sum()
     cells = ref.cells(3)

@@ -47,7 +47,7 @@ def run(setup, method, reference, budget):
     mesh, prob, options = setup()
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = 0.0  # run until the error target, the budget, or no further progress
+    opt.etol = opt.gtol = 0.0  # run until the error target, the budget, or no further progress
     if method == "relax" and "relax_stepsize" in options:
         opt.stepsize = options["relax_stepsize"]
     reached = {}
@@ -98,7 +98,7 @@ def main(argv=None):
     parser.add_argument("--budget", type=float, default=60.0, help="seconds per method and problem")
     args = parser.parse_args(argv)
 
-    _, ref_area_volume, ref = cube_to_sphere.relax_cube(8, "newton", 200, etol=0.0)
+    _, ref_area_volume, ref = cube_to_sphere.relax_cube(8, "newton", 200, gtol=1e-12)
     cube_ref = ref.energy
     print(f"cube reference (newton, n=8): area {cube_ref:.12f}")
     rows = [run(cube_setup, m, cube_ref, args.budget) for m in METHODS]

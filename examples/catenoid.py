@@ -43,7 +43,8 @@ def soap_film(radius=1.0, half_height=0.5, n_theta=24, n_z=8, method="newton", i
     prob.fix(rings)
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = 1e-12
+    opt.etol = 0.0  # no stop on the energy: the run ends when the force test (gtol) holds
+    opt.gtol = 1e-9
     result = opt.minimize(method, iterations)
     return so.Area().total(mesh), result, mesh
 

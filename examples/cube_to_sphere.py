@@ -39,7 +39,7 @@ def sphere_area(volume):
     return (36.0 * np.pi * volume**2) ** (1.0 / 3.0)
 
 
-def relax_cube(n=4, method="newton", iterations=500, etol=1e-12, stepsize=None):
+def relax_cube(n=4, method="newton", iterations=500, gtol=1e-9, stepsize=None):
     """Minimize area at fixed enclosed volume from the cube; returns ``(area, volume, result)``."""
     mesh = cube_surface(n)
     prob = so.OptimizationProblem(mesh)
@@ -47,7 +47,8 @@ def relax_cube(n=4, method="newton", iterations=500, etol=1e-12, stepsize=None):
     prob.add_constraint(so.VolumeEnclosed())
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = etol
+    opt.etol = 0.0  # no stop on the energy: the run ends when the force test (gtol) holds
+    opt.gtol = gtol
     if stepsize is not None:
         opt.stepsize = stepsize
     result = opt.minimize(method, iterations)

@@ -80,7 +80,8 @@ def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None
         prob.add_local_constraint(Floor(floor), onesided=True)
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = 1e-12
+    opt.etol = 0.0  # no stop on the energy: the run ends when the force test (gtol) holds
+    opt.gtol = 1e-9
     options = {"contact": contact} if method == "newton" else {}  # how Newton treats the floor
     result = opt.minimize(method, iterations, callback=callback, **options)
     return mesh, result

@@ -31,7 +31,7 @@ def random_start(n, seed=0):
     return so.Mesh(x / np.linalg.norm(x, axis=1, keepdims=True))
 
 
-def thomson(n=12, seed=0, method="newton", iterations=500, potentials=None, etol=1e-13):
+def thomson(n=12, seed=0, method="newton", iterations=500, potentials=None, gtol=1e-9):
     """Minimize the Thomson energy of ``n`` charges from a seeded random start.
 
     Returns ``(energy, result, mesh)``.
@@ -43,7 +43,8 @@ def thomson(n=12, seed=0, method="newton", iterations=500, potentials=None, etol
     prob.add_local_constraint(shell)
     opt = so.ShapeOptimizer(prob, mesh)
     opt.quiet = True
-    opt.etol = etol
+    opt.etol = 0.0  # no stop on the energy: the run ends when the force test (gtol) holds
+    opt.gtol = gtol
     # a few fixed steps first (as the paper does) take the random start off its worst overlaps
     opt.stepsize = 0.01 / np.sqrt(n)
     opt.relax(5)

@@ -59,8 +59,11 @@ def _gel_options(p, out_default):
     s.add_argument("--method", default=d["method"], help=_method_help())
     s.add_argument("--max-iterations", type=int, default=d["max_iterations"], metavar="N",
                    help=f"iteration cap per solve (default {d['max_iterations']})")
+    s.add_argument("--gtol", type=float, default=d["gtol"],
+                   help=f"converged when the projected force is below GTOL times its scale (default {d['gtol']:g})")
     s.add_argument("--etol", type=float, default=d["etol"],
-                   help=f"relative energy change to stop at (default {d['etol']:g})")
+                   help=f"also stop (not converged) when an iteration changes the energy by less than this "
+                        f"relative amount (default {d['etol']:g}: never)")
     s.add_argument("--ctol", type=float, default=d["ctol"], help=f"constraint tolerance (default {d['ctol']:g})")
     o = p.add_argument_group("output")
     o.add_argument("--seed", type=int, default=d["seed"],

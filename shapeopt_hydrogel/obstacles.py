@@ -73,6 +73,13 @@ class Obstacle(ScalarPotential):
         """Boolean mask of points strictly inside the obstacle (``f < -tol``)."""
         return self.values_at(points) < -tol
 
+    def constraint(self, selection=None):
+        """The one-sided constraint that keeps the vertices of ``selection`` out of (or, for a
+        plane, on the positive side of) this obstacle."""
+        from shapeopt.constraints import LocalConstraint
+
+        return LocalConstraint(self, selection, onesided=True)
+
 
 class Superellipsoid(Obstacle):
     """``sum_i |(x_i - c_i) / r_i|^n - 1 >= 0`` outside; ``n = 2`` is an ellipsoid."""
@@ -231,6 +238,14 @@ class Beads(Obstacle):
     def spheres(self):
         """The beads as separate :class:`Sphere` obstacles."""
         return [Sphere(c, self.radius) for c in self.centers]
+
+    def constraint(self, selection=None):
+        """One smooth one-sided constraint per bead
+        (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`): a vertex in the crease
+        between overlapping beads has one row per bead, where the union's level set has a kink."""
+        from .bead_contacts import BeadContacts
+
+        return BeadContacts(self.centers, self.radius, selection)
 
     def _offsets(self, P):
         return (P - self.centers[self.nearest(P)]) / self.radius

@@ -118,8 +118,10 @@ def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True, hold=None):
     steps = 0
     while True:
         violation = constraint_violation(rows)
-        if hold is not None and rows.m:
-            # held one-sided rows are equalities here: they count while off their bound
+        if rows.m:
+            # held one-sided rows (given, or pushed back onto their bound in this reprojection)
+            # are equalities here: they count while off their bound, so a Newton step that
+            # overshoots a convex bound outwards does not leave its row short of active
             violation = max(violation, float(np.max(np.abs(rows.residual[held]), initial=0.0)))
         if violation <= ctol or rows.m == 0:
             return x, rows, constraint_violation(rows), steps

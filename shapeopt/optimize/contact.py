@@ -115,6 +115,8 @@ class BarrierContact:
             logger.info("newton: active-set phase %s after %d iterations (%.2f s)", final.criterion,
                         final.iterations, final.times[-1])
             results.append(final)
+            # the barrier phases only find the contacts: the answer is the active-set phase's
+            return OptimizeResult.chain(results, self.method, judge=[final])
         return OptimizeResult.chain(results, self.method)
 
     # -- the steps between the phases -----------------------------------------------------
@@ -155,7 +157,10 @@ class BarrierContact:
         """Barrier energy scale: its force at half the gap matches the typical force now."""
         _, g = target.energy_and_gradient(x)
         rows = target.constraint_rows(x)
-        J = rows.jacobian[rows.onesided]
+        onesided = rows.onesided
+        # the rows the barriers will meet: within ten gaps of their bound (all if none is)
+        near = onesided & (rows.residual < 10.0 * gap)
+        J = rows.jacobian[near if near.any() else onesided]
         if J.shape[0] == 0:
             return 1.0
         touched = np.unique(J.tocoo().col)

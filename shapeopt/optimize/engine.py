@@ -52,7 +52,8 @@ class Settings:
     steplimit : float
         Largest displacement of any unknown in one step of the line-search methods (0.5).
     etol : float
-        Convergence when an iteration's relative energy change is below it (1e-8).
+        Stop when an iteration's relative energy change is below it (1e-8).  This alone
+        never makes a run converged: only the force test below does.
     ctol : float
         Constraint residual the reprojection drives to (1e-10).
     maxconstraintsteps : int
@@ -60,7 +61,12 @@ class Settings:
     quiet : bool
         When False, one line per iteration goes to the ``shapeopt.optimize`` logger (INFO).
     gtol : float
-        Also converge when the projected force's norm falls below it (0: off).
+        Converged (with the constraints within ``ctol``) when the projected force's norm is
+        below ``gtol`` times the force scale: the larger of the first iterate's projected
+        force and its whole gradient (whose part normal to the constraints the reactions
+        balance), so a start that is already an equilibrium is recognised (1e-8).
+    gatol : float
+        Also converged when the projected force's norm is below this absolute value (0: off).
     activetol : float
         One-sided constraints with residual below it are active, at their bound (1e-8).
     max_shortenings : int
@@ -79,14 +85,15 @@ class Settings:
     ctol: float = 1e-10
     maxconstraintsteps: int = 20
     quiet: bool = False
-    gtol: float = 0.0
+    gtol: float = 1e-8
+    gatol: float = 0.0
     activetol: float = 1e-8
     max_shortenings: int = 30
     strict_convergence: bool = False
     max_blocked: int = 20
 
     def __post_init__(self):
-        for name in ("stepsize", "steplimit", "etol", "ctol", "gtol", "activetol"):
+        for name in ("stepsize", "steplimit", "etol", "ctol", "gtol", "gatol", "activetol"):
             setattr(self, name, _nonnegative(name, getattr(self, name)))
         for name in ("maxconstraintsteps", "max_shortenings", "max_blocked"):
             setattr(self, name, _nonnegative(name, getattr(self, name), integer=True))
@@ -133,11 +140,32 @@ class Point:
     def n_active_onesided(self):
         return int(np.sum(self.active & self.rows.onesided))
 
+    @property
+    def min_onesided_multiplier(self):
+        """Smallest multiplier of the active one-sided rows (>= 0 at a KKT point; nan if none)."""
+        onesided = self.rows.onesided[self.active]
+        return float(self.multipliers[onesided].min()) if onesided.any() else float("nan")
+
     def weights(self):
         """The multipliers spread over every row (zero on inactive rows)."""
         lam = np.zeros(self.active.shape[0])
         lam[self.active] = self.multipliers
         return lam
+
+
+class _History:
+    """What a run records per accepted point (the start included)."""
+
+    def __init__(self, point):
+        self.energy, self.force, self.violation, self.active, self.time = [], [], [], [], []
+        self.add(point, 0.0)
+
+    def add(self, point, elapsed):
+        self.energy.append(point.energy)
+        self.force.append(point.force_norm)
+        self.violation.append(point.violation)
+        self.active.append(point.n_active_onesided)
+        self.time.append(elapsed)
 
 
 class Engine:
@@ -148,6 +176,7 @@ class Engine:
         self.target = target
         self.settings = settings
         self.rejected_trials = 0
+        self.force_scale = 0.0
 
     @property
     def free(self):
@@ -246,6 +275,13 @@ class Engine:
         return None
 
     # -- the loop -----------------------------------------------------------------------
+    def stationary(self, point):
+        """The KKT test at ``point``: constraints within ``ctol`` and the projected force (the
+        gradient less its part the active constraints' reactions balance, one-sided ones
+        released where they pull) below ``gtol`` times the run's force scale, or ``gatol``."""
+        s = self.settings
+        return point.violation <= s.ctol and point.force_norm <= max(s.gtol * self.force_scale, s.gatol)
+
     def _feasible_start(self, x0):
         """``x0`` moved onto its constraints; an error if that leaves the mesh invalid or the
         energy infinite (a body started deep inside an obstacle, say)."""
@@ -291,15 +327,23 @@ class Engine:
             point = self.evaluate(accepted)
             stepper = make_stepper(self)
             name = method or stepper.name
-            history, forces, times = [point.energy], [point.force_norm], [0.0]
+            record = _History(point)
             iterations = 0
-            force0 = max(point.force_norm, 1e-300)
+            self.force_scale = max(point.force_norm, float(np.linalg.norm(point.gradient[target.free])))
             blocked_run = 0
+            if self.stationary(point):
+                criterion = "gtol"  # the start is an equilibrium already
+                n = 0
             for iterations in range(1, n + 1):
                 trial = stepper.step(point)
                 if trial is None:
                     iterations -= 1
-                    criterion = "roundoff" if point.force_norm <= 1e-7 * force0 else "stalled"
+                    if self.stationary(point):
+                        criterion = "gtol"
+                    elif getattr(stepper, "roundoff", False):
+                        criterion = "roundoff"
+                    else:
+                        criterion = "stalled"
                     break
                 new = self.evaluate(trial.x, trial)
                 stepper.accepted(point, new)
@@ -307,9 +351,7 @@ class Engine:
                 accepted = point.x
                 target.commit(accepted)
                 elapsed = time.perf_counter() - started
-                history.append(point.energy)
-                forces.append(point.force_norm)
-                times.append(elapsed)
+                record.add(point, elapsed)
                 if point.violation > s.ctol and not warned:
                     warned = True
                     warnings.warn(
@@ -332,11 +374,11 @@ class Engine:
                 # energy little without being near a minimum
                 strict = s.strict_convergence
                 if feasible and change < s.etol * scale and not (strict and trial.blocked):
-                    criterion = "etol"
+                    criterion = "etol"  # the energy has stopped changing: not a claim of convergence
                 blocked_run = blocked_run + 1 if trial.blocked else 0
                 if strict and blocked_run >= s.max_blocked:
                     criterion = "stalled"  # every step cut short by invalid trials: stuck
-                if feasible and point.force_norm <= s.gtol:
+                if self.stationary(point):
                     criterion = "gtol"
                 if callback is not None:
                     state = OptimizeState(name, iterations, point.x, point.energy, point.force_norm,
@@ -354,14 +396,20 @@ class Engine:
             # whatever ends the run, the target holds the last accepted state
             target.commit(accepted)
         return OptimizeResult(
-            converged=criterion in ("etol", "gtol", "roundoff"),
+            converged=criterion in ("gtol", "roundoff"),
             criterion=criterion,
             message=MESSAGES[criterion],
             iterations=iterations,
             energy=float(point.energy),
-            history=np.array(history),
-            force_history=np.array(forces),
-            times=np.array(times),
+            history=np.array(record.energy),
+            force_history=np.array(record.force),
+            times=np.array(record.time),
+            violation_history=np.array(record.violation),
+            active_history=np.array(record.active, dtype=int),
+            force=point.force_norm,
+            force_scale=self.force_scale,
+            active=point.n_active_onesided,
+            min_multiplier=point.min_onesided_multiplier,
             constraint_violation=float(point.violation),
             n_energy=target.n_energy,
             n_gradient=target.n_gradient,

@@ -117,6 +117,7 @@ class NewtonStepper(Stepper):
     def __init__(self, engine, options, fallback=None):
         super().__init__(engine, options)
         self.make_fallback = fallback
+        self.roundoff = False  # set when a step stops because no decrease is measurable
         self.cg_maxiter = options.cg_maxiter
         self.min_shift = options.min_shift  # relative floor: keeps zero modes (rigid motions) from swamping the LU
         self.penalty = options.penalty
@@ -281,6 +282,16 @@ class NewtonStepper(Stepper):
             active[index[hit]] = True
         return dxf
 
+    def _at_roundoff(self, point, d, slope):
+        """Whether the full Newton step would change the energy by less than its round-off
+        (the decrement) *and* move no unknown by more than round-off of its value: no step
+        can then be told from this point (a converged start, say)."""
+        eps = np.finfo(float).eps
+        feasible = point.violation <= self.engine.settings.ctol
+        flat = -0.5 * slope <= 16.0 * eps * abs(point.energy)
+        still = float(np.max(np.abs(d), initial=0.0)) <= 1e4 * eps * max(float(np.max(np.abs(point.x), initial=0.0)), 1.0)
+        return feasible and flat and still
+
     # -- the step -------------------------------------------------------------------------
     def step(self, point):
         engine = self.engine
@@ -307,6 +318,9 @@ class NewtonStepper(Stepper):
             slope = float(point.projected @ d)
             E0 = point.energy
             roundoff = 1e-12 * max(abs(E0), 1e-300)
+            if self._at_roundoff(point, d, slope):
+                self.roundoff = True
+                return None
 
             def accept(t):
                 if t.energy <= E0 + 1e-4 * t.alpha * slope:

@@ -8,9 +8,9 @@ __all__ = ["OptimizeResult", "OptimizeState", "MESSAGES"]
 
 #: why a run stopped -> the message a user reads
 MESSAGES = {
-    "etol": "converged: relative energy change below etol with constraints within ctol",
     "gtol": "converged: projected force below gtol with constraints within ctol",
-    "roundoff": "converged: no further decrease is measurable in floating point",
+    "roundoff": "converged: the Newton decrement is below the energy's round-off (no decrease is measurable)",
+    "etol": "stopped: the energy changes less than etol per iteration, but the projected force is above gtol",
     "maxiter": "stopped: reached the requested number of iterations",
     "callback": "stopped by the callback",
     "stalled": "stopped: no acceptable step (every trial was rejected or increased the energy)",
@@ -44,7 +44,10 @@ class OptimizeResult:
     Attributes
     ----------
     converged : bool
-        Whether a convergence criterion (not an iteration cap or a failure) stopped it.
+        Whether the final point passed the KKT test: constraints within ``ctol`` and the
+        projected force below ``gtol`` times ``force_scale`` (or ``gatol``), or, for Newton,
+        a decrement below the energy's round-off.  An energy change below ``etol`` stops a
+        run without making it converged.
     criterion : str
         Which criterion stopped it: a key of :data:`MESSAGES`.
     message : str
@@ -61,6 +64,17 @@ class OptimizeResult:
         Seconds since the start at the same points.
     constraint_violation : float
         Largest constraint residual at the end.
+    force : float
+        Norm of the final projected force (the KKT residual).
+    force_scale : float
+        What ``gtol`` is relative to: the larger of the first iterate's projected force and
+        its whole gradient.
+    active : int
+        One-sided constraint rows active (in contact) at the end.
+    min_multiplier : float
+        Smallest multiplier of those rows (>= 0: every contact pushes; nan without contacts).
+    violation_history, active_history : ndarray
+        Constraint residual and active contacts at every recorded point.
     n_energy, n_gradient, n_hessian : int
         Evaluations of the energy, its gradient and its Hessian.
     rejected_trials : int
@@ -81,6 +95,12 @@ class OptimizeResult:
     force_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     times: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     constraint_violation: float = 0.0
+    violation_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    active_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, dtype=int))
+    force: float = float("nan")
+    force_scale: float = float("nan")
+    active: int = 0
+    min_multiplier: float = float("nan")
     n_energy: int = 0
     n_gradient: int = 0
     n_hessian: int = 0
@@ -110,6 +130,13 @@ class OptimizeResult:
             force_history=np.concatenate([results[0].force_history] + [r.force_history[1:] for r in results[1:]]),
             times=np.concatenate([results[0].times] + [o + r.times[1:] for o, r in zip(offsets[1:], results[1:])]),
             constraint_violation=last.constraint_violation,
+            violation_history=np.concatenate([results[0].violation_history]
+                                             + [r.violation_history[1:] for r in results[1:]]),
+            active_history=np.concatenate([results[0].active_history] + [r.active_history[1:] for r in results[1:]]),
+            force=last.force,
+            force_scale=max(r.force_scale for r in results),  # where the whole solve started
+            active=last.active,
+            min_multiplier=last.min_multiplier,
             n_energy=sum(r.n_energy for r in results),
             n_gradient=sum(r.n_gradient for r in results),
             n_hessian=sum(r.n_hessian for r in results),
@@ -119,6 +146,11 @@ class OptimizeResult:
         )
 
     @property
+    def relative_force(self):
+        """``force / force_scale``: what ``gtol`` bounds."""
+        return self.force / self.force_scale if self.force_scale > 0 else float("inf")
+
+    @property
     def success(self):
         """Alias of :attr:`converged` (scipy's name)."""
         return self.converged
@@ -126,6 +158,8 @@ class OptimizeResult:
     def __str__(self):
         return (
             f"{self.method}: {self.message} after {self.iterations} iterations; energy {self.energy:.12g}, "
-            f"constraint residual {self.constraint_violation:.2e}; evaluations: {self.n_energy} energy, "
+            f"projected force {self.force:.2e} ({self.relative_force:.1e} of its scale), "
+            f"constraint residual {self.constraint_violation:.2e}, {self.active} active contacts; "
+            f"evaluations: {self.n_energy} energy, "
             f"{self.n_gradient} gradient, {self.n_hessian} Hessian"
         )

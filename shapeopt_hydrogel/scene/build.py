@@ -4,11 +4,13 @@ energies, the solver settings and the outputs.  Only what the scene names is bui
 every error names its key before anything is written."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from shapeopt.errors import ShapeOptError
 
+from ..study.model import surface_mesh_size
 from ..study.parameters import DEFAULT_MESH_SIZE, ConfinementParameters
 from ..study.pipeline import Case
 from ..study.solver import SolverSettings
@@ -51,7 +53,8 @@ def build_case(scene, progress=True):
     s = scene.get("solver", default={})
     solver = SolverSettings(method=s.get("method", _DEFAULTS["method"]),
                             max_iterations=int(s.get("max_iterations", _DEFAULTS["max_iterations"])),
-                            etol=float(s.get("etol", _DEFAULTS["etol"])), ctol=float(s.get("ctol", _DEFAULTS["ctol"])))
+                            gtol=float(s.get("gtol", _DEFAULTS["gtol"])), etol=float(s.get("etol", _DEFAULTS["etol"])),
+                            ctol=float(s.get("ctol", _DEFAULTS["ctol"])))
     outputs = scene_outputs(scene)
     # the free state: when asked for, and for the outputs that compare the confined state with it
     need_free = bool(scene.get("output", "free_reference", default=False)) or bool({"slice", "profiles"} & set(outputs))
@@ -79,10 +82,16 @@ def _reference_mesh(scene):
             raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
                                                f"{reference.max_grade} in {reference.dim}D")
         return reference
+    beads = scene.data.get("beads")
+    # the study's rule for the surface: fine enough for the beads the scene names
+    spec = SimpleNamespace(surface_mesh_size=gel.get("surface_mesh_size"),
+                           mesh_size=float(gel.get("mesh_size", DEFAULT_MESH_SIZE)),
+                           gel_radius=float(gel.get("radius", _DEFAULTS["gel_radius"])),
+                           beads=1 if beads else 0, bead_radius=float(beads["radius"]) if beads else None,
+                           swelling_ratio=float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"])))
     try:
-        return so.meshgen.ball(radius=float(gel.get("radius", _DEFAULTS["gel_radius"])),
-                               h=float(gel.get("mesh_size", DEFAULT_MESH_SIZE)),
-                               seed=int(gel.get("seed", _DEFAULTS["seed"])))
+        return so.meshgen.ball(radius=spec.gel_radius, h=spec.mesh_size, seed=int(gel.get("seed", _DEFAULTS["seed"])),
+                               surface_h=surface_mesh_size(spec))
     except ShapeOptError as err:
         raise scene.error(("gel", "mesh_size"), str(err)) from None
 

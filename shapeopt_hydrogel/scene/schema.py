@@ -15,12 +15,12 @@ __all__ = ["SCENE_KEYS", "load_scene", "parse_scene", "validate"]
 #: table -> allowed keys (the scene-file reference in docs/study.md lists them all)
 SCENE_KEYS = {
     "": {"name", "description", "gel", *OBSTACLE_KINDS, "energy", "solver", "output"},
-    "gel": {"mesh", "radius", "mesh_size", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
+    "gel": {"mesh", "radius", "mesh_size", "surface_mesh_size", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
             "phi_initial", "region"},
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
-    "solver": {"method", "max_iterations", "etol", "ctol"},
+    "solver": {"method", "max_iterations", "gtol", "etol", "ctol"},
     "output": {"dir", "write", "free_reference", "image_resolution"},
 }
 
@@ -80,10 +80,10 @@ def _validate_gel(scene):
     if "mesh" in gel:
         if not isinstance(gel["mesh"], str):
             raise scene.error(("gel", "mesh"), f"must be a file name, got {gel['mesh']!r}")
-        for k in ("radius", "mesh_size"):
+        for k in ("radius", "mesh_size", "surface_mesh_size"):
             if k in gel:
                 raise scene.error(("gel", k), "is for a generated ball; this scene reads its mesh from a file")
-    for k in ("radius", "mesh_size", "phi_ref"):
+    for k in ("radius", "mesh_size", "surface_mesh_size", "phi_ref"):
         if k in gel:
             check_number(scene, ("gel", k), gel[k], low=0.0)
     if "seed" in gel:
@@ -155,9 +155,11 @@ def _validate_solver(scene):
             raise scene.error(("solver", "method"), complaint)
     if "max_iterations" in s:
         check_number(scene, ("solver", "max_iterations"), s["max_iterations"], low=1, low_open=False, integer=True)
-    for k in ("etol", "ctol"):
+    for k in ("gtol", "ctol"):
         if k in s:
             check_number(scene, ("solver", k), s[k], low=0.0)
+    if "etol" in s:
+        check_number(scene, ("solver", "etol"), s["etol"], low=0.0, low_open=False)
 
 
 def _validate_output(scene):

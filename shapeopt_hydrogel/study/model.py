@@ -1,7 +1,7 @@
 """The gel that a :class:`~.parameters.ConfinementParameters` describes: its reference ball,
 its Flory–Rehner functional and the network energies that go with it."""
 
-__all__ = ["initial_phi", "reference_ball", "gel_functional", "network_energies"]
+__all__ = ["initial_phi", "surface_mesh_size", "reference_ball", "gel_functional", "network_energies"]
 
 
 def initial_phi(params):
@@ -13,12 +13,28 @@ def initial_phi(params):
                                    elastic=params.elastic)
 
 
+def surface_mesh_size(params):
+    """The edge length on the reference ball's sphere: ``params.surface_mesh_size`` if
+    given, else the generator's default (``min(h, 0.18 R)``), refined where beads need it so
+    the swollen surface has :data:`~.parameters.FACES_PER_BEAD_RADIUS` edges per bead radius."""
+    from .parameters import FACES_PER_BEAD_RADIUS
+
+    if params.surface_mesh_size is not None:
+        return float(params.surface_mesh_size)
+    h = min(params.mesh_size, 0.18 * params.gel_radius)
+    if params.beads:
+        swollen = params.swelling_ratio ** (1.0 / 3.0)
+        h = min(h, params.bead_radius / (FACES_PER_BEAD_RADIUS * swollen))
+    return h
+
+
 def reference_ball(params):
-    """The reference (initial) gel: ``so.meshgen.ball(R, h)`` for the parameters."""
+    """The reference (initial) gel: ``so.meshgen.ball(R, h)`` for the parameters, its surface
+    fine enough for the beads (:func:`surface_mesh_size`)."""
     import shapeopt as so
 
     return so.meshgen.ball(radius=params.gel_radius, h=params.mesh_size, seed=params.seed,
-                           surface_h=params.surface_mesh_size)
+                           surface_h=surface_mesh_size(params))
 
 
 def gel_functional(reference, params):

@@ -13,13 +13,18 @@ from shapeopt.errors import ParameterError
 
 from ..hydrogel import PAPER_PARAMETERS
 
-__all__ = ["DEFAULT_MESH_SIZE", "DEFAULT_BEAD_COUNTS", "NETWORKS", "ConfinementParameters", "method_names",
+__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "ConfinementParameters", "method_names",
            "check_method"]
 
 #: The default edge length of the generated ball, for the study and for scene files (chosen
 #: so ``hydrogel confine`` with its defaults finishes in well under a minute; see
 #: docs/study.md for the measurements).
 DEFAULT_MESH_SIZE = 0.2
+
+#: Swollen boundary edges per bead radius the generated ball is given by default, so that
+#: its faces resolve the contacts (a bead smaller than the faces slips between vertices):
+#: the surface edge length is at most ``R_b / (FACES_PER_BEAD_RADIUS * r_sw^(1/3))``.
+FACES_PER_BEAD_RADIUS = 2.0
 
 #: The bead counts of the default sweep (the paper's Fig. 3G).
 DEFAULT_BEAD_COUNTS = tuple(range(5, 41, 5))
@@ -64,15 +69,23 @@ class ConfinementParameters:
     mesh_size : float
         Target edge length ``h`` of the generated ball (:data:`DEFAULT_MESH_SIZE`).
     surface_mesh_size : float, optional
-        Edge length on its sphere (default ``so.meshgen.ball``'s ``min(h, 0.18 R)``).
+        Edge length on its sphere.  Default: ``so.meshgen.ball``'s ``min(h, 0.18 R)``, and
+        with beads at most ``R_b / (2 r_sw^(1/3))``, so the swollen surface has two edges per
+        bead radius (:data:`FACES_PER_BEAD_RADIUS`) where the beads press.
     method : str
         Optimizer for both equilibria: a method registered in ``shapeopt.optimize.METHODS``
         (``newton``, the default, ``lbfgs``, ``conjugate_gradient``, ``linesearch``,
         ``relax``...); several separated by ``+`` run in turn (e.g. ``lbfgs+newton``).
     max_iterations : int
         Iteration cap of each optimizer call.
-    etol, ctol : float
-        Convergence tolerances: relative energy change, constraint residual.
+    gtol : float
+        Convergence: the projected force below ``gtol`` times its scale (the first iterate's
+        force and gradient), with the constraints within ``ctol`` (1e-10).
+    etol : float
+        Also stop when an iteration changes the energy by less than this relative amount
+        (0, the default: never; such a stop is not convergence).
+    ctol : float
+        Constraint residual.
     seed : int
         Seed of the bead placement and of the mesh generator.
     image_resolution : int
@@ -96,7 +109,8 @@ class ConfinementParameters:
     surface_mesh_size: float = None
     method: str = "newton"
     max_iterations: int = 500
-    etol: float = 1e-10
+    gtol: float = 1e-10
+    etol: float = 0.0
     ctol: float = 1e-10
     seed: int = 0
     image_resolution: int = 128
@@ -127,8 +141,9 @@ class ConfinementParameters:
         if self.surface_mesh_size is not None:
             number("surface_mesh_size", 0.0)
         number("beads", 0, low_open=False, integer=True)
-        for name in ("bead_radius", "gel_radius", "mesh_size", "phi_ref", "etol", "ctol"):
+        for name in ("bead_radius", "gel_radius", "mesh_size", "phi_ref", "gtol", "ctol"):
             number(name, 0.0)
+        number("etol", 0.0, low_open=False)
         number("swelling_ratio", 1.0)
         number("chi")
         number("elastic", 0.0)

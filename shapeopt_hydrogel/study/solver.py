@@ -26,19 +26,20 @@ class SolverSettings:
         A method of ``shapeopt.optimize.METHODS``, or several joined by ``+`` (run in turn,
         each with ``max_iterations``).
     max_iterations : int
-    etol, ctol : float
-        Relative energy change and constraint residual to stop at.
+    gtol, etol, ctol : float
+        Force test (relative), energy-change stop (0: none) and constraint residual.
     """
 
     method: str = _DEFAULTS["method"]
     max_iterations: int = _DEFAULTS["max_iterations"]
+    gtol: float = _DEFAULTS["gtol"]
     etol: float = _DEFAULTS["etol"]
     ctol: float = _DEFAULTS["ctol"]
 
     @classmethod
     def of(cls, params):
         """The solver settings of a :class:`~.parameters.ConfinementParameters`."""
-        return cls(params.method, params.max_iterations, params.etol, params.ctol)
+        return cls(params.method, params.max_iterations, params.gtol, params.etol, params.ctol)
 
     def as_dict(self):
         """The settings as keyword arguments of :func:`solve_equilibrium`."""
@@ -46,7 +47,7 @@ class SolverSettings:
 
 
 def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_iterations=_DEFAULTS["max_iterations"],
-                      etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"], progress=True):
+                      gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"], progress=True):
     """Minimize ``problem`` over the vertices of ``mesh`` (in place) and report the stage.
 
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
@@ -60,6 +61,7 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
         raise ParameterError(f"solver method {complaint}")
     opt = so.ShapeOptimizer(problem, mesh)
     opt.quiet = True
+    opt.gtol = gtol
     opt.etol = etol
     opt.ctol = ctol
     methods = method.split("+")
@@ -95,5 +97,5 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:
-            problem.add_local_constraint(obstacle, selection=boundary, onesided=True)
+            problem.add_constraint(obstacle.constraint(boundary))
     return mesh, solve_equilibrium(problem, mesh, name, progress=progress, **solver)

@@ -16,6 +16,7 @@ import shapeopt as so
 from shapeopt_hydrogel import (
     Beads,
     Hydrogel,
+    NetworkShear,
     NoEquilibriumError,
     Plane,
     Sphere,
@@ -44,9 +45,10 @@ def coarse_ball(dim=3, h=0.6, center=None):
     return so.meshgen.ball(1.0, h=h, surface_h=h, center=center)
 
 
-def optimize(ref, energies, obstacles=(), iterations=100, callback=None, etol=1e-14, gtol=0.0):
+def optimize(ref, energies, obstacles=(), iterations=100, callback=None, etol=0.0, gtol=1e-10):
     """Newton on a copy of ``ref`` with ``energies`` [(functional, prefactor)] and one-sided
-    obstacle constraints on the boundary vertices; returns (mesh, result)."""
+    obstacle constraints on the boundary vertices, run to the force test (``gtol``, relative;
+    no stop on the energy by default); returns (mesh, result)."""
     mesh = ref.copy()
     prob = so.OptimizationProblem(mesh)
     for functional, prefactor in energies:
@@ -126,7 +128,6 @@ def test_gravity_settles_the_gel_on_a_wall_and_heavier_sits_lower():
             [(gel, 1.0), (so.Gravity(density, 1.0), 1.0), (so.LinearElasticity(ref), 0.1)],
             obstacles=[wall],
             iterations=300,
-            etol=1e-12,
             callback=record,
         )
         assert result.converged
@@ -205,18 +206,39 @@ def test_gel_caged_by_overlapping_beads_ends_below_its_free_volume():
 
 
 def test_gel_among_open_beads_never_enters_them():
-    # the paper's setting (beads on the shell, gaps between them): only non-penetration is
-    # certain; the volume may not exceed the free volume
-    ref = coarse_ball(3)
+    # the paper's setting (beads on the shell, gaps between them) with the default network
+    # (shear stiffness) and a surface that resolves the beads (swollen edges about R_b / 2):
+    # converged, no vertex of the gel (interior ones included) inside a bead at any accepted
+    # state, no bead centre inside the gel, and the beads hold it below its free volume
+    ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.3)
     gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), **PAPER)
     beads = Beads(place_beads(10, 0.6, seed=2), 0.6)
     worst, callback = _check_never_inside([beads])
-    mesh, _ = optimize(ref, [(gel, 1.0)], obstacles=[beads], iterations=40, callback=callback)
+    mesh = ref.copy()
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(gel)
+    prob.add_energy(NetworkShear.for_gel(gel))
+    prob.add_constraint(beads.constraint(so.Selection(mesh, boundary=True)))  # one row per bead
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    result = opt.newton(200, etol=0.0, gtol=1e-10, callback=callback)
+    assert result.converged and result.active > 0
     assert worst[0] > -1e-9 and not beads.contains(mesh.vertices, tol=1e-9).any()
-    # each element wants its free volume, but with more elements than free vertex coordinates
-    # the contacts can leave a few of them stretched past it: on this 140-tet ball the total
-    # may exceed the free volume slightly (measured 2e-4), never by much
-    assert volume(mesh) <= 3.0 * volume(ref) * (1 + 1e-3)
+    assert not any(_inside_gel(mesh, c) for c in beads.centers)
+    assert volume(ref) < volume(mesh) < 0.8 * 3.0 * volume(ref)  # measured 2.06 V_i
+
+
+def _inside_gel(mesh, point):
+    """Whether ``point`` lies in a tetrahedron of ``mesh`` (barycentric signs)."""
+    from shapeopt.mesh.measure import signed_measure
+
+    X = mesh.vertices[mesh.cells(3)]
+    inside = np.ones(len(X), dtype=bool)
+    for k in range(4):
+        Y = X.copy()
+        Y[:, k] = point
+        inside &= np.sign(signed_measure(Y)) == np.sign(signed_measure(X))
+    return bool(inside.any())
 
 
 def test_gel_beside_one_open_wall_does_not_penetrate_it():
@@ -340,7 +362,7 @@ def test_r_sw_ten_is_unreachable_with_the_papers_network():
 def test_one_tetrahedron_swells_to_r_sw(phi0):
     ref = so.Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]), np.array([[0, 1, 2, 3]]))
     gel = Hydrogel(ref, phi0=phi0, **PAPER)
-    mesh, result = optimize(ref, [(gel, 1.0)], etol=1e-15)
+    mesh, result = optimize(ref, [(gel, 1.0)])
     assert result.converged
     # tolerance 1e-9: one element, so the scalar root is reached to Newton's accuracy
     assert volume(mesh) / volume(ref) == pytest.approx(swelling_ratio(phi0), rel=1e-9)
@@ -356,21 +378,12 @@ def test_bead_overlapping_the_initial_gel_pushes_the_vertices_out():
     assert bead.contains(ref.vertices).sum() == 3  # it really overlaps the start
     gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), **PAPER)
     worst, callback = _check_never_inside([bead])
-    mesh, result = optimize(ref, [(gel, 1.0)], obstacles=[bead], iterations=60, callback=callback)
-    assert result.converged
+    energies = [(gel, 1.0), (NetworkShear.for_gel(gel), 1.0)]  # the default network: well posed
+    mesh, result = optimize(ref, energies, obstacles=[bead], iterations=60, callback=callback)
+    assert result.converged and result.force < 1e-10 * result.force_scale
     assert worst[0] > -1e-9 and not bead.contains(mesh.vertices, tol=1e-9).any()
     assert volume(mesh) / volume(ref) == pytest.approx(3.0, rel=1e-6)
-    X = mesh.vertices[mesh.cells(3)]
-    from shapeopt.mesh.measure import signed_measure
-
-    # barycentric test: the bead centre lies in no tetrahedron of the final gel
-    c = np.array([0.0, 0.0, 1.7])
-    inside = np.ones(len(X), dtype=bool)
-    for k in range(4):
-        Y = X.copy()
-        Y[:, k] = c
-        inside &= np.sign(signed_measure(Y)) == np.sign(signed_measure(X))
-    assert not inside.any()
+    assert not _inside_gel(mesh, np.array([0.0, 0.0, 1.7]))  # the bead centre is in no tetrahedron
 
 
 @pytest.mark.parametrize("contact", ["barrier", "active-set"])
@@ -404,7 +417,7 @@ def test_free_swelling_on_the_papers_mesh():
     gel = Hydrogel(ref, phi0=0.6, **PAPER)
     # the cut leaves slivers (radius ratio ~1e-5) on the flat face, whose soft modes slow
     # Newton to a linear rate for a while (about 100 iterations here, against 7 on the full mesh)
-    mesh, result = optimize(ref, [(gel, 1.0)], etol=1e-15, iterations=300)
+    mesh, result = optimize(ref, [(gel, 1.0)], iterations=300)
     assert result.converged
     assert volume(mesh) / volume(ref) == pytest.approx(5.961254451, rel=1e-6)
 
@@ -426,7 +439,7 @@ def test_free_swelling_on_the_papers_mesh_coarsened():
     gel = Hydrogel(ref, phi0=0.6, **PAPER)
     # the cut leaves slivers (radius ratio ~1e-5) on the flat face, whose soft modes slow
     # Newton to a linear rate for a while (about 100 iterations here, against 7 on the full mesh)
-    mesh, result = optimize(ref, [(gel, 1.0)], etol=1e-15, iterations=300)
+    mesh, result = optimize(ref, [(gel, 1.0)], iterations=300)
     assert result.converged
     # tolerance 1e-6, as the issue asks (measured better than 1e-10)
     assert volume(mesh) / volume(ref) == pytest.approx(5.961254451, rel=1e-6)

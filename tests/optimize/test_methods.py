@@ -46,7 +46,7 @@ def test_newton_on_rosenbrock_converges_quadratically():
                           etol=0.0, gtol=1e-12)
     f = res.force_history
     assert res.converged and res.iterations < 40
-    assert f[-1] < 1e-12
+    assert res.force <= 1e-12 * res.force_scale
     # near the minimum each step squares the force (up to a modest constant), judged on the
     # steps that start above the round-off floor of the gradient (~1e-13 here)
     near = np.flatnonzero((f[:-1] < 1e-2) & (f[:-1] > 1e-9))

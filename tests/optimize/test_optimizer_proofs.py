@@ -33,7 +33,8 @@ def test_cube_relaxes_towards_the_sphere_as_the_mesh_is_refined():
 def test_every_method_reaches_the_same_cube_answer(record_property):
     areas, evaluations = {}, {}
     for method in METHODS:
-        area, volume, result = cube_to_sphere.relax_cube(2, method, iterations=5000, etol=1e-11)
+        # (relative force 1e-6: where a line search of tolerance 1e-3 can still make progress)
+        area, volume, result = cube_to_sphere.relax_cube(2, method, iterations=5000, gtol=1e-6)
         assert result.converged, (method, result.message)
         assert volume == pytest.approx(8.0, rel=1e-9)
         areas[method] = area
@@ -85,6 +86,7 @@ def test_drop_pushed_against_a_wall_never_crosses_it(method, regularize):
     assert lowest and min(lowest) >= floor - 1e-10
     on_wall = np.abs(mesh.vertices[:, 1] - floor) < 1e-8
     assert on_wall.sum() >= 3  # the drop rests on the wall
-    assert result.criterion in ("etol", "maxiter")
-    if method == "newton":
-        assert result.converged
+    # the flat-bottomed equilibrium is out of this fixed mesh's reach (its triangles on the
+    # floor would collapse first), so the run is capped; it must not claim convergence
+    assert result.criterion in ("maxiter", "stalled") and not result.converged
+    assert result.relative_force > 1e-6

@@ -146,7 +146,7 @@ def test_newton_falls_back_to_lbfgs_without_hessians():
     prob = so.OptimizationProblem(m)
     prob.add_energy(NoHessianLength())
     prob.add_constraint(so.AreaEnclosed())
-    res = optimizer(m, prob).newton(200)
+    res = optimizer(m, prob).newton(200, etol=0.0, gtol=1e-8)
     assert res.method == "newton->lbfgs" and res.n_hessian == 0 and res.converged
 
 
@@ -208,7 +208,7 @@ def test_field_optimizer_minimizes_a_field_energy_under_a_constraint():
     prob.fix([0])
     opt = so.FieldOptimizer(prob, phi)
     opt.quiet = True
-    opt.etol = 1e-14
+    opt.etol = 0.0
     start = opt.total_energy()
     res = opt.lbfgs(500)
     assert res.converged and res.energy < start
