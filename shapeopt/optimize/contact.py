@@ -76,6 +76,9 @@ class BarrierContact:
         newton["contact"] = "active-set"  # the phases run Newton itself, not this strategy
         x0 = target.get()
         target.start(x0)
+        if self.resumes(target, settings, x0, float(options.contact_gap)):
+            # a previous answer, a checkpoint, a continuation step: its contacts are found
+            return optimizer.minimize("newton", n, callback, **settings_of(settings), **newton)
         gaps = barrier_gaps(options.contact_gap)
         # just clear of the bounds (the barrier is finite for any positive residual): pushing
         # vertices further in could invert thin boundary elements
@@ -118,6 +121,34 @@ class BarrierContact:
             # the barrier phases only find the contacts: the answer is the active-set phase's
             return OptimizeResult.chain(results, self.method, judge=[final])
         return OptimizeResult.chain(results, self.method)
+
+    #: a start with contacts on their bounds and a projected force below this fraction of its
+    #: gradient is continued by the active set (the barrier is for finding contacts from afar)
+    RESUME_FORCE = 1e-3
+
+    @classmethod
+    def resumes(cls, target, settings, x, gap):
+        """Whether the start ``x`` already has its contacts (then it is committed with them on
+        their bounds): with the one-sided rows on their bound (as they are, or those within a
+        hundredth of ``gap`` moved onto it) active, the projected force is small against the
+        gradient the contacts balance (:attr:`RESUME_FORCE`)."""
+        from .engine import Engine
+
+        def has_contacts(y):
+            point = Engine(target, settings).evaluate(y)
+            gradient = float(np.linalg.norm(point.gradient[target.free]))
+            return point.n_active_onesided > 0 and point.force_norm <= cls.RESUME_FORCE * gradient
+
+        if has_contacts(x):
+            return True
+        rows = target.constraint_rows(x)
+        if not np.any(rows.onesided & (rows.residual < 0.01 * gap)):
+            return False
+        x1 = cls._contacts_on_bounds(target, settings, x, 0.01 * gap)
+        if x1 is None or not has_contacts(x1):
+            return False
+        target.commit(x1)
+        return True
 
     # -- the steps between the phases -----------------------------------------------------
     @staticmethod
@@ -174,11 +205,9 @@ class BarrierContact:
         return f_typ * gap / (abs(float(dB[0])) * c_typ)
 
     @staticmethod
-    def _snap_contacts(target, settings, gap):
-        """Move the unknowns the barrier holds within ``gap`` of a bound onto it (a small
-        move), so the active-set phase starts with its contacts exactly at their bounds.
-        Skipped if that would invalidate the mesh."""
-        x = target.get()
+    def _contacts_on_bounds(target, settings, x, gap):
+        """``x`` with the one-sided rows within ``gap`` of their bound moved onto it (a small
+        move), or None if that fails or would leave the mesh invalid or the energy infinite."""
         near = None
 
         def rows_with_contacts_as_equalities(y):
@@ -191,16 +220,28 @@ class BarrierContact:
 
         x1, _, violation, _ = _c.reproject(x, rows_with_contacts_as_equalities, target.free, settings.ctol,
                                            settings.maxconstraintsteps, warn=False)
-        if violation <= settings.ctol and np.all(np.isfinite(x1)) and target.invalid_reason(x1, x) is None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ShapeOptWarning)
-                finite = np.isfinite(target.energy(x1))
-            if finite:
-                target.commit(x1)
-                logger.info("newton: %d contact(s) moved onto their bounds", int(near.sum()))
-                return
-        logger.info("newton: the contacts could not be moved onto their bounds (%s)",
-                    target.invalid_reason(x1, x) or f"residual {violation:.3g}")
+        if not (violation <= settings.ctol and np.all(np.isfinite(x1))):
+            logger.info("newton: the contacts could not be moved onto their bounds (residual %.3g)", violation)
+            return None
+        reason = target.invalid_reason(x1, x)
+        if reason is not None:
+            logger.info("newton: the contacts could not be moved onto their bounds (%s)", reason)
+            return None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ShapeOptWarning)
+            if not np.isfinite(target.energy(x1)):
+                return None
+        logger.info("newton: %d contact(s) moved onto their bounds", int(near.sum()))
+        return x1
+
+    @classmethod
+    def _snap_contacts(cls, target, settings, gap):
+        """Move the unknowns the barrier holds within ``gap`` of a bound onto it, so the
+        active-set phase starts with its contacts exactly at their bounds (skipped if that
+        fails)."""
+        x1 = cls._contacts_on_bounds(target, settings, target.get(), gap)
+        if x1 is not None:
+            target.commit(x1)
 
 
 def settings_of(settings):

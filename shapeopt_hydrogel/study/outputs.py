@@ -101,8 +101,10 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                                 point_data={"radius": np.full(len(C), float(bead_radius))}))
     if "history" in want and history:
         for name, st in history.items():
-            files.append(write_csv(out / f"history_{name}.csv", ["iteration", "energy"],
-                                   [np.arange(len(st.history)), st.history]))
+            files.append(write_csv(out / f"history_{name}.csv",
+                                   ["iteration", "energy", "projected_force", "constraint_violation", "active_contacts"],
+                                   [np.arange(len(st.history)), st.history, st.force_history, st.violation_history,
+                                    st.active_history]))
     if "render" in want:
         files.append(an.render_gel(shown, out / FIGURES["render"], beads, radius))
     if "image" in want and a.image is not None:

@@ -40,6 +40,16 @@ class StageResult:
     rejected_trials : int
         Trial steps the optimizer rejected (they left the energy's domain, inverted an
         element, ...), summed over the methods of a ``+``-joined chain.
+    force, force_scale : float
+        The final projected force (the KKT residual) and what ``gtol`` is relative to.
+    gtol : float
+        The force test the stage was run to.
+    active_contacts : int
+        Gel vertices on an obstacle at the end (active one-sided rows).
+    min_multiplier : float or None
+        Smallest contact multiplier (>= 0: every contact pushes).
+    force_history, violation_history, active_history : ndarray
+        Per accepted iteration, with ``history`` (written to the history CSV).
     """
 
     name: str
@@ -56,17 +66,34 @@ class StageResult:
     seconds: float
     history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     rejected_trials: int = 0
+    force: float = float("nan")
+    force_scale: float = float("nan")
+    gtol: float = float("nan")
+    active_contacts: int = 0
+    min_multiplier: float = None
+    force_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    violation_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    active_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def relative_force(self):
+        """``force / force_scale``: what ``gtol`` bounds."""
+        return self.force / self.force_scale if self.force_scale > 0 else float("inf")
 
     def as_dict(self):
-        """JSON-ready fields (without the history)."""
+        """JSON-ready fields (without the histories), with the relative force."""
         d = asdict(self)
-        d.pop("history")
+        for key in ("history", "force_history", "violation_history", "active_history"):
+            d.pop(key)
+        d["relative_force"] = self.relative_force
         return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
 
     def status(self):
-        """One line for a terminal table: iterations, time, converged or not and why."""
-        flag = "converged" if self.converged else "NOT converged"
-        return f"{self.iterations} it, {self.seconds:.2f} s, {flag} ({self.criterion})"
+        """One line for a terminal table: iterations, time, converged or not and why, and the
+        force residual."""
+        flag = "converged" if self.converged else "NOT CONVERGED"
+        return (f"{self.iterations} it, {self.seconds:.2f} s, {flag} ({self.criterion}), "
+                f"force {self.relative_force:.1e} of its scale")
 
 
 @dataclass

@@ -65,31 +65,33 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     opt.etol = etol
     opt.ctol = ctol
     methods = method.split("+")
-    histories, results = [], []
+    results = []
     with StageProgress(name, max_iterations * len(methods), progress) as bar:
         for m in methods:
-            res = opt.minimize(m, max_iterations, callback=bar.callback)
-            results.append(res)
-            histories.append(np.asarray(res.history, dtype=float)[(1 if histories else 0):])
-    last = results[-1]
+            results.append(opt.minimize(m, max_iterations, callback=bar.callback))
+    chain = so.optimize.OptimizeResult.chain(results, "+".join(r.method for r in results), judge=results[-1:])
     return StageResult(
-        name=name, method="+".join(r.method for r in results), converged=bool(last.converged),
-        iterations=int(sum(r.iterations for r in results)), criterion=last.criterion, message=last.message,
-        energy=float(last.energy), n_energy=int(sum(r.n_energy for r in results)),
-        n_gradient=int(sum(r.n_gradient for r in results)), n_hessian=int(sum(r.n_hessian for r in results)),
-        constraint_violation=float(last.constraint_violation), seconds=bar.seconds,
-        history=np.concatenate(histories), rejected_trials=int(sum(r.rejected_trials for r in results)),
+        name=name, method=chain.method, converged=bool(chain.converged), iterations=int(chain.iterations),
+        criterion=chain.criterion, message=chain.message, energy=float(chain.energy),
+        n_energy=int(chain.n_energy), n_gradient=int(chain.n_gradient), n_hessian=int(chain.n_hessian),
+        constraint_violation=float(chain.constraint_violation), seconds=bar.seconds, history=chain.history,
+        rejected_trials=int(chain.rejected_trials), force=float(chain.force), force_scale=float(chain.force_scale),
+        gtol=float(gtol), active_contacts=int(chain.active),
+        min_multiplier=None if not np.isfinite(chain.min_multiplier) else float(chain.min_multiplier),
+        force_history=chain.force_history, violation_history=chain.violation_history,
+        active_history=chain.active_history,
     )
 
 
-def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), **solver):
+def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
-    pairs) with each obstacle a one-sided constraint on the boundary vertices, started from
-    ``reference``; without obstacles, the free equilibrium.  ``solver``: the keyword
+    pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
+    ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
+    a neighbouring case); without obstacles, the free equilibrium.  ``solver``: the keyword
     arguments of :func:`solve_equilibrium`.  Returns ``(mesh, StageResult)``."""
     import shapeopt as so
 
-    mesh = reference.copy()
+    mesh = reference.copy() if start is None else reference.with_vertices(start)
     problem = so.OptimizationProblem(mesh)
     problem.add_energy(gel)
     for functional, prefactor in extra_energies:

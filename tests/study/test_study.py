@@ -85,3 +85,25 @@ def test_few_separated_beads_press_a_hertzian_contact():
     assert fit.n_points >= 5
     assert fit.r_squared > 0.9  # measured 0.92 on this mesh
     assert fit.a > 0 and fit.d0 > 0.4
+
+
+def test_a_solve_restarted_at_its_answer_keeps_it():
+    """Warm starts are idempotent: from the converged state the solve recognises its contacts
+    and stops at once; from a state a little off it, it resumes with the active set (no
+    barrier phases) and comes back to the same answer."""
+    from shapeopt_hydrogel.study.protocol import confinement_case
+    from shapeopt_hydrogel.study.solver import confine
+
+    params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16)
+    case, _ = confinement_case(params, outputs=(), progress=False)
+    solve = dict(progress=False, extra_energies=case.energies, **case.solver.as_dict())
+    first, stage = confine(case.reference, case.gel, case.obstacles, **solve)
+    assert stage.converged and stage.active_contacts > 0 and stage.relative_force < 1e-10
+    again, restart = confine(case.reference, case.gel, case.obstacles, start=first.vertices, **solve)
+    assert restart.converged and restart.iterations == 0
+    assert np.array_equal(again.vertices, first.vertices)
+    nudged = first.vertices + 1e-6 * np.random.default_rng(0).normal(size=first.vertices.shape)
+    near, resumed = confine(case.reference, case.gel, case.obstacles, start=nudged, **solve)
+    # (a few iterations: Newton's first steps are damped, by 1e-3 of the Hessian's scale)
+    assert resumed.converged and resumed.iterations <= 6 and resumed.method == "newton"
+    assert np.abs(near.vertices - first.vertices).max() < 1e-10
