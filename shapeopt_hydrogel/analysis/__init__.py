@@ -8,7 +8,8 @@ Everything here works on meshes and arrays (and, for contact forces, any functio
 - profiles (:mod:`.profiles`): :func:`element_centroids`, :func:`radial_profile` (angular
   averages vs normalized radius), :func:`slice_elements` (planar cross-sections);
 - contact (:mod:`.contact`): :func:`vertex_areas`, :func:`vertex_normals`,
-  :func:`contact_forces`, :func:`contact_pressure`, :func:`contact_profile`,
+  :func:`total_gradient`, :func:`contact_vertices`, :func:`contact_forces`,
+  :func:`contact_pressure`, :func:`contact_profile`,
   :func:`hertz_pressure`, :func:`fit_hertz`;
 - imaging (:mod:`.imaging`): :func:`voxelize`, :func:`projection_image`, :func:`bead_disks`;
 - figures (:mod:`.figures`, matplotlib/pyvista imported on use): :func:`render_gel`,
@@ -24,11 +25,15 @@ from .contact import (
     HertzFit,
     boundary_facets,
     contact_forces,
+    contact_vertices,
     contact_pressure,
     contact_profile,
     fit_hertz,
     gel_centroid,
     hertz_pressure,
+    obstacle_normals,
+    tangential_fraction,
+    total_gradient,
     vertex_areas,
     vertex_normals,
 )
@@ -45,10 +50,10 @@ _FIGURES = (
 __all__ = [
     "ContactPressure", "ContactProfile", "HertzFit", "MeshSlice", "ProjectionImage",
     "RadialProfile", "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets",
-    "cauchy_green", "contact_forces", "contact_pressure", "contact_profile",
+    "cauchy_green", "contact_forces", "contact_pressure", "contact_profile", "contact_vertices",
     "element_centroids", "fit_hertz", "gel_centroid", "gram_matrices", "hertz_pressure",
     "invariants", "projection_image", "radial_profile", "slice_elements",
-    "strain_invariants", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
+    "strain_invariants", "obstacle_normals", "tangential_fraction", "total_gradient", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
 ]
 
 

@@ -98,19 +98,69 @@ def vertex_normals(mesh):
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
-def contact_forces(functional_or_gradient, mesh, boundary_only=True):
-    """Per-vertex contact forces: minus the gradient of the gel energy.
+def total_gradient(energies, mesh):
+    """``sum prefactor * functional.gradient(mesh)`` over ``energies``, ``(functional,
+    prefactor)`` pairs (or functionals): the gradient of the whole problem's energy."""
+    grad = np.zeros_like(mesh.vertices)
+    for item in energies:
+        functional, prefactor = item if isinstance(item, tuple) else (item, 1.0)
+        grad += prefactor * np.asarray(functional.gradient(mesh), dtype=float)
+    return grad
+
+
+def contact_vertices(mesh, obstacles, tolerance=1e-7):
+    """Boolean mask of the vertices that touch an obstacle: level set at most ``tolerance``
+    (an optimizer leaves its contacts on their bound to ``ctol``, 1e-10 by default)."""
+    touching = np.zeros(mesh.nv, dtype=bool)
+    for obstacle in obstacles:
+        touching |= np.asarray(obstacle.values_at(mesh.vertices)) <= tolerance
+    return touching
+
+
+def obstacle_normals(mesh, obstacles):
+    """Unit normal of the obstacle nearest each vertex (the one of smallest level set: the
+    one it touches, for a contact vertex), pointing out of the obstacle, ``(nv, dim)``."""
+    levels = np.stack([np.asarray(o.values_at(mesh.vertices)) for o in obstacles])
+    nearest = np.argmin(levels, axis=0)
+    normals = np.zeros_like(mesh.vertices)
+    for k, o in enumerate(obstacles):
+        on = nearest == k
+        if on.any():
+            normals[on] = np.asarray(o.gradient_at(mesh.vertices[on]))
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+def tangential_fraction(forces, normals):
+    """The share of ``forces`` along the surfaces ``normals`` do not span: the sum of the
+    tangential magnitudes over the sum of the magnitudes (0: every force along its normal,
+    as at a frictionless contact)."""
+    magnitude = np.linalg.norm(forces, axis=1)
+    total = float(magnitude.sum())
+    if total == 0:
+        return 0.0
+    normal = np.einsum("nd,nd->n", forces, normals)
+    return float(np.sqrt(np.maximum(magnitude**2 - normal**2, 0.0)).sum()) / total
+
+
+def contact_forces(functional_or_gradient, mesh, boundary_only=True, contacts=None):
+    """Per-vertex contact forces: minus the gradient of the energy.
 
     Parameters
     ----------
-    functional_or_gradient : object with ``gradient(mesh)``, or array_like (nv, dim)
-        The gel's energy functional (e.g. a :class:`~shapeopt_hydrogel.Hydrogel`), or its
-        gradient already evaluated on ``mesh``.
+    functional_or_gradient : object with ``gradient(mesh)``, a list of ``(functional,
+    prefactor)``, or array_like (nv, dim)
+        The energy whose gradient the obstacles balance: at an equilibrium, the *whole*
+        problem's (gel, network shear, tension, gravity...: pass the list, or its
+        :func:`total_gradient`).  A single functional gives its own part only.
     mesh : shapeopt.Mesh
         The (confined) equilibrium.
     boundary_only : bool
         Zero the force at interior vertices (which balance at equilibrium anyway), as the
         paper plots the force on the boundary.
+    contacts : array_like of bool (nv,), optional
+        The vertices that touch something (:func:`contact_vertices`): the force is zero
+        elsewhere, where the whole energy's gradient vanishes at equilibrium anyway.
 
     Returns
     -------
@@ -118,7 +168,9 @@ def contact_forces(functional_or_gradient, mesh, boundary_only=True):
         ``-dE/dx`` at each vertex: the force that the gel exerts outward on whatever holds
         the vertex (a bead, a wall).
     """
-    if hasattr(functional_or_gradient, "gradient"):
+    if isinstance(functional_or_gradient, list):
+        grad = total_gradient(functional_or_gradient, mesh)
+    elif hasattr(functional_or_gradient, "gradient"):
         grad = functional_or_gradient.gradient(mesh)
     else:
         grad = functional_or_gradient
@@ -130,6 +182,8 @@ def contact_forces(functional_or_gradient, mesh, boundary_only=True):
         interior = np.ones(mesh.nv, dtype=bool)
         interior[np.unique(boundary_facets(mesh))] = False
         forces[interior] = 0.0
+    if contacts is not None:
+        forces[~np.asarray(contacts, dtype=bool)] = 0.0
     return forces
 
 

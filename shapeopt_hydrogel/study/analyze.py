@@ -20,12 +20,16 @@ def swelling_suppression(V_i, V_free, V_conf):
     return float((dV_free - (V_conf - V_i)) / dV_free * 100.0)
 
 
-def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128):
+def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128,
+            energies=(), obstacles=()):
     """Compute the analyses that ``outputs`` need (all by default) and return an
     :class:`~.results.Analysis`.
 
     ``free`` may be ``None`` (no strain analysis then).  Strain needs ``free``; the contact
-    profile and Hertz fit need beads.
+    profile and Hertz fit need beads.  The contact forces are minus the gradient of the whole
+    energy (``gel`` and ``energies``, ``(functional, prefactor)`` pairs) at the vertices that
+    touch one of ``obstacles``; elsewhere on the surface that gradient is the solve's residual
+    (``Analysis.free_surface_force``).
     """
     from .. import analysis as an
     from .results import Analysis
@@ -44,7 +48,15 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
         if "slice" in want:
             out.strain_slice = an.slice_elements(confined, inv.I1, axis="z", offset=0.0)
     if want & {"meshes", "forces", "contact", "summary"}:
-        out.forces = an.contact_forces(gel, confined)
+        everything = [(gel, 1.0)] + list(energies)
+        surface = an.contact_forces(everything, confined)
+        out.contacts = an.contact_vertices(confined, obstacles) & np.any(surface != 0, axis=1)
+        out.forces = np.where(out.contacts[:, None], surface, 0.0)
+        free_surface = np.linalg.norm(surface[~out.contacts], axis=1)
+        out.free_surface_force = float(free_surface.max()) if free_surface.size else 0.0
+        if obstacles:
+            # along the obstacles' own normals (a faceted surface's vertex normals differ)
+            out.tangential_fraction = an.tangential_fraction(out.forces, an.obstacle_normals(confined, obstacles))
         out.pressure = an.contact_pressure(out.forces, confined)
         if bead_centers is not None and len(bead_centers) and want & {"contact", "summary"}:
             out.contact_profile = an.contact_profile(confined, out.pressure.magnitude, bead_centers, bead_radius)

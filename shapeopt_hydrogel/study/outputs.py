@@ -91,7 +91,7 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
         if free is not None:
             ones = np.ones(free.count(free.max_grade))
             files.append(write_mesh(out / "free.vtu", free, cell_data=gel_cell_data(gel, free, 3.0 * ones, ones),
-                                    point_data={"contact_force": an.contact_forces(gel, free)}))
+                                    point_data={"contact_force": np.zeros_like(free.vertices)}))  # touches nothing
         if confined is not None:
             files.append(write_mesh(out / "confined.vtu", confined, cell_data=gel_cell_data(gel, confined, a.I1, a.I3),
                                     point_data={"contact_force": a.forces}))

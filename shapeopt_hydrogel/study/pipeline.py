@@ -129,7 +129,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         timings["confined"] = stages["confined"].seconds
         with StageProgress("analysis", None, progress) as bar:
             analysis = analyze(free, confined, case.gel, case.bead_centers, case.bead_radius, outputs=case.outputs,
-                               image_resolution=case.image_resolution)
+                               image_resolution=case.image_resolution, energies=case.energies,
+                               obstacles=case.obstacles)
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))

@@ -109,7 +109,17 @@ class Analysis:
     strain_slice : MeshSlice
         ``tr CG`` on the plane ``z = 0``.
     forces : ndarray (nv, 3)
-        Contact forces ``-dE/dx`` on the boundary vertices of the confined state.
+        Contact forces: minus the gradient of the whole energy at the vertices that touch an
+        obstacle (zero elsewhere).
+    contacts : ndarray of bool (nv,)
+        Those vertices.
+    free_surface_force : float
+        The largest ``|dE/dx|`` on the rest of the surface: the solve's residual there (zero
+        at an exact equilibrium).
+    tangential_fraction : float
+        The share of the contact forces along the obstacles' surfaces (sum of tangential
+        magnitudes over the sum of magnitudes): frictionless contacts push along the normal
+        of what they touch, so this is 0 but where a vertex touches two beads at once.
     pressure : ContactPressure
     contact_profile : ContactProfile
     hertz : HertzFit
@@ -121,6 +131,9 @@ class Analysis:
     profiles: dict = None
     strain_slice: object = None
     forces: np.ndarray = None
+    contacts: np.ndarray = None
+    free_surface_force: float = None
+    tangential_fraction: float = None
     pressure: object = None
     contact_profile: object = None
     hertz: object = None
@@ -204,7 +217,10 @@ class ConfinementResult:
                              "I1_max": float(np.max(a.I1)), "I3_min": float(np.min(a.I3))}
         if a.forces is not None:
             out["contact"] = {"max_force": float(np.linalg.norm(a.forces, axis=1).max()),
-                              "max_pressure": float(np.max(a.pressure.magnitude))}
+                              "max_pressure": float(np.max(a.pressure.magnitude)),
+                              "contact_vertices": int(np.count_nonzero(a.contacts)),
+                              "free_surface_force_max": a.free_surface_force,
+                              "tangential_fraction": a.tangential_fraction}
         if a.hertz is not None:
             out["hertz"] = a.hertz_summary()
         return jsonable(out)

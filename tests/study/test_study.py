@@ -107,3 +107,29 @@ def test_a_solve_restarted_at_its_answer_keeps_it():
     # (a few iterations: Newton's first steps are damped, by 1e-3 of the Hessian's scale)
     assert resumed.converged and resumed.iterations <= 6 and resumed.method == "newton"
     assert np.abs(near.vertices - first.vertices).max() < 1e-10
+
+
+def test_contact_forces_come_from_the_whole_energy():
+    """At the confined equilibrium minus the gradient of the *whole* energy (gel and network
+    shear) pushes along the beads' normals at the contacts and vanishes on the free surface;
+    the gel's part alone does neither (the network shear carries part of the load)."""
+    from shapeopt_hydrogel import analysis as an
+
+    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16),
+                          progress=False, outputs=("summary", "forces"))
+    a = res.analysis
+    assert res.stages["confined"].converged and a.contacts.sum() > 10
+    peak = np.linalg.norm(a.forces, axis=1).max()
+    assert a.free_surface_force < 1e-9 * peak
+    assert a.tangential_fraction < 1e-6
+    assert np.all(np.linalg.norm(a.forces[~a.contacts], axis=1) == 0)
+    # the gel's gradient alone, on the same state: tangential at the contacts, and nonzero on
+    # the free surface, where the network shear balances it
+    from shapeopt_hydrogel.study.model import gel_functional
+    from shapeopt_hydrogel import Beads
+
+    gel_only = an.contact_forces(gel_functional(res.reference, res.parameters), res.confined)
+    beads = Beads(res.bead_centers, 0.6)
+    assert an.tangential_fraction(gel_only[a.contacts], an.obstacle_normals(res.confined, [beads])[a.contacts]) > 0.05
+    free_surface = np.linalg.norm(gel_only, axis=1)[~a.contacts]
+    assert free_surface.max() > 1e-3 * peak
