@@ -10,6 +10,10 @@ Everything here works on meshes and arrays (and, for contact forces, any functio
 - contact (:mod:`.contact`): :func:`vertex_areas`, :func:`vertex_normals`,
   :func:`contact_forces`, :func:`contact_pressure`, :func:`contact_profile`,
   :func:`hertz_pressure`, :func:`fit_hertz`;
+- geometry (:mod:`.geometry`): :func:`check_geometry` (boundary faces, not only vertices,
+  against the obstacles; obstacle centres inside the gel; inverted elements), its
+  :class:`GeometryReport` and :class:`GeometryError`, and the exact kernels
+  :func:`closest_points`, :func:`circumradii`, :func:`chord_error`;
 - imaging (:mod:`.imaging`): :func:`voxelize`, :func:`projection_image`, :func:`bead_disks`;
 - figures (:mod:`.figures`, matplotlib/pyvista imported on use): :func:`render_gel`,
   :func:`plot_projection`, :func:`plot_slice`, :func:`plot_radial_profiles`,
@@ -32,6 +36,16 @@ from .contact import (
     vertex_areas,
     vertex_normals,
 )
+from .geometry import (
+    CenterInside,
+    GeometryError,
+    GeometryReport,
+    ObstacleCheck,
+    check_geometry,
+    chord_error,
+    circumradii,
+    closest_points,
+)
 from .imaging import ProjectionImage, VoxelGrid, bead_disks, projection_image, voxelize
 from .profiles import MeshSlice, RadialProfile, element_centroids, radial_profile, slice_elements
 from .strain import StrainInvariants, cauchy_green, gram_matrices, invariants, strain_invariants
@@ -43,9 +57,11 @@ _FIGURES = (
 )
 
 __all__ = [
-    "ContactPressure", "ContactProfile", "HertzFit", "MeshSlice", "ProjectionImage",
-    "RadialProfile", "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets",
-    "cauchy_green", "contact_forces", "contact_pressure", "contact_profile",
+    "CenterInside", "ContactPressure", "ContactProfile", "GeometryError", "GeometryReport",
+    "HertzFit", "MeshSlice", "ObstacleCheck", "ProjectionImage", "RadialProfile",
+    "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets", "cauchy_green",
+    "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces",
+    "contact_pressure", "contact_profile",
     "element_centroids", "fit_hertz", "gel_centroid", "gram_matrices", "hertz_pressure",
     "invariants", "projection_image", "radial_profile", "slice_elements",
     "strain_invariants", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
