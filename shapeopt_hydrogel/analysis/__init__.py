@@ -11,6 +11,10 @@ Everything here works on meshes and arrays (and, for contact forces, any functio
   :func:`total_gradient`, :func:`contact_vertices`, :func:`contact_forces`,
   :func:`contact_pressure`, :func:`contact_profile`,
   :func:`hertz_pressure`, :func:`fit_hertz`;
+- geometry (:mod:`.geometry`): :func:`check_geometry` (boundary faces, not only vertices,
+  against the obstacles; obstacle centres inside the gel; inverted elements), its
+  :class:`GeometryReport` and :class:`GeometryError`, and the exact kernels
+  :func:`closest_points`, :func:`circumradii`, :func:`chord_error`;
 - imaging (:mod:`.imaging`): :func:`voxelize`, :func:`projection_image`, :func:`bead_disks`;
 - figures (:mod:`.figures`, matplotlib/pyvista imported on use): :func:`render_gel`,
   :func:`plot_projection`, :func:`plot_slice`, :func:`plot_radial_profiles`,
@@ -25,9 +29,9 @@ from .contact import (
     HertzFit,
     boundary_facets,
     contact_forces,
-    contact_vertices,
     contact_pressure,
     contact_profile,
+    contact_vertices,
     fit_hertz,
     gel_centroid,
     hertz_pressure,
@@ -36,6 +40,16 @@ from .contact import (
     total_gradient,
     vertex_areas,
     vertex_normals,
+)
+from .geometry import (
+    CenterInside,
+    GeometryError,
+    GeometryReport,
+    ObstacleCheck,
+    check_geometry,
+    chord_error,
+    circumradii,
+    closest_points,
 )
 from .imaging import ProjectionImage, VoxelGrid, bead_disks, projection_image, voxelize
 from .profiles import MeshSlice, RadialProfile, element_centroids, radial_profile, slice_elements
@@ -48,12 +62,14 @@ _FIGURES = (
 )
 
 __all__ = [
-    "ContactPressure", "ContactProfile", "HertzFit", "MeshSlice", "ProjectionImage",
-    "RadialProfile", "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets",
-    "cauchy_green", "contact_forces", "contact_pressure", "contact_profile", "contact_vertices",
-    "element_centroids", "fit_hertz", "gel_centroid", "gram_matrices", "hertz_pressure",
-    "invariants", "projection_image", "radial_profile", "slice_elements",
-    "strain_invariants", "obstacle_normals", "tangential_fraction", "total_gradient", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
+    "CenterInside", "ContactPressure", "ContactProfile", "GeometryError", "GeometryReport",
+    "HertzFit", "MeshSlice", "ObstacleCheck", "ProjectionImage", "RadialProfile",
+    "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets", "cauchy_green",
+    "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces",
+    "contact_pressure", "contact_profile", "contact_vertices", "element_centroids", "fit_hertz",
+    "gel_centroid", "gram_matrices", "hertz_pressure", "invariants", "obstacle_normals",
+    "projection_image", "radial_profile", "slice_elements", "strain_invariants",
+    "tangential_fraction", "total_gradient", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
 ]
 
 
