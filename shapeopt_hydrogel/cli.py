@@ -8,15 +8,29 @@ Subcommands::
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
 Every run prints a table at the end; progress bars go to stderr (``--quiet`` turns them off).
-Errors from bad input print one line naming the cause and exit with status 2.
+
+Exit status (:data:`EXIT_CODES`): 0 when every solve converged and every state passed its
+geometric checks; 3 when a solve stopped before converging (the results are written and
+marked NOT CONVERGED); 4 when a solved state fails its geometric checks (a bead inside the
+gel, a face through an obstacle: nothing is written); 2 for bad input; 130 when interrupted.
 """
 
 import argparse
 import sys
+from types import SimpleNamespace
 
 from shapeopt.errors import ShapeOptError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "EXIT_CODES"]
+
+#: what each exit status of ``hydrogel`` means
+EXIT_CODES = {
+    0: "every solve converged and every state passed its geometric checks",
+    2: "bad input (the message names it)",
+    3: "a solve stopped before converging: results written, marked NOT CONVERGED",
+    4: "a solved state failed its geometric checks: nothing written",
+    130: "interrupted",
+}
 
 
 def _defaults():
@@ -128,11 +142,34 @@ def _bead_counts(text):
     return counts
 
 
+def _advice(stages, network):
+    """What to try, for the stages that did not converge (one line each)."""
+    lines = []
+    for name, st in stages.items():
+        if st.converged:
+            continue
+        if network == "isotropic":
+            hint = ("the volume-only energy (--network isotropic) has no shear stiffness, so its confined solve "
+                    "has no isolated minimum and does not converge; use the default network, or --protocol paper "
+                    "for the paper's fixed-step protocol")
+        elif st.criterion == "maxiter":
+            hint = "raise --max-iterations"
+        elif st.criterion == "etol":
+            hint = "the energy stopped changing first: set --etol 0 to run to the force test"
+        else:
+            hint = "every trial step was refused: refine the mesh (--mesh-size, --surface-mesh-size) or try another --method"
+        lines.append(f"warning: the {name} solve did not converge ({st.criterion}; force {st.relative_force:.1e} of "
+                     f"its scale): {hint}")
+    return lines
+
+
 def main(argv=None):
-    """Entry point of ``hydrogel``; returns the exit status: 0 when the run finished (with a warning on stderr if a solve
-    stopped before converging), 2 for bad input, 130 when interrupted."""
+    """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`)."""
+    from .analysis import GeometryError
+
     args = build_parser().parse_args(argv)
     progress = not args.quiet
+    network = getattr(args, "network", None)
     try:
         if args.command == "confine":
             from .study import run_confinement
@@ -140,14 +177,14 @@ def main(argv=None):
             result = run_confinement(_parameters(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
-            converged = all(s.converged for s in result.stages.values())
+            stages = result.stages
         elif args.command == "free":
             from .study import run_free
 
             result = run_free(_parameters(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
-            converged = result.stage.converged
+            stages = {"free": result.stage}
         elif args.command == "sweep":
             from .study import run_sweep
 
@@ -155,7 +192,13 @@ def main(argv=None):
                                progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
-            converged = all(r["converged"] for r in result.rows)
+            failed = [r for r in result.rows if r["criterion"] == "geometry"]
+            for r in failed:
+                print(f"hydrogel sweep: N_b = {r['beads']}: the solved state fails its geometric checks: {r['error']}",
+                      file=sys.stderr)
+            if failed:
+                return 4
+            stages = {f"N_b = {r['beads']} confined": SimpleNamespace(**r) for r in result.rows}
         else:
             from .scene import load_scene, run_scene
 
@@ -163,17 +206,21 @@ def main(argv=None):
             result = run_scene(scene, out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {result.out_dir}")
-            converged = all(s.converged for s in result.stages.values())
+            stages = result.stages
+            network = result.built.get("network")
+    except GeometryError as err:
+        print(f"hydrogel {args.command}: the solved state fails its geometric checks: {err}", file=sys.stderr)
+        return 4
     except ShapeOptError as err:
         print(f"hydrogel {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"hydrogel {args.command}: interrupted", file=sys.stderr)
         return 130
-    if not converged:
-        print("warning: a solve stopped before converging (see the table); raise --max-iterations or "
-              "try another --method", file=sys.stderr)
-    return 0
+    advice = _advice(stages, network)
+    for line in advice:
+        print(line, file=sys.stderr)
+    return 3 if advice else 0
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from .contact import (
     obstacle_normals,
     tangential_fraction,
     total_gradient,
+    untouched_obstacles,
     vertex_areas,
     vertex_normals,
 )
@@ -69,7 +70,7 @@ __all__ = [
     "contact_pressure", "contact_profile", "contact_vertices", "element_centroids", "fit_hertz",
     "gel_centroid", "gram_matrices", "hertz_pressure", "invariants", "obstacle_normals",
     "projection_image", "radial_profile", "slice_elements", "strain_invariants",
-    "tangential_fraction", "total_gradient", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
+    "tangential_fraction", "total_gradient", "untouched_obstacles", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,
 ]
 
 

@@ -108,6 +108,24 @@ def total_gradient(energies, mesh):
     return grad
 
 
+def untouched_obstacles(mesh, obstacles, tolerance=1e-7):
+    """Labels of the obstacles no boundary vertex of ``mesh`` touches (each bead of a
+    :class:`~shapeopt_hydrogel.obstacles.Beads` on its own): a scene's obstacle that never
+    meets the gel confines nothing."""
+    from ..obstacles import Beads
+
+    V = mesh.vertices[np.unique(boundary_facets(mesh))] if not _surface_is_whole_mesh(mesh) else mesh.vertices
+    labels = []
+    for obstacle in obstacles:
+        if isinstance(obstacle, Beads):
+            u = (V[:, None, :] - obstacle.centers[None]) / obstacle.radius
+            levels = np.einsum("vbi,vbi->vb", u, u).min(axis=0) - 1.0
+            labels += [f"bead {b} (radius {obstacle.radius:g})" for b in np.flatnonzero(levels > tolerance)]
+        elif np.min(obstacle.values_at(V)) > tolerance:
+            labels.append(repr(obstacle))
+    return labels
+
+
 def contact_vertices(mesh, obstacles, tolerance=1e-7):
     """Boolean mask of the vertices that touch an obstacle: level set at most ``tolerance``
     (an optimizer leaves its contacts on their bound to ``ctol``, 1e-10 by default)."""

@@ -45,6 +45,7 @@ def run_scene(scene, out_dir=None, progress=True):
         c = (swelling_suppression(run.V_i, run.V_free, run.V_conf)
              if run.free is not None and run.V_free > run.V_i else None)
         return SceneResult(scene, out_dir, case.reference, run.free, run.confined, case.bead_centers, run.V_i,
-                           run.V_free, run.V_conf, c, run.stages, run.analysis, run.timings, built=built)
+                           run.V_free, run.V_conf, c, run.stages, run.analysis, run.timings, built=built,
+                           geometry=run.geometry, untouched=run.untouched)
 
     return run_case(case, result, out_dir, progress, timings, started)

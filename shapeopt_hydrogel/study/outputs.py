@@ -24,7 +24,8 @@ FIGURES = {
 OUTPUTS = ("summary", "meshes", "beads", "history", *FIGURES)
 
 #: the keys of a sweep's rows, the columns of ``sweep.csv``
-SWEEP_COLUMNS = ("beads", "c", "V_conf", "converged", "iterations", "seconds", "closest_distance")
+SWEEP_COLUMNS = ("beads", "c", "V_conf", "converged", "criterion", "relative_force", "iterations", "seconds",
+                 "closest_distance")
 
 
 def write_csv(path, header, columns):
@@ -60,6 +61,29 @@ def gel_cell_data(gel, mesh, I1, I3):
         data["I1"] = I1
         data["I3"] = I3
     return data
+
+
+def mark_not_converged(path, reasons):
+    """Stamp a figure (PNG) "NOT CONVERGED", with the stages' reasons, so that no image of an
+    unconverged run can pass for an equilibrium's; returns the path."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+    from matplotlib.image import imread
+
+    image = imread(path)
+    height, width = image.shape[:2]
+    fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.imshow(image)
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, "NOT CONVERGED", transform=ax.transAxes, ha="center", va="center", rotation=25,
+            fontsize=max(width / 14, 10), color="#d62728", alpha=0.45, weight="bold")
+    ax.text(0.01, 0.01, "; ".join(reasons), transform=ax.transAxes, ha="left", va="bottom",
+            fontsize=max(width / 90, 6), color="#d62728")
+    fig.savefig(path, dpi=100)
+    return Path(path)
 
 
 def write_summary(out_dir, summary):
@@ -140,6 +164,11 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                                [cp.d, cp.mean, cp.std, cp.count, fitted]))
     if "summary" in want and summary is not None:
         files.append(write_summary(out, summary))
+    reasons = [f"{name}: {st.criterion}" for name, st in (history or {}).items() if not st.converged]
+    if reasons:
+        for f in files:
+            if Path(f).suffix == ".png":
+                mark_not_converged(f, reasons)
     return [Path(f) for f in files]
 
 

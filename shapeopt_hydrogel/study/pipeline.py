@@ -9,6 +9,7 @@ differ only in how they build their case and which result they make of it.
 import time
 from dataclasses import dataclass, field
 
+from ..analysis import untouched_obstacles
 from ..progress import StageProgress
 from .analyze import analyze
 from .outputs import OUTPUTS, write_outputs, write_summary
@@ -70,7 +71,9 @@ class Case:
 @dataclass
 class CaseRun:
     """What the pipeline computed for a :class:`Case` (the states that were not asked for
-    are ``None``)."""
+    are ``None``): ``geometry`` holds the passing
+    :class:`~shapeopt_hydrogel.analysis.GeometryReport` of each solved state, ``untouched``
+    the obstacles the confined gel never touches."""
 
     case: Case
     free: object
@@ -82,6 +85,20 @@ class CaseRun:
     V_conf: float
     timings: dict
     files: list = field(default_factory=list)
+    geometry: dict = field(default_factory=dict)
+    untouched: list = field(default_factory=list)
+
+
+def check_stage(mesh, case, obstacles):
+    """The geometric truth of a solved state: no boundary face in an obstacle beyond the chord
+    error, no bead or sphere centre inside the gel, no inverted element (against the
+    reference).  Returns the :class:`~shapeopt_hydrogel.analysis.GeometryReport`; raises
+    :class:`~shapeopt_hydrogel.analysis.GeometryError` if a check fails: such a state is
+    never a result."""
+    from ..analysis import check_geometry
+
+    beads = dict(bead_centers=case.bead_centers, bead_radius=case.bead_radius) if obstacles else {}
+    return check_geometry(mesh, list(obstacles), reference=case.reference, **beads).raise_if_failed()
 
 
 def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None):
@@ -122,11 +139,16 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
                                        extra_energies=case.energies, **solver)
     if "free" in stages:
         timings["free"] = stages["free"].seconds
+    geometry, untouched = {}, []
+    if free is not None and case.free_state is None:
+        geometry["free"] = check_stage(free, case, ())
     analysis = Analysis()
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, **solver)
         timings["confined"] = stages["confined"].seconds
+        geometry["confined"] = check_stage(confined, case, case.obstacles)
+        untouched = untouched_obstacles(confined, case.obstacles)
         with StageProgress("analysis", None, progress) as bar:
             analysis = analyze(free, confined, case.gel, case.bead_centers, case.bead_radius, outputs=case.outputs,
                                image_resolution=case.image_resolution, energies=case.energies,
@@ -134,7 +156,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
-    run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings)
+    run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
+                  untouched=untouched)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is not None:

@@ -80,7 +80,8 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
             parameters=params, reference=case.reference, free=run.free, confined=run.confined,
             bead_centers=centers, V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf,
             c=swelling_suppression(run.V_i, run.V_free, run.V_conf), stages=run.stages, timings=run.timings,
-            analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.mesh_size))
+            analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.mesh_size),
+            geometry=run.geometry, untouched=run.untouched)
 
     return run_case(case, result, out_dir, progress, timings, started)
 
@@ -118,12 +119,20 @@ def sweep_point(task):
 
     reference = so.Mesh(vertices, tets)
     free = reference.with_vertices(free_vertices)
+    from ..analysis import GeometryError
+
     t = time.perf_counter()
-    res = run_confinement(params, progress=False, outputs=(), free=(reference, free, free_stage))
+    try:
+        res = run_confinement(params, progress=False, outputs=(), free=(reference, free, free_stage))
+    except GeometryError as err:  # recorded, not a result: the other points go on
+        return {"beads": params.beads, "c": None, "V_conf": None, "converged": False, "criterion": "geometry",
+                "relative_force": None, "iterations": None, "seconds": time.perf_counter() - t,
+                "closest_distance": None, "error": str(err)}
     st = res.stages["confined"]
     return {"beads": params.beads, "c": res.c, "V_conf": res.V_conf, "converged": st.converged,
+            "criterion": st.criterion, "relative_force": st.relative_force,
             "iterations": st.iterations, "seconds": time.perf_counter() - t,
-            "closest_distance": finite_or_none(res.closest_bead_distance)}
+            "closest_distance": finite_or_none(res.closest_bead_distance), "error": None}
 
 
 def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=None, progress=True):

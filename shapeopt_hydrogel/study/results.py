@@ -185,6 +185,13 @@ class ConfinementResult:
     analysis: Analysis
     mesh_stats: dict
     files: list = field(default_factory=list)
+    geometry: dict = field(default_factory=dict)
+    untouched: list = field(default_factory=list)
+
+    @property
+    def converged(self):
+        """Whether every stage converged (its force test held)."""
+        return all(st.converged for st in self.stages.values())
 
     @property
     def closest_bead_distance(self):
@@ -208,6 +215,7 @@ class ConfinementResult:
                       "overlapping": bool(self.closest_bead_distance < 2 * p.bead_radius),
                       "centers": self.bead_centers.tolist()},
             "solver": {k: v.as_dict() for k, v in self.stages.items()},
+            **trust_summary(self.stages, self.geometry, self.untouched),
             "timings": self.timings,
             "seed": p.seed,
             "versions": package_versions(),
@@ -233,6 +241,7 @@ class ConfinementResult:
                 ("c", f"{self.c:.2f} %"),
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
+        rows += trust_rows(self.geometry, self.untouched)
         if self.analysis.hertz is not None:
             h = self.analysis.hertz
             rows.append(("Hertz fit", f"a = {h.a:.4g}, d0/R_b = {h.d0:.3g}, R^2 = {h.r_squared:.3f}"))
@@ -299,7 +308,8 @@ class SweepResult:
 
     @property
     def c(self):
-        return np.array([r["c"] for r in self.rows])
+        """Swelling suppression per point (NaN where the point failed its checks)."""
+        return np.array([np.nan if r["c"] is None else r["c"] for r in self.rows], dtype=float)
 
     def summary(self):
         """The JSON-ready summary written to ``summary.json``."""
@@ -310,9 +320,14 @@ class SweepResult:
 
     def table(self):
         """The terminal table."""
-        rows = [(f"N_b = {r['beads']}", f"c = {r['c']:6.2f} %   V_conf/V_i = {r['V_conf'] / self.V_i:.4f}   "
-                                         f"{r['iterations']} it  {r['seconds']:.1f} s"
-                                         f"{'' if r['converged'] else '  NOT converged'}") for r in self.rows]
+        def row(r):
+            if r["criterion"] == "geometry":
+                return f"FAILED its geometric checks ({r['seconds']:.1f} s)"
+            flag = "" if r["converged"] else f"  NOT CONVERGED ({r['criterion']})"
+            return (f"c = {r['c']:6.2f} %   V_conf/V_i = {r['V_conf'] / self.V_i:.4f}   {r['iterations']} it  "
+                    f"{r['seconds']:.1f} s{flag}")
+
+        rows = [(f"N_b = {r['beads']}", row(r)) for r in self.rows]
         rows.append(("wall time", f"{self.seconds:.1f} s"))
         p = self.parameters
         return format_table(rows, f"hydrogel sweep: R_b = {p.bead_radius:g}, r_sw = {p.swelling_ratio:g}, "
@@ -356,14 +371,22 @@ class SceneResult:
     timings: dict
     files: list = field(default_factory=list)
     built: dict = field(default_factory=dict)
+    geometry: dict = field(default_factory=dict)
+    untouched: list = field(default_factory=list)
+
+    @property
+    def converged(self):
+        """Whether every stage converged (its force test held)."""
+        return all(st.converged for st in self.stages.values())
 
     def summary(self):
         """The JSON-ready summary written to ``summary.json``."""
         out = {"scene": self.scene.data, "scene_file": str(self.scene.path) if self.scene.path else None,
                "built": self.built, "mesh": mesh_statistics(self.reference),
                "V_i": self.V_i, "V_free": self.V_free, "V_conf": self.V_conf, "c": self.c,
-               "solver": {k: v.as_dict() for k, v in self.stages.items()}, "timings": self.timings,
-               "versions": package_versions()}
+               "solver": {k: v.as_dict() for k, v in self.stages.items()},
+               **trust_summary(self.stages, self.geometry, self.untouched),
+               "timings": self.timings, "versions": package_versions()}
         if self.bead_centers is not None:
             out["beads"] = {"centers": self.bead_centers, "closest_distance": closest_distance(self.bead_centers)}
         if self.analysis.hertz is not None:
@@ -379,6 +402,7 @@ class SceneResult:
         if self.c is not None:
             rows.append(("c", f"{self.c:.2f} %"))
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
+        rows += trust_rows(self.geometry, self.untouched)
         rows.append(("wall time", _timings_text(self.timings)))
         return format_table(rows, f"hydrogel run: {self.scene.name}")
 
@@ -386,6 +410,43 @@ class SceneResult:
 # ---------------------------------------------------------------------------------------
 # what every summary and table shares
 # ---------------------------------------------------------------------------------------
+def geometry_summary(report):
+    """The summary.json entry of a :class:`~shapeopt_hydrogel.analysis.GeometryReport`: what
+    was checked and how close the deepest face came to its tolerance (the per-obstacle
+    details stay in the report)."""
+    depths = [(c.depth / c.tolerance, c.label) for c in report.obstacles
+              if c.depth is not None and c.tolerance and c.tolerance > 0]
+    worst, where = max(depths) if depths else (None, None)
+    return {"ok": report.ok, "problems": list(report.problems), "faces_checked": int(report.faces_checked),
+            "elements_checked": int(report.elements_checked), "faces_beyond_tolerance": int(report.faces_beyond),
+            "deepest_face_over_tolerance": None if worst is None else finite_or_none(worst),
+            "deepest_at": where, "centers_inside": len(report.centers_inside),
+            "inverted": None if report.inverted is None else len(report.inverted),
+            "degenerate": len(report.degenerate)}
+
+
+def trust_summary(stages, geometry, untouched):
+    """What summary.json says about whether to trust a run: converged or not (and why), the
+    geometric checks of each state, the obstacles the gel never touched."""
+    not_converged = {k: f"{st.criterion}: {st.message}" for k, st in stages.items() if not st.converged}
+    return {"converged": not not_converged, "not_converged": not_converged,
+            "geometry": {k: geometry_summary(r) for k, r in geometry.items()},
+            "untouched_obstacles": list(untouched)}
+
+
+def trust_rows(geometry, untouched):
+    """Terminal-table rows for the geometric checks and the obstacles never touched."""
+    rows = []
+    for name, report in geometry.items():
+        g = geometry_summary(report)
+        worst = g["deepest_face_over_tolerance"]
+        detail = "" if worst is None else f", deepest face at {max(worst, 0.0):.2f} of its chord-error tolerance"
+        rows.append((f"{name} geometry", f"ok ({g['faces_checked']} faces, {g['elements_checked']} elements{detail})"))
+    if untouched:
+        shown = ", ".join(untouched[:4]) + (f" and {len(untouched) - 4} more" if len(untouched) > 4 else "")
+        rows.append(("untouched", f"{len(untouched)} obstacle(s) never touch the gel: {shown}"))
+    return rows
+
 def mesh_statistics(mesh, mesh_size=None):
     """Counts and edge lengths of a tetrahedral mesh (for summary.json)."""
     edges = mesh.measures(1)

@@ -5,12 +5,13 @@ import json
 from shapeopt_hydrogel.cli import main
 from shapeopt_hydrogel.study import FIGURES
 
-TINY = ["--mesh-size", "0.5", "--surface-mesh-size", "0.5", "--image-resolution", "24", "--quiet"]
+# a coarse ball whose surface still resolves beads of radius 0.7 (swollen edges about 0.43)
+TINY = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "24", "--quiet"]
 
 
 def test_confine_writes_every_file(tmp_path, capsys):
     out = tmp_path / "res"
-    assert main(["confine", "--beads", "5", "--max-iterations", "30", "--out", str(out), *TINY]) == 0
+    assert main(["confine", "--beads", "5", "--max-iterations", "200", "--out", str(out), *TINY]) == 0
     names = {p.name for p in out.iterdir()}
     expected = {"summary.json", "free.vtu", "confined.vtu", "beads.vtu", "profiles.csv", "contact_profile.csv",
                 "image.csv", "slice_trCG.csv", *FIGURES.values()}

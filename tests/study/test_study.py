@@ -72,8 +72,8 @@ def test_strain_is_localized_at_the_surface():
 
 
 def test_few_separated_beads_press_a_hertzian_contact():
-    """Four beads of R_b = 0.5 (well apart) on a gel swelling to r_sw = 2: near the contact
-    centre (d/R_b <= 0.4) the bead-averaged pressure follows p = a sqrt(1 - (d/d0)^2)."""
+    """Four beads of R_b = 0.5 (well apart) on a gel swelling to r_sw = 2: over the whole
+    contact the bead-averaged pressure (from the whole energy) follows p = a sqrt(1 - (d/d0)^2)."""
     from shapeopt_hydrogel.analysis import fit_hertz
 
     res = run_confinement(ConfinementParameters(beads=4, bead_radius=0.5, swelling_ratio=2.0, mesh_size=0.4,
@@ -81,10 +81,10 @@ def test_few_separated_beads_press_a_hertzian_contact():
                           progress=False, outputs=("summary", "contact"))
     assert res.stages["confined"].converged
     profile = res.analysis.contact_profile
-    fit = fit_hertz(profile.d, profile.mean, d_max=0.4)
-    assert fit.n_points >= 5
-    assert fit.r_squared > 0.9  # measured 0.92 on this mesh
-    assert fit.a > 0 and fit.d0 > 0.4
+    fit = fit_hertz(profile.d, profile.mean)
+    assert fit.n_points >= 10
+    assert fit.r_squared > 0.9  # measured 0.951 on this mesh (near the centre alone the bins hold 1-3 vertices)
+    assert fit.a > 0 and 0.4 < fit.d0 < 1.0  # measured d0 = 0.66 R_b
 
 
 def test_a_solve_restarted_at_its_answer_keeps_it():
@@ -133,3 +133,20 @@ def test_contact_forces_come_from_the_whole_energy():
     assert an.tangential_fraction(gel_only[a.contacts], an.obstacle_normals(res.confined, [beads])[a.contacts]) > 0.05
     free_surface = np.linalg.norm(gel_only, axis=1)[~a.contacts]
     assert free_surface.max() > 1e-3 * peak
+
+
+@pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
+    (20, 0.5, 2.4, 64.47), (40, 0.3, 3.0, 78.85), (30, 0.7, 2.4, 79.89)], ids=["20x0.5", "40x0.3", "30x0.7"])
+def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
+    """The paper's three Fig. 4 cases at the default resolution: converged by the force test,
+    every geometric check passed (faces within the chord error, no bead centre inside, no
+    inverted element), forces normal, and a Hertzian pressure at the contacts."""
+    res = run_confinement(ConfinementParameters(beads=beads, bead_radius=bead_radius, swelling_ratio=swelling_ratio,
+                                                image_resolution=16), progress=False, outputs=("summary",))
+    st = res.stages["confined"]
+    assert st.converged and st.relative_force < 1e-10
+    assert res.geometry["confined"].ok and not res.geometry["confined"].centers_inside
+    assert 0 < res.c < 100 and res.c == pytest.approx(c_measured, abs=0.05)
+    a = res.analysis
+    assert a.tangential_fraction < 1e-6 and a.free_surface_force < 1e-9 * np.abs(a.forces).max()
+    assert a.hertz is not None and a.hertz.r_squared > 0.95

@@ -1,0 +1,93 @@
+"""Answers a user can trust: a bead smaller than the faces is refused, resolved small beads
+hold, an unconverged run says so everywhere (exit status, table, summary, figures), and
+an obstacle that never touches the gel is reported."""
+
+import json
+
+import numpy as np
+import pytest
+
+from shapeopt_hydrogel.analysis import GeometryError
+from shapeopt_hydrogel.cli import EXIT_CODES, main
+from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
+
+SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, image_resolution=16)
+
+
+def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
+    # R_b = 0.3 < 2 h: on a surface of edge 0.5 every bead slips between the vertices and the
+    # gel covers it (this used to come back "converged" with c < 0)
+    out = tmp_path / "never"
+    with pytest.raises(GeometryError) as error:
+        run_confinement(ConfinementParameters(surface_mesh_size=0.5, **SMALL_BEADS), out_dir=out, progress=False)
+    report = error.value.report
+    assert report.centers_inside and not report.ok  # the gel covers the beads it grew over
+    assert "bead 0 (radius 0.3)" in str(error.value) and "--surface-mesh-size" in str(error.value)
+    assert not out.exists()  # never a result
+
+
+def test_small_beads_hold_on_the_default_surface():
+    # the default surface has two swollen edges per bead radius: the same beads stay out
+    res = run_confinement(ConfinementParameters(**SMALL_BEADS), progress=False, outputs=("summary",))
+    st = res.stages["confined"]
+    assert st.converged and st.relative_force < 1e-10 and st.active_contacts > 0
+    report = res.geometry["confined"]
+    assert report.ok and not report.centers_inside and report.faces_beyond == 0
+    assert 0 < res.c < 100  # measured 25.1 %
+    summary = res.summary()
+    assert summary["converged"] is True and summary["geometry"]["confined"]["ok"]
+    assert summary["solver"]["confined"]["relative_force"] < 1e-10
+
+
+def test_an_unconverged_run_says_so_everywhere(tmp_path, capsys):
+    out = tmp_path / "capped"
+    status = main(["confine", "--beads", "5", "--max-iterations", "4", "--mesh-size", "0.5",
+                   "--surface-mesh-size", "0.3", "--image-resolution", "16", "--out", str(out), "--quiet"])
+    assert status == 3 and "NOT CONVERGED" in EXIT_CODES[3]
+    captured = capsys.readouterr()
+    assert "NOT CONVERGED (maxiter)" in captured.out and "raise --max-iterations" in captured.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["converged"] is False and "maxiter" in summary["not_converged"]["confined"]
+    assert summary["solver"]["confined"]["converged"] is False
+    from matplotlib.image import imread
+
+    stamp = imread(out / "render.png")[..., :3]
+    reddish = (stamp[..., 0] > 0.8) & (stamp[..., 1] < 0.75) & (stamp[..., 2] < 0.75)
+    assert reddish.mean() > 0.005  # the NOT CONVERGED stamp
+
+
+def test_the_volume_only_energy_is_not_told_to_raise_its_iterations(tmp_path, capsys):
+    status = main(["confine", "--beads", "5", "--network", "isotropic", "--max-iterations", "3", "--mesh-size", "0.5",
+                   "--surface-mesh-size", "0.3", "--image-resolution", "16", "--out", str(tmp_path / "iso"), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 3 and "does not converge" in err and "--max-iterations" not in err
+
+
+def test_a_failed_check_exits_4(tmp_path, capsys):
+    status = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
+                   "--surface-mesh-size", "0.5", "--image-resolution", "16", "--out", str(tmp_path / "x"), "--quiet"])
+    assert status == 4 and "geometric checks" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_an_obstacle_that_never_touches_the_gel_is_reported(tmp_path):
+    from shapeopt_hydrogel.scene import parse_scene, run_scene
+
+    scene = parse_scene("""
+name = "far sphere"
+[gel]
+mesh_size = 0.5
+swelling_ratio = 2.0
+[[sphere]]
+center = [0, 0, 9]
+radius = 1.0
+[solver]
+max_iterations = 200
+[output]
+write = ["summary"]
+""")
+    res = run_scene(scene, out_dir=tmp_path / "far", progress=False)
+    assert res.converged and res.untouched == ["Sphere(center=[0.0, 0.0, 9.0], radius=1.0)"]
+    assert "never touch" in res.table()
+    summary = json.loads((tmp_path / "far" / "summary.json").read_text())
+    assert summary["untouched_obstacles"] == res.untouched
