@@ -312,7 +312,7 @@ class ObstacleCheck:
             else:
                 allowance = "from the chord error"
                 if self.kind in ("ellipsoid", "superellipsoid"):
-                    allowance += f" with its smallest radius {self.radius:.3g}"
+                    allowance += f" with its smallest radius of curvature {self.radius:.3g}"
             if self.method == "sampled":
                 allowance += "; sampled, not exact"
             parts.append(f"{n} boundary face{'s cut up to' if n != 1 else ' cuts'} "
@@ -571,6 +571,16 @@ def _nearest_faces(faces, points):
     return dist[best], f[best], Q[best]
 
 
+def smallest_curvature_radius(obstacle):
+    """The smallest radius of curvature of a (super)ellipsoid's surface, which the chord error
+    of faces lying on it is measured with: its smallest radius for an ellipsoid; for
+    ``sum |u_i|^n = 1`` (``n > 2``) the rounded edges are tighter, ``a sqrt 2 / ((n - 1)
+    2^(1/n))`` for the smallest radius ``a`` (0.40 a for n = 4)."""
+    a = float(obstacle.radii.min())
+    n = float(obstacle.n)
+    return a if n == 2 else a * np.sqrt(2.0) / ((n - 1.0) * 2.0 ** (1.0 / n))
+
+
 def _ellipsoid(faces, obstacle, check, element):
     """Penetration in the ellipsoid's own measure: exact for ``n = 2`` (the distance to the
     unit sphere once each axis is scaled by its radius), sampled otherwise.  A centre inside
@@ -597,7 +607,7 @@ def _ellipsoid(faces, obstacle, check, element):
         j = np.argmax(d, axis=1)
         depth, Q = d[np.arange(f.size), j], S[np.arange(f.size), j]
     vdepth = obstacle.depth_at(X.reshape(-1, c.size)).reshape(X.shape[:2])
-    tol = _tolerance(R, faces.rho[f])
+    tol = _tolerance(smallest_curvature_radius(obstacle), faces.rho[f])
     mask = _record([check], faces, np.zeros(f.size, dtype=np.int64), f, depth, tol, Q, vdepth, contact_radius=R)
     if covered:
         check.depth = 2.0 * R - check.depth  # (1 + rho_min) R from (1 - rho_min) R
@@ -809,7 +819,7 @@ def check_geometry(mesh, obstacles, reference=None, bead_centers=None, bead_radi
             beyond |= _spheres(faces, C, check.radius, [check], where)
         else:
             check = ObstacleCheck(labels[0], "ellipsoid" if obs.n == 2 else "superellipsoid", i, None,
-                                  "exact" if obs.n == 2 else "sampled", radius=float(obs.radii.min()),
+                                  "exact" if obs.n == 2 else "sampled", radius=smallest_curvature_radius(obs),
                                   center=[float(x) for x in obs.center])
             beyond |= _ellipsoid(faces, obs, check, where[0])
         checks.append(check)

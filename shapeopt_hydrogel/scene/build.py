@@ -82,12 +82,13 @@ def _reference_mesh(scene):
             raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
                                                f"{reference.max_grade} in {reference.dim}D")
         return reference
-    beads = scene.data.get("beads")
-    # the study's rule for the surface: fine enough for the beads the scene names
+    # the study's rule for the surface: fine enough for the smallest curved obstacle named
+    radii = [kind.size(kind.values(scene, path, table)) for kind in OBSTACLE_KINDS.values() if kind.size
+             for path, table in kind.tables(scene)]
     spec = SimpleNamespace(surface_mesh_size=gel.get("surface_mesh_size"),
                            mesh_size=float(gel.get("mesh_size", DEFAULT_MESH_SIZE)),
                            gel_radius=float(gel.get("radius", _DEFAULTS["gel_radius"])),
-                           beads=1 if beads else 0, bead_radius=float(beads["radius"]) if beads else None,
+                           beads=1 if radii else 0, bead_radius=min(radii) if radii else None,
                            swelling_ratio=float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"])))
     try:
         return so.meshgen.ball(radius=spec.gel_radius, h=spec.mesh_size, seed=int(gel.get("seed", _DEFAULTS["seed"])),

@@ -57,6 +57,9 @@ class ObstacleKind:
         The error for a required key that is absent (``{table}`` and ``{key}`` filled in).
     label : callable
         What the summary's ``built`` calls a built obstacle (default ``repr``).
+    size : callable, optional
+        ``size(values)`` -> its smallest radius, which the gel's surface must resolve (None
+        for a flat obstacle).
     """
 
     table: str
@@ -66,6 +69,7 @@ class ObstacleKind:
     check: object = None
     missing: str = "a {table} needs {key}"
     label: object = repr
+    size: object = None
 
     @property
     def key_names(self):
@@ -180,18 +184,27 @@ def _superellipsoid(values, reference, progress):
     return Superellipsoid(values["center"], values["radii"], n=values["n"])
 
 
+def _radius(values):
+    return float(values["radius"])
+
+
+def _smallest_radius(values):
+    return float(min(values["radii"]))
+
+
 #: table name -> :class:`ObstacleKind`, in the order the obstacles are built and constrained
 OBSTACLE_KINDS = {kind.table: kind for kind in (
     ObstacleKind("beads", (Key("radius", _positive, required=True), Key("count", _count), Key("centers", _centers),
                            Key("seed", _seed, default=ConfinementParameters.defaults()["seed"])),
-                 _beads, single=True, check=_one_placement, missing="beads need a {key}", label=_beads_label),
+                 _beads, single=True, check=_one_placement, missing="beads need a {key}", label=_beads_label,
+                 size=_radius),
     ObstacleKind("wall", (Key("normal", _direction, required=True), Key("offset", _any_number, required=True)),
                  _wall),
     ObstacleKind("sphere", (Key("center", _point, required=True), Key("radius", _positive, required=True)),
-                 _sphere),
+                 _sphere, size=_radius),
     ObstacleKind("ellipsoid", (Key("center", _point, required=True), Key("radii", _radii, required=True)),
-                 _ellipsoid),
+                 _ellipsoid, size=_smallest_radius),
     ObstacleKind("superellipsoid", (Key("center", _point, required=True), Key("radii", _radii, required=True),
                                     Key("n", _exponent, default=4)),
-                 _superellipsoid),
+                 _superellipsoid, size=_smallest_radius),
 )}

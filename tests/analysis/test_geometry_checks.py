@@ -306,7 +306,7 @@ def test_an_ellipsoid_against_the_ball_agrees_with_dense_sampling(ball):
     S = np.einsum("sk,nkd->nsd", B, ball.vertices[F]).reshape(-1, 3)
     sampled = ellipsoid.depth_at(S).max()
     assert sampled <= check.depth + 1e-12 and check.depth - sampled < 2e-3
-    assert not report.ok and "from the chord error with its smallest radius 0.25" in report.problems[0]
+    assert not report.ok and "from the chord error with its smallest radius of curvature 0.25" in report.problems[0]
     # moved out until tangent to the unit sphere at (1, 0, 0) it passes
     assert check_geometry(ball, [Ellipsoid([1.4, 0.0, 0.0], [0.4, 0.25, 0.3])]).ok
 
@@ -408,3 +408,19 @@ def test_bad_input_says_what_is_wrong(ball):
         check_geometry(ball, [], bead_radius=0.3)
     with pytest.raises(MeshError, match="volume mesh"):
         check_geometry(so.Mesh(CORNER, np.array([[0, 1, 2]])), [])
+
+
+def test_a_superellipsoids_tolerance_uses_its_tightest_curvature():
+    from shapeopt_hydrogel.analysis.geometry import smallest_curvature_radius
+
+    # |x|^n + |y|^n = a^n: the curvature (n - 1) / (sqrt 2 t) at x = y = t = a 2^(-1/n),
+    # measured here by finite differences of the curve's tangent angle
+    a, n = 0.5, 4.0
+    assert smallest_curvature_radius(Superellipsoid([0, 0, 0], a, n=2)) == a
+    s = np.linspace(-0.02, 0.02, 5) + np.pi / 4  # parameter around the diagonal
+    x = a * np.sign(np.cos(s)) * np.abs(np.cos(s)) ** (2 / n)
+    y = a * np.sign(np.sin(s)) * np.abs(np.sin(s)) ** (2 / n)
+    dx, dy = np.gradient(x, s), np.gradient(y, s)
+    ddx, ddy = np.gradient(dx, s), np.gradient(dy, s)
+    kappa = np.abs(dx * ddy - dy * ddx) / (dx * dx + dy * dy) ** 1.5
+    assert smallest_curvature_radius(Superellipsoid([0, 0, 0], a, n=n)) == pytest.approx(1 / kappa[2], rel=1e-3)

@@ -1,5 +1,7 @@
 """Scene files: validation with key and line, restricted expressions, nothing written on error."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -84,3 +86,19 @@ def test_good_scene_runs_and_builds_only_what_it_names(tmp_path):
     assert {p.name for p in out.iterdir()} == {"summary.json", "confined.vtu"}
     loaded = load_scene(scene)
     assert loaded.name == "tiny"
+
+
+EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "scenes").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLE_SCENES, ids=[p.stem for p in EXAMPLE_SCENES])
+def test_every_example_scene_confines_what_it_names(path, tmp_path):
+    from shapeopt_hydrogel.scene import load_scene, run_scene
+
+    scene = load_scene(path)
+    scene.data.setdefault("output", {})["write"] = ["summary"]  # the solve and its checks, no figures
+    res = run_scene(scene, out_dir=tmp_path, progress=False)
+    assert res.converged and all(r.ok for r in res.geometry.values())
+    assert res.untouched == []  # every obstacle it names touches the gel
+    free_volume = 3.0 * res.V_i  # every example swells threefold when free
+    assert res.V_conf < 0.95 * free_volume
