@@ -49,7 +49,7 @@ def _method_help():
 
 
 def _gel_options(p, out_default):
-    from .study.parameters import NETWORKS
+    from .study.parameters import NETWORKS, PROTOCOLS
 
     d = _defaults()
     g = p.add_argument_group("gel")
@@ -62,14 +62,25 @@ def _gel_options(p, out_default):
                    help=f"relative elastic strength (default {d['elastic']:g})")
     g.add_argument("--gel-radius", type=float, default=d["gel_radius"],
                    help=f"radius of the initial ball (default {d['gel_radius']:g})")
+    g.add_argument("--network-scale", type=float, default=d["network_scale"], metavar="EPS",
+                   help=f"prefactor of the network's shear energy, 0 (volume-only) to 1 (default {d['network_scale']:g})")
     g.add_argument("--network", choices=NETWORKS, default=d["network"],
                    help=f"network elasticity: neo-hookean (resists shear) or isotropic "
                         f"(the paper's volume-only energy); default {d['network']}")
     g.add_argument("--mesh-size", type=float, default=d["mesh_size"], metavar="H",
                    help=f"edge length of the generated ball (default {d['mesh_size']:g})")
     g.add_argument("--surface-mesh-size", type=float, default=d["surface_mesh_size"], metavar="H",
-                   help="edge length on the ball's surface (default min(H, 0.18 R))")
+                   help="edge length on the ball's surface (default min(H, 0.18 R), finer where beads need "
+                        "it: two swollen edges per bead radius)")
     s = p.add_argument_group("solver")
+    s.add_argument("--protocol", choices=PROTOCOLS, default=d["protocol"],
+                   help="equilibrium: solved to the force test (default); paper: the paper's fixed-step protocol "
+                        "(volume-only energy, --steps steps of relax at --stepsize, free gel after the same steps), "
+                        "labelled as not an equilibrium")
+    s.add_argument("--steps", type=int, default=d["steps"], metavar="N",
+                   help=f"fixed steps of the paper's protocol (default {d['steps']}; the paper ran 100000)")
+    s.add_argument("--stepsize", type=float, default=d["stepsize"],
+                   help=f"its step (default {d['stepsize']:g}, the paper's)")
     s.add_argument("--method", default=d["method"], help=_method_help())
     s.add_argument("--max-iterations", type=int, default=d["max_iterations"], metavar="N",
                    help=f"iteration cap per solve (default {d['max_iterations']})")
@@ -217,6 +228,10 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"hydrogel {args.command}: interrupted", file=sys.stderr)
         return 130
+    if getattr(args, "protocol", None) == "paper":
+        # asked for a fixed number of steps, and labelled so everywhere: not a failure
+        print("note: the paper's fixed-step protocol: the states are not equilibria", file=sys.stderr)
+        return 0
     advice = _advice(stages, network)
     for line in advice:
         print(line, file=sys.stderr)

@@ -45,13 +45,15 @@ def gel_functional(reference, params):
                                  phi_ref=params.phi_ref, elastic=params.elastic)
 
 
-def network_energies(gel, network):
-    """The energies besides ``gel`` that its ``network`` (a name in
-    :data:`~.parameters.NETWORKS`, or parameters carrying one) asks for, as ``(functional,
-    prefactor)`` pairs: the network's shear stiffness for ``"neo-hookean"``."""
-    network = getattr(network, "network", network)
-    if network == "neo-hookean":
+def network_energies(gel, network, scale=1.0):
+    """The energies besides ``gel`` that its ``network`` asks for, as ``(functional,
+    prefactor)`` pairs: the network's shear stiffness, times ``scale``, for
+    ``"neo-hookean"``.  ``network`` is a name in :data:`~.parameters.NETWORKS`, or
+    :class:`~.parameters.ConfinementParameters` (its modelled network and ``network_scale``)."""
+    if hasattr(network, "model_network"):
+        network, scale = network.model_network, network.network_scale
+    if network == "neo-hookean" and scale > 0:
         from ..shear import NetworkShear
 
-        return [(NetworkShear.for_gel(gel), 1.0)]
+        return [(NetworkShear.for_gel(gel), float(scale))]
     return []

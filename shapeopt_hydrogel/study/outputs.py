@@ -63,9 +63,10 @@ def gel_cell_data(gel, mesh, I1, I3):
     return data
 
 
-def mark_not_converged(path, reasons):
-    """Stamp a figure (PNG) "NOT CONVERGED", with the stages' reasons, so that no image of an
-    unconverged run can pass for an equilibrium's; returns the path."""
+def mark_not_converged(path, reasons, stamp="NOT CONVERGED"):
+    """Stamp a figure (PNG) ``stamp``, with the ``reasons`` beneath, so that no image of an
+    unconverged run (or of a fixed-step protocol) can pass for an equilibrium's; returns the
+    path."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -78,7 +79,7 @@ def mark_not_converged(path, reasons):
     ax = fig.add_axes([0, 0, 1, 1])
     ax.imshow(image)
     ax.set_axis_off()
-    ax.text(0.5, 0.5, "NOT CONVERGED", transform=ax.transAxes, ha="center", va="center", rotation=25,
+    ax.text(0.5, 0.5, stamp, transform=ax.transAxes, ha="center", va="center", rotation=25,
             fontsize=max(width / 14, 10), color="#d62728", alpha=0.45, weight="bold")
     ax.text(0.01, 0.01, "; ".join(reasons), transform=ax.transAxes, ha="left", va="bottom",
             fontsize=max(width / 90, 6), color="#d62728")
@@ -92,11 +93,13 @@ def write_summary(out_dir, summary):
 
 
 def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radius, analysis,
-                  summary=None, history=None, label=None):
+                  summary=None, history=None, label=None, note=None):
     """Write the requested ``outputs`` (names in :data:`OUTPUTS`) into ``out_dir``.
 
     ``free`` may be ``None``; ``confined`` is the constrained equilibrium, or ``None`` for a
-    run of the free state alone (whose figures then show the free state).  Returns the paths.
+    run of the free state alone (whose figures then show the free state).  Every figure of a
+    run that is not an equilibrium is stamped: with ``note`` (the paper's fixed-step
+    protocol), or NOT CONVERGED with the stages' reasons.  Returns the paths.
     """
     import shapeopt as so
 
@@ -165,10 +168,11 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
     if "summary" in want and summary is not None:
         files.append(write_summary(out, summary))
     reasons = [f"{name}: {st.criterion}" for name, st in (history or {}).items() if not st.converged]
-    if reasons:
+    if reasons or note:
         for f in files:
             if Path(f).suffix == ".png":
-                mark_not_converged(f, reasons)
+                mark_not_converged(f, [note] if note else reasons,
+                                   "NOT AN EQUILIBRIUM" if note else "NOT CONVERGED")
     return [Path(f) for f in files]
 
 

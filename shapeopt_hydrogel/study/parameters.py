@@ -13,7 +13,7 @@ from shapeopt.errors import ParameterError
 
 from ..hydrogel import PAPER_PARAMETERS
 
-__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "ConfinementParameters", "method_names",
+__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS", "ConfinementParameters", "method_names",
            "check_method"]
 
 #: The default edge length of the generated ball, for the study and for scene files (chosen
@@ -31,6 +31,11 @@ DEFAULT_BEAD_COUNTS = tuple(range(5, 41, 5))
 
 #: The network elasticities a gel can have (see :class:`ConfinementParameters`).
 NETWORKS = ("neo-hookean", "isotropic")
+
+#: How a run is solved: ``"equilibrium"`` (Newton to the force test, the default) or
+#: ``"paper"`` (the paper's fixed-step protocol: the volume-only energy relaxed by a fixed
+#: number of steps, which is not an equilibrium).
+PROTOCOLS = ("equilibrium", "paper")
 
 
 def method_names():
@@ -96,6 +101,18 @@ class ConfinementParameters:
         swelling is unchanged).  ``"isotropic"``: the paper's energy exactly, which depends
         on element volumes only; a confined gel then has no shear stiffness, its mesh distorts
         without resistance and its optimization is ill-posed (see ``docs/study.md``).
+    network_scale : float
+        Prefactor of the network's shear energy, between 0 (the volume-only energy) and 1
+        (the neo-Hookean network, the default).
+    protocol : str
+        ``"equilibrium"`` (default): both states solved to the force test.  ``"paper"``: the
+        paper's protocol, labelled as such: the volume-only energy (``network`` is taken as
+        ``"isotropic"``) relaxed by ``steps`` fixed steps of ``stepsize`` (Morpho's
+        ``relax``), the free state by the same steps; the result is not an equilibrium.
+    steps : int
+        Fixed steps of the paper's protocol (the paper ran 100,000).
+    stepsize : float
+        Its step (the paper's 0.1).
     """
 
     beads: int = 20
@@ -115,6 +132,10 @@ class ConfinementParameters:
     seed: int = 0
     image_resolution: int = 128
     network: str = NETWORKS[0]
+    network_scale: float = 1.0
+    protocol: str = PROTOCOLS[0]
+    steps: int = 2000
+    stepsize: float = 0.1
 
     def __post_init__(self):
         self.validate()
@@ -152,9 +173,29 @@ class ConfinementParameters:
         number("image_resolution", 8, low_open=False, integer=True)
         if self.network not in NETWORKS:
             raise ParameterError(f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
+        if self.protocol not in PROTOCOLS:
+            raise ParameterError(f"parameter protocol must be one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
+        number("network_scale", 0.0, low_open=False)
+        if self.network_scale > 1.0:
+            raise ParameterError(f"parameter network_scale must be between 0 and 1, got {self.network_scale!r}")
+        number("steps", 1, low_open=False, integer=True)
+        number("stepsize", 0.0)
         complaint = check_method(self.method)
         if complaint is not None:
             raise ParameterError(f"parameter method {complaint}")
+
+    @property
+    def model_network(self):
+        """The network the run models: ``"isotropic"`` under the paper's protocol."""
+        return "isotropic" if self.protocol == "paper" else self.network
+
+    @property
+    def protocol_note(self):
+        """What every output of a paper-protocol run says it is (None for an equilibrium)."""
+        if self.protocol != "paper":
+            return None
+        return (f"fixed-step protocol (relax, stepsize {self.stepsize:g}, {self.steps} steps, volume-only energy): "
+                "not an equilibrium")
 
     def as_dict(self):
         """The parameters as a plain dict (JSON-ready)."""

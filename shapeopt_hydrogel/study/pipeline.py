@@ -51,6 +51,9 @@ class Case:
         Voxels across the simulated image.
     label : str, optional
         What the figures' titles call the run.
+    note : str, optional
+        What the run is, when it is not an equilibrium (the paper's fixed-step protocol):
+        stamped on every figure, in the table and the summary.
     """
 
     reference: object
@@ -66,6 +69,7 @@ class Case:
     free_state: tuple = None
     image_resolution: int = 128
     label: str = None
+    note: str = None
 
 
 @dataclass
@@ -164,7 +168,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         with StageProgress("output", None, progress) as bar:
             result.files = write_outputs(out_dir, [o for o in case.outputs if o != "summary"], case.gel, free,
                                          confined, case.bead_centers, case.bead_radius, analysis, history=stages,
-                                         label=case.label)
+                                         label=case.label, note=case.note)
         timings["output"] = bar.seconds
     timings["total"] = time.perf_counter() - started
     if out_dir is not None and "summary" in case.outputs:

@@ -43,12 +43,13 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
                    if params.beads else np.zeros((0, 3)))
     timings["beads"] = bar.seconds
     case = Case(
-        reference=reference, gel=gel, energies=network_energies(gel, params.network),
+        reference=reference, gel=gel, energies=network_energies(gel, params),
         obstacles=[Beads(centers, params.bead_radius)] if params.beads else [],
         bead_centers=centers if params.beads else None, bead_radius=params.bead_radius,
         solver=SolverSettings.of(params), outputs=tuple(outputs),
         free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
-        label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}")
+        label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
+        note=params.protocol_note)
     return case, centers
 
 
@@ -98,8 +99,9 @@ def run_free(params=None, out_dir=None, progress=True):
         reference = reference_ball(params)
         gel = gel_functional(reference, params)
     timings["mesh"] = bar.seconds
-    case = Case(reference=reference, gel=gel, energies=network_energies(gel, params.network),
-                solver=SolverSettings.of(params), outputs=("summary", "meshes", "render"), confined=False)
+    case = Case(reference=reference, gel=gel, energies=network_energies(gel, params),
+                solver=SolverSettings.of(params), outputs=("summary", "meshes", "render"), confined=False,
+                note=params.protocol_note)
 
     def result(run):
         return FreeResult(params, reference, run.free, run.V_i, run.V_free, run.stages["free"], run.timings,
@@ -151,7 +153,7 @@ def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=N
     started = time.perf_counter()
     reference = reference_ball(params)
     gel = gel_functional(reference, params)
-    free_case = Case(reference=reference, gel=gel, energies=network_energies(gel, params.network),
+    free_case = Case(reference=reference, gel=gel, energies=network_energies(gel, params),
                      solver=SolverSettings.of(params), outputs=(), confined=False)
     free = run_case(free_case, progress=progress)
     free_stage = free.stages["free"]

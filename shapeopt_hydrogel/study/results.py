@@ -216,6 +216,7 @@ class ConfinementResult:
                       "centers": self.bead_centers.tolist()},
             "solver": {k: v.as_dict() for k, v in self.stages.items()},
             **trust_summary(self.stages, self.geometry, self.untouched),
+            "protocol": protocol_summary(p, self.V_i, self.V_conf),
             "timings": self.timings,
             "seed": p.seed,
             "versions": package_versions(),
@@ -242,6 +243,10 @@ class ConfinementResult:
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         rows += trust_rows(self.geometry, self.untouched)
+        if self.parameters.protocol == "paper":
+            pr = protocol_summary(self.parameters, self.V_i, self.V_conf)
+            rows.append(("protocol", pr["note"]))
+            rows.append(("c (exact free)", f"{pr['c_exact_free']:.2f} %  (c above: against the free gel after the same steps)"))
         if self.analysis.hertz is not None:
             h = self.analysis.hertz
             rows.append(("Hertz fit", f"a = {h.a:.4g}, d0/R_b = {h.d0:.3g}, R^2 = {h.r_squared:.3f}"))
@@ -423,6 +428,20 @@ def geometry_summary(report):
             "deepest_at": where, "centers_inside": len(report.centers_inside),
             "inverted": None if report.inverted is None else len(report.inverted),
             "degenerate": len(report.degenerate)}
+
+
+def protocol_summary(params, V_i, V_conf):
+    """How the run was solved: ``name`` (equilibrium or paper), and under the paper's protocol
+    its ``note`` and ``c_exact_free``, the suppression against the exact free volume
+    ``V_i r_sw`` (``c`` itself compares with the free gel relaxed by the same steps, as the
+    paper does)."""
+    out = {"name": params.protocol, "note": params.protocol_note}
+    if params.protocol == "paper":
+        from .analyze import swelling_suppression
+
+        out.update(steps=params.steps, stepsize=params.stepsize,
+                   c_exact_free=swelling_suppression(V_i, V_i * params.swelling_ratio, V_conf))
+    return out
 
 
 def trust_summary(stages, geometry, untouched):

@@ -28,6 +28,8 @@ class SolverSettings:
     max_iterations : int
     gtol, etol, ctol : float
         Force test (relative), energy-change stop (0: none) and constraint residual.
+    stepsize : float
+        The fixed step of ``relax``.
     """
 
     method: str = _DEFAULTS["method"]
@@ -35,11 +37,15 @@ class SolverSettings:
     gtol: float = _DEFAULTS["gtol"]
     etol: float = _DEFAULTS["etol"]
     ctol: float = _DEFAULTS["ctol"]
+    stepsize: float = _DEFAULTS["stepsize"]
 
     @classmethod
     def of(cls, params):
-        """The solver settings of a :class:`~.parameters.ConfinementParameters`."""
-        return cls(params.method, params.max_iterations, params.gtol, params.etol, params.ctol)
+        """The solver settings of a :class:`~.parameters.ConfinementParameters` (for the
+        paper's protocol: exactly ``steps`` fixed steps, no convergence test)."""
+        if params.protocol == "paper":
+            return cls("relax", params.steps, 0.0, 0.0, params.ctol, params.stepsize)
+        return cls(params.method, params.max_iterations, params.gtol, params.etol, params.ctol, params.stepsize)
 
     def as_dict(self):
         """The settings as keyword arguments of :func:`solve_equilibrium`."""
@@ -47,7 +53,8 @@ class SolverSettings:
 
 
 def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_iterations=_DEFAULTS["max_iterations"],
-                      gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"], progress=True):
+                      gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"],
+                      stepsize=_DEFAULTS["stepsize"], progress=True):
     """Minimize ``problem`` over the vertices of ``mesh`` (in place) and report the stage.
 
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
@@ -63,6 +70,7 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     opt.quiet = True
     opt.gtol = gtol
     opt.etol = etol
+    opt.stepsize = stepsize
     opt.ctol = ctol
     methods = method.split("+")
     results = []
