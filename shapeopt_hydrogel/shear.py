@@ -11,9 +11,17 @@ network stretches isotropically: it depends on each element's volume only, throu
 per element of grade k (``G``, ``G_ref`` the Gram matrices of the current and reference edge
 vectors).  By the AM–GM inequality on the eigenvalues of ``C``, ``W >= 0``, with equality
 exactly for isotropic (pure swelling) deformations: free swelling is untouched, while the
-gel now resists shear like a rubber.  Without it the Hydrogel energy has no shear stiffness
-at all, so meshes of a confined gel distort without resistance and the optimization is
-ill-posed (many vertex positions have the same energy).
+gel now resists shear like a rubber.
+
+Without it the Hydrogel energy is a sum ``sum_e V0_e f(J_e)`` over the elements' volume
+ratios ``J = V / V0`` alone, with ``f`` convex (with the paper's parameters and ``r_sw = 3``,
+for every ``J`` below 15.5), so by Jensen's inequality a true minimiser at a fixed total volume
+has uniform ``J``: in the continuum it has no shear stiffness.  On a mesh, its exact Hessian at
+the free equilibrium has 11 zero eigenvalues: the 6 rigid-body motions and the 5 isochoric
+affine deformations ``x -> A x`` with ``det A = 1``, which keep every element's volume; every
+other deformation is held only by volumetric locking (more elements than vertex coordinates).
+With this functional only the 6 rigid modes remain (``tests/hydrogel/test_zero_modes.py``;
+``docs/paper-protocol.md``).
 
 For a gel built by ``Hydrogel(ref, ..., d, phiref, phi0)`` the network's modulus in these
 units is ``-d * (phiref / phi0)^(2/3)``: :meth:`NetworkShear.for_gel` reads it off.
