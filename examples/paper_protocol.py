@@ -66,41 +66,25 @@ def confined_case(params):
 
 def relax_states(reference, gel, obstacles, energies, steps, stepsize, ctol, name="relax", progress=False):
     """Fixed-step ``relax`` from ``reference`` with the gel (plus ``energies``, ``(functional,
-    prefactor)`` pairs) and each obstacle's one-sided constraint on the boundary vertices, as
-    the study's stage runner builds it, run once for ``max(steps)`` steps with no convergence
-    test.  Returns ``{step: (vertices, seconds)}`` for every requested step count (the
-    positions after that many steps and the wall time taken to reach them)."""
-    import shapeopt as so
+    prefactor)`` pairs) and each obstacle's one-sided constraint, through the study's stage
+    runner, run once for ``max(steps)`` steps with no convergence test.  Returns ``{step:
+    (vertices, seconds)}`` for every requested step count (the positions after that many
+    steps and the wall time taken to reach them)."""
+    from shapeopt_hydrogel.study.solver import confine
 
-    from shapeopt_hydrogel.progress import StageProgress
-
-    mesh = reference.copy()
-    problem = so.OptimizationProblem(mesh)
-    problem.add_energy(gel)
-    for functional, prefactor in energies:
-        problem.add_energy(functional, prefactor=prefactor)
-    if obstacles:
-        boundary = so.Selection(mesh, boundary=True)
-        for obstacle in obstacles:
-            problem.add_constraint(obstacle.constraint(boundary))
-    opt = so.ShapeOptimizer(problem, mesh)
-    opt.quiet = True
-    opt.gtol = 0.0
-    opt.etol = 0.0
-    opt.stepsize = stepsize
-    opt.ctol = ctol
     wanted = sorted({int(n) for n in steps})
     states = {}
-    with StageProgress(name, wanted[-1], progress) as bar:
-        def record(state):
-            bar.callback(state)
-            if state.iteration in wanted:
-                states[state.iteration] = (state.x.reshape(mesh.vertices.shape).copy(), state.time)
 
-        result = opt.minimize("relax", wanted[-1], callback=record)
+    def record(state):
+        if state.iteration in wanted:
+            states[state.iteration] = (state.x.reshape(reference.vertices.shape).copy(), state.time)
+
+    _, stage = confine(reference, gel, obstacles, name=name, progress=progress, extra_energies=energies,
+                       callback=record, method="relax", max_iterations=wanted[-1], gtol=0.0, etol=0.0, ctol=ctol,
+                       stepsize=stepsize)
     missing = [n for n in wanted if n not in states]
     if missing:
-        raise RuntimeError(f"{name}: relax stopped after {result.iterations} steps ({result.message}); "
+        raise RuntimeError(f"{name}: relax stopped after {stage.iterations} steps ({stage.message}); "
                            f"no state at steps {missing}")
     return states
 
@@ -160,7 +144,7 @@ def paper_protocol_rows(params=None, steps=DEFAULT_STEPS, progress=False):
     energy, ``params.stepsize``), measured at every step count.  Returns one row (a dict with
     the keys of :data:`COLUMNS`) per step count."""
     from shapeopt_hydrogel.study import ConfinementParameters
-    from shapeopt_hydrogel.study.protocol import confinement_case
+    from shapeopt_hydrogel.study import confinement_case
 
     steps = sorted({int(n) for n in steps})
     params = replace(confined_case(params or ConfinementParameters()), protocol="paper", steps=steps[-1])

@@ -160,8 +160,9 @@ def _advice(stages, network):
         if st.converged:
             continue
         if network == "isotropic":
-            hint = ("the volume-only energy (--network isotropic) has no shear stiffness, so its confined solve "
-                    "has no isolated minimum and does not converge; use the default network, or --protocol paper "
+            hint = ("the volume-only energy (--network isotropic) is held in shear only by volumetric locking "
+                    "(5 isochoric zero modes), so its confined solve has no isolated minimum and does not converge; "
+                    "use the default network, or --protocol paper "
                     "for the paper's fixed-step protocol")
         elif st.criterion == "maxiter":
             hint = "raise --max-iterations"

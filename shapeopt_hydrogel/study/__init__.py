@@ -40,7 +40,7 @@ from .model import gel_functional, network_energies, reference_ball
 from .outputs import FIGURES, OUTPUTS, plot_sweep, write_outputs
 from .parameters import DEFAULT_MESH_SIZE, NETWORKS, ConfinementParameters
 from .pipeline import Case, run_case
-from .protocol import run_confinement, run_free, run_sweep
+from .protocol import confinement_case, run_confinement, run_free, run_sweep
 from .results import (
     Analysis,
     ConfinementResult,
@@ -56,6 +56,6 @@ __all__ = [
     "DEFAULT_MESH_SIZE", "FIGURES", "ConfinementParameters", "StageResult", "ConfinementResult",
     "FreeResult", "SweepResult", "swelling_suppression", "closest_distance", "mesh_statistics",
     "reference_ball", "gel_functional", "solve_equilibrium", "confine", "analyze",
-    "write_outputs", "run_confinement", "run_free", "run_sweep", "package_versions",
+    "write_outputs", "confinement_case", "run_confinement", "run_free", "run_sweep", "package_versions",
     "OUTPUTS", "NETWORKS", "Analysis", "Case", "run_case", "SolverSettings", "network_energies", "plot_sweep",
 ]

@@ -99,8 +99,9 @@ class ConfinementParameters:
         ``"neo-hookean"`` (default): the Flory–Rehner network also resists shear
         (:class:`~shapeopt_hydrogel.shear.NetworkShear`, zero for pure swelling, so free
         swelling is unchanged).  ``"isotropic"``: the paper's energy exactly, which depends
-        on element volumes only; a confined gel then has no shear stiffness, its mesh distorts
-        without resistance and its optimization is ill-posed (see ``docs/study.md``).
+        on element volumes only: besides the rigid motions its Hessian has 5 isochoric zero
+        modes and is otherwise held only by volumetric locking, so a confined gel has no
+        isolated minimum (see ``docs/paper-protocol.md``).
     network_scale : float
         Prefactor of the network's shear energy, between 0 (the volume-only energy) and 1
         (the neo-Hookean network, the default).

@@ -54,12 +54,13 @@ class SolverSettings:
 
 def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_iterations=_DEFAULTS["max_iterations"],
                       gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"],
-                      stepsize=_DEFAULTS["stepsize"], progress=True):
+                      stepsize=_DEFAULTS["stepsize"], progress=True, callback=None):
     """Minimize ``problem`` over the vertices of ``mesh`` (in place) and report the stage.
 
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
     turn, each with ``max_iterations``).  The trial steps the optimizer rejected are counted
-    in :attr:`StageResult.rejected_trials`.
+    in :attr:`StageResult.rejected_trials`.  ``callback(state)`` is called after every
+    accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.
     """
     import shapeopt as so
 
@@ -75,8 +76,12 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     methods = method.split("+")
     results = []
     with StageProgress(name, max_iterations * len(methods), progress) as bar:
+        def both(state):
+            bar.callback(state)
+            return None if callback is None else callback(state)
+
         for m in methods:
-            results.append(opt.minimize(m, max_iterations, callback=bar.callback))
+            results.append(opt.minimize(m, max_iterations, callback=both))
     chain = so.optimize.OptimizeResult.chain(results, "+".join(r.method for r in results), judge=results[-1:])
     return StageResult(
         name=name, method=chain.method, converged=bool(chain.converged), iterations=int(chain.iterations),
@@ -91,12 +96,14 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     )
 
 
-def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, **solver):
+def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
+            **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
     a neighbouring case); without obstacles, the free equilibrium.  ``solver``: the keyword
-    arguments of :func:`solve_equilibrium`.  Returns ``(mesh, StageResult)``."""
+    arguments of :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration.
+    Returns ``(mesh, StageResult)``."""
     import shapeopt as so
 
     mesh = reference.copy() if start is None else reference.with_vertices(start)
@@ -108,4 +115,4 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:
             problem.add_constraint(obstacle.constraint(boundary))
-    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, **solver)
+    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback, **solver)

@@ -91,7 +91,7 @@ def test_a_solve_restarted_at_its_answer_keeps_it():
     """Warm starts are idempotent: from the converged state the solve recognises its contacts
     and stops at once; from a state a little off it, it resumes with the active set (no
     barrier phases) and comes back to the same answer."""
-    from shapeopt_hydrogel.study.protocol import confinement_case
+    from shapeopt_hydrogel.study import confinement_case
     from shapeopt_hydrogel.study.solver import confine
 
     params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16)
