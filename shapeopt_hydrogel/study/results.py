@@ -147,8 +147,17 @@ class Analysis:
         return {"a": h.a, "d0": h.d0, "r_squared": h.r_squared, "n_points": h.n_points}
 
 
+class StagedRun:
+    """What the run results with ``stages`` share."""
+
+    @property
+    def converged(self):
+        """Whether every stage converged (its force test held)."""
+        return all(st.converged for st in self.stages.values())
+
+
 @dataclass
-class ConfinementResult:
+class ConfinementResult(StagedRun):
     """Everything one confined-bead run produced.
 
     Attributes
@@ -187,11 +196,6 @@ class ConfinementResult:
     files: list = field(default_factory=list)
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
-
-    @property
-    def converged(self):
-        """Whether every stage converged (its force test held)."""
-        return all(st.converged for st in self.stages.values())
 
     @property
     def closest_bead_distance(self):
@@ -340,7 +344,7 @@ class SweepResult:
 
 
 @dataclass
-class SceneResult:
+class SceneResult(StagedRun):
     """What :func:`~shapeopt_hydrogel.scene.run_scene` produced.
 
     Attributes
@@ -378,11 +382,6 @@ class SceneResult:
     built: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
-
-    @property
-    def converged(self):
-        """Whether every stage converged (its force test held)."""
-        return all(st.converged for st in self.stages.values())
 
     def summary(self):
         """The JSON-ready summary written to ``summary.json``."""
