@@ -37,7 +37,7 @@ import numpy as np
 from .. import constraints as _c
 from ..errors import OptimizationError, ShapeOptWarning
 from ..functionals.barrier import barrier_terms
-from .result import OptimizeResult
+from .result import MESSAGES, OptimizeResult
 
 __all__ = ["BarrierContact", "barrier_gaps"]
 
@@ -120,7 +120,12 @@ class BarrierContact:
             results.append(final)
             # the barrier phases only find the contacts: the answer is the active-set phase's
             return OptimizeResult.chain(results, self.method, judge=[final])
-        return OptimizeResult.chain(results, self.method)
+        chained = OptimizeResult.chain(results, self.method)
+        if chained.criterion == "callback":
+            return chained
+        # the budget ran out before the exact problem was solved: a barrier's minimum, however
+        # converged, holds its contacts only approximately
+        return replace(chained, converged=False, criterion="maxiter", message=MESSAGES["maxiter"])
 
     #: a start with contacts on their bounds and a projected force below this fraction of its
     #: gradient is continued by the active set (the barrier is for finding contacts from afar)
