@@ -287,6 +287,10 @@ class NewtonStepper(Stepper):
         (the decrement) *and* move no unknown by more than round-off of its value: no step
         can then be told from this point (a converged start, say)."""
         eps = np.finfo(float).eps
+        if self.rel_shift > 1e-6:
+            # the shift was raised after rejected steps: a short direction then says nothing
+            # about round-off, only about the damping
+            return False
         feasible = point.violation <= self.engine.settings.ctol
         flat = -0.5 * slope <= 16.0 * eps * abs(point.energy)
         still = float(np.max(np.abs(d), initial=0.0)) <= 1e4 * eps * max(float(np.max(np.abs(point.x), initial=0.0)), 1.0)

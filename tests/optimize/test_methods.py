@@ -138,3 +138,24 @@ def test_a_registered_method_runs_by_name():
         assert res.converged and np.allclose(res.x, 0.0, atol=1e-9) and res.method == "heavy_ball"
     finally:
         METHODS.pop("heavy_ball")
+
+
+def test_newton_claims_round_off_only_with_an_undamped_model():
+    # at the minimum of a quadratic the Newton step is zero: round-off, a convergence claim;
+    # the same short step after the shift was raised (rejected steps) is no such evidence
+    from shapeopt.dofs import DofLayout, Unknowns
+    from shapeopt.optimize import Engine, FunctionTerm
+    from shapeopt.optimize.newton import NewtonStepper
+
+    u = Unknowns([1.0, 2.0])
+    prob = so.OptimizationProblem()
+    prob.add_energy(FunctionTerm(u, lambda x: float(((x - [1.0, 2.0]) ** 2).sum()), lambda x: 2 * (x - [1.0, 2.0]),
+                                 lambda x: 2 * np.eye(2)))
+    opt = so.Optimizer(prob, DofLayout([u]))
+    engine = Engine(opt.target, opt.settings())
+    point = engine.evaluate(opt.target.get())
+    stepper = NewtonStepper(engine, NewtonOptions())
+    zero = np.zeros(2)
+    assert stepper._at_roundoff(point, zero, 0.0)
+    stepper.rel_shift = 1.0
+    assert not stepper._at_roundoff(point, zero, 0.0)
