@@ -108,13 +108,14 @@ class BarrierContact:
                 target.commit(x0)
                 done = sum(r.iterations for r in results)
                 restart = optimizer.minimize("newton", max(budget, 1), _continuing(callback, done),
-                                             **settings_of(settings), **newton)
+                                             **settings_of(settings, results), **newton)
                 return OptimizeResult.chain(results + [restart], "newton (active set; the barrier stalled)",
                                             judge=[restart])
         if results[-1].criterion != "callback" and budget > 0:
             self._snap_contacts(target, settings, float(options.contact_gap))
             done = sum(r.iterations for r in results)
-            final = optimizer.minimize("newton", budget, _continuing(callback, done), **settings_of(settings), **newton)
+            final = optimizer.minimize("newton", budget, _continuing(callback, done), **settings_of(settings, results),
+                                       **newton)
             logger.info("newton: active-set phase %s after %d iterations (%.2f s)", final.criterion,
                         final.iterations, final.times[-1])
             results.append(final)
@@ -249,6 +250,9 @@ class BarrierContact:
             target.commit(x1)
 
 
-def settings_of(settings):
-    """The shared options as keyword arguments (to run another phase with the same ones)."""
-    return {f.name: getattr(settings, f.name) for f in fields(settings)}
+def settings_of(settings, results=()):
+    """The shared options as keyword arguments (to run another phase with the same ones),
+    judged against the force scale of the phases ``results`` before it (the solve's start)."""
+    options = {f.name: getattr(settings, f.name) for f in fields(settings)}
+    options["force_scale"] = max([settings.force_scale] + [r.force_scale for r in results])
+    return options

@@ -67,6 +67,9 @@ class Settings:
         balance), so a start that is already an equilibrium is recognised (1e-8).
     gatol : float
         Also converged when the projected force's norm is below this absolute value (0: off).
+    force_scale : float
+        The least scale ``gtol`` is relative to (0: the run's own); a run that continues a
+        solve (the active-set phase after the barrier phases) is judged against the solve's.
     activetol : float
         One-sided constraints with residual below it are active, at their bound (1e-8).
     max_shortenings : int
@@ -87,13 +90,14 @@ class Settings:
     quiet: bool = False
     gtol: float = 1e-8
     gatol: float = 0.0
+    force_scale: float = 0.0
     activetol: float = 1e-8
     max_shortenings: int = 30
     strict_convergence: bool = False
     max_blocked: int = 20
 
     def __post_init__(self):
-        for name in ("stepsize", "steplimit", "etol", "ctol", "gtol", "gatol", "activetol"):
+        for name in ("stepsize", "steplimit", "etol", "ctol", "gtol", "gatol", "force_scale", "activetol"):
             setattr(self, name, _nonnegative(name, getattr(self, name)))
         for name in ("maxconstraintsteps", "max_shortenings", "max_blocked"):
             setattr(self, name, _nonnegative(name, getattr(self, name), integer=True))
@@ -329,7 +333,8 @@ class Engine:
             name = method or stepper.name
             record = _History(point)
             iterations = 0
-            self.force_scale = max(point.force_norm, float(np.linalg.norm(point.gradient[target.free])))
+            self.force_scale = max(point.force_norm, float(np.linalg.norm(point.gradient[target.free])),
+                                   s.force_scale)
             blocked_run = 0
             if self.stationary(point):
                 criterion = "gtol"  # the start is an equilibrium already

@@ -29,7 +29,7 @@ functional = "SurfaceTension"
 parameters = { sigma = 0.01 }
 
 [solver]
-max_iterations = 20
+max_iterations = 60
 
 [output]
 write = ["summary", "meshes"]
