@@ -39,7 +39,8 @@ class Optimizer:
     --------------------
     The fields of :class:`~shapeopt.optimize.engine.Settings`: ``stepsize`` (0.1),
     ``steplimit`` (0.5), ``etol`` (1e-8), ``ctol`` (1e-10), ``maxconstraintsteps`` (20),
-    ``quiet`` (False), ``gtol`` (1e-8, relative), ``gatol`` (0), ``activetol`` (1e-8),
+    ``quiet`` (False), ``gtol`` (1e-8, relative), ``gatol`` (0), ``force_scale`` (0),
+    ``activetol`` (1e-8),
     ``max_shortenings`` (30),
     ``strict_convergence`` (False), ``max_blocked`` (20).  Each method's own options are
     keyword arguments of :meth:`minimize` (their defaults: :meth:`method_options`).
