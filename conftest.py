@@ -12,3 +12,16 @@ pytest_collect_file = Sybil(
     parsers=[PythonCodeBlockParser(), SkipParser()],
     patterns=["README.md", "docs/*.md"],
 ).pytest()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Slow studies (``@pytest.mark.benchmark``) run only when a ``-m`` expression asks for
+    them (``-m benchmark``, or ``-m "benchmark or not benchmark"`` for everything)."""
+    import pytest
+
+    if config.getoption("-m"):
+        return
+    skip = pytest.mark.skip(reason="slow study: run with -m benchmark")
+    for item in items:
+        if item.get_closest_marker("benchmark") is not None:
+            item.add_marker(skip)

@@ -5,6 +5,7 @@ Subcommands::
     hydrogel confine [options]     the unconfined and confined equilibria, analysis, figures
     hydrogel free [options]        the unconfined equilibrium alone
     hydrogel sweep [options]       swelling suppression c vs N_b (Fig. 3G), in parallel
+    hydrogel converge [options]    c on nested meshes, Richardson-extrapolated
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
 Every run prints a table at the end; progress bars go to stderr (``--quiet`` turns them off).
@@ -21,7 +22,7 @@ from types import SimpleNamespace
 
 from shapeopt.errors import ShapeOptError
 
-__all__ = ["main", "build_parser", "EXIT_CODES"]
+__all__ = ["main", "build_parser", "parameters_from_args", "EXIT_CODES"]
 
 #: what each exit status of ``hydrogel`` means
 EXIT_CODES = {
@@ -49,7 +50,7 @@ def _method_help():
 
 
 def _gel_options(p, out_default):
-    from .study.parameters import NETWORKS, PROTOCOLS
+    from .study.parameters import NETWORKS, PROTOCOLS, QUALITY_PRESETS
 
     d = _defaults()
     g = p.add_argument_group("gel")
@@ -67,8 +68,15 @@ def _gel_options(p, out_default):
     g.add_argument("--network", choices=NETWORKS, default=d["network"],
                    help=f"network elasticity: neo-hookean (resists shear) or isotropic "
                         f"(the paper's volume-only energy); default {d['network']}")
-    g.add_argument("--mesh-size", type=float, default=d["mesh_size"], metavar="H",
+    g.add_argument("--quality", choices=list(QUALITY_PRESETS), default=None,
+                   help=("mesh preset, measured on the default case: " + "; ".join(
+                       f"{q.name}: {q.summary}" for q in QUALITY_PRESETS.values())
+                       + " (--mesh-size, --refinements, --surface-mesh-size override it)").replace("%", "%%"))
+    g.add_argument("--mesh-size", type=float, default=None, metavar="H",
                    help=f"edge length of the generated ball (default {d['mesh_size']:g})")
+    g.add_argument("--refinements", type=int, default=None, metavar="N",
+                   help="uniform refinements of the generated ball, each halving every edge: nested meshes "
+                        f"(default {d['refinements']})")
     g.add_argument("--surface-mesh-size", type=float, default=d["surface_mesh_size"], metavar="H",
                    help="edge length on the ball's surface (default min(H, 0.18 R), finer where beads need "
                         "it: two swollen edges per bead radius)")
@@ -114,7 +122,7 @@ def build_parser():
 
     parser = argparse.ArgumentParser(prog="hydrogel", description="Hydrogel swelling under confinement "
                                      "(the paper's confined-bead study).")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,run}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,converge,run}")
     confine = sub.add_parser("confine", help="unconfined and confined equilibria, analysis and figures")
     _bead_options(confine)
     _gel_options(confine, "results")
@@ -127,6 +135,11 @@ def build_parser():
     sweep.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
     _bead_options(sweep, with_count=False)
     _gel_options(sweep, "results/sweep")
+    converge = sub.add_parser("converge", help="c on nested meshes (each level halves every edge), extrapolated")
+    converge.add_argument("--levels", type=int, default=3, metavar="N",
+                          help="mesh levels: the base and N-1 refinements (default 3; 3 give a Richardson limit)")
+    _bead_options(converge)
+    _gel_options(converge, "results/converge")
     run = sub.add_parser("run", help="run a scene file (TOML)")
     run.add_argument("scene", metavar="SCENE.toml")
     run.add_argument("--out", default=None, metavar="DIR", help="output directory (default: the scene's, else results/<scene name>)")
@@ -134,13 +147,17 @@ def build_parser():
     return parser
 
 
-def _parameters(args):
+def parameters_from_args(args):
     """The :class:`ConfinementParameters` of the options (each option that names a parameter
     sets it; the others keep their defaults)."""
     from .study import ConfinementParameters
 
     given = vars(args)
-    return ConfinementParameters(**{k: given[k] for k in ConfinementParameters.defaults() if k in given})
+    values = {k: given[k] for k in ConfinementParameters.defaults() if k in given}
+    if given.get("quality"):
+        return ConfinementParameters.preset(given["quality"], **values)
+    # mesh options left out keep the parameters' defaults
+    return ConfinementParameters(**{k: v for k, v in values.items() if v is not None or k == "surface_mesh_size"})
 
 
 def _bead_counts(text):
@@ -186,21 +203,21 @@ def main(argv=None):
         if args.command == "confine":
             from .study import run_confinement
 
-            result = run_confinement(_parameters(args), out_dir=args.out, progress=progress)
+            result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = result.stages
         elif args.command == "free":
             from .study import run_free
 
-            result = run_free(_parameters(args), out_dir=args.out, progress=progress)
+            result = run_free(parameters_from_args(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = {"free": result.stage}
         elif args.command == "sweep":
             from .study import run_sweep
 
-            result = run_sweep(_bead_counts(args.bead_counts), _parameters(args), jobs=args.jobs, out_dir=args.out,
+            result = run_sweep(_bead_counts(args.bead_counts), parameters_from_args(args), jobs=args.jobs, out_dir=args.out,
                                progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
@@ -211,6 +228,15 @@ def main(argv=None):
             if failed:
                 return 4
             stages = {f"N_b = {r['beads']} confined": SimpleNamespace(**r) for r in result.rows}
+        elif args.command == "converge":
+            from .study.convergence import run_convergence
+
+            result = run_convergence(parameters_from_args(args), levels=args.levels, progress=progress)
+            print(result.table())
+            path = result.write_csv(args.out)
+            print(f"wrote {path}")
+            stages = {f"level {row['refinements']} confined": r.stages["confined"]
+                      for row, r in zip(result.levels, result.results)}
         else:
             from .scene import load_scene, run_scene
 

@@ -23,10 +23,11 @@ from scipy.spatial import ConvexHull, Delaunay
 from ..errors import MeshError, ParameterError
 from .mesh import Mesh
 from .quality import MeshQuality, min_angles, quality, radius_ratios
+from .refine import Refinement, refine
 
 __all__ = [
-    "ball", "sphere", "box", "line", "circle", "from_levelset",
-    "quality", "radius_ratios", "min_angles", "MeshQuality",
+    "ball", "nested_balls", "onto_sphere", "sphere", "box", "line", "circle", "from_levelset",
+    "refine", "Refinement", "quality", "radius_ratios", "min_angles", "MeshQuality",
 ]
 
 _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
@@ -577,6 +578,46 @@ def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface
     surface_h = min(h, _SURFACE_H * radius) if surface_h is None else _positive("surface_h", surface_h)
     surface_h = min(surface_h, h)
     return _ball3(radius, h, surface_h, c, seed, 40 if iterations is None else int(iterations))
+
+
+def onto_sphere(radius=1.0, center=None):
+    """The projection ``x -> c + R (x - c) / |x - c|`` onto a sphere, for :func:`refine`."""
+    radius = _positive("radius", radius)
+
+    def project(points):
+        c = np.zeros(points.shape[1]) if center is None else np.asarray(center, dtype=float)
+        d = points - c
+        return c + radius * d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    return project
+
+
+def nested_balls(radius=1.0, h=0.4, levels=3, center=None, seed=0, surface_h=None):
+    """A nested family of ball meshes: ``ball(radius, h, ...)`` and ``levels - 1`` uniform
+    refinements of it, the new boundary vertices projected onto the sphere.
+
+    Level ``l`` has edge length about ``h / 2^l`` and ``8^l`` times the base's tetrahedra;
+    each level's elements are unions of the next one's, so a quantity computed along the
+    family converges along one sequence (see ``shapeopt_hydrogel.study.convergence``).
+
+    Examples
+    --------
+    >>> import numpy as np, shapeopt as so
+    >>> coarse, fine = so.meshgen.nested_balls(1.0, h=0.5, levels=2)
+    >>> fine.count(3) == 8 * coarse.count(3)
+    True
+    >>> err = [abs(so.Volume().total(m) / (4 / 3 * np.pi) - 1) for m in (coarse, fine)]
+    >>> err[1] < err[0] / 3
+    True
+    """
+    levels = int(levels)
+    if levels < 1:
+        raise ParameterError(f"levels must be >= 1, got {levels}")
+    meshes = [ball(radius, h=h, center=center, seed=seed, surface_h=surface_h)]
+    project = onto_sphere(radius, _point("center", center, 3))
+    for _ in range(levels - 1):
+        meshes.append(refine(meshes[-1], project=project))
+    return meshes
 
 
 # ---------------------------------------------------------------------------------------

@@ -29,8 +29,8 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError
 
-__all__ = ["Factorization", "LinearSolver", "SuperLU", "DenseSolver", "LINEAR_SOLVERS",
-           "register_linear_solver", "get_linear_solver"]
+__all__ = ["Factorization", "LinearSolver", "SuperLU", "Pardiso", "Auto", "DenseSolver", "LINEAR_SOLVERS",
+           "register_linear_solver", "get_linear_solver", "with_low_rank"]
 
 
 class Factorization:
@@ -83,8 +83,7 @@ class SuperLU(LinearSolver):
     solves at factorization time).
 
     Definiteness: with diagonal pivots in a symmetric ordering, the signs of U's diagonal
-    are the sparse part's inertia, and Haynsworth's inertia additivity accounts for the
-    low-rank rows: ``neg(A + rho U^T U) = neg(A) + neg(-I/rho - U A^-1 U^T) - m``.
+    are the sparse part's inertia (:func:`with_low_rank` accounts for the low-rank rows).
     """
 
     name = "superlu"
@@ -108,26 +107,80 @@ class SuperLU(LinearSolver):
         lu = self._factorize(A)
         if lu is None:
             return Factorization.failed(size)
-        U, rho = low_rank if low_rank is not None else (np.zeros((0, size)), 1.0)
-        m = U.shape[0]
         symmetric_pivots = np.array_equal(lu.perm_r, lu.perm_c)
         pivots = lu.U.diagonal()
         negative = int(np.sum(pivots <= 0)) if np.all(np.isfinite(pivots)) else size
-        if not m:
-            return Factorization(lu.solve, symmetric_pivots and negative == 0, size)
-        W = lu.solve(np.ascontiguousarray(U.T))
-        S = np.eye(m) / rho + U @ W
-        try:
-            S_inv = np.linalg.inv(S)
-        except np.linalg.LinAlgError:
-            return Factorization.failed(size)
+        # without symmetric pivots U's diagonal says nothing of the inertia: claim no definiteness
+        return with_low_rank(lu.solve, negative if symmetric_pivots else max(negative, 1), size, low_rank)
+
+
+def with_low_rank(solve, negative, size, low_rank):
+    """The :class:`Factorization` of ``A + rho U^T U`` from a solver of ``A`` (``solve``)
+    and ``A``'s count of negative eigenvalues (``negative``; None: unknown), by the Woodbury
+    identity (``m`` solves now, two small products per application).
+
+    Definiteness follows from Haynsworth's inertia additivity:
+    ``neg(A + rho U^T U) = neg(A) + neg(-I/rho - U A^-1 U^T) - m``.
+    """
+    if low_rank is None or not low_rank[0].shape[0]:
+        return Factorization(solve, None if negative is None else negative == 0, size)
+    U, rho = low_rank
+    m = U.shape[0]
+    W = solve(np.ascontiguousarray(U.T))
+    S = np.eye(m) / rho + U @ W
+    try:
+        S_inv = np.linalg.inv(S)
+    except np.linalg.LinAlgError:
+        return Factorization.failed(size)
+    if negative is not None:
         negative += int(np.sum(np.linalg.eigvalsh(-0.5 * (S + S.T)) < 0)) - m
 
-        def apply(r):
-            y = lu.solve(r)
-            return y - W @ (S_inv @ (U @ y))
+    def apply(r):
+        y = solve(r)
+        return y - W @ (S_inv @ (U @ y))
 
-        return Factorization(apply, symmetric_pivots and negative == 0, size)
+    return Factorization(apply, None if negative is None else negative == 0, size)
+
+
+class Pardiso(LinearSolver):
+    """Intel MKL PARDISO (:mod:`shapeopt.optimize.pardiso`): supernodal symmetric-indefinite
+    LDL^T with a nested-dissection ordering, multithreaded; its pivots give the inertia
+    (definiteness is exact); low-rank rows by Woodbury as for :class:`SuperLU`.  Registered
+    only where the MKL runtime loads (the ``mkl`` wheel)."""
+
+    name = "pardiso"
+
+    def setup(self, A, low_rank=None):
+        from .pardiso import PardisoFactor
+
+        size = A.shape[0]
+        if not np.all(np.isfinite(A.data)):
+            return Factorization.failed(size)
+        factor = PardisoFactor(A)
+        if not factor.ok:
+            return Factorization.failed(size)
+        # a perturbed (numerically zero) pivot is counted as negative: not definite
+        negative = factor.negative + factor.perturbed
+        return with_low_rank(factor.solve, negative, size, low_rank)
+
+
+class Auto(LinearSolver):
+    """The default: :class:`Pardiso` from :data:`threshold` unknowns up where it is
+    installed, :class:`SuperLU` below (where factoring costs less than PARDISO's
+    analysis and threads; measured in ``benchmarks/bench_linear_solvers.py``) and everywhere
+    else."""
+
+    name = "auto"
+    threshold = 3000
+
+    def choose(self, size):
+        """The backend used for a matrix of order ``size``."""
+        if size >= self.threshold and "pardiso" in LINEAR_SOLVERS:
+            return LINEAR_SOLVERS["pardiso"]
+        return LINEAR_SOLVERS["superlu"]
+
+    def setup(self, A, low_rank=None):
+        return self.choose(A.shape[0]).setup(A, low_rank)
 
 
 class DenseSolver(LinearSolver):
@@ -192,3 +245,14 @@ def get_linear_solver(solver):
 
 register_linear_solver(SuperLU())
 register_linear_solver(DenseSolver())
+register_linear_solver(Auto())
+
+
+def _register_pardiso():
+    from .pardiso import load_mkl
+
+    if load_mkl() is not None:
+        register_linear_solver(Pardiso())
+
+
+_register_pardiso()

@@ -108,8 +108,10 @@ class NewtonOptions:
         Augmented-Lagrangian penalty ``rho`` relative to the Hessian's scale (1e6).
     linear_solver : str or LinearSolver
         Backend that factors the preconditioner: a name from
-        :data:`shapeopt.optimize.linalg.LINEAR_SOLVERS` (``"superlu"``, the default, or
-        ``"dense"`` for small systems) or a :class:`~shapeopt.optimize.linalg.LinearSolver`.
+        :data:`shapeopt.optimize.linalg.LINEAR_SOLVERS` or a
+        :class:`~shapeopt.optimize.linalg.LinearSolver`.  ``"auto"`` (the default): MKL
+        PARDISO from a few thousand unknowns where the ``mkl`` wheel is installed, SuperLU
+        otherwise; ``"pardiso"``, ``"superlu"``, ``"dense"`` (small systems) by name.
     contact : {"barrier", "active-set"}
         How one-sided local constraints (obstacles) are treated: ``"barrier"`` first solves
         with each replaced by a smooth barrier energy, which finds the contacts robustly, then
@@ -127,7 +129,7 @@ class NewtonOptions:
     shift: float = 1e-8
     min_shift: float = 1e-8
     penalty: float = 1e6
-    linear_solver: object = "superlu"
+    linear_solver: object = "auto"
     contact: str = "barrier"
     contact_gap: float = 1e-2
     fallback: str = "lbfgs"

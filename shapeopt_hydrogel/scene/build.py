@@ -10,8 +10,8 @@ import numpy as np
 
 from shapeopt.errors import ShapeOptError
 
-from ..study.model import surface_mesh_size
-from ..study.parameters import DEFAULT_MESH_SIZE, ConfinementParameters
+from ..study.model import reference_ball
+from ..study.parameters import DEFAULT_MESH_SIZE, QUALITY_PRESETS, ConfinementParameters
 from ..study.pipeline import Case
 from ..study.solver import SolverSettings
 from .document import key_text
@@ -81,18 +81,26 @@ def _reference_mesh(scene):
         if reference.max_grade != 3 or reference.dim != 3:
             raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
                                                f"{reference.max_grade} in {reference.dim}D")
-        return reference
+        # the file's surface is all there is to follow: new vertices stay on its faces
+        return so.meshgen.refine(reference, times=int(gel.get("refinements", 0)))
     # the study's rule for the surface: fine enough for the smallest curved obstacle named
     radii = [kind.size(kind.values(scene, path, table)) for kind in OBSTACLE_KINDS.values() if kind.size
              for path, table in kind.tables(scene)]
     spec = SimpleNamespace(surface_mesh_size=gel.get("surface_mesh_size"),
                            mesh_size=float(gel.get("mesh_size", DEFAULT_MESH_SIZE)),
+                           refinements=int(gel.get("refinements", 0)),
                            gel_radius=float(gel.get("radius", _DEFAULTS["gel_radius"])),
                            beads=1 if radii else 0, bead_radius=min(radii) if radii else None,
                            swelling_ratio=float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"])))
+    if "quality" in gel:
+        # the preset's mesh, each key the scene gives explicitly winning
+        preset = QUALITY_PRESETS[gel["quality"]]
+        spec.mesh_size = float(gel.get("mesh_size", preset.mesh_size))
+        spec.refinements = int(gel.get("refinements", preset.refinements))
+        if "surface_mesh_size" not in gel:
+            spec.surface_mesh_size = preset.surface_mesh_size(spec)
     try:
-        return so.meshgen.ball(radius=spec.gel_radius, h=spec.mesh_size, seed=int(gel.get("seed", _DEFAULTS["seed"])),
-                               surface_h=surface_mesh_size(spec))
+        return reference_ball(spec, seed=int(gel.get("seed", _DEFAULTS["seed"])))
     except ShapeOptError as err:
         raise scene.error(("gel", "mesh_size"), str(err)) from None
 

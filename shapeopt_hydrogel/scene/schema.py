@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from ..study.outputs import OUTPUTS
-from ..study.parameters import NETWORKS, check_method
+from ..study.parameters import NETWORKS, QUALITY_PRESETS, check_method
 from .document import Scene, SceneError, toml_module
 from .obstacle_kinds import OBSTACLE_KINDS
 from .values import check_field_value, check_keys, check_number, check_tables
@@ -15,7 +15,7 @@ __all__ = ["SCENE_KEYS", "load_scene", "parse_scene", "validate"]
 #: table -> allowed keys (the scene-file reference in docs/study.md lists them all)
 SCENE_KEYS = {
     "": {"name", "description", "gel", *OBSTACLE_KINDS, "energy", "solver", "output"},
-    "gel": {"mesh", "radius", "mesh_size", "surface_mesh_size", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
+    "gel": {"mesh", "radius", "mesh_size", "surface_mesh_size", "refinements", "quality", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
             "phi_initial", "region"},
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
@@ -80,7 +80,7 @@ def _validate_gel(scene):
     if "mesh" in gel:
         if not isinstance(gel["mesh"], str):
             raise scene.error(("gel", "mesh"), f"must be a file name, got {gel['mesh']!r}")
-        for k in ("radius", "mesh_size", "surface_mesh_size"):
+        for k in ("radius", "mesh_size", "surface_mesh_size", "quality"):
             if k in gel:
                 raise scene.error(("gel", k), "is for a generated ball; this scene reads its mesh from a file")
     for k in ("radius", "mesh_size", "surface_mesh_size", "phi_ref"):
@@ -88,6 +88,11 @@ def _validate_gel(scene):
             check_number(scene, ("gel", k), gel[k], low=0.0)
     if "seed" in gel:
         check_number(scene, ("gel", "seed"), gel["seed"], low=0, low_open=False, integer=True)
+    if "refinements" in gel:
+        check_number(scene, ("gel", "refinements"), gel["refinements"], low=0, low_open=False, integer=True)
+    if "quality" in gel and gel["quality"] not in QUALITY_PRESETS:
+        raise scene.error(("gel", "quality"), f"must be one of {', '.join(repr(q) for q in QUALITY_PRESETS)}, "
+                                              f"got {gel['quality']!r}")
     if "chi" in gel:
         check_number(scene, ("gel", "chi"), gel["chi"])
     if "network" in gel and gel["network"] not in NETWORKS:

@@ -28,13 +28,20 @@ def surface_mesh_size(params):
     return h
 
 
-def reference_ball(params):
+def reference_ball(params, seed=None):
     """The reference (initial) gel: ``so.meshgen.ball(R, h)`` for the parameters, its surface
-    fine enough for the beads (:func:`surface_mesh_size`)."""
+    fine enough for the beads (:func:`surface_mesh_size`), refined ``params.refinements``
+    times (boundary vertices projected onto the sphere: a nested family).  ``params`` is a
+    :class:`~.parameters.ConfinementParameters` or anything with its mesh attributes;
+    ``seed`` overrides ``params.seed``."""
     import shapeopt as so
 
-    return so.meshgen.ball(radius=params.gel_radius, h=params.mesh_size, seed=params.seed,
+    ball = so.meshgen.ball(radius=params.gel_radius, h=params.mesh_size, seed=params.seed if seed is None else seed,
                            surface_h=surface_mesh_size(params))
+    refinements = int(getattr(params, "refinements", 0) or 0)
+    if refinements:
+        ball = so.meshgen.refine(ball, project=so.meshgen.onto_sphere(params.gel_radius), times=refinements)
+    return ball
 
 
 def gel_functional(reference, params):

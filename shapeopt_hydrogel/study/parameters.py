@@ -5,7 +5,7 @@ the rest are its Fig. 3 case and the study's solver settings.  The command line
 (``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
 """
 
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, fields, replace
 
 import numpy as np
 
@@ -13,8 +13,8 @@ from shapeopt.errors import ParameterError
 
 from ..hydrogel import PAPER_PARAMETERS
 
-__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS", "ConfinementParameters", "method_names",
-           "check_method"]
+__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
+           "QualityPreset", "QUALITY_PRESETS", "ConfinementParameters", "method_names", "check_method"]
 
 #: The default edge length of the generated ball, for the study and for scene files (chosen
 #: so ``hydrogel confine`` with its defaults finishes in well under a minute; see
@@ -25,6 +25,53 @@ DEFAULT_MESH_SIZE = 0.2
 #: its faces resolve the contacts (a bead smaller than the faces slips between vertices):
 #: the surface edge length is at most ``R_b / (FACES_PER_BEAD_RADIUS * r_sw^(1/3))``.
 FACES_PER_BEAD_RADIUS = 2.0
+
+# measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine; the nested
+# levels' c scatter by 0.7 points (75.34 / 75.90 / 75.25 %), which bounds what any preset knows
+DRAFT_SUMMARY = "1,390 tetrahedra, confined solve ~3 s, c = 75.34 %"
+DEFAULT_SUMMARY = "4,833 tetrahedra, ~7 s, c = 75.47 %"
+PUBLICATION_SUMMARY = "88,960 tetrahedra (the draft mesh refined twice), ~5.5 min, 1.3 GB, c = 75.25 %"
+
+
+@dataclass(frozen=True)
+class QualityPreset:
+    """A mesh resolution a user picks by name (``--quality``), placed on the measured
+    speed-accuracy front (``benchmarks/bench_speed_accuracy.py``, docs/speed-accuracy.md).
+
+    Attributes
+    ----------
+    name : str
+    mesh_size : float
+        Edge length of the generated ball.
+    refinements : int
+        Uniform refinements of it (nested meshes).
+    surface : {"default", "beads"}
+        The surface edge length: ``"default"`` the study's rule (``min(h, 0.18 R)``, finer
+        where beads need it); ``"beads"`` the beads' rule alone (two swollen edges per bead
+        radius), the coarsest surface that still resolves the contacts.
+    summary : str
+        What it costs and how close it comes, measured on the default case.
+    """
+
+    name: str
+    mesh_size: float
+    refinements: int
+    surface: str
+    summary: str
+
+    def surface_mesh_size(self, params):
+        """The surface edge length this preset gives ``params`` (None: the study's rule)."""
+        if self.surface == "default" or not params.beads:
+            return None
+        return min(self.mesh_size, params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0)))
+
+
+#: ``--quality`` presets, coarse to fine (the measurements behind each summary: docs/speed-accuracy.md)
+QUALITY_PRESETS = {
+    "draft": QualityPreset("draft", 0.4, 0, "beads", DRAFT_SUMMARY),
+    "default": QualityPreset("default", DEFAULT_MESH_SIZE, 0, "default", DEFAULT_SUMMARY),
+    "publication": QualityPreset("publication", 0.4, 2, "beads", PUBLICATION_SUMMARY),
+}
 
 #: The bead counts of the default sweep (the paper's Fig. 3G).
 DEFAULT_BEAD_COUNTS = tuple(range(5, 41, 5))
@@ -73,6 +120,12 @@ class ConfinementParameters:
         Radius ``R`` of the initial (reference) ball.
     mesh_size : float
         Target edge length ``h`` of the generated ball (:data:`DEFAULT_MESH_SIZE`).
+    refinements : int
+        Uniform refinements of the generated ball (0: none): each halves every edge (eight
+        times the tetrahedra), the new surface vertices projected onto the sphere, so the
+        meshes of ``refinements = 0, 1, 2...`` are nested and ``c`` converges along them
+        (:mod:`~shapeopt_hydrogel.study.convergence`).  ``mesh_size`` and
+        ``surface_mesh_size`` are the coarsest mesh's.
     surface_mesh_size : float, optional
         Edge length on its sphere.  Default: ``so.meshgen.ball``'s ``min(h, 0.18 R)``, and
         with beads at most ``R_b / (2 r_sw^(1/3))``, so the swollen surface has two edges per
@@ -124,6 +177,7 @@ class ConfinementParameters:
     elastic: float = PAPER_PARAMETERS["elastic"]
     gel_radius: float = 1.0
     mesh_size: float = DEFAULT_MESH_SIZE
+    refinements: int = 0
     surface_mesh_size: float = None
     method: str = "newton"
     max_iterations: int = 500
@@ -140,6 +194,18 @@ class ConfinementParameters:
 
     def __post_init__(self):
         self.validate()
+
+    @classmethod
+    def preset(cls, quality, **overrides):
+        """The parameters of a :data:`QUALITY_PRESETS` entry (its mesh), with ``overrides``
+        applied on top (an explicit ``mesh_size`` or ``surface_mesh_size`` wins)."""
+        if quality not in QUALITY_PRESETS:
+            raise ParameterError(f"quality must be one of {', '.join(QUALITY_PRESETS)}, got {quality!r}")
+        q = QUALITY_PRESETS[quality]
+        base = cls(**{k: v for k, v in overrides.items() if k not in ("mesh_size", "refinements", "surface_mesh_size")})
+        mesh = dict(mesh_size=q.mesh_size, refinements=q.refinements, surface_mesh_size=q.surface_mesh_size(base))
+        mesh.update({k: v for k, v in overrides.items() if k in mesh and v is not None})
+        return replace(base, **mesh)
 
     @classmethod
     def defaults(cls):
@@ -171,6 +237,7 @@ class ConfinementParameters:
         number("elastic", 0.0)
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
+        number("refinements", 0, low_open=False, integer=True)
         number("image_resolution", 8, low_open=False, integer=True)
         if self.network not in NETWORKS:
             raise ParameterError(f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
@@ -184,6 +251,11 @@ class ConfinementParameters:
         complaint = check_method(self.method)
         if complaint is not None:
             raise ParameterError(f"parameter method {complaint}")
+
+    @property
+    def edge_length(self):
+        """The mesh's nominal edge length: ``mesh_size`` halved by each refinement."""
+        return self.mesh_size / 2 ** self.refinements
 
     @property
     def model_network(self):

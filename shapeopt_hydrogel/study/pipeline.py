@@ -47,6 +47,9 @@ class Case:
         Solve the confined equilibrium (``False``: the free state alone).
     free_state : (Mesh, StageResult), optional
         A free equilibrium solved before for this reference and gel: the free stage uses it.
+    confined_start : ndarray (nv, 3), optional
+        Vertex positions the confined solve starts from (default: the reference), e.g. a
+        coarser mesh's answer carried to this one (nested iteration).
     image_resolution : int
         Voxels across the simulated image.
     label : str, optional
@@ -67,6 +70,7 @@ class Case:
     free: bool = True
     confined: bool = True
     free_state: tuple = None
+    confined_start: object = None
     image_resolution: int = 128
     label: str = None
     note: str = None
@@ -149,7 +153,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     analysis = Analysis()
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
-                                               extra_energies=case.energies, **solver)
+                                               extra_energies=case.energies, start=case.confined_start, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
         untouched = untouched_obstacles(confined, case.obstacles)

@@ -53,7 +53,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
     return case, centers
 
 
-def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None):
+def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None, start=None):
     """The paper's confined-bead study for one ``(N_b, R_b, r_sw)``; returns a
     :class:`~.results.ConfinementResult`.
 
@@ -70,18 +70,28 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
     free : (Mesh, Mesh, StageResult), optional
         ``(reference, free_equilibrium, stage)`` computed before for the same gel parameters
         and mesh (as :func:`run_sweep` does): the free stage is then skipped.
+    start : ndarray (nv, 3), optional
+        Vertex positions the confined solve starts from instead of the reference ball (a
+        coarser level's answer carried to this mesh, say: see
+        :func:`~.convergence.run_convergence`).
     """
     params = params or ConfinementParameters()
     started = time.perf_counter()
     timings = {}
     case, centers = confinement_case(params, outputs, free, progress, timings)
+    if start is not None:
+        start = np.asarray(start, dtype=float)
+        if start.shape != case.reference.vertices.shape:
+            raise ParameterError(f"start must give every vertex of the mesh: shape {case.reference.vertices.shape}, "
+                                 f"got {start.shape}")
+        case = replace(case, confined_start=start)
 
     def result(run):
         return ConfinementResult(
             parameters=params, reference=case.reference, free=run.free, confined=run.confined,
             bead_centers=centers, V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf,
             c=swelling_suppression(run.V_i, run.V_free, run.V_conf), stages=run.stages, timings=run.timings,
-            analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.mesh_size),
+            analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.edge_length),
             geometry=run.geometry, untouched=run.untouched)
 
     return run_case(case, result, out_dir, progress, timings, started)
@@ -105,7 +115,7 @@ def run_free(params=None, out_dir=None, progress=True):
 
     def result(run):
         return FreeResult(params, reference, run.free, run.V_i, run.V_free, run.stages["free"], run.timings,
-                          mesh_statistics(reference, params.mesh_size))
+                          mesh_statistics(reference, params.edge_length))
 
     return run_case(case, result, out_dir, progress, timings, started)
 
@@ -173,7 +183,7 @@ def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=N
             rows = map_in_processes(sweep_point, tasks, jobs, on_result=show)
     rows.sort(key=lambda r: r["beads"])
     result = SweepResult(params, free.V_i, free.V_free, free_stage, rows, time.perf_counter() - started,
-                         mesh_stats=mesh_statistics(reference, params.mesh_size))
+                         mesh_stats=mesh_statistics(reference, params.edge_length))
     if out_dir is not None:
         result.files = write_sweep(result, out_dir)
     return result

@@ -466,8 +466,11 @@ def trust_rows(geometry, untouched):
     return rows
 
 def mesh_statistics(mesh, mesh_size=None):
-    """Counts and edge lengths of a tetrahedral mesh (for summary.json)."""
+    """Counts, edge lengths and element quality of a tetrahedral mesh (for summary.json)."""
+    import shapeopt as so
+
     edges = mesh.measures(1)
+    q = so.meshgen.quality(mesh)
     stats = {
         "vertices": int(mesh.nv),
         "tetrahedra": int(mesh.count(mesh.max_grade)),
@@ -476,6 +479,8 @@ def mesh_statistics(mesh, mesh_size=None):
         "edge_length_min": float(edges.min()),
         "edge_length_mean": float(edges.mean()),
         "edge_length_max": float(edges.max()),
+        "min_dihedral_angle": float(q.min_angle),
+        "min_radius_ratio": float(q.min_radius_ratio),
     }
     if mesh_size is not None:
         stats["mesh_size"] = float(mesh_size)
@@ -487,7 +492,7 @@ def package_versions():
     from importlib import metadata
 
     out = {"python": platform.python_version()}
-    for name in ("shapeopt", "numpy", "scipy", "meshio", "pyvista", "matplotlib", "sympy", "tqdm"):
+    for name in ("shapeopt", "numpy", "scipy", "mkl", "meshio", "pyvista", "matplotlib", "sympy", "tqdm"):
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

@@ -7,7 +7,12 @@ import scipy.sparse as sp
 
 import shapeopt as so
 from shapeopt.optimize import LINEAR_SOLVERS, LinearSolver
-from shapeopt.optimize.linalg import DenseSolver, Factorization, SuperLU, get_linear_solver
+from shapeopt.optimize.linalg import Auto, DenseSolver, Factorization, SuperLU, get_linear_solver
+
+HAVE_PARDISO = "pardiso" in LINEAR_SOLVERS
+needs_pardiso = pytest.mark.skipif(not HAVE_PARDISO, reason="the mkl wheel is not installed here")
+BACKENDS = [pytest.param(SuperLU(), id="superlu"), pytest.param(DenseSolver(), id="dense"),
+            pytest.param(LINEAR_SOLVERS.get("pardiso"), id="pardiso", marks=needs_pardiso)]
 
 
 def spd(n=30, seed=0):
@@ -16,7 +21,7 @@ def spd(n=30, seed=0):
     return (B @ B.T + sp.identity(n)).tocsr(), rng
 
 
-@pytest.mark.parametrize("backend", [SuperLU(), DenseSolver()], ids=["superlu", "dense"])
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_backends_solve_the_sparse_plus_low_rank_matrix(backend):
     A, rng = spd()
     U = rng.normal(size=(2, 30))
@@ -29,7 +34,7 @@ def test_backends_solve_the_sparse_plus_low_rank_matrix(backend):
     assert np.allclose(f(b), f.apply(b))
 
 
-@pytest.mark.parametrize("backend", [SuperLU(), DenseSolver()], ids=["superlu", "dense"])
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_backends_report_an_indefinite_matrix(backend):
     A, _ = spd()
     A = A - 50.0 * sp.identity(30)  # shift some eigenvalues below zero
@@ -38,13 +43,49 @@ def test_backends_report_an_indefinite_matrix(backend):
     assert f.ok and f.positive_definite is False
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_backends_report_a_singular_matrix_as_not_definite(backend):
+    A, _ = spd()
+    A = A.tolil()
+    A[:, 3] = 0.0
+    A[3, :] = 0.0  # a zero row and column: positive semidefinite, not definite
+    f = backend.setup(A.tocsr())
+    assert f.positive_definite is not True
+
+
+@needs_pardiso
+def test_pardiso_solves_blocks_of_right_hand_sides_and_a_missing_diagonal():
+    f = LINEAR_SOLVERS["pardiso"].setup(sp.csr_matrix(np.array([[0.0, 1.0], [1.0, 0.0]])))
+    assert f.ok and f.positive_definite is False  # eigenvalues +1 and -1
+    assert np.allclose(f(np.array([1.0, 2.0])), [2.0, 1.0])
+    assert np.allclose(f(np.array([[1.0, 3.0], [2.0, 4.0]])), [[2.0, 4.0], [1.0, 3.0]])
+
+
+@needs_pardiso
+def test_pardiso_agrees_with_superlu_on_a_stiffness_matrix():
+    mesh = so.meshgen.ball(1.0, h=0.35)
+    H = so.LinearElasticity(mesh.copy()).hessian(mesh) + 1e-3 * sp.identity(3 * mesh.nv)
+    b = np.random.default_rng(3).normal(size=H.shape[0])
+    x = {name: LINEAR_SOLVERS[name].setup(H.tocsr())(b) for name in ("pardiso", "superlu")}
+    assert np.allclose(x["pardiso"], x["superlu"], rtol=1e-9, atol=1e-12 * np.abs(x["superlu"]).max())
+
+
+def test_auto_uses_superlu_below_its_threshold_and_pardiso_above_where_installed():
+    auto = LINEAR_SOLVERS["auto"]
+    assert isinstance(auto, Auto)
+    assert auto.choose(10) is LINEAR_SOLVERS["superlu"]
+    big = LINEAR_SOLVERS["pardiso"] if HAVE_PARDISO else LINEAR_SOLVERS["superlu"]
+    assert auto.choose(auto.threshold) is big
+    assert so.optimize.methods.NewtonOptions().linear_solver == "auto"
+
+
 def test_registry_lookup():
-    assert set(LINEAR_SOLVERS) >= {"superlu", "dense"}
+    assert set(LINEAR_SOLVERS) >= {"superlu", "dense", "auto"}
     assert get_linear_solver("dense") is LINEAR_SOLVERS["dense"]
     mine = DenseSolver()
     assert get_linear_solver(mine) is mine
     with pytest.raises(so.ParameterError, match="registered: superlu"):
-        get_linear_solver("pardiso")
+        get_linear_solver("umfpack")
 
 
 def ellipse(aspect=0.6, n=24):
@@ -75,7 +116,10 @@ class CountingSolver(LinearSolver):
 def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
     results = {}
     counting = CountingSolver()
-    for name, solver in (("superlu", "superlu"), ("dense", "dense"), ("counting", counting)):
+    backends = [("superlu", "superlu"), ("dense", "dense"), ("counting", counting)]
+    if HAVE_PARDISO:
+        backends.append(("pardiso", "pardiso"))
+    for name, solver in backends:
         mesh, opt = ellipse()
         res = opt.newton(60, linear_solver=solver, etol=0.0, gtol=1e-10)
         assert res.converged and res.criterion == "gtol", name

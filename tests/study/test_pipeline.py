@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import shapeopt as so
-from shapeopt.errors import ParameterError, ShapeOptWarning
+from shapeopt.errors import ParameterError, ShapeOptError, ShapeOptWarning
 from shapeopt.optimize import METHODS
+from shapeopt_hydrogel.cli import parameters_from_args as cli_parameters
 from shapeopt_hydrogel.cli import build_parser
 from shapeopt_hydrogel.obstacles import Beads, Ellipsoid, Plane, Sphere, Superellipsoid
 from shapeopt_hydrogel.scene import OBSTACLE_KINDS, SCENE_KEYS, SceneError, build_case, parse_scene, run_scene
@@ -22,6 +23,7 @@ from shapeopt_hydrogel.study import (
 )
 from shapeopt_hydrogel.study import pipeline
 from shapeopt_hydrogel.study.model import initial_phi
+from shapeopt_hydrogel.study.parameters import QUALITY_PRESETS
 
 TINY = dict(beads=5, mesh_size=0.5, max_iterations=15)
 
@@ -137,11 +139,31 @@ def test_cli_defaults_are_the_parameter_defaults():
     defaults = ConfinementParameters.defaults()
     parser = build_parser()
     for command, absent in (("confine", set()), ("free", {"beads", "bead_radius", "image_resolution"}),
-                            ("sweep", {"beads"})):
-        args = vars(parser.parse_args([command]))
+                            ("sweep", {"beads"}), ("converge", set())):
+        parsed = parser.parse_args([command])
+        args = vars(parsed)
         assert set(defaults) - set(args) == absent
+        resolved = cli_parameters(parsed)  # the mesh options are None until a --quality resolves them
         for name in set(defaults) & set(args):
-            assert args[name] == defaults[name], (command, name)
+            assert getattr(resolved, name) == defaults[name], (command, name)
+
+
+def test_a_quality_preset_sets_the_mesh_and_explicit_options_win():
+    parser = build_parser()
+    draft = cli_parameters(parser.parse_args(["confine", "--quality", "draft"]))
+    q = QUALITY_PRESETS["draft"]
+    assert (draft.mesh_size, draft.refinements) == (q.mesh_size, q.refinements)
+    # the draft surface is the beads' rule alone: two swollen edges per bead radius
+    assert draft.surface_mesh_size == pytest.approx(0.7 / (2 * 3 ** (1 / 3)))
+    mine = cli_parameters(parser.parse_args(["confine", "--quality", "publication", "--refinements", "1",
+                                             "--bead-radius", "0.5"]))
+    assert mine.refinements == 1 and mine.mesh_size == QUALITY_PRESETS["publication"].mesh_size
+    assert mine.surface_mesh_size == pytest.approx(0.5 / (2 * 3 ** (1 / 3)))
+    assert ConfinementParameters.preset("default") == ConfinementParameters()
+    with pytest.raises(ShapeOptError, match="quality must be one of draft, default, publication"):
+        ConfinementParameters.preset("best")
+    with pytest.raises(SystemExit):
+        parser.parse_args(["confine", "--quality", "best"])
 
 
 def test_cli_method_help_lists_the_registered_methods(capsys):
@@ -162,6 +184,20 @@ def test_a_scene_uses_the_study_defaults():
     assert (case.solver.method, case.solver.max_iterations, case.solver.etol, case.solver.ctol) == (
         params.method, params.max_iterations, params.etol, params.ctol)
     assert case.image_resolution == params.image_resolution
+
+
+def test_a_scene_quality_preset_gives_the_study_preset_mesh():
+    scene = parse_scene("[gel]\nquality = 'draft'\n[beads]\ncenters = [[0.0, 0.0, 1.7]]\nradius = 0.7\n")
+    case, _ = build_case(scene, progress=False)
+    params = ConfinementParameters.preset("draft")
+    assert np.array_equal(case.reference.vertices, reference_ball(params).vertices)
+    refined = parse_scene("[gel]\nmesh_size = 0.8\nrefinements = 1\n")
+    case, _ = build_case(refined, progress=False)
+    assert case.reference.count(3) == 8 * reference_ball(ConfinementParameters(mesh_size=0.8)).count(3)
+    with pytest.raises(SceneError, match="quality.*'draft', 'default', 'publication'"):
+        parse_scene("[gel]\nquality = 'best'\n")
+    with pytest.raises(SceneError, match="refinements"):
+        parse_scene("[gel]\nrefinements = -1\n")
 
 
 # -- the stage runner and the optimizer's one entry ----------------------------------------

@@ -1,0 +1,156 @@
+"""The speed-accuracy trade of the default confined case, measured in one run.
+
+    python benchmarks/bench_speed_accuracy.py [--out benchmarks/results] [--levels 3] [--quick]
+
+Runs, each in its own process (so its peak memory is its own):
+
+* the nested family: the draft mesh (h = 0.4, surface at the beads' rule) refined
+  0 .. levels-1 times (each level x8 tetrahedra), solved by Newton to the default force test;
+* the quality presets (``--quality draft|default|publication``; publication is the family's
+  finest level and is not run twice);
+* the same meshes at a looser force test (``gtol`` 1e-6) and, on the draft mesh, L-BFGS.
+
+Writes ``speed_accuracy.csv`` (one row per run: mesh, method, gtol, tetrahedra, confined
+solve and total seconds, peak memory, iterations, c), ``machine.json`` (CPU, cores, package
+versions) and ``pareto.png`` (total wall time against |c - c_ref|, c_ref the finest level,
+with the Pareto front), and prints the convergence table of the family.  ``--quick`` stops
+the family at two levels (no publication run): minutes instead of ten.
+"""
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def run_one(spec):
+    """One run described by ``spec`` (a dict), in this process: its row."""
+    import resource
+
+    from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
+
+    params = (ConfinementParameters.preset(spec["quality"], **spec.get("overrides", {}))
+              if "quality" in spec else ConfinementParameters(**spec["parameters"]))
+    t = time.perf_counter()
+    result = run_confinement(params, progress=False, outputs=("summary",))
+    total = time.perf_counter() - t
+    stage = result.stages["confined"]
+    return dict(label=spec["label"], group=spec["group"], method=params.method, gtol=params.gtol,
+                mesh_size=params.mesh_size, refinements=params.refinements,
+                tetrahedra=int(result.mesh_stats["tetrahedra"]),
+                min_dihedral=result.mesh_stats["min_dihedral_angle"], c=float(result.c),
+                converged=bool(result.converged), iterations=int(stage.iterations),
+                confined_s=float(stage.seconds), total_s=total,
+                peak_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)
+
+
+def specs(levels, quick):
+    family = dict(mesh_size=0.4, surface_mesh_size=0.7 / (2 * 3 ** (1 / 3)))
+    out = []
+    for level in range(levels if not quick else min(levels, 2)):
+        out.append(dict(label=f"level {level}", group="nested", parameters=dict(family, refinements=level)))
+        if level < 2:
+            out.append(dict(label=f"level {level}, gtol 1e-6", group="loose",
+                            parameters=dict(family, refinements=level, gtol=1e-6)))
+    out.append(dict(label="default preset", group="preset", quality="default"))
+    out.append(dict(label="default preset, gtol 1e-6", group="loose", quality="default", overrides=dict(gtol=1e-6)))
+    out.append(dict(label="draft, lbfgs", group="method",
+                    parameters=dict(family, method="lbfgs", max_iterations=5000, gtol=1e-6)))
+    return out
+
+
+def pareto_front(rows, reference):
+    """The rows no other row beats on both wall time and error, by increasing time."""
+    scored = sorted(rows, key=lambda r: r["total_s"])
+    front, best = [], float("inf")
+    for r in scored:
+        err = abs(r["c"] - reference)
+        if err < best:
+            front.append(r)
+            best = err
+    return front
+
+
+def plot(rows, reference, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    floor = 1e-3
+    for group, marker in (("nested", "o"), ("preset", "s"), ("loose", "v"), ("method", "^")):
+        mine = [r for r in rows if r["group"] == group]
+        ax.scatter([r["total_s"] for r in mine], [max(abs(r["c"] - reference), floor) for r in mine],
+                   marker=marker, label=group, zorder=3)
+        for r in mine:
+            ax.annotate(r["label"], (r["total_s"], max(abs(r["c"] - reference), floor)), fontsize=7,
+                        xytext=(4, 3), textcoords="offset points")
+    front = pareto_front(rows, reference)
+    ax.plot([r["total_s"] for r in front], [max(abs(r["c"] - reference), floor) for r in front], "k--", lw=0.8,
+            label="Pareto front")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time of the run [s]")
+    ax.set_ylabel(f"|c - c_ref| [points]  (c_ref = {reference:.2f} %, finest level; floor {floor:g})")
+    ax.set_title("Default confined case: speed vs accuracy")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=os.path.join(HERE, "results"))
+    parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--one", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.one:
+        print(json.dumps(run_one(json.loads(args.one))))
+        return 0
+    from _machine import machine_info, machine_report
+
+    from shapeopt_hydrogel.study.convergence import richardson
+
+    os.makedirs(args.out, exist_ok=True)
+    print(machine_report(), flush=True)
+    rows = []
+    for spec in specs(args.levels, args.quick):
+        out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
+        if out.returncode:
+            print(f"{spec['label']}: failed: {out.stderr.strip().splitlines()[-1:]}", flush=True)
+            continue
+        row = json.loads(out.stdout.strip().splitlines()[-1])
+        rows.append(row)
+        print(f"{row['label']:>26}: {row['tetrahedra']:>7} tets, c = {row['c']:.4f} %, {row['iterations']} it, "
+              f"confined {row['confined_s']:.1f} s, total {row['total_s']:.1f} s, {row['peak_gb']:.2f} GB", flush=True)
+    nested = sorted((r for r in rows if r["group"] == "nested"), key=lambda r: r["refinements"])
+    reference = nested[-1]["c"]
+    if len(nested) >= 3:
+        e = richardson([r["c"] for r in nested])
+        print("Richardson:", f"c_inf = {e.limit:.4f} +- {e.error:.4f}, order {e.order:.2f}" if e.converging
+              else f"no limit (the last differences do not shrink: {e.error:.4f})")
+    for r in nested:
+        print(f"level {r['refinements']}: |c - c_ref| = {abs(r['c'] - reference):.4f}")
+    with open(os.path.join(args.out, "speed_accuracy.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with open(os.path.join(args.out, "machine.json"), "w") as fh:
+        json.dump(machine_info(), fh, indent=2)
+    plot(rows, reference, os.path.join(args.out, "pareto.png"))
+    print("Pareto front:", ", ".join(r["label"] for r in pareto_front(rows, reference)))
+    print(f"wrote {args.out}/speed_accuracy.csv, machine.json, pareto.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, HERE)
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""Mesh convergence: Richardson extrapolation recovers known limits and orders, refuses a
+sequence outside its asymptotic range, and a nested run reports each level."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shapeopt.errors import ParameterError
+from shapeopt_hydrogel.cli import main
+from shapeopt_hydrogel.study import ConfinementParameters, reference_ball
+from shapeopt_hydrogel.study.convergence import richardson, run_convergence
+
+
+@pytest.mark.parametrize("order", [1.0, 2.0, 2.7])
+def test_richardson_recovers_the_limit_and_order_of_a_power_law(order):
+    values = [3.0 + 0.8 * (0.5 ** k) ** order for k in range(4)]  # c(h) = c_inf + a h^p
+    e = richardson(values)
+    assert e.converging
+    assert e.limit == pytest.approx(3.0, abs=1e-12)
+    assert e.order == pytest.approx(order, abs=1e-10)
+    assert e.error == pytest.approx(abs(values[-1] - 3.0), rel=1e-9)
+
+
+def test_richardson_uses_the_last_three_values_and_other_ratios():
+    values = [99.0] + [1.0 - 0.3 * (1 / 3) ** (2 * k) for k in range(3)]
+    e = richardson(values, ratio=3.0)
+    assert e.limit == pytest.approx(1.0, abs=1e-12) and e.order == pytest.approx(2.0)
+
+
+def test_richardson_claims_no_limit_where_the_differences_do_not_shrink():
+    oscillating = richardson([75.34, 75.90, 75.24])
+    assert not oscillating.converging and oscillating.limit is None and oscillating.order is None
+    assert oscillating.error == pytest.approx(0.66)  # the last difference: what is known of the error
+    growing = richardson([1.0, 1.1, 1.3])
+    assert not growing.converging
+    exact = richardson([2.0, 2.0, 2.0])
+    assert exact.converging and exact.limit == 2.0 and exact.error == 0.0 and math.isinf(exact.order)
+    with pytest.raises(ParameterError, match="three values"):
+        richardson([1.0, 2.0])
+
+
+def test_refinements_give_the_nested_mesh_and_its_edge_length():
+    coarse = ConfinementParameters(beads=4, bead_radius=1.0, mesh_size=0.6)
+    fine = ConfinementParameters(beads=4, bead_radius=1.0, mesh_size=0.6, refinements=1)
+    a, b = reference_ball(coarse), reference_ball(fine)
+    assert b.count(3) == 8 * a.count(3)
+    assert np.array_equal(b.vertices[: a.nv], a.vertices)
+    assert fine.edge_length == pytest.approx(0.3)
+    with pytest.raises(ParameterError, match="refinements"):
+        ConfinementParameters(refinements=-1)
+
+
+SMALL = dict(beads=4, bead_radius=1.2, mesh_size=0.8, surface_mesh_size=0.4, max_iterations=300, image_resolution=16)
+
+
+def test_a_nested_run_reports_every_level_and_claims_no_limit_from_two(tmp_path):
+    params = ConfinementParameters(**SMALL)
+    result = run_convergence(params, levels=2)
+    assert [row["refinements"] for row in result.levels] == [0, 1]
+    assert result.levels[1]["tetrahedra"] == 8 * result.levels[0]["tetrahedra"]
+    assert all(row["converged"] for row in result.levels)
+    for row, r in zip(result.levels, result.results):
+        assert row["c"] == r.c and 0.0 < row["c"] < 100.0
+    assert not result.extrapolation.converging
+    table = result.table()
+    assert "needs three levels" in table
+    assert str(result.levels[1]["tetrahedra"]) in table
+    with pytest.raises(ParameterError, match="levels"):
+        run_convergence(params, levels=0)
+    rows = (tmp_path / "convergence.csv")
+    assert result.write_csv(tmp_path) == rows
+    lines = rows.read_text().splitlines()
+    assert lines[0].startswith("refinements,edge_length,tetrahedra,c") and len(lines) == 6
+
+
+def test_the_converge_command_prints_the_levels_and_writes_the_table(tmp_path, capsys):
+    argv = ["converge", "--levels", "2", "--quiet", "--out", str(tmp_path)]
+    for key, value in SMALL.items():
+        argv += ["--" + key.replace("_", "-"), str(value)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "needs three levels" in out and (tmp_path / "convergence.csv").exists()

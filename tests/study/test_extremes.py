@@ -1,0 +1,101 @@
+"""Stability at the extremes of the parameters: every run converges, or stops with an error
+that names its cause; none returns NaN or an inverted element.
+
+The cases are the corners of chi in {0, 0.45, 0.499, 0.5, 0.55} x r_sw in {1.1, 2, 6, 9.9}
+(free swelling, where the answer is known: V_free = r_sw V_i) and confined runs at the
+extremes of N_b and R_b on the ``draft`` mesh.  Slow ones are benchmarks
+(``pytest -m benchmark tests/study/test_extremes.py``).  Each case adds a row to the table of
+docs/speed-accuracy.md ("Stability at the extremes"); with ``SHAPEOPT_EXTREMES_TABLE=FILE``
+the last test writes it there.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from shapeopt.errors import ShapeOptError
+from shapeopt_hydrogel.study import ConfinementParameters, run_confinement, run_free
+
+ROWS = []
+
+CHI = [0.0, 0.45, 0.499, 0.5, 0.55]
+SWELLING = [1.1, 2.0, 6.0, 9.9]
+
+
+def _record(case, outcome, detail):
+    ROWS.append((case, outcome, detail))
+
+
+def _mesh_is_sound(result_mesh, reference):
+    assert np.all(np.isfinite(result_mesh.vertices))
+    assert not result_mesh.inverted(reference).any()
+
+
+@pytest.mark.parametrize("chi", CHI)
+@pytest.mark.parametrize("swelling_ratio", SWELLING)
+def test_free_swelling_reaches_its_ratio_or_says_why_not(chi, swelling_ratio):
+    case = f"free, chi {chi:g}, r_sw {swelling_ratio:g}, h 0.5"
+    try:
+        params = ConfinementParameters(beads=0, chi=chi, swelling_ratio=swelling_ratio, mesh_size=0.5)
+        result = run_free(params, progress=False)
+    except ShapeOptError as err:
+        # only one cause is expected here: no phi0 swells this gel that far
+        assert "largest reachable ratio" in str(err)
+        _record(case, f"error: {type(err).__name__}", str(err).split(";")[-1].strip())
+        return
+    assert result.stage.converged
+    _mesh_is_sound(result.free, result.reference)
+    assert result.V_free / result.V_i == pytest.approx(swelling_ratio, rel=1e-8)
+    _record(case, "converged", f"V/V_i = {result.V_free / result.V_i:.10g}, {result.stage.iterations} it")
+
+
+CONFINED = [
+    pytest.param(dict(beads=1, bead_radius=1.5), id="one large bead"),
+    pytest.param(dict(beads=8, bead_radius=1.5), id="8 large beads"),
+    pytest.param(dict(beads=20, bead_radius=0.7, swelling_ratio=1.1), id="r_sw 1.1"),
+    pytest.param(dict(beads=20, bead_radius=0.7, chi=0.55), id="chi 0.55"),
+    pytest.param(dict(beads=20, bead_radius=0.7, chi=0.0), id="chi 0"),
+    pytest.param(dict(beads=20, bead_radius=0.7, swelling_ratio=9.9), id="r_sw 9.9", marks=pytest.mark.benchmark),
+    pytest.param(dict(beads=60, bead_radius=0.3), id="60 beads", marks=pytest.mark.benchmark),
+    pytest.param(dict(beads=20, bead_radius=0.2), id="R_b 0.2", marks=pytest.mark.benchmark),
+]
+
+
+@pytest.mark.parametrize("setting", CONFINED)
+def test_a_confined_extreme_converges_or_says_why_not(setting):
+    params = ConfinementParameters.preset("draft", image_resolution=16, **setting)
+    case = "confined, " + ", ".join(f"{k} {v:g}" for k, v in setting.items()) + f", draft ({params.mesh_size:g})"
+    try:
+        result = run_confinement(params, progress=False, outputs=("summary",))
+    except ShapeOptError as err:
+        text = str(err)
+        # the message names the cause and what to change
+        assert any(word in text for word in ("refine", "raise", "smaller", "larger", "reachable")), text
+        _record(case, f"error: {type(err).__name__}", text.splitlines()[0][:120])
+        return
+    stage = result.stages["confined"]
+    assert stage.converged, stage.message
+    assert math.isfinite(result.c) and -1e-6 <= result.c <= 100.0
+    _mesh_is_sound(result.confined, result.reference)
+    _record(case, "converged", f"c = {result.c:.2f} %, {stage.iterations} it, {stage.seconds:.1f} s")
+
+
+def extremes_table(rows):
+    """The cases as a Markdown table."""
+    lines = ["| case | outcome | detail |", "|---|---|---|"]
+    lines += [f"| {case} | {outcome} | {detail} |" for case, outcome, detail in rows]
+    return "\n".join(lines) + "\n"
+
+
+def test_the_table_lists_every_case_run(tmp_path):
+    assert ROWS, "run with the cases above"
+    text = extremes_table(ROWS)
+    assert text.count("\n") == len(ROWS) + 2
+    assert "nan" not in text.lower()
+    (tmp_path / "extremes.md").write_text(text)
+    target = os.environ.get("SHAPEOPT_EXTREMES_TABLE")
+    if target:
+        with open(target, "w") as fh:
+            fh.write(text)
