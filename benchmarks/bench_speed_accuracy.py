@@ -4,17 +4,18 @@
 
 Runs, each in its own process (so its peak memory is its own):
 
-* the nested family: the draft mesh (h = 0.4, surface at the beads' rule) refined
-  0 .. levels-1 times (each level x8 tetrahedra), solved by Newton to the default force test;
-* the quality presets (``--quality draft|default|publication``; publication is the family's
-  finest level and is not run twice);
-* the same meshes at a looser force test (``gtol`` 1e-6) and, on the draft mesh, L-BFGS.
+* a nested family: ``ball(h = 0.4, surface_h = 0.24)`` refined 0 .. levels-1 times (each
+  level x8 tetrahedra, 1,390 -> 88,960), solved by Newton to the default force test; its
+  finest level is the reference ``c_ref``;
+* the quality presets (``--quality draft|default|publication``) and single meshes of
+  h = 0.3, 0.25, 0.15;
+* the default mesh at a looser force test (``gtol`` 1e-6), and L-BFGS on the draft mesh.
 
 Writes ``speed_accuracy.csv`` (one row per run: mesh, method, gtol, tetrahedra, confined
 solve and total seconds, peak memory, iterations, c), ``machine.json`` (CPU, cores, package
 versions) and ``pareto.png`` (total wall time against |c - c_ref|, c_ref the finest level,
-with the Pareto front), and prints the convergence table of the family.  ``--quick`` stops
-the family at two levels (no publication run): minutes instead of ten.
+with the Pareto front), and prints the family's Richardson extrapolation.  ``--quick`` stops
+the family at two levels and skips the publication preset.
 """
 
 import argparse
@@ -50,17 +51,22 @@ def run_one(spec):
 
 
 def specs(levels, quick):
-    family = dict(mesh_size=0.4, surface_mesh_size=0.7 / (2 * 3 ** (1 / 3)))
-    out = []
-    for level in range(levels if not quick else min(levels, 2)):
-        out.append(dict(label=f"level {level}", group="nested", parameters=dict(family, refinements=level)))
-        if level < 2:
-            out.append(dict(label=f"level {level}, gtol 1e-6", group="loose",
-                            parameters=dict(family, refinements=level, gtol=1e-6)))
-    out.append(dict(label="default preset", group="preset", quality="default"))
-    out.append(dict(label="default preset, gtol 1e-6", group="loose", quality="default", overrides=dict(gtol=1e-6)))
-    out.append(dict(label="draft, lbfgs", group="method",
-                    parameters=dict(family, method="lbfgs", max_iterations=5000, gtol=1e-6)))
+    """The runs: the nested family of three levels (the reference), the presets (the
+    default family's first refinement is the publication preset), single meshes between,
+    a looser force test and another method."""
+    family = dict(mesh_size=0.4, surface_mesh_size=0.24)  # level 0 is the draft preset's mesh here
+    out = [dict(label=f"nested level {level}" + (" (--quality draft)" if level == 0 else ""), group="nested",
+                parameters=dict(family, refinements=level))
+           for level in range(levels if not quick else min(levels, 2))]
+    for quality in ("default",) + (() if quick else ("publication",)):
+        out.append(dict(label=f"--quality {quality}", group="preset", quality=quality))
+    for h in (0.4, 0.3, 0.25, 0.15):
+        out.append(dict(label=f"h {h:g}", group="mesh", parameters=dict(mesh_size=h)))
+    out.append(dict(label="default, gtol 1e-6", group="tolerance", quality="default", overrides=dict(gtol=1e-6)))
+    out.append(dict(label="draft, lbfgs", group="method", quality="draft",
+                    overrides=dict(method="lbfgs", max_iterations=5000, gtol=1e-6)))
+    # (L-BFGS is here to show what a first-order method costs on this problem: on h = 0.4
+    # it ran its 5,000 iterations, 410 s, without meeting gtol 1e-6)
     return out
 
 
@@ -76,7 +82,7 @@ def pareto_front(rows, reference):
     return front
 
 
-def plot(rows, reference, path):
+def plot(rows, reference, path, spread=None):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,21 +90,26 @@ def plot(rows, reference, path):
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     floor = 1e-3
-    for group, marker in (("nested", "o"), ("preset", "s"), ("loose", "v"), ("method", "^")):
+    for group, marker in (("nested", "o"), ("preset", "s"), ("mesh", "D"), ("tolerance", "v"), ("method", "^")):
         mine = [r for r in rows if r["group"] == group]
         ax.scatter([r["total_s"] for r in mine], [max(abs(r["c"] - reference), floor) for r in mine],
                    marker=marker, label=group, zorder=3)
         for r in mine:
+            below = group == "tolerance"  # it sits on the default run: label it underneath
             ax.annotate(r["label"], (r["total_s"], max(abs(r["c"] - reference), floor)), fontsize=7,
-                        xytext=(4, 3), textcoords="offset points")
+                        xytext=(4, -9 if below else 3), textcoords="offset points")
     front = pareto_front(rows, reference)
     ax.plot([r["total_s"] for r in front], [max(abs(r["c"] - reference), floor) for r in front], "k--", lw=0.8,
             label="Pareto front")
+    if spread is not None:
+        ax.axhline(spread, color="0.6", lw=0.8, ls=":")
+        ax.annotate("scatter of the nested levels", (ax.get_xlim()[0], spread), fontsize=7, color="0.4",
+                    xytext=(2, 2), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time of the run [s]")
-    ax.set_ylabel(f"|c - c_ref| [points]  (c_ref = {reference:.2f} %, finest level; floor {floor:g})")
-    ax.set_title("Default confined case: speed vs accuracy")
+    ax.set_ylabel("|c - c_ref| [points]")
+    ax.set_title(f"Default confined case: c_ref = {reference:.2f} % (finest level; shown at {floor:g})", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -145,7 +156,8 @@ def main(argv=None):
         w.writerows(rows)
     with open(os.path.join(args.out, "machine.json"), "w") as fh:
         json.dump(machine_info(), fh, indent=2)
-    plot(rows, reference, os.path.join(args.out, "pareto.png"))
+    spread = max(r["c"] for r in nested) - min(r["c"] for r in nested) if len(nested) > 1 else None
+    plot(rows, reference, os.path.join(args.out, "pareto.png"), spread)
     print("Pareto front:", ", ".join(r["label"] for r in pareto_front(rows, reference)))
     print(f"wrote {args.out}/speed_accuracy.csv, machine.json, pareto.png")
     return 0

@@ -65,3 +65,30 @@ def test_bad_input_raises_shapeopt_errors():
         prob.add_energy(so.Area(), selection=[0, 1])
     with pytest.raises(so.ParameterError):
         prob.add_field(np.zeros(3))
+
+
+def test_a_term_with_a_zero_prefactor_is_never_assembled():
+    class Exploding(so.Area):
+        calls = 0
+
+        def element_values(self, el):
+            Exploding.calls += 1
+            return super().element_values(el)
+
+        def element_gradients(self, el):
+            Exploding.calls += 1
+            return super().element_gradients(el)
+
+        def element_hessians(self, el):
+            Exploding.calls += 1
+            return super().element_hessians(el)
+
+    mesh = so.meshgen.sphere(1.0, h=0.5)
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(so.Area())
+    prob.add_energy(Exploding(), prefactor=0.0)
+    prob.add_constraint(so.VolumeEnclosed())
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    opt.newton(5)
+    assert Exploding.calls == 0

@@ -53,6 +53,9 @@ class Optimizer:
         for f in fields(Settings):
             setattr(self, f.name, getattr(settings or Settings(), f.name))
         self._method_options = {}
+        # what a method leaves for its next call on this optimizer (Newton: its factorization
+        # and shift), so a Morpho-style loop of newton(1) calls continues one solve
+        self.carry = {}
 
     # -- options ------------------------------------------------------------------------
     def settings(self, **overrides):

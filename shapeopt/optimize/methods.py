@@ -219,7 +219,8 @@ def solve_newton(optimizer, n, callback, settings, options):
     onesided = [c for c in optimizer.problem.constraints if c.onesided]
     if onesided and options.contact == "barrier" and optimizer.layout.vertex_block is not None:
         return BarrierContact().solve(optimizer, n, callback, settings, options)
-    stepper = partial(NewtonStepper, fallback=lambda engine: fallback.stepper(engine, fallback_options))
+    stepper = partial(NewtonStepper, fallback=lambda engine: fallback.stepper(engine, fallback_options),
+                      carry=optimizer.carry.setdefault("newton", {}))
     return optimizer.run(stepper, n, callback, settings, options, method="newton")
 
 

@@ -110,11 +110,16 @@ class NewtonStepper(Stepper):
     """See the module docstring; its tunables are :class:`~shapeopt.optimize.methods.NewtonOptions`.
 
     ``fallback(engine)`` makes the stepper that takes over when a constraint turns out to
-    have no curvature where it is active (None: Newton then takes gradient steps)."""
+    have no curvature where it is active (None: Newton then takes gradient steps).
+
+    ``carry`` is a dict the stepper leaves its state in (the preconditioner, the shift, the
+    first residual its forcing terms are relative to) and resumes from, when it is for the
+    same problem with the same options: the next call on the optimizer continues this solve
+    instead of starting one (a loop of ``newton(1)`` calls costs about one ``newton(n)``)."""
 
     name = "newton"
 
-    def __init__(self, engine, options, fallback=None):
+    def __init__(self, engine, options, fallback=None, carry=None):
         super().__init__(engine, options)
         self.make_fallback = fallback
         self.roundoff = False  # set when a step stops because no decrease is measurable
@@ -132,6 +137,25 @@ class NewtonStepper(Stepper):
         self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
         self._hessians = {}
         self.held = None
+        self.carry = carry
+        if carry is not None and carry.get("key") == self._carry_key():
+            self.rhs0 = carry["rhs0"]
+            self.rel_shift = carry["rel_shift"]
+            self.exact_was_convex = carry["exact_was_convex"]
+            self.preconditioner = carry["preconditioner"]
+
+    def _carry_key(self):
+        """What the carried state is valid for: this target, its free unknowns, the problem's
+        terms and these options."""
+        target = self.engine.target
+        problem = target.problem
+        return (id(target), int(np.count_nonzero(target.free)), len(problem.energies), len(problem.constraints),
+                repr(self.options))
+
+    def _leave(self):
+        if self.carry is not None:
+            self.carry.update(key=self._carry_key(), rhs0=self.rhs0, rel_shift=self.rel_shift,
+                              exact_was_convex=self.exact_was_convex, preconditioner=self.preconditioner)
 
     # -- pieces ---------------------------------------------------------------------------
     def _hessian(self, point, convex):
@@ -298,6 +322,12 @@ class NewtonStepper(Stepper):
 
     # -- the step -------------------------------------------------------------------------
     def step(self, point):
+        try:
+            return self._step(point)
+        finally:
+            self._leave()
+
+    def _step(self, point):
         engine = self.engine
         if point.force_norm == 0.0:
             return None

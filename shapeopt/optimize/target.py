@@ -63,11 +63,17 @@ class ProblemTarget:
         return self.layout.displacement(dx)
 
     # -- energy -------------------------------------------------------------------------
+    @property
+    def terms(self):
+        """The energy terms that contribute: a term with a zero prefactor is never assembled
+        (the energy's domain still is not checked for it: it contributes nothing)."""
+        return [t for t in self.problem.energies if getattr(t, "prefactor", 1.0) != 0.0]
+
     def energy(self, x):
         """The problem's total energy at ``x``."""
         state = self.state(x)
         self.n_energy += 1
-        return float(sum(term.value(state) for term in self.problem.energies))
+        return float(sum(term.value(state) for term in self.terms))
 
     def energy_and_gradient(self, x):
         state = self.state(x)
@@ -75,7 +81,7 @@ class ProblemTarget:
         self.n_gradient += 1
         total = 0.0
         grad = np.zeros(self.n)
-        for term in self.problem.energies:
+        for term in self.terms:
             value, parts = term.gradients(state, self.layout)
             total += value
             for block, g in parts:
@@ -90,7 +96,7 @@ class ProblemTarget:
 
     def missing_hessians(self):
         """Names of the terms and equality constraints without second derivatives here."""
-        missing = [t.name for t in self.problem.energies if not t.has_hessian(self.layout)]
+        missing = [t.name for t in self.terms if not t.has_hessian(self.layout)]
         missing += [getattr(c, "name", type(getattr(c, "functional", c)).__name__)
                     for c in self.problem.constraints if not c.onesided and not c.has_curvature(self.layout)]
         return sorted(set(missing))
@@ -100,7 +106,7 @@ class ProblemTarget:
         state = self.state(x)
         self.n_hessian += 1
         parts = []
-        for term in self.problem.energies:
+        for term in self.terms:
             parts += term.hessians(state, self.layout, psd=psd)
         return self.layout.place_hessian(parts)
 

@@ -32,10 +32,12 @@ The modules, one concept each: :mod:`.parameters` (``ConfinementParameters``, th
 of defaults), :mod:`.model` (the gel the parameters describe), :mod:`.solver` (one
 equilibrium stage), :mod:`.analyze` (the measurements), :mod:`.pipeline` (the ``Case`` and
 the one pipeline), :mod:`.protocol` (the runs above), :mod:`.results` (what they return),
-:mod:`.outputs` (the files they write), :mod:`.execution` (the sweep's process pool).
+:mod:`.outputs` (the files they write), :mod:`.execution` (the sweep's process pool),
+:mod:`.convergence` (the case on nested meshes, extrapolated).
 """
 
 from .analyze import analyze, closest_distance, swelling_suppression
+from .convergence import ConvergenceResult, Extrapolation, richardson, run_convergence
 from .model import gel_functional, network_energies, reference_ball
 from .outputs import FIGURES, OUTPUTS, plot_sweep, write_outputs
 from .parameters import DEFAULT_MESH_SIZE, NETWORKS, ConfinementParameters
@@ -58,4 +60,5 @@ __all__ = [
     "reference_ball", "gel_functional", "solve_equilibrium", "confine", "analyze",
     "write_outputs", "confinement_case", "run_confinement", "run_free", "run_sweep", "package_versions",
     "OUTPUTS", "NETWORKS", "Analysis", "Case", "run_case", "SolverSettings", "network_energies", "plot_sweep",
+    "run_convergence", "richardson", "ConvergenceResult", "Extrapolation",
 ]

@@ -99,6 +99,9 @@ class ConvergenceResult:
         e = self.extrapolation
         if e.converging:
             lines.append(f"c_inf = {e.limit:.4f} % +- {e.error:.4f} (observed order {e.order:.2f})")
+            if e.order < 1.0:
+                lines.append("the observed order is below 1: the levels are probably not yet in the asymptotic "
+                             "range, so the error bar is a rough bound")
         elif len(self.levels) < 3:
             lines.append("no limit: Richardson extrapolation needs three levels")
         else:

@@ -5,7 +5,7 @@ the rest are its Fig. 3 case and the study's solver settings.  The command line
 (``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
 """
 
-from dataclasses import MISSING, dataclass, fields, replace
+from dataclasses import MISSING, dataclass, fields
 
 import numpy as np
 
@@ -26,11 +26,12 @@ DEFAULT_MESH_SIZE = 0.2
 #: the surface edge length is at most ``R_b / (FACES_PER_BEAD_RADIUS * r_sw^(1/3))``.
 FACES_PER_BEAD_RADIUS = 2.0
 
-# measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine; the nested
-# levels' c scatter by 0.7 points (75.34 / 75.90 / 75.25 %), which bounds what any preset knows
-DRAFT_SUMMARY = "1,390 tetrahedra, confined solve ~3 s, c = 75.34 %"
-DEFAULT_SUMMARY = "4,833 tetrahedra, ~7 s, c = 75.47 %"
-PUBLICATION_SUMMARY = "88,960 tetrahedra (the draft mesh refined twice), ~5.5 min, 1.3 GB, c = 75.25 %"
+# measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine by
+# benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
+DRAFT_SUMMARY = "1,390 tetrahedra, ~6 s, c 75.34 %"
+DEFAULT_SUMMARY = "4,833 tetrahedra, ~10 s, c 75.47 %"
+PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~3 min, 0.8 GB, c 75.46 % "
+                       "(0.005 from the default); the meshes' c scatter by +-0.4 points")
 
 
 @dataclass(frozen=True)
@@ -45,32 +46,35 @@ class QualityPreset:
         Edge length of the generated ball.
     refinements : int
         Uniform refinements of it (nested meshes).
-    surface : {"default", "beads"}
-        The surface edge length: ``"default"`` the study's rule (``min(h, 0.18 R)``, finer
-        where beads need it); ``"beads"`` the beads' rule alone (two swollen edges per bead
-        radius), the coarsest surface that still resolves the contacts.
     summary : str
         What it costs and how close it comes, measured on the default case.
+    surface_cap : float, optional
+        The surface edge length is at most this times the gel radius (and the beads' rule:
+        two swollen edges per bead radius).  None: the study's rule
+        (:func:`~.model.surface_mesh_size`, at most ``0.18 R``).
     """
 
     name: str
     mesh_size: float
     refinements: int
-    surface: str
     summary: str
+    surface_cap: float = None
 
     def surface_mesh_size(self, params):
         """The surface edge length this preset gives ``params`` (None: the study's rule)."""
-        if self.surface == "default" or not params.beads:
+        if self.surface_cap is None:
             return None
-        return min(self.mesh_size, params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0)))
+        h = min(self.mesh_size, self.surface_cap * params.gel_radius)
+        if params.beads:
+            h = min(h, params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0)))
+        return h
 
 
 #: ``--quality`` presets, coarse to fine (the measurements behind each summary: docs/speed-accuracy.md)
 QUALITY_PRESETS = {
-    "draft": QualityPreset("draft", 0.4, 0, "beads", DRAFT_SUMMARY),
-    "default": QualityPreset("default", DEFAULT_MESH_SIZE, 0, "default", DEFAULT_SUMMARY),
-    "publication": QualityPreset("publication", 0.4, 2, "beads", PUBLICATION_SUMMARY),
+    "draft": QualityPreset("draft", 0.4, 0, DRAFT_SUMMARY, surface_cap=0.24),
+    "default": QualityPreset("default", DEFAULT_MESH_SIZE, 0, DEFAULT_SUMMARY),
+    "publication": QualityPreset("publication", DEFAULT_MESH_SIZE, 1, PUBLICATION_SUMMARY),
 }
 
 #: The bead counts of the default sweep (the paper's Fig. 3G).
@@ -202,10 +206,12 @@ class ConfinementParameters:
         if quality not in QUALITY_PRESETS:
             raise ParameterError(f"quality must be one of {', '.join(QUALITY_PRESETS)}, got {quality!r}")
         q = QUALITY_PRESETS[quality]
-        base = cls(**{k: v for k, v in overrides.items() if k not in ("mesh_size", "refinements", "surface_mesh_size")})
-        mesh = dict(mesh_size=q.mesh_size, refinements=q.refinements, surface_mesh_size=q.surface_mesh_size(base))
-        mesh.update({k: v for k, v in overrides.items() if k in mesh and v is not None})
-        return replace(base, **mesh)
+        mesh = dict(mesh_size=q.mesh_size, refinements=q.refinements)
+        given = {k: v for k, v in overrides.items() if v is not None or k not in (*mesh, "surface_mesh_size")}
+        params = cls(**{**mesh, **given})
+        if given.get("surface_mesh_size") is None and q.surface_cap is not None:
+            params = cls(**{**params.as_dict(), "surface_mesh_size": q.surface_mesh_size(params)})
+        return params
 
     @classmethod
     def defaults(cls):

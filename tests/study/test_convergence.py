@@ -40,6 +40,16 @@ def test_richardson_claims_no_limit_where_the_differences_do_not_shrink():
         richardson([1.0, 2.0])
 
 
+def test_a_low_observed_order_is_flagged_in_the_table():
+    from shapeopt_hydrogel.study.convergence import ConvergenceResult
+
+    rows = [dict(refinements=k, edge_length=0.4 / 2 ** k, tetrahedra=1390 * 8 ** k, c=c, seconds=1.0)
+            for k, c in enumerate([35.1047, 33.8764, 32.8460])]
+    result = ConvergenceResult(rows, richardson([r["c"] for r in rows]))
+    assert result.extrapolation.converging and result.extrapolation.order == pytest.approx(0.254, abs=1e-3)
+    assert "not yet in the asymptotic range" in result.table()
+
+
 def test_refinements_give_the_nested_mesh_and_its_edge_length():
     coarse = ConfinementParameters(beads=4, bead_radius=1.0, mesh_size=0.6)
     fine = ConfinementParameters(beads=4, bead_radius=1.0, mesh_size=0.6, refinements=1)

@@ -73,7 +73,9 @@ def test_a_confined_extreme_converges_or_says_why_not(setting):
         text = str(err)
         # the message names the cause and what to change
         assert any(word in text for word in ("refine", "raise", "smaller", "larger", "reachable")), text
-        _record(case, f"error: {type(err).__name__}", text.splitlines()[0][:120])
+        # the first line, and the first problem a multi-line report lists
+        lines = [line.strip(" -") for line in text.splitlines() if line.strip()]
+        _record(case, f"error: {type(err).__name__}", "; ".join(lines[:2])[:240])
         return
     stage = result.stages["confined"]
     assert stage.converged, stage.message

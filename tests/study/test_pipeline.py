@@ -152,13 +152,16 @@ def test_a_quality_preset_sets_the_mesh_and_explicit_options_win():
     parser = build_parser()
     draft = cli_parameters(parser.parse_args(["confine", "--quality", "draft"]))
     q = QUALITY_PRESETS["draft"]
-    assert (draft.mesh_size, draft.refinements) == (q.mesh_size, q.refinements)
-    # the draft surface is the beads' rule alone: two swollen edges per bead radius
-    assert draft.surface_mesh_size == pytest.approx(0.7 / (2 * 3 ** (1 / 3)))
-    mine = cli_parameters(parser.parse_args(["confine", "--quality", "publication", "--refinements", "1",
-                                             "--bead-radius", "0.5"]))
-    assert mine.refinements == 1 and mine.mesh_size == QUALITY_PRESETS["publication"].mesh_size
-    assert mine.surface_mesh_size == pytest.approx(0.5 / (2 * 3 ** (1 / 3)))
+    assert (draft.mesh_size, draft.refinements, draft.surface_mesh_size) == (q.mesh_size, q.refinements, 0.24)
+    # smaller beads: the surface follows the beads' rule, two swollen edges per bead radius
+    small = cli_parameters(parser.parse_args(["confine", "--quality", "draft", "--bead-radius", "0.5"]))
+    assert small.surface_mesh_size == pytest.approx(0.5 / (2 * 3 ** (1 / 3)))
+    assert ConfinementParameters.preset("default").surface_mesh_size is None
+    mine = cli_parameters(parser.parse_args(["confine", "--quality", "publication", "--refinements", "0",
+                                             "--surface-mesh-size", "0.15"]))
+    assert mine.refinements == 0 and mine.mesh_size == QUALITY_PRESETS["publication"].mesh_size
+    assert mine.surface_mesh_size == 0.15
+    assert QUALITY_PRESETS["publication"].refinements == 1
     assert ConfinementParameters.preset("default") == ConfinementParameters()
     with pytest.raises(ShapeOptError, match="quality must be one of draft, default, publication"):
         ConfinementParameters.preset("best")
