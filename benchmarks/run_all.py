@@ -23,6 +23,7 @@ RUNS = {
     "bench_functionals": ([], ["--sizes", "1e4", "1e5"]),
     "bench_geometry": ([], []),
     "bench_optimizers": ([], []),
+    "bench_meshers": ([], ["--h", "0.2"]),
     "bench_linear_solvers": (["--csv", "{out}/linear_solvers.csv"], ["--sizes", "1e4", "3e4", "--csv", "{out}/linear_solvers.csv"]),
     "bench_speed_accuracy": (["--out", "{out}"], ["--out", "{out}", "--quick"]),
     "bench_free_swelling": (["--budget", "120"], ["--budget", "20"]),
