@@ -143,15 +143,19 @@ class NetworkShear(Functional):
         D[1:, :] = np.eye(k)
         D[0, :] = -1.0
         M = (D @ Sinv @ D.T) * ((2.0 / k) * mu * V0)[:, None, None]  # vertex-vertex weights
-        H = np.zeros((n, kp1, dim, kp1, dim))
-        for i in range(dim):  # the quadratic term couples equal coordinates only
-            H[:, :, i, :, i] = M
         p = 2.0 / k
         c1 = mu * p * ratio ** (p - 1.0)  # coefficient of d2V
         c2 = mu * p * (p - 1.0) * ratio ** (p - 2.0) / V0  # coefficient of dV dV^T
         flat = dV.reshape(n, -1)
-        H -= (c2[:, None, None] * flat[:, :, None] * flat[:, None, :]).reshape(H.shape)
-        H -= c1[:, None, None, None, None] * _measure.measure_hessian(el.X)
+        # -c2 dV dV^T, written straight into the output (no temporaries of the block size)
+        H = np.multiply(flat[:, :, None], (-c2[:, None] * flat)[:, None, :]).reshape(n, kp1, dim, kp1, dim)
+        for i in range(dim):  # the quadratic term couples equal coordinates only
+            H[:, :, i, :, i] += M
+        if k == 3 and dim == 3:
+            # d2V = sign d2(6 V_signed) / 6, added in place
+            _measure.add_tet_volume_hessian(H, el.X, -c1 * np.sign(_measure.signed_measure(el.X)) / 6.0)
+        else:
+            H -= c1[:, None, None, None, None] * _measure.measure_hessian(el.X)
         return H
 
     def __repr__(self):

@@ -202,14 +202,8 @@ def _skew(v):
     return S
 
 
-def add_tet_volume_hessian(H, X, scale):
-    """``H += scale * d2(6 V_signed)`` for tetrahedra ``X`` ``(n, 4, 3)``, in place.
-
-    The signed volume is trilinear in the edges ``E_a = x_a - x_0``: with ``S_a = [E_a]_x``,
-    every diagonal block vanishes, ``d2(6V)/dx_1 dx_2 = -S_3``, ``d2(6V)/dx_1 dx_3 = S_2``,
-    ``d2(6V)/dx_2 dx_3 = -S_1``, and the blocks with vertex 0 follow from translation
-    invariance; ``B_ba = B_ab^T = -B_ab``.
-    """
+def _add_tet_volume_hessian_blocks(H, X, scale):
+    """:func:`add_tet_volume_hessian` block by block (the definition; any memory layout)."""
     E = X[:, 1:, :] - X[:, :1, :]
     s = scale[:, None, None]
     S1, S2, S3 = (_skew(E[:, a]) * s for a in range(3))
@@ -217,6 +211,40 @@ def add_tet_volume_hessian(H, X, scale):
     for (a, b), B in blocks.items():
         H[:, a, :, b, :] += B
         H[:, b, :, a, :] -= B
+
+
+def _tet_volume_hessian_basis():
+    """``(9, 144)``: row ``3 c + l`` is ``d2(6 V_signed)`` when the edge vectors are the unit
+    vector ``E_c = e_l``.  The Hessian is linear in the edges, so for any tetrahedron it is
+    ``E.ravel() @ basis``: one matrix product instead of twelve strided block updates."""
+    X = np.zeros((9, 4, 3))
+    for c in range(3):
+        for axis in range(3):
+            X[3 * c + axis, c + 1, axis] = 1.0
+    H = np.zeros((9, 4, 3, 4, 3))
+    _add_tet_volume_hessian_blocks(H, X, np.ones(9))
+    return H.reshape(9, 144)
+
+
+_TET_VOLUME_HESSIAN_BASIS = _tet_volume_hessian_basis()
+
+
+def add_tet_volume_hessian(H, X, scale):
+    """``H += scale * d2(6 V_signed)`` for tetrahedra ``X`` ``(n, 4, 3)``, in place.
+
+    The signed volume is trilinear in the edges ``E_a = x_a - x_0``: with ``S_a = [E_a]_x``,
+    every diagonal block vanishes, ``d2(6V)/dx_1 dx_2 = -S_3``, ``d2(6V)/dx_1 dx_3 = S_2``,
+    ``d2(6V)/dx_2 dx_3 = -S_1``, and the blocks with vertex 0 follow from translation
+    invariance; ``B_ba = B_ab^T = -B_ab``.  Being linear in the edges, it is computed as the
+    scaled edges times a constant basis (:func:`_tet_volume_hessian_basis`).
+    """
+    if not H.flags.c_contiguous:
+        _add_tet_volume_hessian_blocks(H, X, scale)
+        return
+    n = X.shape[0]
+    E = (X[:, 1:, :] - X[:, :1, :]).reshape(n, 9) * scale[:, None]
+    flat = H.reshape(n, 144)
+    flat += E @ _TET_VOLUME_HESSIAN_BASIS
 
 
 def measure_hessian(X):
