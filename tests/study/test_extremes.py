@@ -28,6 +28,15 @@ def _record(case, outcome, detail):
     ROWS.append((case, outcome, detail))
 
 
+def shorten(text, limit=230):
+    """``text`` cut after its last whole clause that fits in ``limit`` characters."""
+    if len(text) <= limit:
+        return text
+    cut = text[:limit]
+    end = max(cut.rfind("; "), cut.rfind(", "))
+    return (cut[:end] if end > 0 else cut) + " ..."
+
+
 def _mesh_is_sound(result_mesh, reference):
     assert np.all(np.isfinite(result_mesh.vertices))
     assert not result_mesh.inverted(reference).any()
@@ -74,8 +83,8 @@ def test_a_confined_extreme_converges_or_says_why_not(setting):
         # the message names the cause and what to change
         assert any(word in text for word in ("refine", "raise", "smaller", "larger", "reachable")), text
         # the first line, and the first problem a multi-line report lists
-        lines = [line.strip(" -") for line in text.splitlines() if line.strip()]
-        _record(case, f"error: {type(err).__name__}", "; ".join(lines[:2])[:240])
+        lines = [line.strip(" -:") for line in text.splitlines() if line.strip()]
+        _record(case, f"error: {type(err).__name__}", shorten(": ".join(lines[:2])))
         return
     stage = result.stages["confined"]
     assert stage.converged, stage.message
