@@ -3,7 +3,6 @@ shift and the forcing terms carry from call to call, so the loop takes about the
 one ``newton(n)`` call (it used to restart heavily damped every call)."""
 
 import numpy as np
-import pytest
 
 import shapeopt as so
 from shapeopt_hydrogel import Hydrogel, phi0_for_swelling_ratio
