@@ -47,6 +47,8 @@ class Case:
         Solve the confined equilibrium (``False``: the free state alone).
     free_state : (Mesh, StageResult), optional
         A free equilibrium solved before for this reference and gel: the free stage uses it.
+    free_geometry : GeometryReport, optional
+        The geometric check that ``free_state`` passed when it was solved (reported again).
     confined_start : ndarray (nv, 3), optional
         Vertex positions the confined solve starts from (default: the reference), e.g. a
         coarser mesh's answer carried to this one (nested iteration).
@@ -70,6 +72,7 @@ class Case:
     free: bool = True
     confined: bool = True
     free_state: tuple = None
+    free_geometry: object = None
     confined_start: object = None
     image_resolution: int = 128
     label: str = None
@@ -150,6 +153,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     geometry, untouched = {}, []
     if free is not None and case.free_state is None:
         geometry["free"] = check_stage(free, case, ())
+    elif case.free_geometry is not None:
+        geometry["free"] = case.free_geometry
     analysis = Analysis()
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,

@@ -19,7 +19,32 @@ from .pipeline import Case, run_case
 from .results import ConfinementResult, FreeResult, SweepResult, finite_or_none, mesh_statistics
 from .solver import SolverSettings
 
-__all__ = ["confinement_case", "run_confinement", "run_free", "run_sweep", "sweep_point"]
+__all__ = ["confinement_case", "run_confinement", "run_free", "run_sweep", "sweep_point", "clear_free_states"]
+
+# free equilibria solved in this process, by what they depend on (the gel, its mesh and the
+# solver; not the beads): a script that varies N_b or R_b solves each gel once
+_FREE_STATES = {}
+_FREE_STATES_KEPT = 4
+
+
+def _free_key(params):
+    from .model import surface_mesh_size
+
+    return (params.gel_radius, params.mesh_size, params.refinements, surface_mesh_size(params), params.seed,
+            params.chi, params.phi_ref, params.elastic, params.swelling_ratio, params.model_network,
+            params.network_scale, SolverSettings.of(params))
+
+
+def _keep_free_state(key, result):
+    while len(_FREE_STATES) >= _FREE_STATES_KEPT:
+        _FREE_STATES.pop(next(iter(_FREE_STATES)))
+    _FREE_STATES[key] = (result.reference.copy(), result.free.vertices.copy(), result.stages["free"],
+                         result.geometry.get("free"))
+
+
+def clear_free_states():
+    """Forget the free equilibria :func:`run_confinement` kept for reuse."""
+    _FREE_STATES.clear()
 
 
 def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=None):
@@ -53,7 +78,8 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
     return case, centers
 
 
-def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None, start=None):
+def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None, start=None,
+                    reuse_free=True):
     """The paper's confined-bead study for one ``(N_b, R_b, r_sw)``; returns a
     :class:`~.results.ConfinementResult`.
 
@@ -74,11 +100,22 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
         Vertex positions the confined solve starts from instead of the reference ball (a
         coarser level's answer carried to this mesh, say: see
         :func:`~.convergence.run_convergence`).
+    reuse_free : bool
+        The free equilibrium does not depend on the beads: a run keeps it, and a later run in
+        this process with the same gel, mesh and solver takes it instead of solving it again
+        (the last four are kept; :func:`clear_free_states` forgets them).  False: solve it.
     """
     params = params or ConfinementParameters()
     started = time.perf_counter()
     timings = {}
+    key = _free_key(params) if free is None and reuse_free else None
+    free_geometry = None
+    if key in _FREE_STATES:
+        reference, vertices, stage, free_geometry = _FREE_STATES[key]
+        free = (reference.copy(), reference.with_vertices(vertices.copy()), stage)
     case, centers = confinement_case(params, outputs, free, progress, timings)
+    if free_geometry is not None:
+        case = replace(case, free_geometry=free_geometry)
     if start is not None:
         start = np.asarray(start, dtype=float)
         if start.shape != case.reference.vertices.shape:
@@ -94,7 +131,10 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
             analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.edge_length),
             geometry=run.geometry, untouched=run.untouched)
 
-    return run_case(case, result, out_dir, progress, timings, started)
+    out = run_case(case, result, out_dir, progress, timings, started)
+    if key is not None and key not in _FREE_STATES and out.free is not None:
+        _keep_free_state(key, out)
+    return out
 
 
 def run_free(params=None, out_dir=None, progress=True):

@@ -91,3 +91,23 @@ def test_the_converge_command_prints_the_levels_and_writes_the_table(tmp_path, c
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "needs three levels" in out and (tmp_path / "convergence.csv").exists()
+
+
+def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
+    from shapeopt_hydrogel.study import run_confinement
+    from shapeopt_hydrogel.study.protocol import clear_free_states
+
+    clear_free_states()
+    first = run_confinement(ConfinementParameters(**SMALL), progress=False, outputs=("summary",))
+    other = dict(SMALL, beads=6)
+    second = run_confinement(ConfinementParameters(**other), progress=False, outputs=("summary",))
+    assert second.stages["free"] is first.stages["free"]  # not solved again
+    assert np.array_equal(second.free.vertices, first.free.vertices) and second.free is not first.free
+    assert "free" in second.geometry
+    fresh = run_confinement(ConfinementParameters(**other), progress=False, outputs=("summary",), reuse_free=False)
+    assert fresh.stages["free"] is not first.stages["free"]
+    assert fresh.c == pytest.approx(second.c, abs=1e-9)
+    # another gel is another free state
+    third = run_confinement(ConfinementParameters(**dict(SMALL, chi=0.45)), progress=False, outputs=("summary",))
+    assert third.stages["free"] is not first.stages["free"]
+    clear_free_states()
