@@ -2,32 +2,24 @@
 
 import os
 import platform
-from importlib import metadata
 
-PACKAGES = ("shapeopt", "numpy", "scipy", "mkl", "meshio", "pyvista")
+from shapeopt_hydrogel.study import package_versions
 
 
 def cpu_name():
-    """The CPU's model name (Linux), else the platform's processor string."""
-    try:
+    """The CPU's model name from /proc/cpuinfo (Linux); elsewhere the platform's processor
+    string."""
+    if os.path.exists("/proc/cpuinfo"):
         with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
+            names = [line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")]
+        if names:
+            return names[0]
     return platform.processor() or platform.machine()
 
 
 def machine_info():
-    """``{cpu, cores, python, <package>: version}``."""
-    info = {"cpu": cpu_name(), "cores": os.cpu_count(), "python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            info[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            info[name] = None
-    return info
+    """``{cpu, cores, python, <package>: version}`` (the packages of ``package_versions``)."""
+    return {"cpu": cpu_name(), "cores": os.cpu_count(), **package_versions()}
 
 
 def machine_report():
