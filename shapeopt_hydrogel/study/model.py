@@ -17,15 +17,13 @@ def surface_mesh_size(params):
     """The edge length on the reference ball's sphere: ``params.surface_mesh_size`` if
     given, else the generator's default (``min(h, 0.18 R)``), refined where beads need it so
     the swollen surface has :data:`~.parameters.FACES_PER_BEAD_RADIUS` edges per bead radius."""
-    from .parameters import FACES_PER_BEAD_RADIUS
+    from .parameters import bead_surface_bound
 
     if params.surface_mesh_size is not None:
         return float(params.surface_mesh_size)
     h = min(params.mesh_size, 0.18 * params.gel_radius)
-    if params.beads:
-        swollen = params.swelling_ratio ** (1.0 / 3.0)
-        h = min(h, params.bead_radius / (FACES_PER_BEAD_RADIUS * swollen))
-    return h
+    bound = bead_surface_bound(params)
+    return h if bound is None else min(h, bound)
 
 
 def reference_ball(params, seed=None):

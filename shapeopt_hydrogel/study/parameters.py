@@ -13,7 +13,7 @@ from shapeopt.errors import ParameterError
 
 from ..hydrogel import PAPER_PARAMETERS
 
-__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
+__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "bead_surface_bound", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
            "QualityPreset", "QUALITY_PRESETS", "ConfinementParameters", "method_names", "check_method"]
 
 #: The default edge length of the generated ball, for the study and for scene files (chosen
@@ -25,6 +25,14 @@ DEFAULT_MESH_SIZE = 0.2
 #: its faces resolve the contacts (a bead smaller than the faces slips between vertices):
 #: the surface edge length is at most ``R_b / (FACES_PER_BEAD_RADIUS * r_sw^(1/3))``.
 FACES_PER_BEAD_RADIUS = 2.0
+
+
+def bead_surface_bound(params):
+    """The largest surface edge length that resolves ``params``' beads:
+    ``R_b / (FACES_PER_BEAD_RADIUS * r_sw^(1/3))`` (None without beads)."""
+    if not params.beads:
+        return None
+    return params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0))
 
 # measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine by
 # benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
@@ -65,9 +73,8 @@ class QualityPreset:
         if self.surface_cap is None:
             return None
         h = min(self.mesh_size, self.surface_cap * params.gel_radius)
-        if params.beads:
-            h = min(h, params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0)))
-        return h
+        bound = bead_surface_bound(params)
+        return h if bound is None else min(h, bound)
 
 
 #: ``--quality`` presets, coarse to fine (the measurements behind each summary: docs/speed-accuracy.md)

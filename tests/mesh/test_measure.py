@@ -77,3 +77,33 @@ def test_regular_simplex_measure_formula():
             continue
         expected = math.sqrt(k + 1) / (math.factorial(k) * math.sqrt(2**k))
         assert M.measure(X)[0] == pytest.approx(expected)
+
+
+def test_the_tet_volume_hessian_product_equals_its_block_definition_and_central_differences():
+    from shapeopt.mesh import measure
+
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(50, 4, 3))
+    scale = rng.normal(size=50)
+    fast = np.zeros((50, 4, 3, 4, 3))
+    measure.add_tet_volume_hessian(fast, X, scale)
+    blocks = np.zeros((50, 4, 3, 4, 3))
+    measure._add_tet_volume_hessian_blocks(blocks, X, scale)
+    assert np.array_equal(fast, blocks)
+    # a non-contiguous output takes the block path and gets the same numbers
+    strided = np.zeros((4, 3, 4, 3, 50)).transpose(4, 0, 1, 2, 3)
+    measure.add_tet_volume_hessian(strided, X, scale)
+    assert np.array_equal(strided, blocks)
+    # and it is the second derivative of 6 V_signed: central differences of the gradient
+    def grad6(Y):
+        return 6.0 * measure.signed_measure_gradient(Y)[1]
+    eps = 1e-6
+    H = np.zeros((1, 4, 3, 4, 3))
+    measure.add_tet_volume_hessian(H, X[:1], np.ones(1))
+    for a in range(4):
+        for i in range(3):
+            Xp, Xm = X[:1].copy(), X[:1].copy()
+            Xp[0, a, i] += eps
+            Xm[0, a, i] -= eps
+            column = (grad6(Xp) - grad6(Xm))[0] / (2 * eps)
+            assert np.allclose(H[0, :, :, a, i], column, atol=1e-7)

@@ -111,3 +111,20 @@ def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
     third = run_confinement(ConfinementParameters(**dict(SMALL, chi=0.45)), progress=False, outputs=("summary",))
     assert third.stages["free"] is not first.stages["free"]
     clear_free_states()
+
+
+@pytest.mark.benchmark
+def test_the_default_mesh_refined_once_keeps_c():
+    """The independent check behind the publication preset: on its own nested family the
+    default mesh's c moves by 0.005 points when every edge is halved (measured 75.4659 ->
+    75.4610 %, 38,664 tetrahedra, ~3 min), both solves converged and geometrically checked."""
+    from shapeopt_hydrogel.study import run_confinement
+
+    default = run_confinement(ConfinementParameters.preset("default", image_resolution=16), progress=False,
+                              outputs=("summary",), reuse_free=False)
+    fine = run_confinement(ConfinementParameters.preset("publication", image_resolution=16), progress=False,
+                           outputs=("summary",), reuse_free=False)
+    for r in (default, fine):
+        assert r.converged and r.stages["confined"].relative_force < 1e-10 and r.geometry["confined"].ok
+    assert fine.mesh_stats["tetrahedra"] == 8 * default.mesh_stats["tetrahedra"]
+    assert abs(fine.c - default.c) < 0.02
