@@ -15,6 +15,16 @@ The energy depends on each element's ``V`` only, so its shape gradient is
 (``P = -Pi``, minus the osmotic pressure of the paper's Appendix), and its Hessian is
 ``dP/dV dV dV^T + P d2V`` with ``dP/dV = -(phi/V) dP/dphi``.
 
+An ionic gel (fixed charge fraction ``f`` per monomer, in a bath of salt concentration
+``c_s``; both per lattice site, the units of the mixing terms) adds the ideal Donnan term
+(mobile ions at Donnan equilibrium with the bath, electroneutral inside the gel):
+
+    E_ion = V P_ion + n f L,    P_ion = 2 c_s - R,    R = sqrt((f phi)^2 + (2 c_s)^2)
+
+with ``n = phi0 V0`` and ``L = asinh(f phi / (2 c_s))`` (``ln(f phi)`` for ``c_s = 0``, the
+counterions alone): ``-P_ion = R - 2 c_s`` is the excess osmotic pressure of the mobile
+ions, ``f phi`` without salt, ``(f phi)^2 / (4 c_s)`` in excess salt.  See docs/hydrogel.md.
+
 The physical form (paper section 2) is ``a = 0, b = 1, c = chi, d = -elastic,
 phi0 = phi_initial, phiref = phi_ref``: :meth:`Hydrogel.flory_rehner`.
 
@@ -116,13 +126,46 @@ def _mixing_pressure_of(phi, log_solvent, a, b, c):
     return P
 
 
-def _pressure_of(phi, log_solvent, cbrt_phi, a, b, c, d, c23, phi0):
+def _ionic(charge_fraction):
+    """Whether a Donnan term is present (per-element values or a nonzero number)."""
+    return isinstance(charge_fraction, np.ndarray) or charge_fraction != 0.0
+
+
+def _donnan_pressure(phi, charge_fraction, salt):
+    """``P_ion = 2 c_s - sqrt((f phi)^2 + (2 c_s)^2)``, written as ``-(f phi)^2 / (R + 2 c_s)``
+    so that excess salt (``f phi << c_s``) loses no digits to cancellation."""
+    x = np.asarray(charge_fraction * phi, dtype=float)
+    denominator = np.hypot(x, 2.0 * salt) + 2.0 * salt
+    return -np.divide(x * x, denominator, out=np.zeros_like(denominator), where=denominator > 0)
+
+
+def _donnan_slope(phi, charge_fraction, salt):
+    """``dP_ion/dphi = -f^2 phi / R``."""
+    x = np.asarray(charge_fraction * phi, dtype=float)
+    R = np.hypot(x, 2.0 * salt)
+    return -np.divide(charge_fraction * x, R, out=np.zeros_like(R), where=R > 0)
+
+
+def _donnan_log(phi, charge_fraction, salt):
+    """``L = asinh(f phi / (2 c_s))``, or ``ln(f phi)`` without salt (0 where ``f = 0``):
+    ``E_ion = V P_ion + n f L``, ``dE_ion/dphi = V f L`` at fixed ``V``, ``dE_ion/df = n L``."""
+    x = np.asarray(charge_fraction * phi, dtype=float)
+    if salt > 0.0:
+        return np.arcsinh(x / (2.0 * salt))
+    return np.log(x, out=np.zeros_like(x), where=x > 0)
+
+
+def _pressure_of(phi, log_solvent, cbrt_phi, a, b, c, d, c23, phi0, charge_fraction=0.0, salt=0.0):
     """``P = dE/dV`` from the transcendental values the energy shares with it:
     ``log_solvent = ln(1-phi)``, ``cbrt_phi = phi^(1/3)`` and ``c23 = phiref^(2/3)``.
 
     The one place the pressure is written: the fused energy-and-gradient kernel, the
-    Hessians and the scalar helpers all evaluate it here, in this order of operations."""
-    return _mixing_pressure_of(phi, log_solvent, a, b, c) + (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * c23 * cbrt_phi)
+    Hessians and the scalar helpers all evaluate it here, in this order of operations
+    (a neutral gel's pressure never touches the Donnan term)."""
+    P = _mixing_pressure_of(phi, log_solvent, a, b, c) + (d / phi0) * (phi / 3.0 - (2.0 / 3.0) * c23 * cbrt_phi)
+    if _ionic(charge_fraction):
+        P = P + _donnan_pressure(phi, charge_fraction, salt)
+    return P
 
 
 def _mixing_pressure(phi, a, b, c):
@@ -130,36 +173,46 @@ def _mixing_pressure(phi, a, b, c):
     return _mixing_pressure_of(phi, np.log1p(-phi), a, b, c)
 
 
-def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0):
+def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
     """``P = dE/dV`` of one element as a function of its polymer fraction (coefficient form).
 
     ``P < 0`` means the element wants to grow.  Vectorized over ``phi`` (and over ``phi0``,
-    ``d`` when they are arrays).  The osmotic pressure of the paper's Appendix is ``-P``.
+    ``d``, ``charge_fraction`` when they are arrays).  The osmotic pressure of the paper's
+    Appendix is ``-P``; an ionic gel (``charge_fraction`` f, bath ``salt`` c_s) adds the
+    Donnan term ``2 c_s - sqrt((f phi)^2 + (2 c_s)^2)``.
     """
     phi = np.asarray(phi, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _pressure_of(phi, np.log1p(-phi), np.cbrt(phi), a, b, c, d, np.cbrt(phiref * phiref), phi0)
+        return _pressure_of(phi, np.log1p(-phi), np.cbrt(phi), a, b, c, d, np.cbrt(phiref * phiref), phi0,
+                            charge_fraction, salt)
 
 
-def _pressure_slope(phi, a, b, c, d, phiref, phi0):
+def _pressure_slope(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
     """dP/dphi (coefficient form)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         elastic = (d / phi0) * (1.0 / 3.0 - (2.0 / 9.0) * np.cbrt(phiref * phiref) / np.cbrt(phi * phi))
-        return -a - b * phi / (1.0 - phi) + 2.0 * c * phi + elastic
+        slope = -a - b * phi / (1.0 - phi) + 2.0 * c * phi + elastic
+        if _ionic(charge_fraction):
+            slope = slope + _donnan_slope(phi, charge_fraction, salt)
+        return slope
 
 
-def energy_per_reference_measure(phi, a, b, c, d, phiref, phi0):
+def energy_per_reference_measure(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
     """``E / V0`` of a homogeneous element at polymer fraction ``phi`` (uses ``V = phi0 V0/phi``)."""
     phi = np.asarray(phi, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         mixing = phi0 * (a * np.log(phi) + b * (1.0 / phi - 1.0) * np.log1p(-phi) + c * (1.0 - phi))
         ratio = phiref / phi
         elastic = d * (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0)
-    return mixing + elastic
+        energy = mixing + elastic
+        if _ionic(charge_fraction):
+            energy = energy + phi0 * (_donnan_pressure(phi, charge_fraction, salt) / phi
+                                      + charge_fraction * _donnan_log(phi, charge_fraction, salt))
+    return energy
 
 
 def osmotic_pressure(phi, chi=PAPER_PARAMETERS["chi"], phi_initial=None, phi_ref=PAPER_PARAMETERS["phi_ref"],
-                     elastic=PAPER_PARAMETERS["elastic"]):
+                     elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
     """Osmotic pressure in units of ``k_B T / nu_s`` (the paper's Appendix).
 
     Without ``phi_initial``: the mixing part ``Pi_mix = -(phi + ln(1-phi) + chi phi^2)``.
@@ -167,12 +220,24 @@ def osmotic_pressure(phi, chi=PAPER_PARAMETERS["chi"], phi_initial=None, phi_ref
     total ``Pi = Pi_mix + Pi_el`` with
     ``Pi_el = (elastic/phi_initial) (phi/3 - (2/3) phi_ref^(2/3) phi^(1/3))``, i.e. minus the
     element pressure ``P = dE/dV`` of :meth:`Hydrogel.flory_rehner`.  Free swelling stops where
-    ``Pi = 0``.
+    ``Pi = 0``.  An ionic gel (``charge_fraction``, ``salt``) adds the Donnan pressure
+    ``Pi_ion = sqrt((f phi)^2 + (2 c_s)^2) - 2 c_s`` to either.
     """
+    charge_fraction, salt = _donnan_numbers(charge_fraction, salt)
     phi = np.asarray(phi, dtype=float)
     if phi_initial is None:
-        return -_mixing_pressure(phi, 0.0, 1.0, chi)
-    return -element_pressure_of_phi(phi, 0.0, 1.0, chi, -elastic, phi_ref, phi_initial)
+        P = _mixing_pressure(phi, 0.0, 1.0, chi)
+        if _ionic(charge_fraction):
+            P = P + _donnan_pressure(phi, charge_fraction, salt)
+        return -P
+    return -element_pressure_of_phi(phi, 0.0, 1.0, chi, -elastic, phi_ref, phi_initial, charge_fraction, salt)
+
+
+def _donnan_numbers(charge_fraction, salt):
+    """Validated scalar ``(charge_fraction, salt)``: ``f`` in [0, 1), ``c_s >= 0``."""
+    f = _number("charge_fraction", charge_fraction, low=0.0, high=1.0, low_open=False, valid="[0, 1)")
+    s = _number("salt", salt, low=0.0, low_open=False, valid="[0, inf)")
+    return f, s
 
 
 def _scan_grid():
@@ -186,41 +251,44 @@ def _scan_grid():
 _GRID = _scan_grid()
 
 
-def _stable_roots(a, b, c, d, phiref, phi0):
+def _stable_roots(a, b, c, d, phiref, phi0, f=0.0, s=0.0):
     """Stable roots of P(phi) = 0 on (0, 1), as (phi, energy per V0) pairs."""
     from scipy.optimize import brentq
 
-    P = element_pressure_of_phi(_GRID, a, b, c, d, phiref, phi0)
+    P = element_pressure_of_phi(_GRID, a, b, c, d, phiref, phi0, f, s)
     sign = np.sign(P)
     roots = []
     for i in np.flatnonzero(sign[:-1] * sign[1:] < 0):
         lo, hi = np.log(_GRID[i]), np.log(_GRID[i + 1])
         # bracket on log(phi): scale-free near phi -> 0
-        u = brentq(lambda t: float(element_pressure_of_phi(np.exp(t), a, b, c, d, phiref, phi0)), lo, hi,
+        u = brentq(lambda t: float(element_pressure_of_phi(np.exp(t), a, b, c, d, phiref, phi0, f, s)), lo, hi,
                    xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
         roots.append(float(np.exp(u)))
     roots += [float(p) for p in _GRID[sign == 0]]
     # stable: d2E/dV2 = -(phi/V) dP/dphi > 0  <=>  dP/dphi < 0
-    stable = [(p, float(energy_per_reference_measure(p, a, b, c, d, phiref, phi0))) for p in roots
-              if _pressure_slope(p, a, b, c, d, phiref, phi0) < 0]
+    stable = [(p, float(energy_per_reference_measure(p, a, b, c, d, phiref, phi0, f, s))) for p in roots
+              if _pressure_slope(p, a, b, c, d, phiref, phi0, f, s) < 0]
     return stable
 
 
-def free_swelling_phi(a, b, c, d, phiref, phi0):
+def free_swelling_phi(a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
     """Equilibrium polymer fraction of a freely swelling homogeneous gel (coefficient form).
 
     The stable root (``d2E/dV2 > 0``) of ``dE/dV = 0`` on ``(0, 1)`` of lowest energy, found
     by scanning a log-spaced grid for sign changes and refining each with Brent's method on
     ``log(phi)``.  Raises :class:`NoEquilibriumError` when there is none (e.g. ``d > 0``,
-    where elasticity drives unbounded swelling).
+    where elasticity drives unbounded swelling).  ``charge_fraction`` and ``salt`` add the
+    Donnan term of an ionic gel.
     """
     a, b, c, d = (_number(n, v) for n, v in zip("abcd", (a, b, c, d)))
     phiref = _number("phiref", phiref, low=0.0)
     phi0 = _number("phi0", phi0, low=0.0, high=1.0)
-    stable = _stable_roots(a, b, c, d, phiref, phi0)
+    f, s = _donnan_numbers(charge_fraction, salt)
+    stable = _stable_roots(a, b, c, d, phiref, phi0, f, s)
     if not stable:
+        ionic = f", charge_fraction={f}, salt={s}" if f else ""
         raise NoEquilibriumError(
-            f"a free gel with a={a}, b={b}, c={c}, d={d}, phiref={phiref}, phi0={phi0} has no stable "
+            f"a free gel with a={a}, b={b}, c={c}, d={d}, phiref={phiref}, phi0={phi0}{ionic} has no stable "
             "swelling equilibrium with 0 < phi < 1 (dE/dV has no root where d2E/dV2 > 0); the physical "
             "form needs d = -elastic < 0"
         )
@@ -228,7 +296,7 @@ def free_swelling_phi(a, b, c, d, phiref, phi0):
 
 
 def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                    elastic=PAPER_PARAMETERS["elastic"], swollen=False):
+                    elastic=PAPER_PARAMETERS["elastic"], swollen=False, charge_fraction=0.0, salt=0.0):
     """Free-swelling polymer fraction ``phi_eq`` of the physical form (see :func:`free_swelling_phi`).
 
     Parameters
@@ -242,14 +310,19 @@ def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARA
         If True, demand a swollen state (``phi_eq < phi_initial``) and raise
         :class:`NoEquilibriumError` past the collapse transition, where the stable state of
         lowest energy is denser than the initial gel.
+    charge_fraction, salt : float
+        An ionic gel: fixed charges per monomer ``f`` in [0, 1) and the bath's salt
+        concentration ``c_s >= 0`` per lattice site (ideal Donnan term; default neutral).
 
+    Notes
+    -----
     The swelling ratio is ``V_f / V_i = phi_initial / phi_eq``; for the paper's parameters and
     ``phi_initial = 0.6`` it is 5.961254451 (``phi_eq = 0.1006499563``).
     """
     phi_initial = _number("phi_initial", phi_initial, low=0.0, high=1.0)
     elastic = _number("elastic", elastic, low=0.0)
     chi = _number("chi", chi)
-    phi = free_swelling_phi(0.0, 1.0, chi, -elastic, phi_ref, phi_initial)
+    phi = free_swelling_phi(0.0, 1.0, chi, -elastic, phi_ref, phi_initial, charge_fraction, salt)
     if swollen and phi >= phi_initial:
         raise NoEquilibriumError(
             f"chi = {chi} is past the collapse transition for phi_initial = {phi_initial}: the stable state "
@@ -260,18 +333,20 @@ def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARA
 
 
 def swelling_ratio(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                   elastic=PAPER_PARAMETERS["elastic"]):
+                   elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
     """Free volumetric swelling ratio ``r_sw = V_f / V_i = phi_initial / phi_eq``."""
-    return float(phi_initial) / equilibrium_phi(phi_initial, chi, phi_ref, elastic)
+    return float(phi_initial) / equilibrium_phi(phi_initial, chi, phi_ref, elastic,
+                                                charge_fraction=charge_fraction, salt=salt)
 
 
 def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                            elastic=PAPER_PARAMETERS["elastic"]):
+                            elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
     """The initial polymer fraction ``phi_initial`` whose free swelling ratio is ``r_sw``.
 
     Solves ``P(phi_initial / r_sw; phi_initial) = 0`` for the swollen fraction (the elastic
     term scales with ``V0``, so ``phi_eq`` itself depends on ``phi_initial``) and checks that
-    this root is the stable equilibrium :func:`equilibrium_phi` picks.
+    this root is the stable equilibrium :func:`equilibrium_phi` picks (an ionic gel's Donnan
+    term included).
     """
     from scipy.optimize import brentq
 
@@ -279,11 +354,15 @@ def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PAR
     chi = _number("chi", chi)
     phi_ref = _number("phi_ref", phi_ref, low=0.0)
     elastic = _number("elastic", elastic, low=0.0)
+    f, s = _donnan_numbers(charge_fraction, salt)
     c23 = np.cbrt(phi_ref * phi_ref)
 
     def residual(t):  # r * phi * P(phi; phi0 = r phi), in terms of t = log(phi)
         phi = np.exp(t)
-        return float(r * phi * _mixing_pressure(phi, 0.0, 1.0, chi) - elastic * (phi / 3 - (2 / 3) * c23 * np.cbrt(phi)))
+        P = _mixing_pressure(phi, 0.0, 1.0, chi)
+        if f:
+            P = P + _donnan_pressure(phi, f, s)
+        return float(r * phi * P - elastic * (phi / 3 - (2 / 3) * c23 * np.cbrt(phi)))
 
     grid = np.log(np.logspace(-14, np.log10((1.0 - 1e-15) / r), 2000))
     values = np.array([residual(t) for t in grid])
@@ -292,13 +371,14 @@ def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PAR
         phi = float(np.exp(brentq(residual, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)))
         phi0 = r * phi
         try:
-            if abs(equilibrium_phi(phi0, chi, phi_ref, elastic) / phi - 1.0) < 1e-8:
+            if abs(equilibrium_phi(phi0, chi, phi_ref, elastic, charge_fraction=f, salt=s) / phi - 1.0) < 1e-8:
                 found.append(phi0)
         except NoEquilibriumError:
             continue
     if not found:
         try:
-            largest = f"; the largest reachable ratio (phi_initial -> 1) is about {swelling_ratio(1.0 - 1e-12, chi, phi_ref, elastic):.6g}"
+            largest = swelling_ratio(1.0 - 1e-12, chi, phi_ref, elastic, charge_fraction=f, salt=s)
+            largest = f"; the largest reachable ratio (phi_initial -> 1) is about {largest:.6g}"
         except NoEquilibriumError:
             largest = ""
         raise NoEquilibriumError(
@@ -330,6 +410,12 @@ class Hydrogel(Functional):
         Field on the element grade.
     grade : int, optional
         Element grade, default the reference mesh's top grade.
+    charge_fraction : float or Field
+        Fixed charges per monomer ``f`` in [0, 1) (a number or a Field on the element grade);
+        default 0, a neutral gel.  Nonzero adds the ideal Donnan term (module docstring).
+    salt : float
+        Salt concentration ``c_s >= 0`` of the bath, per lattice site (``c_s`` in mol/L times
+        ``N_A nu_s``; for water ``nu_s = 0.030 nm^3``, 1 M is 0.018).  Default 0: counterions only.
 
     Notes
     -----
@@ -342,7 +428,8 @@ class Hydrogel(Functional):
     or below 1e-12) also warn.
     """
 
-    def __init__(self, reference_mesh, a=0.0, b=1.0, c=0.0, d=-1.0, phiref=None, phi0=None, grade=None):
+    def __init__(self, reference_mesh, a=0.0, b=1.0, c=0.0, d=-1.0, phiref=None, phi0=None, grade=None,
+                 charge_fraction=0.0, salt=0.0):
         super().__init__()
         if not hasattr(reference_mesh, "max_grade"):
             raise ParameterError(f"Hydrogel needs a reference Mesh as its first argument, got {reference_mesh!r}")
@@ -367,7 +454,18 @@ class Hydrogel(Functional):
             raise ParameterError("Hydrogel parameter phi0 is required: a number in (0, 1) or a Field on the element grade")
         self.phi0 = self._coefficient("phi0", phi0, reference_mesh, low=0.0, high=1.0)
         self.d = self._coefficient("d", d, reference_mesh)
-        self.fields = tuple(f for f in (self.phi0, self.d) if isinstance(f, Field))
+        if isinstance(charge_fraction, Field):
+            self.charge_fraction = self._coefficient("charge_fraction", charge_fraction, reference_mesh)
+            values = charge_fraction.values
+            if np.any(values < 0) or np.any(values >= 1):
+                e = int(np.flatnonzero((values < 0) | (values >= 1))[0])
+                raise ParameterError(f"Hydrogel parameter charge_fraction is {float(values[e])!r} on element {e}; "
+                                     "it must be in [0, 1) on every element")
+        else:
+            self.charge_fraction = _number("charge_fraction", charge_fraction, low=0.0, high=1.0, low_open=False,
+                                           valid="[0, 1)")
+        self.salt = _number("salt", salt, low=0.0, low_open=False, valid="[0, inf)")
+        self.fields = tuple(f for f in (self.phi0, self.d, self.charge_fraction) if isinstance(f, Field))
 
         X = reference_mesh.element_coordinates(self.grade)
         V0 = _measure.measure(X)
@@ -386,15 +484,18 @@ class Hydrogel(Functional):
         self._phi0_near_one_warning()
 
     @classmethod
-    def flory_rehner(cls, reference, chi, phi_initial, phi_ref, elastic=1.0, grade=None):
+    def flory_rehner(cls, reference, chi, phi_initial, phi_ref, elastic=1.0, grade=None, charge_fraction=0.0,
+                     salt=0.0):
         """The physical form (paper section 2): ``a=0, b=1, c=chi, d=-elastic``,
-        ``phi0=phi_initial``, ``phiref=phi_ref``; ``phi_initial`` and ``elastic`` may be Fields."""
+        ``phi0=phi_initial``, ``phiref=phi_ref``; ``phi_initial``, ``elastic`` and
+        ``charge_fraction`` may be Fields.  ``charge_fraction`` and ``salt``: an ionic gel."""
         if isinstance(elastic, Field):
             d = -elastic
             _check_field_values("elastic", elastic.values, low=0.0)
         else:
             d = -_number("elastic", elastic, low=0.0, low_open=False, valid="[0, inf)")
-        return cls(reference, a=0.0, b=1.0, c=_number("chi", chi), d=d, phiref=phi_ref, phi0=phi_initial, grade=grade)
+        return cls(reference, a=0.0, b=1.0, c=_number("chi", chi), d=d, phiref=phi_ref, phi0=phi_initial, grade=grade,
+                   charge_fraction=charge_fraction, salt=salt)
 
     def _coefficient(self, name, value, mesh, low=None, high=None):
         if isinstance(value, Field):
@@ -425,14 +526,9 @@ class Hydrogel(Functional):
 
     # -- parameters per element -----------------------------------------------------------
     def _parameters(self, el):
-        i = 0
-        if isinstance(self.phi0, Field):
-            phi0 = el.fields[0]
-            i = 1
-        else:
-            phi0 = self.phi0
-        d = el.fields[i] if isinstance(self.d, Field) else self.d
-        return phi0, d
+        """``(phi0, d, charge_fraction)`` of the batch: numbers, or per-element values of Fields."""
+        values = iter(el.fields)
+        return tuple(next(values) if isinstance(v, Field) else v for v in (self.phi0, self.d, self.charge_fraction))
 
     def element_data(self, mesh, grade):
         if mesh.count(grade) != self._V0.shape[0]:
@@ -463,7 +559,7 @@ class Hydrogel(Functional):
         return V, dV
 
     def _phi(self, el, V):
-        phi0, _ = self._parameters(el)
+        phi0 = self._parameters(el)[0]
         V0 = el.data["V0"]
         with np.errstate(divide="ignore", invalid="ignore"):
             phi = phi0 * V0 / V
@@ -473,7 +569,7 @@ class Hydrogel(Functional):
     def _energy(self, el, V, phi, ok, with_pressure=False):
         """Element energies (+inf outside the domain) and, optionally, pressures P = dE/dV
         (NaN outside), sharing the three transcendental evaluations between them."""
-        phi0, d = self._parameters(el)
+        phi0, d, f = self._parameters(el)
         V0 = el.data["V0"]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             n = phi0 * V0  # polymer content phi V, exact in the reference
@@ -489,16 +585,18 @@ class Hydrogel(Functional):
                 E += self.b * (V - n) * log_solvent
             # elastic: ln(phiref/phi)/3 - (phiref/phi)^(2/3) + 1
             E += d * V0 * ((np.log(self.phiref) - log_phi) / 3.0 - c23 / (cbrt_phi * cbrt_phi) + 1.0)
+            if _ionic(f):
+                E += V * _donnan_pressure(phi, f, self.salt) + n * f * _donnan_log(phi, f, self.salt)
             E[~ok] = np.inf
             if not with_pressure:
                 return E
-            P = _pressure_of(phi, log_solvent, cbrt_phi, self.a, self.b, self.c, d, c23, phi0)
+            P = _pressure_of(phi, log_solvent, cbrt_phi, self.a, self.b, self.c, d, c23, phi0, f, self.salt)
             P[~ok] = np.nan
         return E, P
 
     def _pressure(self, el, phi):
-        phi0, d = self._parameters(el)
-        return element_pressure_of_phi(phi, self.a, self.b, self.c, d, self.phiref, phi0)
+        phi0, d, f = self._parameters(el)
+        return element_pressure_of_phi(phi, self.a, self.b, self.c, d, self.phiref, phi0, f, self.salt)
 
     def _warn(self, el, phi, ok):
         if not np.all(ok):
@@ -552,10 +650,10 @@ class Hydrogel(Functional):
         V, dV = self._state(el, need_gradient=True)
         phi, ok = self._phi(el, V)
         self._warn(el, phi, ok)
-        phi0, d = self._parameters(el)
+        phi0, d, f = self._parameters(el)
         P = np.where(ok, self._pressure(el, phi), np.nan)
         with np.errstate(divide="ignore", invalid="ignore"):
-            dPdV = -(phi / V) * _pressure_slope(phi, self.a, self.b, self.c, d, self.phiref, phi0)
+            dPdV = -(phi / V) * _pressure_slope(phi, self.a, self.b, self.c, d, self.phiref, phi0, f, self.salt)
         dPdV = np.where(ok, dPdV, np.nan)
         n, kp1, dim = dV.shape
         m = kp1 * dim
@@ -572,20 +670,24 @@ class Hydrogel(Functional):
     def element_field_gradients(self, el):
         V, _ = self._state(el, need_gradient=False)
         phi, ok = self._phi(el, V)
-        phi0, d = self._parameters(el)
+        phi0, d, f = self._parameters(el)
         V0 = el.data["V0"]
         out = []
         with np.errstate(divide="ignore", invalid="ignore"):
+            L = _donnan_log(phi, f, self.salt) if _ionic(f) else 0.0
             if isinstance(self.phi0, Field):
                 # dE/dphi0 = (dE/dphi at fixed V) * V0 / V, with
-                # dE/dphi = V (a (ln phi + 1) - b (ln(1-phi) + 1) + c (1 - 2 phi)) + d V0 g'(phi)
+                # dE/dphi = V (a (ln phi + 1) - b (ln(1-phi) + 1) + c (1 - 2 phi) + f L) + d V0 g'(phi)
                 dfdphi = self.a * (np.log(phi) + 1.0) - self.b * (np.log1p(-phi) + 1.0) + self.c * (1.0 - 2.0 * phi)
+                dfdphi = dfdphi + f * L
                 dg = -1.0 / (3.0 * phi) + (2.0 / 3.0) * np.cbrt(self.phiref ** 2) / np.cbrt(phi ** 5)
                 grad = (V * dfdphi + d * V0 * dg) * V0 / V
                 out.append(np.where(ok, grad, np.nan))
             if isinstance(self.d, Field):
                 ratio = self.phiref / phi
                 out.append(np.where(ok, (np.log(ratio) / 3.0 - np.cbrt(ratio * ratio) + 1.0) * V0, np.nan))
+            if isinstance(self.charge_fraction, Field):
+                out.append(np.where(ok, phi0 * V0 * L, np.nan))  # dE/df = n L
         return tuple(out)
 
     # -- per-element physics ------------------------------------------------------------------
@@ -617,8 +719,10 @@ class Hydrogel(Functional):
     def free_swelling_phi(self):
         """Equilibrium polymer fraction of this gel swelling freely (scalar phi0 and d only)."""
         if self.fields:
-            raise FunctionalError("free_swelling_phi needs a homogeneous gel: phi0 and d are Fields here")
-        return free_swelling_phi(self.a, self.b, self.c, self.d, self.phiref, self.phi0)
+            raise FunctionalError("free_swelling_phi needs a homogeneous gel: phi0, d or charge_fraction is a Field "
+                                  "here")
+        return free_swelling_phi(self.a, self.b, self.c, self.d, self.phiref, self.phi0, self.charge_fraction,
+                                 self.salt)
 
     def free_swelling_ratio(self):
         """``V_f / V_i`` of this gel swelling freely (scalar phi0 and d only)."""
@@ -632,5 +736,7 @@ class Hydrogel(Functional):
         def show(v):
             return "Field" if isinstance(v, Field) else repr(v)
 
+        ionic = (f", charge_fraction={show(self.charge_fraction)}, salt={self.salt!r}"
+                 if isinstance(self.charge_fraction, Field) or self.charge_fraction else "")
         return (f"Hydrogel(a={self.a!r}, b={self.b!r}, c={self.c!r}, d={show(self.d)}, phiref={self.phiref!r}, "
-                f"phi0={show(self.phi0)}, grade={self.grade})")
+                f"phi0={show(self.phi0)}, grade={self.grade}{ionic})")
