@@ -59,6 +59,7 @@ _LAZY = {
     "MeanCurvatureSq": "shapeopt.functionals.curvature",
     "OptimizationProblem": "shapeopt.problem",
     "Term": "shapeopt.terms",
+    "Tether": "shapeopt.terms",
     "Constraint": "shapeopt.constraints",
     "Unknowns": "shapeopt.dofs",
     "DofLayout": "shapeopt.dofs",

@@ -21,7 +21,7 @@ import numpy as np
 from .functionals.base import Functional
 from .selection import Selection
 
-__all__ = ["Term", "Energy", "ScaledTerm"]
+__all__ = ["Term", "Energy", "ScaledTerm", "Tether"]
 
 
 class Term(ABC):
@@ -93,6 +93,81 @@ class ScaledTerm(Term):
 
     def __str__(self):
         return f"energy {self.prefactor:g} * {self.term}"
+
+
+class Tether(Term):
+    """A spring on extra unknowns: ``sum_i stiffness_i / 2 * |u_i - anchor_i|^2``.
+
+    Holds :class:`~shapeopt.dofs.Unknowns` (bead centres, a rigid body's position) near an
+    anchor with a finite stiffness instead of fixing them: the force ``-stiffness (u - anchor)``
+    it exerts is the reaction the rest of the problem pushes against.
+
+    Parameters
+    ----------
+    unknowns : Unknowns
+        Their rows are the tethered items (``(n, dim)`` values: ``n`` points).
+    stiffness : float or array_like (n,)
+        Spring constant per row, > 0 (energy per length squared).
+    anchor : array_like, optional
+        Rest positions, the shape of the values; default the values when the tether is made.
+    """
+
+    def __init__(self, unknowns, stiffness, anchor=None):
+        from .dofs import Unknowns
+        from .errors import ParameterError
+
+        if not isinstance(unknowns, Unknowns):
+            raise ParameterError(f"Tether holds shapeopt Unknowns, got {type(unknowns).__name__}")
+        values = unknowns.values
+        rows = values.reshape(values.shape[0], -1)
+        k = np.broadcast_to(np.asarray(stiffness, dtype=float), (rows.shape[0],)).copy() \
+            if np.ndim(stiffness) <= 1 and np.size(stiffness) in (1, rows.shape[0]) else None
+        if k is None or not np.all(np.isfinite(k)) or np.any(k <= 0):
+            raise ParameterError(f"Tether stiffness must be a number > 0 or one per row ({rows.shape[0]}), "
+                                 f"got {stiffness!r}")
+        a = values.copy() if anchor is None else np.array(anchor, dtype=float)
+        if a.shape != values.shape or not np.all(np.isfinite(a)):
+            raise ParameterError(f"Tether anchor must be finite with the unknowns' shape {values.shape}, "
+                                 f"got shape {np.shape(anchor)}")
+        self.unknowns = unknowns
+        self.stiffness = k
+        self.anchor = a
+
+    def _per_entry(self):
+        return np.repeat(self.stiffness, self.anchor.size // self.stiffness.size).reshape(self.anchor.shape)
+
+    def displacement(self, state):
+        """``u - anchor`` at ``state``."""
+        return state[self.unknowns] - self.anchor
+
+    def forces(self, state):
+        """The spring force on each item, ``-stiffness (u - anchor)`` (shape of the values)."""
+        return -self._per_entry() * self.displacement(state)
+
+    def value(self, state):
+        d = self.displacement(state)
+        return 0.5 * float(np.sum(self._per_entry() * d * d))
+
+    def gradients(self, state, layout):
+        d = self.displacement(state)
+        k = self._per_entry()
+        value = 0.5 * float(np.sum(k * d * d))
+        return value, ([(self.unknowns, k * d)] if self.unknowns in layout else [])
+
+    def hessians(self, state, layout, psd=False):
+        if self.unknowns not in layout:
+            return []
+        import scipy.sparse as sp
+
+        return [((self.unknowns, self.unknowns), sp.diags(self._per_entry().ravel(), format="csr"))]
+
+    def has_hessian(self, layout):
+        return True
+
+    def __str__(self):
+        k = self.stiffness
+        shown = f"{k[0]:g}" if np.all(k == k[0]) else f"{k.min():g}..{k.max():g}"
+        return f"tether of {self.unknowns.name!r} (stiffness {shown})"
 
 
 def _describe_selection(selection):

@@ -1,6 +1,7 @@
 """Constraints: the protocol, the functional-based constraints, their rows, and the algebra
 (projection, active sets, reprojection) on flat vectors."""
 
+from .barrier import RowBarrier
 from .base import Constraint
 from .functional import ConstraintBarrier, GlobalConstraint, LocalConstraint
 from .projection import (
@@ -14,6 +15,6 @@ from .projection import (
 from .rows import ConstraintRows
 
 __all__ = [
-    "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows",
+    "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows", "RowBarrier",
     "active_rows", "constraint_violation", "gram_solve", "project", "project_with_active_set", "reproject",
 ]

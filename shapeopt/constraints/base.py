@@ -58,8 +58,14 @@ class Constraint(ABC):
 
     def barrier(self, gap, stiffness):
         """A :class:`~shapeopt.terms.Term` that keeps this one-sided constraint's residuals
-        positive: zero beyond ``gap`` (in the residual's units), infinite at the bound."""
-        raise ParameterError(f"{type(self).__name__} has no barrier: only one-sided constraints have one")
+        positive: zero beyond ``gap`` (in the residual's units), infinite at the bound.
+        Default: :class:`~shapeopt.constraints.barrier.RowBarrier`, built from :meth:`rows`
+        and :meth:`curvature`; a constraint that knows its geometry may write its own."""
+        if not self.onesided:
+            raise ParameterError(f"{type(self).__name__} has no barrier: only one-sided constraints have one")
+        from .barrier import RowBarrier
+
+        return RowBarrier(self, gap, stiffness)
 
     def penetration(self, state):
         """How far each row is past its bound (0 where it holds), in the constraint's own

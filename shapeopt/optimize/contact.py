@@ -201,8 +201,7 @@ class BarrierContact:
         if J.shape[0] == 0:
             return 1.0
         touched = np.unique(J.tocoo().col)
-        force = np.abs(g[touched])
-        f_typ = float(np.sqrt(np.mean(force**2))) if force.size else 0.0
+        f_typ = _typical_force(target.layout, g, touched)
         if not f_typ > 0:
             f_typ = float(np.sqrt(np.mean(g**2))) if g.size and np.any(g) else 1.0
         row_norms = np.sqrt(np.asarray(J.multiply(J).sum(axis=1)).ravel())
@@ -248,6 +247,22 @@ class BarrierContact:
         x1 = cls._contacts_on_bounds(target, settings, target.get(), gap)
         if x1 is not None:
             target.commit(x1)
+
+
+def _typical_force(layout, g, touched):
+    """RMS of the force on the ``touched`` unknowns; with several blocks of unknowns (a gel
+    and the beads it presses on, say) the least of the blocks' RMS, so the stiff block's
+    large forces do not set a barrier the soft one cannot push into."""
+    if len(layout.blocks) == 1:
+        force = np.abs(g[touched])
+        return float(np.sqrt(np.mean(force**2))) if force.size else 0.0
+    typical = []
+    for block in layout.blocks:
+        part = layout.slice(block)
+        force = g[touched[(touched >= part.start) & (touched < part.stop)]]
+        if force.size and np.any(force):
+            typical.append(float(np.sqrt(np.mean(force**2))))
+    return min(typical, default=0.0)
 
 
 def settings_of(settings, results=()):

@@ -88,7 +88,7 @@ class _System:
 
     def __init__(self, Hf, Jl, Jg, mu, rho):
         n = Hf.shape[0]
-        A = Hf + sp.identity(n, format="csr") * mu
+        A = Hf + (sp.identity(n, format="csr") * mu if np.ndim(mu) == 0 else sp.diags(mu, format="csr"))
         if Jl.shape[0]:
             A = A + (Jl.T @ Jl) * rho
         self.sparse = A.tocsr()
@@ -193,6 +193,24 @@ class NewtonStepper(Stepper):
         """The Newton matrix; ``dense`` rows (global constraints) stay a low-rank term."""
         return _System(H, J[~dense], J[dense].toarray(), mu, rho)
 
+    def _shift_scale(self, diag, scale):
+        """The scale of the Levenberg-Marquardt shift: the mean ``|diagonal|`` of the Hessian,
+        per block of unknowns when there are several (one number for one block), so a stiff
+        block (tethered beads) does not damp the steps of a soft one (the gel) to a crawl."""
+        layout = self.engine.target.layout
+        if len(layout.blocks) == 1:
+            return scale
+        free = self.engine.target.free
+        full = np.zeros(layout.n)
+        full[free] = diag
+        per_dof = np.full(layout.n, scale)
+        for block in layout.blocks:
+            part = layout.slice(block)
+            values = full[part][free[part]]
+            if values.size and values.mean() > 0:
+                per_dof[part] = values.mean()
+        return per_dof[free]
+
     def _direction(self, point, active):
         """Newton direction on the free dofs with the rows ``active`` held, or None (then a
         gradient step is taken), or ``"fallback"`` when a Hessian is missing."""
@@ -211,7 +229,10 @@ class NewtonStepper(Stepper):
             return "fallback"
         diag = np.abs(H_exact.diagonal())
         scale = float(diag.mean()) if diag.size and diag.mean() > 0 else 1.0
-        rho = self._penalty(J, scale)
+        shift_scale = self._shift_scale(diag, scale)
+        # the held rows' penalty on the scale of the softest block: a stiff block's scale would
+        # make it swamp the soft block's own stiffness
+        rho = self._penalty(J, scale if np.ndim(shift_scale) == 0 else float(shift_scale.min()))
         rhs = -pf - (rho * (J.T @ r) if J.shape[0] else 0.0)
         norm = float(np.linalg.norm(rhs))
         if norm == 0.0:
@@ -222,7 +243,7 @@ class NewtonStepper(Stepper):
         # Levenberg-Marquardt: a shift that shrinks with the residual squared keeps the zero
         # modes (rigid motions) harmless far away and vanishes fast enough near the minimum
         # not to slow the soft modes (a volume-only gel's stiffness is tiny in shear)
-        mu = scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
+        mu = shift_scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
         rtol = max(min(0.25, progress), 1e-12)  # forcing term ~ |residual|: quadratic convergence
         exact = self._system(H_exact, J, dense, mu, rho)
         # far from the minimum a stale preconditioner is refreshed rather than iterated on;
