@@ -20,6 +20,10 @@ How the rules are built (in code, not pasted tables):
   are strictly inside the simplex.
 
 Rules are cached and returned as read-only arrays.
+
+``simplex_children(k)`` gives the ``2^k`` children of the reference k-simplex under midpoint
+(red) refinement, which the adaptive integrals use to subdivide an element whose rule does
+not converge.
 """
 
 from functools import lru_cache
@@ -29,7 +33,7 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["simplex_rule", "gauss_legendre_unit", "gauss_jacobi_unit"]
+__all__ = ["simplex_rule", "simplex_children", "gauss_legendre_unit", "gauss_jacobi_unit"]
 
 
 def gauss_legendre_unit(n):
@@ -114,3 +118,41 @@ def simplex_rule(k, order):
     points.setflags(write=False)
     weights.setflags(write=False)
     return points, weights
+
+
+def _midpoint_children(k):
+    """Children as lists of parent-vertex pairs: a pair ``(a, b)`` is the midpoint of the edge
+    ``ab`` (``(a, a)`` the vertex itself)."""
+    if k == 1:
+        return [[(0, 0), (0, 1)], [(0, 1), (1, 1)]]
+    if k == 2:
+        return [[(0, 0), (0, 1), (0, 2)], [(0, 1), (1, 1), (1, 2)],
+                [(0, 2), (1, 2), (2, 2)], [(0, 1), (1, 2), (0, 2)]]
+    # Bey's refinement: four corner tetrahedra and the octahedron cut along the diagonal
+    # from the midpoint of 02 to that of 13; with vertices kept in this order the children
+    # fall into at most three similarity classes, however deep the recursion goes.
+    return [[(0, 0), (0, 1), (0, 2), (0, 3)], [(0, 1), (1, 1), (1, 2), (1, 3)],
+            [(0, 2), (1, 2), (2, 2), (2, 3)], [(0, 3), (1, 3), (2, 3), (3, 3)],
+            [(0, 1), (0, 2), (0, 3), (1, 3)], [(0, 1), (0, 2), (1, 2), (1, 3)],
+            [(0, 2), (0, 3), (1, 3), (2, 3)], [(0, 2), (1, 2), (1, 3), (2, 3)]]
+
+
+@lru_cache(maxsize=None)
+def _children(k):
+    eye = np.eye(k + 1)
+    return np.array([[0.5 * (eye[a] + eye[b]) for a, b in child] for child in _midpoint_children(k)])
+
+
+def simplex_children(k):
+    """The ``2^k`` children of the reference k-simplex (k = 1, 2, 3) under midpoint refinement.
+
+    Returns an array ``(2^k, k+1, k+1)``: row ``a`` of child ``c`` holds the barycentric
+    coordinates of the child's vertex ``a`` in the parent.  The children tile the parent and
+    each has measure ``1 / 2^k`` of it, so a rule on every child with weights divided by
+    ``2^k`` is a rule on the parent.
+    """
+    if int(k) != k or not 1 <= k <= 3:
+        raise ParameterError(f"simplices of dimension 1 to 3 can be subdivided, got k={k!r}")
+    children = _children(int(k))
+    children.setflags(write=False)
+    return children

@@ -144,6 +144,35 @@ class _NumericPoint:
         return H
 
 
+def _is_number(obj):
+    """A Python, numpy or sympy number, or a string that reads as one."""
+    if isinstance(obj, (bool, int, float, complex, np.number)):
+        return True
+    if isinstance(obj, np.ndarray) and obj.ndim == 0:
+        return True
+    if isinstance(obj, str) or symbolic.is_expression(obj):
+        try:
+            return not symbolic.as_expression(obj).free_symbols
+        except ParameterError:
+            return False
+    return False
+
+
+def _check_potential(potential):
+    """Refuse what is not a function of position, as Morpho does, saying what to pass."""
+    if _is_number(potential):
+        raise ParameterError(
+            f"ScalarPotential({potential!r}): the potential must be a function of position; pass a callable "
+            f"f(x, y, z) or a sympy expression in x, y, z. For a constant energy c at every vertex pass "
+            f"lambda x, y, z: c (it has no gradient and does not move the optimum)"
+        )
+    if callable(potential) or symbolic.is_expression(potential) or isinstance(potential, str):
+        return
+    raise ParameterError(
+        f"ScalarPotential needs a callable f(x, y, z) or a sympy expression in x, y, z, got {potential!r}"
+    )
+
+
 class ScalarPotential(Functional):
     """``f(x)`` at every vertex (grade 0): an energy, or a level-set constraint ``f = 0`` /
     ``f >= 0``.
@@ -154,7 +183,9 @@ class ScalarPotential(Functional):
         A vectorized callable ``f(x, y, z)`` (``f(x, y)`` in 2D) taking one array per
         coordinate; or a callable of exactly one argument ``f(points)`` taking the ``(n, dim)``
         points (so 1D potentials get ``(n, 1)``); or a sympy expression (or string) in the
-        symbols ``x, y, z``.
+        symbols ``x, y, z``.  A number (``ScalarPotential(0.4)``, or an expression without
+        symbols) is refused with a :class:`~shapeopt.ParameterError`, as Morpho refuses a
+        non-callable: a constant is spelled ``lambda x, y, z: 0.4``.
     gradient : callable or sequence, optional
         Called like the potential, returning the ``dim`` components (a list of arrays, or an
         array ``(n, dim)``); or a sequence of sympy expressions.  Default: exact (sympy, or a traced
@@ -163,6 +194,8 @@ class ScalarPotential(Functional):
         ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
         symbolic or traceable, else central differences (a warning says so).
 
+    Notes
+    -----
     A callable potential given with a callable ``gradient`` and ``hessian`` is used exactly
     as given: nothing is traced or compiled (sympy is not even imported), and its
     floating-point warnings are not silenced.  This is how the obstacles of
@@ -180,10 +213,7 @@ class ScalarPotential(Functional):
 
     def __init__(self, potential, gradient=None, hessian=None):
         super().__init__()
-        if not (callable(potential) or symbolic.is_expression(potential) or isinstance(potential, (str, int, float))):
-            raise ParameterError(
-                f"ScalarPotential needs a callable f(x, y, z) or a sympy expression, got {potential!r}"
-            )
+        _check_potential(potential)
         if gradient is not None and not (callable(gradient) or isinstance(gradient, (list, tuple))
                                          or symbolic.is_expression(gradient)):
             raise ParameterError(f"ScalarPotential gradient must be a callable or a sequence of expressions, got {gradient!r}")
@@ -412,6 +442,8 @@ class PairwisePotential(Functional):
     second_derivative : callable, optional
         ``phi''(r)`` for the Hessian (default as for ``derivative``).
 
+    Notes
+    -----
     The integrand gives each vertex half of the energy of each pair it belongs to.  With a
     selection only pairs of selected vertices count.  Coincident vertices give ``phi(0)``
     (``inf`` for ``1/r``) and a NaN gradient.

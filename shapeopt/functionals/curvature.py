@@ -5,6 +5,8 @@ in ``src/geometry/functionals/curvature.c``), so they override the public method
 :class:`~shapeopt.Functional` with the same signatures; ``integrand`` returns one value per
 vertex and selections select vertices.  Per-vertex quantities are assembled with one scatter
 each and the chain rule goes back through per-element kernels: no Python loop over elements.
+``LineCurvatureSq`` also has an exact Hessian: each vertex term depends on the vertex and its
+two neighbours only, so its blocks are assembled like those of a three-vertex element.
 """
 
 import numpy as np
@@ -12,7 +14,7 @@ import numpy as np
 from ..errors import FunctionalError
 from ..mesh import measure as _m
 from . import assemble
-from .base import Functional
+from .base import Functional, psd_blocks
 
 __all__ = ["LineCurvatureSq", "MeanCurvatureSq"]
 
@@ -79,7 +81,8 @@ class LineCurvatureSq(_VertexFunctional):
 
     Works on edges in 2D and 3D (and 1D, where every angle is 0 or pi).  The gradient is exact:
     ``d theta^2/dp = 2 (theta/sin theta)(cos theta p^ - q^)/|p|`` for the incoming edge vector
-    ``p`` and outgoing ``q``, which stays finite on straight curves.
+    ``p`` and outgoing ``q``, which stays finite on straight curves.  So is the Hessian
+    (:meth:`hessian`, one 3x3-vertex block per curve vertex), so ``newton`` can use it.
     """
 
     def prepare(self, mesh, grade):
@@ -94,7 +97,10 @@ class LineCurvatureSq(_VertexFunctional):
         neighbours = other[order]
         return {"a": neighbours[starts[middle]], "v": middle, "b": neighbours[starts[middle] + 1]}
 
-    def _evaluate(self, mesh, weights, want_gradient):
+    def _turns(self, mesh):
+        """Per two-edge vertex: the neighbour ids, the edge vectors ``p`` (in) and ``q`` (out),
+        their lengths, unit vectors and the turning angle, and which vertices count (Morpho
+        skips a vertex with an edge shorter than its epsilon)."""
         if mesh.max_grade < 1:
             raise FunctionalError(f"LineCurvatureSq needs edges; this mesh has none ({mesh!r})")
         triplets = self.prepared(mesh)
@@ -105,34 +111,113 @@ class LineCurvatureSq(_VertexFunctional):
         lp = np.sqrt(np.einsum("ni,ni->n", p, p))
         lq = np.sqrt(np.einsum("ni,ni->n", q, q))
         ok = (lp >= _EPS) & (lq >= _EPS)
-        lp_safe = np.where(ok, lp, 1.0)
-        lq_safe = np.where(ok, lq, 1.0)
+        lp = np.where(ok, lp, 1.0)
+        lq = np.where(ok, lq, 1.0)
         cross = np.cross(_as_3d(p), _as_3d(q))
-        sin_part = np.sqrt(np.einsum("ni,ni->n", cross, cross))
-        cos_part = np.einsum("ni,ni->n", p, q)
-        theta = np.arctan2(sin_part, cos_part)
-        length = 0.5 * (lp_safe + lq_safe)
+        theta = np.arctan2(np.sqrt(np.einsum("ni,ni->n", cross, cross)), np.einsum("ni,ni->n", p, q))
+        return {"a": a, "v": v, "b": b, "ok": ok, "theta": theta, "lp": lp, "lq": lq,
+                "phat": p / lp[:, None], "qhat": q / lq[:, None], "length": 0.5 * (lp + lq)}
+
+    @staticmethod
+    def _angle_factors(theta):
+        """``theta / sin(theta)`` and ``beta = 2 (sin - theta cos) / sin^3``, the first and
+        second derivatives of ``theta^2`` with respect to ``cos(theta)`` up to sign and a
+        factor 2, by their series where the closed forms cancel (nearly straight curves).  A
+        curve folding back exactly (theta = pi) has no defined direction and is given zero."""
+        sin_t = np.sin(theta)
+        small = theta < 2e-2
+        folded = ~small & (sin_t < 1e-6)
+        safe = np.where(small | folded, 1.0, sin_t)
+        t2 = theta**2
+        ratio = np.where(small, 1.0 + t2 / 6.0 + 7.0 * t2**2 / 360.0 + 31.0 * t2**3 / 15120.0, theta / safe)
+        beta = np.where(small, 2.0 / 3.0 + 4.0 * t2 / 15.0 + 4.0 * t2**2 / 63.0 + 8.0 * t2**3 / 675.0,
+                        2.0 * (safe - theta * np.cos(theta)) / safe**3)
+        return np.where(folded, 0.0, ratio), np.where(folded, 0.0, beta)
+
+    def _evaluate(self, mesh, weights, want_gradient):
+        t = self._turns(mesh)
+        a, v, b, ok, theta, length = t["a"], t["v"], t["b"], t["ok"], t["theta"], t["length"]
         term = np.where(ok, theta**2 / length, 0.0)
         values = np.bincount(v, weights=term, minlength=mesh.nv)
         if not want_gradient:
             return values, None
         w = weights[v] * ok
-        phat = p / lp_safe[:, None]
-        qhat = q / lq_safe[:, None]
+        phat, qhat, lp, lq = t["phat"], t["qhat"], t["lp"], t["lq"]
         cos_t = np.cos(theta)[:, None]
-        sin_t = np.sin(theta)
-        # theta / sin(theta), finite at theta = 0 (straight); a curve folding back exactly
-        # (theta = pi) has no defined gradient direction and is given none.
-        small = sin_t < 1e-6
-        ratio = np.where(small, np.where(theta < 1.0, 1.0 + theta**2 / 6.0, 0.0), theta / np.where(small, 1.0, sin_t))
-        dtheta2_dp = 2.0 * ratio[:, None] * (cos_t * phat - qhat) / lp_safe[:, None]
-        dtheta2_dq = 2.0 * ratio[:, None] * (cos_t * qhat - phat) / lq_safe[:, None]
+        ratio = self._angle_factors(theta)[0][:, None]
+        # theta^2 = arccos(c)^2 with c = phat . qhat: d theta^2 = -2 (theta / sin theta) dc,
+        # finite on straight curves
+        dtheta2_dp = 2.0 * ratio * (cos_t * phat - qhat) / lp[:, None]
+        dtheta2_dq = 2.0 * ratio * (cos_t * qhat - phat) / lq[:, None]
         coef = (theta**2 / length**2)[:, None]
         df_dp = (w / length)[:, None] * dtheta2_dp - 0.5 * w[:, None] * coef * phat
         df_dq = (w / length)[:, None] * dtheta2_dq - 0.5 * w[:, None] * coef * qhat
         cells = np.stack([a, v, b], axis=1)
         grads = np.stack([-df_dp, df_dp - df_dq, df_dq], axis=1)
         return values, assemble.scatter_gradient(cells, grads, mesh.nv)
+
+    def hessian(self, mesh, selection=None, psd=False):
+        """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major, exact.
+
+        Each two-edge vertex's term ``theta^2 / l`` depends on its edge vectors ``p`` and
+        ``q`` only.  Its Hessian in ``(p, q)`` combines the derivatives of ``theta^2`` as a
+        function of ``c = cos theta`` (``-2 theta/sin theta`` and ``beta``, see
+        :meth:`_angle_factors`), those of ``c = phat . qhat`` and those of ``l = (|p| + |q|)/2``;
+        ``p = x_v - x_a``, ``q = x_b - x_v`` turn it into one ``3x3`` block of ``dim x dim``
+        blocks per vertex over ``(a, v, b)``, scattered like any element Hessian.
+        ``psd=True`` projects each block onto the positive semidefinite cone first.
+        """
+        t = self._turns(mesh)
+        dim = mesh.dim
+        weights = self._vertex_weights(mesh, selection)
+        w = weights[t["v"]] * t["ok"]
+        theta, L = t["theta"], t["length"]
+        P, Q, ph, qh = t["lp"], t["lq"], t["phat"], t["qhat"]
+        c = np.cos(theta)
+        ratio, beta = self._angle_factors(theta)
+        alpha = -2.0 * ratio  # d theta^2 / dc
+        eye = np.eye(dim)
+        outer = lambda u, z: np.einsum("ni,nj->nij", u, z)  # noqa: E731
+        # first derivatives of c, theta^2 and l with respect to (p, q): shape (n, 2, dim)
+        dc = np.stack([(qh - c[:, None] * ph) / P[:, None], (ph - c[:, None] * qh) / Q[:, None]], axis=1)
+        dT = alpha[:, None, None] * dc
+        dL = 0.5 * np.stack([ph, qh], axis=1)
+        # second derivatives, (n, 2, dim, 2, dim)
+        cI = c[:, None, None] * eye
+        pq_sym = outer(ph, qh) + outer(qh, ph)
+        d2c = np.empty((theta.size, 2, dim, 2, dim))
+        d2c[:, 0, :, 0] = (3.0 * c[:, None, None] * outer(ph, ph) - cI - pq_sym) / (P**2)[:, None, None]
+        d2c[:, 1, :, 1] = (3.0 * c[:, None, None] * outer(qh, qh) - cI - pq_sym) / (Q**2)[:, None, None]
+        cross_block = (eye - outer(ph, ph) - outer(qh, qh) + c[:, None, None] * outer(ph, qh)) / (P * Q)[:, None, None]
+        d2c[:, 0, :, 1] = cross_block
+        d2c[:, 1, :, 0] = cross_block.transpose(0, 2, 1)
+        d2L = np.zeros_like(d2c)
+        d2L[:, 0, :, 0] = 0.5 * (eye - outer(ph, ph)) / P[:, None, None]
+        d2L[:, 1, :, 1] = 0.5 * (eye - outer(qh, qh)) / Q[:, None, None]
+        s = lambda arr: arr[:, None, None, None, None]  # noqa: E731
+        pair = lambda u, z: u[:, :, :, None, None] * z[:, None, None, :, :]  # noqa: E731
+        T = theta**2
+        # E = T / L:  d2E = d2T / L - (dT dL + dL dT) / L^2 + 2 T dL dL / L^3 - T d2L / L^2
+        K = s(alpha / L) * d2c + s(beta / L) * pair(dc, dc)
+        K -= (pair(dT, dL) + pair(dL, dT)) / s(L**2)
+        K += s(2.0 * T / L**3) * pair(dL, dL) - s(T / L**2) * d2L
+        K *= s(w)
+        # (p, q) -> (x_a, x_v, x_b): p = x_v - x_a, q = x_b - x_v
+        Kpp, Kpq, Kqp, Kqq = K[:, 0, :, 0], K[:, 0, :, 1], K[:, 1, :, 0], K[:, 1, :, 1]
+        blocks = np.empty((theta.size, 3, dim, 3, dim))
+        blocks[:, 0, :, 0] = Kpp
+        blocks[:, 0, :, 1] = Kpq - Kpp
+        blocks[:, 0, :, 2] = -Kpq
+        blocks[:, 1, :, 0] = Kqp - Kpp
+        blocks[:, 1, :, 1] = Kpp - Kpq - Kqp + Kqq
+        blocks[:, 1, :, 2] = Kpq - Kqq
+        blocks[:, 2, :, 0] = -Kqp
+        blocks[:, 2, :, 1] = Kqp - Kqq
+        blocks[:, 2, :, 2] = Kqq
+        if psd:
+            blocks = psd_blocks(blocks)
+        cells = np.stack([t["a"], t["v"], t["b"]], axis=1)
+        return assemble.scatter_hessian(cells, blocks, mesh.nv)
 
     def __repr__(self):
         return "LineCurvatureSq()"

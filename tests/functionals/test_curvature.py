@@ -224,6 +224,69 @@ def test_mean_curvature_needs_triangles():
         MeanCurvatureSq().total(polygon(5, dim=3))
 
 
-def test_curvatures_have_no_hessian():
-    assert not LineCurvatureSq().has_hessian
+def test_only_the_line_curvature_has_a_hessian():
+    assert LineCurvatureSq().has_hessian
     assert not MeanCurvatureSq().has_hessian
+
+
+# -- LineCurvatureSq: Hessian ---------------------------------------------------------------
+@pytest.mark.parametrize(
+    "mesh",
+    [random_perturbation(polygon(10), 0.3, seed=1), random_perturbation(polygon(10, dim=3), 0.3, seed=2),
+     open_curve(dim=2), open_curve(dim=3, seed=3)],
+    ids=["loop-2d", "loop-3d", "open-2d", "open-3d"],
+)  # fmt: skip
+def test_line_curvature_hessian(mesh):
+    f = LineCurvatureSq()
+    H = f.hessian(mesh)
+    assert H.shape == (mesh.nv * mesh.dim,) * 2
+    assert abs(H - H.T).max() < 1e-12 * abs(H).max()
+    assert so.check_hessian(f, mesh) < 1e-7
+
+
+def test_line_curvature_hessian_nearly_straight():
+    # below theta = 2e-2 the angle factors come from their series: both sides of the switch
+    f = LineCurvatureSq()
+    for bend in (1e-4, 1e-2, 3e-2):
+        m = open_curve(dim=3)
+        m.vertices = np.linspace(0, 1, m.nv)[:, None] * [1.0, 0.5, 0.2] + bend * m.vertices
+        assert so.check_hessian(f, m, h=1e-8 if bend < 1e-3 else 1e-6) < 1e-6
+
+
+def test_line_curvature_hessian_selection_and_psd():
+    m = random_perturbation(polygon(12, dim=3), 0.3, seed=5)
+    f = LineCurvatureSq()
+    sel = so.Selection(m, lambda x: x[:, 0] > 0)
+    assert so.check_hessian(f, m, sel) < 1e-7
+    convex = f.hessian(m, psd=True).toarray()
+    assert np.linalg.eigvalsh(convex).min() > -1e-10 * np.abs(convex).max()
+    assert np.linalg.eigvalsh(f.hessian(m).toarray()).min() < 0  # the exact one is indefinite here
+
+
+def test_newton_relaxes_a_closed_curve_of_fixed_length_in_few_steps():
+    # bending energy at fixed length L.  With turning angles theta_v summing to 2 pi and
+    # vertex lengths l_v summing to L, Cauchy-Schwarz gives sum theta_v^2 / l_v >= 4 pi^2 / L,
+    # with equality when theta_v / l_v is the same everywhere (a discrete circle; the regular
+    # n-gon is one of them): an ellipse must relax onto that bound
+    n = 24
+    t = 2 * np.pi * np.arange(n) / n
+    mesh = so.Mesh(np.column_stack([np.cos(t), 0.6 * np.sin(t)]), np.column_stack([np.arange(n), (np.arange(n) + 1) % n]))
+    length = so.Length().total(mesh)
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(LineCurvatureSq())
+    prob.add_constraint(so.Length())
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    res = opt.newton(40, etol=0.0, gtol=1e-10)
+    assert res.method == "newton" and res.converged and res.iterations <= 10
+    # the last steps square the force, up to a modest constant
+    f = res.force_history
+    near = np.flatnonzero((f[:-1] < 1.0) & (f[:-1] > 1e-8))
+    assert near.size >= 2 and np.all(f[near + 1] <= 100.0 * f[near] ** 2)
+    assert so.Length().total(mesh) == pytest.approx(length, rel=1e-10)
+    assert LineCurvatureSq().total(mesh) == pytest.approx(4 * np.pi**2 / length, rel=1e-10)
+    d = np.diff(mesh.vertices[np.r_[n - 1, np.arange(n), 0]], axis=0)  # edge into and out of each vertex
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    turns = np.arctan2(cross, np.einsum("ni,ni->n", d[:-1], d[1:]))
+    vertex_length = 0.5 * (np.linalg.norm(d[:-1], axis=1) + np.linalg.norm(d[1:], axis=1))
+    np.testing.assert_allclose(turns / vertex_length, 2 * np.pi / length, rtol=1e-6)

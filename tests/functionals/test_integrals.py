@@ -248,3 +248,118 @@ def test_bad_input_is_reported():
         so.AreaIntegral(lambda X, f: f, fields=[np.ones(4)])
     with pytest.raises(FunctionalError):
         so.VolumeIntegral(x).total(square)
+
+
+# -- accuracy: the adaptive rule and the exact polynomial rule ---------------------------
+
+def _interior_perturbation(mesh, scale, seed):
+    """Move the interior vertices at random (the boundary stays, so the domain stays exact)."""
+    rng = np.random.default_rng(seed)
+    V = mesh.vertices.copy()
+    inside = np.all((V > 1e-12) & (V < 1 - 1e-12), axis=1)
+    V[inside] += rng.uniform(-scale, scale, size=V[inside].shape)
+    return mesh.with_vertices(V)
+
+
+E_SIN = (np.e - 1) * (1 - np.cos(1.0))  # integral of exp(x) sin(y) over the unit square
+
+
+def test_degree_eight_polynomials_are_exact():
+    square = _interior_perturbation(grid_mesh(2, 2), 0.1, seed=1)
+    cube = _interior_perturbation(grid_mesh(2, 3), 0.1, seed=2)
+    p8 = x**5 * y**3 + 2 * x**2 * y**6
+    exact = 1 / 24 + 2 / 21
+    # a sympy polynomial: its degree picks the exact rule
+    assert so.AreaIntegral(p8).total(square) == pytest.approx(exact, rel=1e-12)
+    assert so.AreaIntegral(p8).total(square) == so.AreaIntegral(p8, order=8).total(square)
+    assert so.VolumeIntegral(p8 * (1 + z)).total(cube) == pytest.approx(1.5 * exact, rel=1e-12)
+    # the same polynomial as an opaque callable goes through the adaptive ladder, which
+    # climbs past degree 8 on its own
+    opaque = so.AreaIntegral(
+        lambda X: np.power(X[:, 0], 5) * X[:, 1] ** 3 + 2 * X[:, 0] ** 2 * np.power(X[:, 1], 6),
+        gradient=lambda X: np.zeros_like(X),
+    )
+    assert opaque.total(square) == pytest.approx(exact, rel=1e-12)
+    # and the old fixed rule would not do
+    assert so.AreaIntegral(p8, order=4).total(square) != pytest.approx(exact, rel=1e-6)
+
+
+def test_smooth_integrands_reach_the_default_tolerance():
+    # exp(x) sin(y) over domains meshed exactly: the unit square (two triangles and a
+    # perturbed grid), the unit cube, a straight segment
+    two = so.Mesh([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2], [0, 2, 3]])
+    grid = _interior_perturbation(grid_mesh(3, 2), 0.1, seed=3)
+    smooth = sp.exp(x) * sp.sin(y)
+    for mesh in (two, grid):
+        assert so.AreaIntegral(smooth).total(mesh) == pytest.approx(E_SIN, rel=1e-10)
+    # the fixed order-4 rule misses on the coarse mesh: the test above could fail
+    assert so.AreaIntegral(smooth, order=4).total(two) != pytest.approx(E_SIN, rel=1e-7)
+    cube = _interior_perturbation(grid_mesh(1, 3), 0.0, seed=0)
+    assert so.VolumeIntegral(smooth * (1 + z)).total(cube) == pytest.approx(1.5 * E_SIN, rel=1e-10)
+    assert so.VolumeIntegral(smooth * (1 + z), order=4).total(cube) != pytest.approx(1.5 * E_SIN, rel=1e-7)
+    # a numpy callable that cannot be traced is integrated the same way
+    segment = segment_mesh((0.0,), (1.0,), 1)
+    wave = (np.exp(1) * (np.sin(3) - 3 * np.cos(3)) + 3) / 10  # integral of exp(x) sin(3x) on [0, 1]
+    line = so.LineIntegral(lambda X: np.exp(X[:, 0]) * np.sin(3 * X[:, 0]),
+                           gradient=lambda X: np.exp(X) * (np.sin(3 * X) + 3 * np.cos(3 * X)))
+    assert line.total(segment) == pytest.approx(wave, rel=1e-10)
+    assert so.LineIntegral(sp.exp(x) * sp.sin(3 * x), order=4).total(segment) != pytest.approx(wave, rel=1e-6)
+
+
+def _peaked(dim):
+    """A smooth integrand with a peak inside the domain: the ladder alone does not converge
+    on the elements near it, so they are subdivided."""
+    centre = (0.31, 0.43, 0.6)[:dim]
+    r2 = sum((s - c) ** 2 for s, c in zip((x, y, z), centre))
+    return 1 / (r2 + (1e-2 if dim < 3 else 0.3))
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_adaptive_derivatives_are_those_of_the_rule_used(dim):
+    # a random non-symmetric mesh; the peak forces subdivided pieces, the rest of the
+    # domain stops on different rungs of the ladder
+    mesh = _rough(grid_mesh({2: 3, 3: 1}[dim], dim) if dim > 1 else segment_mesh((0.0,), (1.0,), 5), seed=10 + dim)
+    cls = {1: so.LineIntegral, 2: so.AreaIntegral, 3: so.VolumeIntegral}[dim]
+    fn = cls(_peaked(dim) + sp.exp(x) * sp.cos(x + y if dim > 1 else x))
+    groups = fn._rule(fn.elements(mesh))
+    assert any(g.lam.ndim == 3 for g in groups)  # some elements were subdivided
+    # every coordinate in 1D and 2D; a sample in 3D, where the high rungs cost most
+    assert so.check_gradient(fn, mesh, n_coords=None if dim < 3 else 10) < 1e-7
+    assert so.check_hessian(fn, mesh, n_coords=None if dim < 3 else 4) < 1e-6
+    reference = cls(_peaked(dim) + sp.exp(x) * sp.cos(x + y if dim > 1 else x), tol=1e-12)
+    assert fn.total(mesh) == pytest.approx(reference.total(mesh), rel=1e-10)
+
+
+def test_adaptive_field_gradients():
+    mesh = _rough(grid_mesh(3, 2), seed=21)
+    rng = np.random.default_rng(21)
+    phi = so.Field(mesh, rng.uniform(0.5, 1.5, mesh.nv))
+    p = sp.Symbol("p")
+    fn = so.AreaIntegral(sp.exp(p * x) * sp.sin(3 * y), fields={p: phi})
+    assert so.check_field_gradient(fn, mesh, phi) < 1e-7
+    assert so.check_gradient(fn, mesh) < 1e-7
+
+
+def test_singular_integrand_warns_and_nan_stops():
+    segment = segment_mesh((0.0,), (1.0,), 2)
+    singular = so.LineIntegral(1 / sp.sqrt(sp.Abs(x - 0.3)))
+    with pytest.warns(ShapeOptWarning, match="did not reach tol"):
+        value = singular.total(segment)
+    assert value == pytest.approx(2 * (np.sqrt(0.3) + np.sqrt(0.7)), rel=1e-2)
+    # an integrand that is NaN somewhere is given back as NaN, without refining forever
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ShapeOptWarning)
+        assert np.isnan(so.LineIntegral(sp.log(x - 0.4)).total(segment))
+
+
+def test_order_and_tol_options():
+    square = grid_mesh(1, 2)
+    assert so.AreaIntegral(sp.exp(x)).tol == 1e-10 and so.AreaIntegral(sp.exp(x)).order is None
+    assert so.AreaIntegral(sp.exp(x), order=6).tol is None
+    loose = so.AreaIntegral(sp.exp(x) * sp.sin(y), tol=1e-4).total(square)
+    assert loose == pytest.approx(E_SIN, rel=1e-4)
+    with pytest.raises(ParameterError, match="not both"):
+        so.AreaIntegral(x, order=4, tol=1e-8)
+    for bad in (0.0, -1e-3, float("nan"), "1e-8"):
+        with pytest.raises(ParameterError, match="tol"):
+            so.AreaIntegral(x, tol=bad)

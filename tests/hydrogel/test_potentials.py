@@ -222,3 +222,21 @@ def test_only_a_gradient_still_traces_for_the_hessian(mesh):
     pot = ScalarPotential(lambda p: np.sum(p * p, axis=1), gradient=lambda p: 2.0 * p)
     assert pot._functions(mesh.dim)["kind"] == "symbolic"
     np.testing.assert_allclose(pot.hessian_at(mesh.vertices[:2]), [2.0 * np.eye(mesh.dim)] * 2)
+
+
+@pytest.mark.parametrize("constant", [0.4, 2, np.float64(0.4), np.array(1.5), "0.4", sympy.Float(0.4), sympy.Integer(3)])
+def test_a_constant_potential_is_refused_with_what_to_pass(constant):
+    # Morpho refuses a non-callable; a number here is most likely a port of a typo
+    with pytest.raises(so.ParameterError, match=r"pass a callable f\(x, y, z\) or a sympy expression") as info:
+        ScalarPotential(constant)
+    assert isinstance(info.value, so.ShapeOptError)
+    assert "lambda x, y, z: c" in str(info.value)
+
+
+def test_a_constant_callable_is_a_constant_potential():
+    m = square_mesh(2)
+    pot = ScalarPotential(lambda x, y: 0.4)
+    assert pot.total(m) == pytest.approx(0.4 * m.nv)
+    assert np.all(pot.gradient(m) == 0)
+    # strings with symbols are still expressions
+    assert ScalarPotential("x + y").total(m) == pytest.approx(np.sum(m.vertices))
