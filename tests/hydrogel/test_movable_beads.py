@@ -15,6 +15,7 @@ from shapeopt.testing import check_problem_derivatives, random_perturbation
 from shapeopt_hydrogel import Hydrogel, phi0_for_swelling_ratio
 from shapeopt_hydrogel.bead_contacts import BeadBarrier, BeadContacts, BeadSpacing
 from shapeopt_hydrogel.beads import place_beads
+from shapeopt_hydrogel.movable_beads import TetheredBeads
 from shapeopt_hydrogel.shear import NetworkShear
 
 CHI, PHI_REF = 0.499, 0.0359465
@@ -57,13 +58,13 @@ def gel_with_beads(stiffness=None, seed=1, mesh_surface=0.25):
     boundary = so.Selection(mesh, boundary=True)
     if stiffness is None:
         beads = centers
+        contacts = BeadContacts(beads, BEAD_RADIUS, boundary)
+        problem.add_constraint(contacts)
     else:
-        beads = problem.add_unknowns(so.Unknowns(centers, name="bead centres"))
-        problem.add_energy(so.Tether(beads, stiffness))
-    contacts = BeadContacts(beads, BEAD_RADIUS, boundary)
-    problem.add_constraint(contacts)
-    if stiffness is not None:
-        problem.add_constraint(BeadSpacing(beads, BEAD_RADIUS))
+        tethered = TetheredBeads(centers, BEAD_RADIUS, stiffness)
+        contacts = tethered.add_to(problem, boundary)
+        beads = tethered.unknowns
+        beads.tethered = tethered  # the report's way back from the unknowns (tests only)
     return ref, mesh, problem, contacts, beads
 
 
@@ -173,8 +174,9 @@ def confined_volumes():
         start.vertices[:] = mesh.vertices
         result = solve(problem, start)
         assert result.converged, (K, result.message)
-        moved = np.linalg.norm(beads.values - contacts._centers, axis=1)
+        moved = np.linalg.norm(beads.tethered.displacements(), axis=1)
         out[K] = (start.measures().sum() / ref.measures().sum(), moved, result)
+        out[K, "beads"] = (beads.tethered, start)
     return out
 
 
@@ -192,3 +194,18 @@ def test_soft_tethers_let_the_gel_push_the_beads_out(confined_volumes):
     soft, moved, _ = confined_volumes[0.05]
     assert soft > fixed + 0.01  # less suppression
     assert np.all(moved > 1e-3)  # every bead moved
+
+
+def test_the_tethers_balance_the_gel_and_report_pressures(confined_volumes):
+    tethered, mesh = confined_volumes[0.05, "beads"]
+    F = tethered.tether_forces()
+    # the gel floats: the beads' forces on it, and so the tethers' pulls, sum to zero
+    assert np.linalg.norm(F.sum(axis=0)) < 1e-6 * np.linalg.norm(F, axis=1).sum()
+    # each bead is pushed outwards, away from the gel's centre
+    outward = np.einsum("bi,bi->b", F, tethered.anchors) / np.linalg.norm(tethered.anchors, axis=1)
+    assert np.all(outward > 0)
+    areas = tethered.contact_areas(mesh)
+    assert np.all(areas > 0)
+    p = tethered.pressures(mesh)
+    np.testing.assert_allclose(p * areas, np.linalg.norm(F, axis=1), rtol=1e-12)
+    assert np.all(np.isfinite(tethered.as_fixed().depth_at(mesh.vertices))) and isinstance(repr(tethered), str)

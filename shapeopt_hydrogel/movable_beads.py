@@ -1,0 +1,108 @@
+"""Beads that move against a pinning energy: a finite confinement.
+
+The paper's beads are fixed: an infinitely stiff confinement.  In the experiments the beads
+are part of a granular packing that yields to the swelling gel.  Here each bead's centre is
+a degree of freedom tethered to its place ``c0`` by ``K/2 |c - c0|^2``: the gel pushes the
+bead out until the tether's force ``K |c - c0|`` balances the contact forces.  The solve
+is one Newton problem over the vertices and the centres together
+(:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts` over
+:class:`~shapeopt.dofs.Unknowns`); the beads may not press into each other further than they
+start (:class:`~shapeopt_hydrogel.bead_contacts.BeadSpacing`) and, as fixed beads, keep every
+gel vertex out.  As ``K`` grows the answer approaches the fixed beads'; as it falls the gel
+swells more.  See docs/movable-beads.md for ``K`` against the pressure of a packing.
+"""
+
+import numpy as np
+
+import shapeopt as so
+from shapeopt.errors import ParameterError
+
+from .bead_contacts import BeadContacts, BeadSpacing
+from .obstacles import Beads
+
+__all__ = ["TetheredBeads"]
+
+
+class TetheredBeads:
+    """Equal hard beads of radius ``radius`` whose centres are tethered to ``centers`` with
+    stiffness ``stiffness`` (energy per length squared, in the gel's units).
+
+    :meth:`add_to` puts them into a problem (unknowns, contacts, spacing, tether); after a
+    solve, :attr:`centers` are the solved centres and :meth:`displacements`,
+    :meth:`tether_forces`, :meth:`contact_areas` and :meth:`pressures` report them.
+    """
+
+    def __init__(self, centers, radius, stiffness):
+        C = np.array(centers, dtype=float)
+        if C.ndim != 2 or C.shape[0] == 0 or not np.all(np.isfinite(C)):
+            raise ParameterError(f"TetheredBeads centers must be a finite (n_beads, dim) array, got shape {C.shape}")
+        radius, stiffness = float(radius), float(stiffness)
+        if not (np.isfinite(radius) and radius > 0):
+            raise ParameterError(f"TetheredBeads radius must be a finite number > 0, got {radius!r}")
+        if not (np.isfinite(stiffness) and stiffness > 0):
+            raise ParameterError(f"TetheredBeads stiffness must be a finite number > 0 (omit it for fixed beads), "
+                                 f"got {stiffness!r}")
+        self.anchors = C
+        self.radius = radius
+        self.stiffness = stiffness
+        self.unknowns = so.Unknowns(C.copy(), name="bead centres")
+        self.contacts = None
+
+    @property
+    def centers(self):
+        """The current (after a solve: the solved) centres."""
+        return self.unknowns.values
+
+    def add_to(self, problem, selection=None):
+        """Add the beads to ``problem``: their centres as unknowns, one contact row per
+        (vertex of ``selection``, bead), the pairwise spacing and the tether.  Returns the
+        contact constraint."""
+        problem.add_unknowns(self.unknowns)
+        self.contacts = BeadContacts(self.unknowns, self.radius, selection)
+        problem.add_constraint(self.contacts)
+        if self.anchors.shape[0] > 1:
+            problem.add_constraint(BeadSpacing(self.unknowns, self.radius))
+        problem.add_energy(so.Tether(self.unknowns, self.stiffness, anchor=self.anchors))
+        return self.contacts
+
+    def as_fixed(self):
+        """The beads where they are now, as fixed :class:`~shapeopt_hydrogel.obstacles.Beads`
+        (for the geometric checks and analyses of a solved state)."""
+        return Beads(self.centers, self.radius)
+
+    def displacements(self):
+        """``c - c0`` per bead ``(n_beads, dim)``."""
+        return self.centers - self.anchors
+
+    def tether_forces(self):
+        """The force the gel exerts on each bead at equilibrium, ``K (c - c0)``: what the
+        tether holds back ``(n_beads, dim)``."""
+        return self.stiffness * self.displacements()
+
+    def contact_areas(self, mesh, selection=None, tol=1e-6):
+        """The gel's surface area in contact with each bead ``(n_beads,)``: the tributary
+        areas (a third of each adjacent boundary triangle) of the boundary vertices on bead
+        ``b``'s surface (level set within ``tol`` of 0), so a patch narrower than a triangle
+        still counts."""
+        triangles = mesh.cells(2)[mesh.boundary(2)]
+        X = mesh.vertices[triangles]
+        areas = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+        tributary = np.bincount(triangles.ravel(), weights=np.repeat(areas / 3.0, 3), minlength=mesh.nv)
+        if selection is not None:
+            keep = np.zeros(mesh.nv, dtype=bool)
+            keep[selection.ids(0)] = True
+            tributary = np.where(keep, tributary, 0.0)
+        u = (mesh.vertices[:, None, :] - self.centers[None]) / self.radius
+        on_bead = np.abs(np.einsum("vbi,vbi->vb", u, u) - 1.0) <= tol  # (nv, n_beads)
+        return tributary @ on_bead
+
+    def pressures(self, mesh, selection=None, tol=1e-6):
+        """Mean confinement pressure on each bead: ``|K (c - c0)|`` over its contact area
+        (NaN for a bead the gel does not touch)."""
+        area = self.contact_areas(mesh, selection, tol)
+        force = np.linalg.norm(self.tether_forces(), axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(area > 0, force / area, np.nan)
+
+    def __repr__(self):
+        return f"TetheredBeads({self.anchors.shape[0]} beads, radius={self.radius!r}, stiffness={self.stiffness!r})"
