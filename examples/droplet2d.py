@@ -7,8 +7,11 @@ boundary edges.  With gravity and a one-sided constraint ``y >= floor`` on the v
 (a ``Floor`` level set written below: a functional is a few lines) it becomes a sessile drop
 that never crosses the floor.
 
-Run: ``python examples/droplet2d.py``
+Run: ``python examples/droplet2d.py`` (``--out DIR`` also writes ``DIR/droplet.png``)
 """
+
+import argparse
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import Delaunay
@@ -87,14 +90,55 @@ def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None
     return mesh, result
 
 
-def main():
-    mesh, result = droplet()
-    boundary = so.Selection(mesh, boundary=True)
+def plot(free, sessile, path, aspect=1.3, floor=-0.9):
+    """Draw the drop relaxed from an ellipse of the given ``aspect`` (its start dashed) and
+    the sessile drop on the floor ``y = floor``; save the PNG ``path`` and return it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    start = disk_mesh().vertices * np.array([np.sqrt(aspect), 1 / np.sqrt(aspect)])
+
+    def loop(mesh, V):  # the boundary vertices in order round the centroid (the drops are star-shaped)
+        ids = mesh.boundary(0)
+        c = V[ids] - V[ids].mean(axis=0)
+        ids = ids[np.argsort(np.arctan2(c[:, 1], c[:, 0]))]
+        return V[np.r_[ids, ids[:1]]]
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.6))
+    for ax, mesh, title in ((axes[0], free, "line tension at fixed area"),
+                            (axes[1], sessile, "with gravity, on the floor y >= -0.9")):
+        ax.triplot(mesh.vertices[:, 0], mesh.vertices[:, 1], mesh.cells(2), color="#2b5d8a", lw=0.6)
+        ax.fill(*loop(mesh, mesh.vertices).T, color="#9ecae1", alpha=0.5, lw=0)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize=10)
+        ax.set_axis_off()
+    axes[0].plot(*loop(free, start).T, "--", color="0.4", lw=1, label=f"start: ellipse, aspect {aspect:g}")
+    axes[0].legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, -0.15))
+    x = sessile.vertices[:, 0]
+    axes[1].plot([x.min() - 0.3, x.max() + 0.3], [floor, floor], color="0.2", lw=2)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="2D droplets: line tension, gravity and a floor.")
+    parser.add_argument("--out", metavar="DIR", help="also write DIR/droplet.png")
+    args = parser.parse_args(argv)
+    free, result = droplet()
+    boundary = so.Selection(free, boundary=True)
     n = boundary.count(1)
-    perimeter = so.Length().total(mesh, boundary)
-    print(f"circle: perimeter {perimeter:.6f}, regular {n}-gon {polygon_perimeter(n, so.Area().total(mesh)):.6f}")
-    mesh, result = droplet(aspect=1.0, gravity=2.0, floor=-0.9)
-    print(f"sessile drop: lowest y {mesh.vertices[:, 1].min():.3e} above the floor -0.9, {result}")
+    perimeter = so.Length().total(free, boundary)
+    print(f"circle: perimeter {perimeter:.6f}, regular {n}-gon {polygon_perimeter(n, so.Area().total(free)):.6f}")
+    sessile, result = droplet(aspect=1.0, gravity=2.0, floor=-0.9)
+    print(f"sessile drop: lowest y {sessile.vertices[:, 1].min():.3e} above the floor -0.9, {result}")
+    if args.out:
+        print("wrote", plot(free, sessile, Path(args.out) / "droplet.png"))
 
 
 if __name__ == "__main__":

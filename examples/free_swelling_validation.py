@@ -1,7 +1,8 @@
 """Validation plots of free swelling: the relative volume error |V / (V_i r_sw) - 1| of the
 paper's fixed-step relax (stepsize 0.1) and of Newton, against iteration and against wall
-time, on the paper's mesh (sphereweighted.mesh, phi0 = 0.6).  Writes two PNGs used by
-docs/hydrogel.md.
+time, on the paper's mesh (sphereweighted.mesh, phi0 = 0.6).  Writes two PNGs into
+OUTPUT_DIR (default results/free_swelling_validation); docs/hydrogel.md shows the ones made
+by ``python examples/free_swelling_validation.py docs/img``.
 
     python examples/free_swelling_validation.py [OUTPUT_DIR] [--budget SECONDS]
 """
@@ -13,11 +14,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "benchmarks"))
 
+#: Where the plots go when no directory is given (untracked: results/ holds run outputs).
+DEFAULT_OUT = Path("results") / "free_swelling_validation"
+
 
 def make_plots(mesh=None, output_dir=None, relax_budget=60.0, relax_tolerance=1e-4, newton_tolerance=1e-13):
     """Run relax and Newton on ``mesh`` (default: the paper's mesh) and save
     ``free_swelling_vs_iteration.png`` and ``free_swelling_vs_time.png`` in ``output_dir``
-    (default docs/img).  Returns the two paths and the (errors, times) of each method."""
+    (default :data:`DEFAULT_OUT`).  Returns the two paths and the (errors, times) of each method."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -27,7 +31,7 @@ def make_plots(mesh=None, output_dir=None, relax_budget=60.0, relax_tolerance=1e
     from bench_free_swelling import MESH, run
 
     ref = so.read(str(MESH)) if mesh is None else mesh
-    out = Path(output_dir) if output_dir is not None else HERE.parent / "docs" / "img"
+    out = Path(output_dir) if output_dir is not None else DEFAULT_OUT
     out.mkdir(parents=True, exist_ok=True)
     curves = {
         "relax (stepsize 0.1)": run(ref, "relax", relax_tolerance, relax_budget)[3:],
@@ -57,7 +61,7 @@ def make_plots(mesh=None, output_dir=None, relax_budget=60.0, relax_tolerance=1e
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("output_dir", nargs="?", default=None, help="where to write the PNGs (default docs/img)")
+    parser.add_argument("output_dir", nargs="?", default=None, help=f"where to write the PNGs (default {DEFAULT_OUT})")
     parser.add_argument("--budget", type=float, default=60.0, help="time budget of relax in seconds (default 60)")
     args = parser.parse_args(argv)
     paths, curves = make_plots(output_dir=args.output_dir, relax_budget=args.budget)

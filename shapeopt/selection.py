@@ -20,6 +20,8 @@ class Selection:
         Select the boundary: the top-grade faces that belong to exactly one cell, with their
         vertices and edges.  Combined with ``predicate`` by intersection.
 
+    Notes
+    -----
     Grades that were not selected explicitly are derived when asked for: ``ids(k)`` of such a
     grade lists the elements whose vertices are all selected (the rule of :meth:`add_grade`).
     """

@@ -9,7 +9,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
 
 
 def test_validation_example_writes_plots(tmp_path):
-    from free_swelling_validation import make_plots
+    from free_swelling_validation import DEFAULT_OUT, make_plots
+
+    assert DEFAULT_OUT.parts[0] == "results"  # untracked by default: docs/img only when asked
 
     mesh = so.meshgen.ball(1.0, h=0.6, surface_h=0.6)
     paths, curves = make_plots(mesh, tmp_path, relax_budget=1.0)
