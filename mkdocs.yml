@@ -26,6 +26,7 @@ nav:
       - Elasticity and curvature: elasticity-and-curvature.md
       - Optimization: optimization.md
       - Hydrogels: hydrogel.md
+      - Movable beads: movable-beads.md
       - The study and the hydrogel command: study.md
       - Analysis: analysis.md
       - The paper's protocol: paper-protocol.md

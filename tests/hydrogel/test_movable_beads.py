@@ -209,3 +209,19 @@ def test_the_tethers_balance_the_gel_and_report_pressures(confined_volumes):
     p = tethered.pressures(mesh)
     np.testing.assert_allclose(p * areas, np.linalg.norm(F, axis=1), rtol=1e-12)
     assert np.all(np.isfinite(tethered.as_fixed().depth_at(mesh.vertices))) and isinstance(repr(tethered), str)
+
+
+@pytest.mark.benchmark
+def test_the_tethered_beads_example_recovers_the_fixed_beads_and_falls_with_K(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "tethered_beads.py"
+    spec = importlib.util.spec_from_file_location("tethered_beads", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    rows, c_fixed = example.main(["--stiffness", "1000", "1", "0.1", "--out", str(tmp_path)])
+    assert all(row[-1] for row in rows)
+    c = [row[1] for row in rows]
+    assert abs(c[0] - c_fixed) < 0.1 and c[0] > c[1] > c[2]
+    assert (tmp_path / "tethered_beads.png").exists()
