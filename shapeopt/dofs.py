@@ -110,11 +110,13 @@ class VertexBlock(DofBlock):
     def start(self, x, state):
         m = state.mesh
         if m.max_grade >= 1 and m.max_grade == m.dim:
-            self._reference_orientation = m.orientation()
+            signed = m.signed_measures()
+            self._reference_orientation = np.sign(signed).astype(np.int8)
+            sizes = np.abs(signed)
         else:
             self._reference_orientation = None
+            sizes = m.measures(m.max_grade) if m.max_grade >= 1 else None
         if m.max_grade >= 1:
-            sizes = m.measures(m.max_grade)
             # an element shrunk to round-off size is as bad as an inverted one
             self._collapse = 1e-10 * float(np.mean(sizes)) if sizes.size else 0.0
         else:
@@ -126,16 +128,24 @@ class VertexBlock(DofBlock):
 
     def invalid_reason(self, state, previous):
         m = state.mesh
+        if self._reference_orientation is not None:
+            # one signed measure per element answers both questions (every trial point pays
+            # for this check, so the geometry is computed once)
+            signed = m.signed_measures()
+            if self._collapse is not None:
+                small = np.abs(signed) <= self._collapse
+                if small.any():
+                    return f"{int(small.sum())} element(s) would collapse"
+            now = np.sign(signed)
+            bad = (now != self._reference_orientation) | (now == 0)
+            if bad.any():
+                return f"{int(bad.sum())} element(s) would be inverted"
+            return None
         if self._collapse is not None:
             small = m.measures(m.max_grade) <= self._collapse
             if small.any():
                 return f"{int(small.sum())} element(s) would collapse"
-        if self._reference_orientation is not None:
-            now = m.orientation()
-            bad = (now != self._reference_orientation) | (now == 0)
-            if bad.any():
-                return f"{int(bad.sum())} element(s) would be inverted"
-        elif self._normal_check:
+        if self._normal_check:
             # a surface in 3D has no sign of its own: a step must not flip a triangle's normal
             dots = np.einsum("ij,ij->i", self._normals(m.vertices), self._normals(previous.reshape(self.shape)))
             if np.any(dots <= 0):

@@ -40,6 +40,7 @@ public methods directly and keep the same signatures.
 import numpy as np
 
 from ..errors import FieldError, FunctionalError, SelectionError
+from ..mesh.mesh import gather_coordinates_T
 from . import assemble
 
 __all__ = ["Elements", "Functional", "psd_blocks"]
@@ -111,8 +112,7 @@ class Elements:
         """Coordinate-major coordinates ``(dim, k+1, n)``: ``XT[j, a]`` is coordinate j of
         vertex a of every element, contiguous."""
         if self._XT is None:
-            VT = self.mesh.vertices.T
-            self._XT = np.stack([VT[j][self.cells_T] for j in range(VT.shape[0])])
+            self._XT = gather_coordinates_T(self.mesh.vertices, self.cells_T)
         return self._XT
 
 

@@ -286,40 +286,97 @@ def measure_hessian(X):
 _CYCLIC = ((1, 2), (2, 0), (0, 1))
 
 
+def _tet_edges_T(XT):
+    """Edge vectors from vertex 0, ``E[j, a] = XT[j, a+1] - XT[j, 0]``: ``(3, 3, n)``."""
+    E = np.empty((3, 3, XT.shape[2]))
+    np.subtract(XT[:, 1:, :], XT[:, :1, :], out=E)
+    return E
+
+
+def _tet_det_T(E, cofactor=None):
+    """``det[e0, e1, e2]`` of coordinate-major edges ``E`` ``(3, 3, n)``, expanded along the
+    first edge; ``cofactor`` (``(3, n)``: ``e1 x e2``) is used when the caller has it.
+
+    Written into reused buffers: on large meshes every fresh temporary costs page faults,
+    which made this several times slower than the arithmetic.
+    """
+    n = E.shape[2]
+    det, t = np.empty(n), np.empty(n)
+    if cofactor is not None:
+        np.multiply(E[0, 0], cofactor[0], out=det)
+        for j in (1, 2):
+            np.multiply(E[j, 0], cofactor[j], out=t)
+            det += t
+        return det
+    u = np.empty(n)
+    for j, (p, q) in enumerate(_CYCLIC):
+        # component j of e1 x e2, times component j of e0, accumulated in this order
+        np.multiply(E[p, 1], E[q, 2], out=t)
+        np.multiply(E[q, 1], E[p, 2], out=u)
+        t -= u
+        if j == 0:
+            np.multiply(E[0, 0], t, out=det)
+        else:
+            t *= E[j, 0]
+            det += t
+    return det
+
+
 def signed_tet_volume_T(XT):
     """Signed volumes ``(n,)`` of tetrahedra from coordinate-major ``XT`` ``(3, 4, n)``."""
-    E = XT[:, 1:, :] - XT[:, :1, :]
-    det = (E[0, 0] * (E[1, 1] * E[2, 2] - E[2, 1] * E[1, 2])
-           + E[1, 0] * (E[2, 1] * E[0, 2] - E[0, 1] * E[2, 2])
-           + E[2, 0] * (E[0, 1] * E[1, 2] - E[1, 1] * E[0, 2]))
-    return det / 6.0
+    det = _tet_det_T(_tet_edges_T(XT))
+    det /= 6.0
+    return det
 
 
-def signed_tet_volume_gradient_T(XT):
-    """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
-    tetrahedron coordinates ``XT`` ``(3, 4, n)``."""
+def _tet_cofactors_T(XT):
+    """Edges ``E`` and an array ``G`` ``(3, 4, n)`` whose slots 1..3 hold the cofactors of the
+    edges (``G[:, a+1]`` = the cross product of the other two edges, cyclic): the gradient of
+    ``det`` with respect to vertex a+1.  Slot 0 is left for the caller."""
     n = XT.shape[2]
-    E = XT[:, 1:, :] - XT[:, :1, :]  # (3 coords, 3 edges, n)
+    E = _tet_edges_T(XT)
     G = np.empty((3, 4, n))
     tmp = np.empty(n)
-    # the cofactor of edge a is the cross product of the other two edges (cyclic order)
     for a, (b, c) in enumerate(_CYCLIC):
         for j, (p, q) in enumerate(_CYCLIC):
             out = G[j, a + 1]
             np.multiply(E[p, b], E[q, c], out=out)
             np.multiply(E[q, b], E[p, c], out=tmp)
             out -= tmp
-    det = E[0, 0] * G[0, 1] + E[1, 0] * G[1, 1] + E[2, 0] * G[2, 1]
-    G[:, 1:] *= 1.0 / 6.0
-    np.sum(G[:, 1:], axis=1, out=G[:, 0])
-    G[:, 0] *= -1.0
-    return det / 6.0, G
+    return E, G
+
+
+def _finish_tet_gradient(G, scale):
+    """Scale the cofactors in slots 1..3 of ``G`` by ``scale`` (a number or ``(n,)``) and put
+    minus their sum in slot 0 (the edges are differences from vertex 0)."""
+    G[:, 1:] *= scale
+    # -(G1 + G2 + G3), summed pairwise in that order (a reduction over the middle axis is slower)
+    first = G[:, 0]
+    np.add(G[:, 1], G[:, 2], out=first)
+    first += G[:, 3]
+    np.negative(first, out=first)
+    return G
+
+
+def signed_tet_volume_gradient_T(XT):
+    """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
+    tetrahedron coordinates ``XT`` ``(3, 4, n)``."""
+    E, G = _tet_cofactors_T(XT)
+    det = _tet_det_T(E, cofactor=G[:, 1])
+    det /= 6.0
+    return det, _finish_tet_gradient(G, 1.0 / 6.0)
 
 
 def _tet_volume_gradient_T(XT):
-    signed, G = signed_tet_volume_gradient_T(XT)
-    G *= np.sign(signed)
-    return np.abs(signed), G
+    E, G = _tet_cofactors_T(XT)
+    det = _tet_det_T(E, cofactor=G[:, 1])
+    # d|V|/dx = sign(V) dV/dx: the sign and the 1/6 are one multiplication
+    scale = np.sign(det)
+    scale *= 1.0 / 6.0
+    _finish_tet_gradient(G, scale)
+    np.abs(det, out=det)
+    det /= 6.0
+    return det, G
 
 
 def _triangle_area_gradient_T(XT):
@@ -360,5 +417,6 @@ def measure_T(XT):
     """Unsigned measure on coordinate-major input ``XT`` ``(dim, k+1, n)``."""
     d, kp1, _ = XT.shape
     if kp1 == 4 and d == 3:
-        return np.abs(signed_tet_volume_T(XT))
+        volume = signed_tet_volume_T(XT)
+        return np.abs(volume, out=volume)
     return measure(XT.transpose(2, 1, 0))

@@ -7,7 +7,7 @@ from ..errors import MeshError
 from . import measure as _measure
 from . import topology as _topology
 
-__all__ = ["HessianPattern", "Mesh"]
+__all__ = ["HessianPattern", "Mesh", "gather_coordinates_T"]
 
 _GRADE_NAMES = {0: "vertex", 1: "edge", 2: "triangle", 3: "tetrahedron"}
 _GRADE_PLURALS = {0: "vertices", 1: "edges", 2: "triangles", 3: "tetrahedra"}
@@ -50,6 +50,23 @@ def _as_cells(array, grade, nv):
                 f"({rep.size} degenerate element(s)); remove or fix them"
             )
     return np.ascontiguousarray(cells)
+
+
+def gather_coordinates_T(vertices, cells_T):
+    """Coordinate-major element coordinates ``(dim, k+1, n)`` from ``vertices`` ``(nv, dim)``
+    and contiguous vertex ids ``cells_T`` ``(k+1, n)``.
+
+    One ``np.take`` per coordinate from a contiguous copy of that coordinate, written straight
+    into the output: several times faster than gathering ``(n, k+1, dim)`` rows and
+    transposing, or than stacking per-coordinate gathers.  ``mode="clip"`` because with the
+    default ``"raise"`` numpy buffers ``out`` (a second copy); the ids are valid (the mesh
+    checked them), so clipping never changes one.
+    """
+    VT = np.ascontiguousarray(vertices.T)
+    out = np.empty((VT.shape[0],) + cells_T.shape)
+    for j in range(VT.shape[0]):
+        np.take(VT[j], cells_T, out=out[j], mode="clip")
+    return out
 
 
 class HessianPattern:
@@ -114,6 +131,8 @@ class Mesh:
         Elements as integer vertex ids (0-based): either one array of shape ``(n, k+1)``
         (its grade is ``k``) or a dict ``{grade: array}``.  Omitted: a point cloud (grade 0).
 
+    Notes
+    -----
     Lower grades are derived on demand (:meth:`add_grade`, or implicitly by :meth:`cells`);
     connectivity is cached until the topology changes.  Vertex positions may be changed in
     place (``mesh.vertices[...] = ...``) or replaced (``mesh.vertices = new``) without
@@ -396,9 +415,17 @@ class Mesh:
             cells = cells[ids]
         return self._vertices[cells]
 
+    def element_coordinates_T(self, k):
+        """Coordinate-major coordinates ``(dim, k+1, n)`` of every grade-k element: row
+        ``[j, a]`` is coordinate j of vertex a of each element, contiguous (the layout of the
+        fast kernels, :func:`gather_coordinates_T`)."""
+        return gather_coordinates_T(self._vertices, self.cells_T(k))
+
     def measures(self, k=None):
         """Unsigned measure of every grade-k element (default: top grade)."""
         k = self.max_grade if k is None else int(k)
+        if k == 3 and self.dim == 3:
+            return np.abs(_measure.signed_tet_volume_T(self.element_coordinates_T(3)))
         return _measure.measure(self.element_coordinates(k))
 
     def signed_measures(self, k=None):
@@ -406,6 +433,9 @@ class Mesh:
         k = self.max_grade if k is None else int(k)
         if k != self.dim:
             raise MeshError(f"signed measures need grade == dim, got grade {k} in {self.dim}D")
+        if k == 3:
+            # every optimizer step checks these: the coordinate-major kernel is ~10x faster
+            return _measure.signed_tet_volume_T(self.element_coordinates_T(3))
         return _measure.signed_measure(self.element_coordinates(k))
 
     def orientation(self, k=None):

@@ -13,8 +13,15 @@ def line_minimize(engine, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20,
 
     Brackets a minimum by halving or doubling ``alpha0`` (at most ``maxbracket`` times, never
     past ``steplimit``), then refines it with Brent's method to relative tolerance ``tol`` in
-    at most ``maxiter`` iterations.  Invalid trials count as an energy barrier.  Returns the
-    best trial found if it lowers the energy, else None.
+    at most ``maxiter`` iterations.  Returns the best trial found if it lowers the energy,
+    else None.
+
+    An invalid trial (an element inverted, the energy infinite) ends the bracket as a wall:
+    when the energy still falls up to it, the best valid trial, at least half the way to the
+    wall, is returned unrefined, as a step clipped at ``steplimit`` is.  Refining towards the
+    wall would spend evaluations only to leave an element on the verge of inverting, which
+    blocks the next step.  Inside a bracket of valid trials an invalid one counts as an
+    energy barrier.
     """
     E0 = point.energy
     barrier = E0 + abs(E0) + 1e10  # finite stand-in for "rejected", so Brent stays well defined
@@ -53,8 +60,13 @@ def line_minimize(engine, point, d, alpha0, tol=1e-3, maxiter=10, maxbracket=20,
                 hi = b
                 break
             lo, a = a, b
+    if hi is not None and trial(hi) is None:
+        hi = None  # a wall, not a minimum, bounds the bracket
     if hi is not None:
-        minimize_scalar(phi, bracket=(lo, a, hi), method="brent", tol=tol, options={"maxiter": maxiter})
+        try:
+            minimize_scalar(phi, bracket=(lo, a, hi), method="brent", tol=tol, options={"maxiter": maxiter})
+        except ValueError:
+            pass  # equal energies at a bracket's ends (round-off): the best trial found stands
     valid = [t for t in cache.values() if t is not None]
     best = min(valid, key=lambda t: t.energy) if valid else None
     if best is None or best.energy >= E0:

@@ -72,13 +72,28 @@ class LineSearchOptions:
 
 @dataclass
 class ConjugateGradientOptions(LineSearchOptions):
-    """Nonlinear CG: the line search's options and ``eta``, the Hager–Zhang truncation (0.01)."""
+    """Nonlinear CG: the line search's options and
+
+    Attributes
+    ----------
+    eta : float
+        The Hager–Zhang truncation (0.01).
+    sigma : float
+        Curvature test of the conjugacy (0.7): the next direction keeps the last one's memory
+        only if the line search shrank the slope along it, ``|d.g_new| <= sigma |d.g_old|``
+        (an approximate minimum along the line); otherwise it restarts as steepest descent.
+    """
 
     eta: float = 0.01
+    sigma: float = 0.7
 
     def __post_init__(self):
         super().__post_init__()
         self.eta = _check_number("conjugate_gradient", "eta", self.eta, strict=True)
+        self.sigma = _check_number("conjugate_gradient", "sigma", self.sigma, strict=True)
+        if self.sigma >= 1.0:
+            raise ParameterError(f"conjugate_gradient option sigma must be below 1 (a slope that shrank), "
+                                 f"got {self.sigma!r}")
 
 
 @dataclass
