@@ -5,6 +5,8 @@ catch them all at once; the subclasses say which layer complained.  Messages nam
 offending element, parameter, file or line, and say what to change.
 """
 
+from __future__ import annotations
+
 
 class ShapeOptError(Exception):
     """Base class of every error raised by shapeopt and its plugins."""
@@ -37,9 +39,9 @@ class PluginError(ShapeOptError, LookupError):
 class MeshFormatError(ShapeOptError, ValueError):
     """A mesh file is malformed; the message names the file and the line."""
 
-    def __init__(self, message, path=None, line=None):
-        self.path = path
-        self.line = line
+    def __init__(self, message: str, path: str | None = None, line: int | None = None) -> None:
+        self.path: str | None = path
+        self.line: int | None = line
         where = ""
         if path is not None:
             where = f"{path}"

@@ -1,10 +1,19 @@
 """Fields: scalars, vectors or matrices attached to every element of one grade."""
 
+from __future__ import annotations
+
 import numbers
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike, DTypeLike, NDArray
+
+from ._typing import FloatArray
 
 from .errors import FieldError
+
+if TYPE_CHECKING:
+    from .mesh import Mesh
 
 __all__ = ["Field"]
 
@@ -28,9 +37,16 @@ class Field:
 
     __array_priority__ = 100  # numpy defers to our operators
 
-    def __init__(self, mesh, values=0.0, grade=0, *, shape=None):
-        self.mesh = mesh
-        self.grade = int(grade)
+    def __init__(
+        self,
+        mesh: Mesh,
+        values: ArrayLike | Callable[[FloatArray], ArrayLike] = 0.0,
+        grade: int = 0,
+        *,
+        shape: tuple[int, ...] | None = None,
+    ) -> None:
+        self.mesh: Mesh = mesh
+        self.grade: int = int(grade)
         if self.grade < 0 or self.grade > mesh.max_grade:
             raise FieldError(f"field grade must be between 0 and {mesh.max_grade}, got {grade}")
         n = mesh.count(self.grade)
@@ -47,18 +63,18 @@ class Field:
         if not np.all(np.isfinite(arr)):
             bad = int(np.flatnonzero(~np.isfinite(arr.reshape(n, -1)).all(axis=1))[0])
             raise FieldError(f"field value at grade-{self.grade} element {bad} is not finite")
-        self.values = arr
+        self.values: FloatArray = arr
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, ...]:
         """Shape of the value on one element: ``()`` scalar, ``(d,)`` vector, ``(r, c)`` matrix."""
         return self.values.shape[1:]
 
     @property
-    def size(self):
+    def size(self) -> int:
         return self.values.size
 
-    def copy(self):
+    def copy(self) -> Field:
         return Field(self.mesh, self.values.copy(), grade=self.grade)
 
     def _same_layout(self, other):
@@ -76,45 +92,45 @@ class Field:
             return Field(self.mesh, op(self.values, float(other)), grade=self.grade)
         return NotImplemented
 
-    def __add__(self, other):
+    def __add__(self, other: Field | float) -> Field:
         return self._binary(other, np.add, "add")
 
-    def __radd__(self, other):
+    def __radd__(self, other: Field | float) -> Field:
         return self._binary(other, lambda a, b: b + a, "add")
 
-    def __sub__(self, other):
+    def __sub__(self, other: Field | float) -> Field:
         return self._binary(other, np.subtract, "subtract")
 
-    def __rsub__(self, other):
+    def __rsub__(self, other: Field | float) -> Field:
         return self._binary(other, lambda a, b: b - a, "subtract")
 
-    def __mul__(self, other):
+    def __mul__(self, other: Field | float) -> Field:
         return self._binary(other, np.multiply, "multiply")
 
-    def __rmul__(self, other):
+    def __rmul__(self, other: Field | float) -> Field:
         return self._binary(other, lambda a, b: b * a, "multiply")
 
-    def __truediv__(self, other):
+    def __truediv__(self, other: Field | float) -> Field:
         return self._binary(other, np.divide, "divide")
 
-    def __rtruediv__(self, other):
+    def __rtruediv__(self, other: Field | float) -> Field:
         return self._binary(other, lambda a, b: b / a, "divide")
 
-    def __neg__(self):
+    def __neg__(self) -> Field:
         return Field(self.mesh, -self.values, grade=self.grade)
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> Any:
         return self.values[index]
 
-    def __setitem__(self, index, value):
+    def __setitem__(self, index: Any, value: ArrayLike) -> None:
         self.values[index] = value
 
-    def __len__(self):
+    def __len__(self) -> int:
         return self.values.shape[0]
 
-    def __array__(self, dtype=None, copy=None):
+    def __array__(self, dtype: DTypeLike | None = None, copy: bool | None = None) -> NDArray[Any]:
         return np.asarray(self.values, dtype=dtype)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         kind = {0: "scalar", 1: "vector", 2: "matrix"}.get(len(self.shape), "tensor")
         return f"Field({kind} {self.shape} on {len(self)} grade-{self.grade} elements)"

@@ -8,7 +8,14 @@ target, one equation or inequality per element, or any
 record is a small object that can be inspected and printed.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Iterable
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ._typing import IntArray
 
 from .constraints import Constraint, GlobalConstraint, LocalConstraint
 from .dofs import Unknowns
@@ -17,6 +24,9 @@ from .field import Field
 from .functionals.base import Functional
 from .selection import Selection
 from .terms import Energy, ScaledTerm, Term
+
+if TYPE_CHECKING:
+    from .mesh import Mesh
 
 __all__ = ["Energy", "GlobalConstraint", "LocalConstraint", "OptimizationProblem"]
 
@@ -71,13 +81,13 @@ class OptimizationProblem:
     0.5
     """
 
-    def __init__(self, mesh=None):
-        self.mesh = mesh
-        self.energies = []
-        self.constraints = []
-        self.fields = []
-        self.unknowns = []
-        self._fixed = []  # Selections or vertex-id arrays, resolved against the optimizer's mesh
+    def __init__(self, mesh: Mesh | None = None) -> None:
+        self.mesh: Mesh | None = mesh
+        self.energies: list[Term] = []
+        self.constraints: list[Constraint] = []
+        self.fields: list[Field] = []
+        self.unknowns: list[Unknowns] = []
+        self._fixed: list[Selection | IntArray] = []  # Selections or vertex-id arrays, resolved against the optimizer's mesh
 
     # -- building -----------------------------------------------------------------------
     def _check_selection(self, selection):
@@ -85,7 +95,9 @@ class OptimizationProblem:
             raise SelectionError(f"selection must be a shapeopt Selection or None, got {type(selection).__name__}")
         return selection
 
-    def add_energy(self, functional, selection=None, prefactor=1.0):
+    def add_energy(
+        self, functional: Functional | Term, selection: Selection | None = None, prefactor: float = 1.0
+    ) -> Term:
         """Add ``prefactor * functional`` (over ``selection``) to the energy; returns the record.
 
         ``functional`` may also be a :class:`~shapeopt.terms.Term` (an energy that is not a
@@ -95,14 +107,16 @@ class OptimizationProblem:
         if isinstance(functional, Term):
             if selection is not None:
                 raise SelectionError(f"a selection applies to functionals, not to the term {functional.name}")
-            record = functional if prefactor == 1.0 else ScaledTerm(functional, prefactor)
+            record: Term = functional if prefactor == 1.0 else ScaledTerm(functional, prefactor)
         else:
             _check_functional(functional, "add_energy", " or a shapeopt Term")
             record = Energy(functional, self._check_selection(selection), prefactor)
         self.energies.append(record)
         return record
 
-    def add_constraint(self, functional, selection=None, target=None):
+    def add_constraint(
+        self, functional: Functional | Constraint, selection: Selection | None = None, target: float | None = None
+    ) -> Constraint:
         """Hold the functional's total at ``target`` (default: its value now); returns the record.
 
         ``functional`` may also be a :class:`~shapeopt.constraints.Constraint` object, added
@@ -125,7 +139,9 @@ class OptimizationProblem:
         self.constraints.append(record)
         return record
 
-    def add_local_constraint(self, functional, selection=None, onesided=False, target=0.0):
+    def add_local_constraint(
+        self, functional: Functional, selection: Selection | None = None, onesided: bool = False, target: float = 0.0
+    ) -> LocalConstraint:
         """Constrain each element of the functional's grade: ``integrand == target``, or
         ``integrand >= target`` when ``onesided`` (an obstacle).  Returns the record."""
         _check_functional(functional, "add_local_constraint")
@@ -135,7 +151,7 @@ class OptimizationProblem:
         self.constraints.append(record)
         return record
 
-    def fix(self, selection):
+    def fix(self, selection: Selection | ArrayLike) -> OptimizationProblem:
         """Vertices that never move: a Selection (its vertices) or an array of vertex ids."""
         if isinstance(selection, Selection):
             self._fixed.append(selection)
@@ -148,7 +164,7 @@ class OptimizationProblem:
             self._fixed.append(ids.astype(np.int64))
         return self
 
-    def add_field(self, field):
+    def add_field(self, field: Field) -> Field:
         """Register a field the problem's functionals depend on (for FieldOptimizer)."""
         if not isinstance(field, Field):
             raise ParameterError(f"add_field needs a shapeopt Field, got {type(field).__name__}")
@@ -156,7 +172,7 @@ class OptimizationProblem:
             self.fields.append(field)
         return field
 
-    def add_unknowns(self, unknowns):
+    def add_unknowns(self, unknowns: Unknowns) -> Unknowns:
         """Register extra :class:`~shapeopt.dofs.Unknowns` (e.g. bead centres) that every
         optimizer of this problem moves along with its own unknowns; returns them."""
         if not isinstance(unknowns, Unknowns):
@@ -165,7 +181,9 @@ class OptimizationProblem:
             self.unknowns.append(unknowns)
         return unknowns
 
-    def copy(self, energies=None, constraints=None):
+    def copy(
+        self, energies: Iterable[Term] | None = None, constraints: Iterable[Constraint] | None = None
+    ) -> OptimizationProblem:
         """A new problem with the same mesh, fixed vertices, fields and unknowns, and these
         ``energies`` and ``constraints`` (default: the same ones; the records are shared)."""
         new = OptimizationProblem(self.mesh)
@@ -178,16 +196,16 @@ class OptimizationProblem:
 
     # -- reading ------------------------------------------------------------------------
     @property
-    def global_constraints(self):
+    def global_constraints(self) -> tuple[GlobalConstraint, ...]:
         """The :class:`GlobalConstraint` records, in order."""
         return tuple(c for c in self.constraints if isinstance(c, GlobalConstraint))
 
     @property
-    def local_constraints(self):
+    def local_constraints(self) -> tuple[LocalConstraint, ...]:
         """The :class:`LocalConstraint` records, in order."""
         return tuple(c for c in self.constraints if isinstance(c, LocalConstraint))
 
-    def fixed_vertices(self, mesh):
+    def fixed_vertices(self, mesh: Mesh) -> IntArray:
         """Sorted ids of the fixed vertices of ``mesh``."""
         ids = [np.zeros(0, dtype=np.int64)]
         for item in self._fixed:
@@ -199,12 +217,12 @@ class OptimizationProblem:
                 ids.append(item)
         return np.unique(np.concatenate(ids))
 
-    def freeze_targets(self, mesh):
+    def freeze_targets(self, mesh: Mesh) -> None:
         """Give every constraint without a target the functional's current total."""
         for c in self.constraints:
             c.freeze(mesh)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         n_global, n_local = len(self.global_constraints), len(self.local_constraints)
         other = len(self.constraints) - n_global - n_local
         return (
@@ -213,7 +231,7 @@ class OptimizationProblem:
             f"{len(self._fixed)} fixed sets{f', {len(self.unknowns)} unknowns' if self.unknowns else ''})"
         )
 
-    def __str__(self):
+    def __str__(self) -> str:
         lines = [repr(self)]
         lines += ["  " + str(r) for r in self.energies + self.constraints]
         for item in self._fixed:

@@ -1,8 +1,18 @@
 """Selections: subsets of a mesh's elements, grade by grade."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable, Mapping
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ._typing import BoolArray, FloatArray, IntArray
 
 from .errors import SelectionError
+
+if TYPE_CHECKING:
+    from .mesh import Mesh
 
 __all__ = ["Selection"]
 
@@ -26,9 +36,16 @@ class Selection:
     grade lists the elements whose vertices are all selected (the rule of :meth:`add_grade`).
     """
 
-    def __init__(self, mesh, predicate=None, boundary=False, *, masks=None):
-        self.mesh = mesh
-        self._masks = {}
+    def __init__(
+        self,
+        mesh: Mesh,
+        predicate: Callable[[FloatArray], ArrayLike] | None = None,
+        boundary: bool = False,
+        *,
+        masks: Mapping[int, ArrayLike] | None = None,
+    ) -> None:
+        self.mesh: Mesh = mesh
+        self._masks: dict[int, BoolArray] = {}
         if masks is not None:
             for k, m in masks.items():
                 self._masks[int(k)] = np.asarray(m, dtype=bool)
@@ -66,14 +83,14 @@ class Selection:
             self._masks[0] = np.zeros(nv, dtype=bool)
 
     @classmethod
-    def from_ids(cls, mesh, ids, grade=0):
+    def from_ids(cls, mesh: Mesh, ids: ArrayLike, grade: int = 0) -> Selection:
         """Selection of the given element ids of one grade."""
         mask = np.zeros(mesh.count(grade), dtype=bool)
         mask[np.asarray(ids, dtype=np.int64)] = True
         return cls(mesh, masks={grade: mask})
 
     @classmethod
-    def all(cls, mesh):
+    def all(cls, mesh: Mesh) -> Selection:
         """Every element of every grade present."""
         return cls(mesh, masks={k: np.ones(mesh.count(k), dtype=bool) for k in mesh.grades})
 
@@ -85,13 +102,13 @@ class Selection:
     def _derive(self, k, vertex_mask):
         return vertex_mask[self.mesh.cells(k)].all(axis=1)
 
-    def add_grade(self, k):
+    def add_grade(self, k: int) -> Selection:
         """Select the grade-k elements whose vertices are all selected; returns self."""
         k = int(k)
         self._masks[k] = self._derive(k, self.mask(0))
         return self
 
-    def mask(self, k):
+    def mask(self, k: int) -> BoolArray:
         """Boolean mask over the grade-k elements."""
         k = int(k)
         if k in self._masks:
@@ -104,15 +121,15 @@ class Selection:
             return mask
         return self._derive(k, self.mask(0))
 
-    def ids(self, k=0):
+    def ids(self, k: int = 0) -> IntArray:
         """Ids of the selected grade-k elements, ascending."""
         return np.flatnonzero(self.mask(k))
 
-    def grades(self):
+    def grades(self) -> list[int]:
         """Grades with an explicit mask."""
         return sorted(self._masks)
 
-    def count(self, k=0):
+    def count(self, k: int = 0) -> int:
         return int(self.mask(k).sum())
 
     def _combine(self, other, op):
@@ -123,22 +140,22 @@ class Selection:
         grades = set(self._masks) | set(other._masks)
         return Selection(self.mesh, masks={k: op(self.mask(k), other.mask(k)) for k in grades})
 
-    def union(self, other):
+    def union(self, other: Selection) -> Selection:
         return self._combine(other, np.logical_or)
 
-    def intersection(self, other):
+    def intersection(self, other: Selection) -> Selection:
         return self._combine(other, np.logical_and)
 
-    def difference(self, other):
+    def difference(self, other: Selection) -> Selection:
         return self._combine(other, lambda a, b: a & ~b)
 
     __or__ = union
     __and__ = intersection
     __sub__ = difference
 
-    def __invert__(self):
+    def __invert__(self) -> Selection:
         return Selection(self.mesh, masks={k: ~m for k, m in self._masks.items()})
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         counts = ", ".join(f"grade {k}: {int(m.sum())}/{m.size}" for k, m in sorted(self._masks.items()))
         return f"Selection({counts})"

@@ -13,13 +13,25 @@ of a mesh — a tether on extra unknowns, a coupling of unknowns to vertices —
 ``prob.add_energy(term)``.
 """
 
+from __future__ import annotations
+
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from ._typing import FloatArray
 
 from .functionals.base import Functional
 from .selection import Selection
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+    from .dofs import DofBlock, DofLayout, State, Unknowns
+    from .mesh import Mesh
 
 __all__ = ["Term", "Energy", "ScaledTerm", "Tether"]
 
@@ -33,65 +45,65 @@ class Term(ABC):
     through it.
     """
 
-    def value(self, state):
+    def value(self, state: State) -> float:
         """The term's value at ``state``."""
         return self.gradients(state, state.layout)[0]
 
     @abstractmethod
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         """``(value, [(block, gradient)])``: a gradient (shape of the block) for each block of
         ``layout`` the term depends on; blocks it does not read are left out."""
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         """``[((block_a, block_b), matrix)]``: sparse ``(a.size, b.size)`` blocks of the Hessian;
         an off-diagonal pair is given once.  ``psd=True`` asks for a positive semidefinite
         (convex) model where the term has one, the exact Hessian otherwise."""
         return []
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         """Whether :meth:`hessians` gives every block this term couples in ``layout``."""
         return False
 
-    def check_step(self, path):
+    def check_step(self, path: Callable[[float], State]) -> str | None:
         """Why a trial step may not be taken (None if it may).  ``path(t)`` is the
         :class:`~shapeopt.dofs.State` at ``x_old + t (x_new - x_old)`` for ``0 <= t <= 1``."""
         return None
 
     @property
-    def name(self):
+    def name(self) -> str:
         return type(self).__name__
 
 
 class ScaledTerm(Term):
     """``prefactor * term`` (what ``add_energy(term, prefactor=...)`` makes)."""
 
-    def __init__(self, term, prefactor):
-        self.term = term
-        self.prefactor = float(prefactor)
+    def __init__(self, term: Term, prefactor: float) -> None:
+        self.term: Term = term
+        self.prefactor: float = float(prefactor)
 
-    def value(self, state):
+    def value(self, state: State) -> float:
         return self.prefactor * self.term.value(state)
 
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         value, parts = self.term.gradients(state, layout)
         return self.prefactor * value, [(b, self.prefactor * g) for b, g in parts]
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         exact = psd and self.prefactor < 0  # a negative prefactor turns a convex model concave
         parts = self.term.hessians(state, layout, psd=psd and not exact)
         return [(k, self.prefactor * H) for k, H in parts]
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         return self.term.has_hessian(layout)
 
-    def check_step(self, path):
+    def check_step(self, path: Callable[[float], State]) -> str | None:
         return self.term.check_step(path)
 
     @property
-    def name(self):
+    def name(self) -> str:
         return self.term.name
 
-    def __str__(self):
+    def __str__(self) -> str:
         return f"energy {self.prefactor:g} * {self.term}"
 
 
@@ -112,7 +124,7 @@ class Tether(Term):
         Rest positions, the shape of the values; default the values when the tether is made.
     """
 
-    def __init__(self, unknowns, stiffness, anchor=None):
+    def __init__(self, unknowns: Unknowns, stiffness: ArrayLike, anchor: ArrayLike | None = None) -> None:
         from .dofs import Unknowns
         from .errors import ParameterError
 
@@ -128,43 +140,43 @@ class Tether(Term):
         a = values.copy() if anchor is None else np.array(anchor, dtype=float)
         if a.shape != values.shape or not np.all(np.isfinite(a)):
             raise ParameterError(f"Tether anchor must be finite with the unknowns' shape {values.shape}, "
-                                 f"got shape {np.shape(anchor)}")
-        self.unknowns = unknowns
-        self.stiffness = k
-        self.anchor = a
+                                 f"got shape {np.shape(anchor)}")  # type: ignore[arg-type]
+        self.unknowns: Unknowns = unknowns
+        self.stiffness: FloatArray = k
+        self.anchor: FloatArray = a
 
     def _per_entry(self):
         return np.repeat(self.stiffness, self.anchor.size // self.stiffness.size).reshape(self.anchor.shape)
 
-    def displacement(self, state):
+    def displacement(self, state: State) -> FloatArray:
         """``u - anchor`` at ``state``."""
         return state[self.unknowns] - self.anchor
 
-    def forces(self, state):
+    def forces(self, state: State) -> FloatArray:
         """The spring force on each item, ``-stiffness (u - anchor)`` (shape of the values)."""
         return -self._per_entry() * self.displacement(state)
 
-    def value(self, state):
+    def value(self, state: State) -> float:
         d = self.displacement(state)
         return 0.5 * float(np.sum(self._per_entry() * d * d))
 
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         d = self.displacement(state)
         k = self._per_entry()
         value = 0.5 * float(np.sum(k * d * d))
         return value, ([(self.unknowns, k * d)] if self.unknowns in layout else [])
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         if self.unknowns not in layout:
             return []
         import scipy.sparse as sp
 
         return [((self.unknowns, self.unknowns), sp.diags(self._per_entry().ravel(), format="csr"))]
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         return True
 
-    def __str__(self):
+    def __str__(self) -> str:
         k = self.stiffness
         shown = f"{k[0]:g}" if np.all(k == k[0]) else f"{k.min():g}..{k.max():g}"
         return f"tether of {self.unknowns.name!r} (stiffness {shown})"
@@ -183,11 +195,11 @@ class Energy(Term):
     prefactor: float = 1.0
 
     # -- on a mesh (the functional's own vocabulary) ---------------------------------------
-    def value_and_gradient(self, mesh):
+    def value_and_gradient(self, mesh: Mesh) -> tuple[float, FloatArray]:
         value, grad = self.functional.value_and_gradient(mesh, self.selection)
         return self.prefactor * value, self.prefactor * grad
 
-    def hessian(self, mesh, psd=False):
+    def hessian(self, mesh: Mesh, psd: bool = False) -> sp.csr_matrix:
         """The weighted Hessian; ``psd=True`` asks for the functional's convex model (a negative
         prefactor turns that model concave, so the exact Hessian is returned then)."""
         if psd and self.prefactor > 0:
@@ -199,12 +211,12 @@ class Energy(Term):
         return [b for b in blocks if b is not None]
 
     # -- as a term -------------------------------------------------------------------------
-    def value(self, state):
+    def value(self, state: State) -> float:
         return self.prefactor * self.functional.total(state.mesh, self.selection)
 
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         mesh = state.mesh
-        parts = []
+        parts: list[tuple[DofBlock, Any]] = []
         if layout.vertex_block is not None:
             value, g = self.value_and_gradient(mesh)
             parts.append((layout.vertex_block, g))
@@ -214,9 +226,9 @@ class Energy(Term):
             parts.append((block, self.prefactor * self.functional.field_gradient(mesh, block.field, self.selection)))
         return value, parts
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         mesh = state.mesh
-        parts = []
+        parts: list[tuple[tuple[DofBlock, DofBlock], Any]] = []
         if layout.vertex_block is not None:
             parts.append(((layout.vertex_block, layout.vertex_block), self.hessian(mesh, psd=psd)))
         for block in self._field_blocks(layout):
@@ -225,7 +237,7 @@ class Energy(Term):
             parts.append(((block, block), self.prefactor * H))
         return parts
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         f = self.functional
         fields = self._field_blocks(layout)
         if layout.vertex_block is not None and not f.has_hessian:
@@ -237,8 +249,8 @@ class Energy(Term):
         return not (fields and layout.vertex_block is not None)
 
     @property
-    def name(self):
+    def name(self) -> str:
         return type(self.functional).__name__
 
-    def __str__(self):
+    def __str__(self) -> str:
         return f"energy {self.prefactor:g} * {self.functional!r} on {_describe_selection(self.selection)}"

@@ -4,7 +4,18 @@ Both checks compare against central differences and return the maximum error rel
 largest entry of the analytic result, so ``1e-6`` means six correct digits everywhere.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .field import Field
+    from .functionals.base import Functional
+    from .mesh import Mesh
+    from .optimize.driver import Optimizer
+    from .selection import Selection
 
 __all__ = ["check_gradient", "check_hessian", "check_field_gradient", "check_field_hessian",
            "check_problem_derivatives", "random_perturbation"]
@@ -24,7 +35,9 @@ def _relative(numeric, analytic):
     return float(np.max(np.abs(numeric - analytic)) / scale)
 
 
-def check_gradient(functional, mesh, selection=None, h=1e-6, n_coords=None, seed=0):
+def check_gradient(
+    functional: Functional, mesh: Mesh, selection: Selection | None = None, h: float = 1e-6, n_coords: int | None = None, seed: int = 0
+) -> float:
     """Max relative error of ``functional.gradient`` against central differences of ``total``.
 
     ``n_coords`` limits the check to that many randomly chosen coordinates (large meshes).
@@ -50,7 +63,9 @@ def check_gradient(functional, mesh, selection=None, h=1e-6, n_coords=None, seed
     return _relative(numeric, analytic[coords])
 
 
-def check_hessian(functional, mesh, selection=None, h=1e-6, n_coords=None, seed=0):
+def check_hessian(
+    functional: Functional, mesh: Mesh, selection: Selection | None = None, h: float = 1e-6, n_coords: int | None = None, seed: int = 0
+) -> float:
     """Max relative error of ``functional.hessian`` against central differences of the
     gradient (columns of the chosen coordinates)."""
     rng = np.random.default_rng(seed)
@@ -74,7 +89,15 @@ def check_hessian(functional, mesh, selection=None, h=1e-6, n_coords=None, seed=
     return _relative(numeric, analytic)
 
 
-def check_field_gradient(functional, mesh, field, selection=None, h=1e-6, n_values=None, seed=0):
+def check_field_gradient(
+    functional: Functional,
+    mesh: Mesh,
+    field: Field,
+    selection: Selection | None = None,
+    h: float = 1e-6,
+    n_values: int | None = None,
+    seed: int = 0,
+) -> float:
     """Max relative error of ``functional.field_gradient`` against central differences."""
     rng = np.random.default_rng(seed)
     analytic = np.asarray(functional.field_gradient(mesh, field, selection)).ravel()
@@ -97,7 +120,15 @@ def check_field_gradient(functional, mesh, field, selection=None, h=1e-6, n_valu
     return _relative(numeric, analytic[idx])
 
 
-def check_field_hessian(functional, mesh, field, selection=None, h=1e-6, n_values=None, seed=0):
+def check_field_hessian(
+    functional: Functional,
+    mesh: Mesh,
+    field: Field,
+    selection: Selection | None = None,
+    h: float = 1e-6,
+    n_values: int | None = None,
+    seed: int = 0,
+) -> float:
     """Max relative error of ``functional.field_hessian`` against central differences of
     ``field_gradient`` (columns of the chosen field values)."""
     rng = np.random.default_rng(seed)
@@ -121,7 +152,9 @@ def check_field_hessian(functional, mesh, field, selection=None, h=1e-6, n_value
     return _relative(numeric, H[:, idx].toarray())
 
 
-def check_problem_derivatives(optimizer, h=1e-6, n_coords=None, seed=0):
+def check_problem_derivatives(
+    optimizer: Optimizer, h: float = 1e-6, n_coords: int | None = None, seed: int = 0
+) -> tuple[float, float | None]:
     """``(gradient_error, hessian_error)`` of a whole problem over all the optimizer's
     unknowns (vertices, fields, extra unknowns, mixed blocks) at its current point, against
     central differences of the total energy and of its gradient.  ``hessian_error`` is None
@@ -149,7 +182,7 @@ def check_problem_derivatives(optimizer, h=1e-6, n_coords=None, seed=0):
     return _relative(dg, g[coords]), hessian_error
 
 
-def random_perturbation(mesh, scale=0.05, seed=0):
+def random_perturbation(mesh: Mesh, scale: float = 0.05, seed: int = 0) -> Mesh:
     """A copy of ``mesh`` with every vertex moved randomly by up to ``scale`` times the mean
     edge length: a generic, non-symmetric mesh for derivative tests."""
     rng = np.random.default_rng(seed)

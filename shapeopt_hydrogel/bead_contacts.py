@@ -17,8 +17,13 @@ beads from pressing into each other further than they start, and a
 :class:`~shapeopt.terms.Tether` holds each near its place (a finite confinement).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.constraints import Constraint, ConstraintRows
 from shapeopt.dofs import Unknowns
@@ -27,6 +32,11 @@ from shapeopt.functionals import assemble
 from shapeopt.functionals.barrier import barrier_terms
 from shapeopt.functionals.base import psd_blocks
 from shapeopt.terms import Term
+
+if TYPE_CHECKING:
+    from shapeopt.dofs import DofBlock, DofLayout, State
+    from shapeopt.mesh import Mesh
+    from shapeopt.selection import Selection
 
 __all__ = ["BeadContacts", "BeadBarrier", "BeadSpacing"]
 
@@ -54,9 +64,9 @@ class BeadContacts(Constraint):
 
     onesided = True
 
-    def __init__(self, centers, radius, selection=None):
-        self.unknowns = centers if isinstance(centers, Unknowns) else None
-        C = np.array(centers.values if self.unknowns is not None else centers, dtype=float)
+    def __init__(self, centers: ArrayLike | Unknowns, radius: float, selection: Selection | None = None) -> None:
+        self.unknowns: Unknowns | None = centers if isinstance(centers, Unknowns) else None
+        C = np.array(self.unknowns.values if self.unknowns is not None else centers, dtype=float)
         if C.ndim == 1 and self.unknowns is None:
             C = C[None, :]
         if C.ndim != 2 or C.shape[0] == 0 or not np.all(np.isfinite(C)):
@@ -69,15 +79,15 @@ class BeadContacts(Constraint):
         self.selection = selection
 
     @property
-    def centers(self):
+    def centers(self) -> NDArray[np.float64]:
         """The centres (the accepted values of movable ones)."""
         return self.unknowns.values if self.unknowns is not None else self._centers
 
     @property
-    def movable(self):
+    def movable(self) -> bool:
         return self.unknowns is not None
 
-    def centers_at(self, state):
+    def centers_at(self, state: State) -> NDArray[np.float64]:
         """The centres at ``state`` (a trial point moves movable beads too)."""
         return state[self.unknowns] if self.unknowns is not None else self._centers
 
@@ -85,18 +95,18 @@ class BeadContacts(Constraint):
         return self.unknowns is not None and self.unknowns in layout
 
     @property
-    def n_beads(self):
+    def n_beads(self) -> int:
         return self.centers.shape[0]
 
     @property
-    def tunnel_depth(self):
+    def tunnel_depth(self) -> float:
         """Depth past which a straight step went through a bead, not round it."""
         return _QUARTER_TURN_SAGITTA * self.radius
 
-    def vertex_ids(self, mesh):
+    def vertex_ids(self, mesh: Mesh) -> NDArray[np.int64]:
         return np.arange(mesh.nv) if self.selection is None else self.selection.ids(0)
 
-    def offsets(self, mesh, centers=None):
+    def offsets(self, mesh: Mesh, centers: NDArray[np.float64] | None = None) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """``(ids, u)``: the vertices and ``u = (x_v - c_b) / R``, shape ``(n, n_beads, dim)``
         (``centers`` default: the accepted ones)."""
         ids = self.vertex_ids(mesh)
@@ -112,12 +122,12 @@ class BeadContacts(Constraint):
         return assemble.element_jacobian(beads, grads, nb * dim)
 
     # -- the constraint protocol --------------------------------------------------------------
-    def rows(self, state, layout):
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         mesh = state.mesh
         ids, u = self.offsets(mesh, self.centers_at(state))
         n, nb, dim = u.shape
         residual = np.einsum("vbi,vbi->vb", u, u).ravel() - 1.0
-        parts = []
+        parts: list[Any] = []  # blocks: the vertex block and the (checked) bead unknowns
         if layout.vertex_block is not None:
             cells = np.repeat(ids, nb)[:, None]
             grads = (2.0 / self.radius) * u.reshape(n * nb, 1, dim)
@@ -126,10 +136,10 @@ class BeadContacts(Constraint):
             parts.append((self.unknowns, self._bead_jacobian(u)))
         return ConstraintRows.of(self, residual, layout.place_columns(parts, residual.shape[0]), onesided=True)
 
-    def has_curvature(self, layout):
+    def has_curvature(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None or self._moves_beads(layout)
 
-    def curvature(self, state, layout, weights):
+    def curvature(self, state: State, layout: DofLayout, weights: NDArray[np.float64]) -> sp.spmatrix | None:
         """Row ``(v, b)``'s Hessian is ``(2 / R^2) [[I, -I], [-I, I]]`` on ``(x_v, c_b)``: the
         weighted sum is diagonal in the vertices, diagonal in the beads, and couples each
         vertex with each bead by ``-(2 w_vb / R^2) I``."""
@@ -137,7 +147,7 @@ class BeadContacts(Constraint):
         dim = mesh.dim
         ids = self.vertex_ids(mesh)
         w = weights.reshape(ids.shape[0], self.n_beads) * (2.0 / self.radius**2)
-        parts = []
+        parts: list[Any] = []  # blocks: the vertex block and the (checked) bead unknowns
         if layout.vertex_block is not None:
             per_vertex = np.zeros(mesh.nv)
             per_vertex[ids] = w.sum(axis=1)
@@ -149,17 +159,17 @@ class BeadContacts(Constraint):
                 parts.append(((layout.vertex_block, self.unknowns), _pair_coupling(ids, w, mesh.nv, dim)))
         return layout.place_hessian(parts)
 
-    def barrier(self, gap, stiffness):
+    def barrier(self, gap: float, stiffness: float) -> Term:
         return BeadBarrier(self, gap, stiffness)
 
-    def penetration(self, state):
+    def penetration(self, state: State) -> NDArray[np.float64]:
         _, u = self.offsets(state.mesh, self.centers_at(state))
         return np.maximum((1.0 - np.sqrt(np.einsum("vbi,vbi->vb", u, u))) * self.radius, 0.0).ravel()
 
-    def through(self, state):
+    def through(self, state: State) -> NDArray[np.bool_]:
         return self.penetration(state) > self.tunnel_depth
 
-    def __str__(self):
+    def __str__(self) -> str:
         where = "every vertex" if self.selection is None else repr(self.selection)
         kind = "movable " if self.movable else ""
         return f"bead contacts: {self.n_beads} {kind}beads of radius {self.radius:g}, {where} outside each"
@@ -181,9 +191,9 @@ class BeadBarrier(Term):
     refuses a step whose straight path carries a vertex through a bead."""
 
     #: interior points of a step where the path is checked
-    PATH_POINTS = (0.25, 0.5, 0.75)
+    PATH_POINTS: tuple[float, ...] = (0.25, 0.5, 0.75)
 
-    def __init__(self, contacts, gap, stiffness):
+    def __init__(self, contacts: BeadContacts, gap: float, stiffness: float) -> None:
         for name, value in (("gap", gap), ("stiffness", stiffness)):
             if not (np.isfinite(value) and value > 0):
                 raise ParameterError(f"BeadBarrier {name} must be a finite number > 0, got {value!r}")
@@ -199,18 +209,18 @@ class BeadBarrier(Term):
         v, b = np.nonzero(s < 1.0)
         return ids, v, b, u[v, b], s[v, b]
 
-    def value(self, state):
+    def value(self, state: State) -> float:
         s = self._near(state)[-1]
         B, _, _ = barrier_terms(s)
         return self.stiffness * float(np.sum(B))
 
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         mesh = state.mesh
         ids, v, b, u, s = self._near(state)
         B, dB, _ = barrier_terms(s)
         with np.errstate(invalid="ignore"):
             per_pair = (self.stiffness * dB / self.gap * 2.0 / self.contacts.radius)[:, None] * u
-        parts = []
+        parts: list[Any] = []  # blocks: the vertex block and the (checked) bead unknowns
         if layout.vertex_block is not None:
             parts.append((layout.vertex_block, assemble.scatter_gradient(ids[v][:, None], per_pair[:, None, :], mesh.nv)))
         if self.contacts._moves_beads(layout):
@@ -219,7 +229,7 @@ class BeadBarrier(Term):
                           -assemble.scatter_gradient(b[:, None], per_pair[:, None, :], self.contacts.n_beads)))
         return self.stiffness * float(np.sum(B)), parts
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         mesh = state.mesh
         ids, v, b, u, s = self._near(state)
         _, dB, d2B = barrier_terms(s)
@@ -232,7 +242,7 @@ class BeadBarrier(Term):
         if psd:
             # [[H, -H], [-H, H]] is positive semidefinite exactly when H is
             blocks = psd_blocks(blocks)
-        parts = []
+        parts: list[Any] = []  # blocks: the vertex block and the (checked) bead unknowns
         if layout.vertex_block is not None:
             parts.append(((layout.vertex_block, layout.vertex_block),
                           assemble.scatter_hessian(ids[v][:, None], blocks, mesh.nv)))
@@ -248,17 +258,17 @@ class BeadBarrier(Term):
                 parts.append(((layout.vertex_block, self.contacts.unknowns), coupling))
         return parts
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None or self.contacts._moves_beads(layout)
 
-    def check_step(self, path):
+    def check_step(self, path: Callable[[float], State]) -> str | None:
         for t in self.PATH_POINTS:
             if np.any(self.contacts.through(path(t))):
                 return "the step would carry a vertex through a bead"
         return None
 
     @property
-    def name(self):
+    def name(self) -> str:
         return "BeadBarrier"
 
 
@@ -277,7 +287,7 @@ class BeadSpacing(Constraint):
 
     onesided = True
 
-    def __init__(self, centers, radius):
+    def __init__(self, centers: Unknowns, radius: float) -> None:
         if not isinstance(centers, Unknowns) or centers.values.ndim != 2:
             raise ParameterError("BeadSpacing needs the movable centres as shapeopt Unknowns of shape (n_beads, dim)")
         radius = float(radius)
@@ -291,28 +301,28 @@ class BeadSpacing(Constraint):
         self.distance = np.minimum(start, 2.0 * radius)
 
     @property
-    def tunnel_depth(self):
+    def tunnel_depth(self) -> float:
         return _QUARTER_TURN_SAGITTA * self.radius
 
     def _differences(self, state):
         C = state[self.unknowns]
         return C[self.a] - C[self.b]
 
-    def rows(self, state, layout):
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         D = self._differences(state)
         scale = 1.0 / (2.0 * self.radius) ** 2
         residual = (np.einsum("pi,pi->p", D, D) - self.distance**2) * scale
-        parts = []
+        parts: list[Any] = []  # blocks: the vertex block and the (checked) bead unknowns
         if self.unknowns in layout:
             pairs = np.c_[self.a, self.b]
             grads = 2.0 * scale * np.stack([D, -D], axis=1)
             parts.append((self.unknowns, assemble.element_jacobian(pairs, grads, self.unknowns.size)))
         return ConstraintRows.of(self, residual, layout.place_columns(parts, residual.shape[0]), onesided=True)
 
-    def has_curvature(self, layout):
+    def has_curvature(self, layout: DofLayout) -> bool:
         return self.unknowns in layout
 
-    def curvature(self, state, layout, weights):
+    def curvature(self, state: State, layout: DofLayout, weights: NDArray[np.float64]) -> sp.spmatrix | None:
         """Each row's Hessian is ``(2 / (2R)^2) [[I, -I], [-I, I]]`` on ``(c_a, c_b)``."""
         dim = self.unknowns.values.shape[1]
         w = weights * (2.0 / (2.0 * self.radius) ** 2)
@@ -320,11 +330,11 @@ class BeadSpacing(Constraint):
         H = assemble.scatter_hessian(np.c_[self.a, self.b], blocks, self.unknowns.values.shape[0])
         return layout.place_hessian([((self.unknowns, self.unknowns), H)])
 
-    def penetration(self, state):
+    def penetration(self, state: State) -> NDArray[np.float64]:
         return np.maximum(self.distance - np.linalg.norm(self._differences(state), axis=1), 0.0)
 
-    def through(self, state):
+    def through(self, state: State) -> NDArray[np.bool_]:
         return self.penetration(state) > self.tunnel_depth
 
-    def __str__(self):
+    def __str__(self) -> str:
         return f"bead spacing: {self.a.size} pairs of {self.unknowns.values.shape[0]} movable beads"

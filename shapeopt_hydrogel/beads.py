@@ -1,21 +1,26 @@
 """Bead placement: spread N bead centres evenly on the shell around the gel (the Thomson
 problem), as the paper does before adding each bead as a hard-sphere constraint."""
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.errors import OptimizationError, ParameterError
 
 __all__ = ["place_beads", "bead_overlap", "closest_distance", "thomson_energy"]
 
 
-def thomson_energy(centers):
+def thomson_energy(centers: ArrayLike) -> float:
     """``sum_{i<j} 1/|c_i - c_j|``: the Coulomb energy of the centres."""
     C = np.asarray(centers, dtype=float)
     i, j = np.triu_indices(C.shape[0], 1)
     return float(np.sum(1.0 / np.linalg.norm(C[i] - C[j], axis=1)))
 
 
-def place_beads(n, bead_radius, gel_radius=1.0, seed=None, iterations=500):
+def place_beads(
+    n: int, bead_radius: float, gel_radius: float = 1.0, seed: int | None = None, iterations: int = 500
+) -> NDArray[np.float64]:
     """Centres of ``n`` beads of radius ``bead_radius`` touching a gel ball of radius
     ``gel_radius``: points on the shell ``|c| = gel_radius + bead_radius`` minimizing the
     Coulomb energy (the Thomson problem).
@@ -62,7 +67,7 @@ def place_beads(n, bead_radius, gel_radius=1.0, seed=None, iterations=500):
     return centers
 
 
-def closest_distance(centers):
+def closest_distance(centers: ArrayLike) -> float:
     """Smallest distance between two of the ``centers`` (inf for fewer than two)."""
     C = np.asarray(centers, dtype=float)
     if C.shape[0] < 2:
@@ -73,6 +78,6 @@ def closest_distance(centers):
     return float(d[:, 1].min())
 
 
-def bead_overlap(centers, bead_radius):
+def bead_overlap(centers: ArrayLike, bead_radius: float) -> float:
     """Largest overlap ``2 R_b - min_{i<j} |c_i - c_j|`` of equal beads (``<= 0``: none overlap)."""
     return float(2.0 * bead_radius - closest_distance(centers))

@@ -37,15 +37,26 @@ Module-level helpers (scalar, homogeneous gel): :func:`element_pressure_of_phi`,
 :func:`phi0_for_swelling_ratio`, :func:`swelling_ratio`.
 """
 
+from __future__ import annotations
+
 import numbers
 import warnings
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.errors import FunctionalError, ParameterError, ShapeOptError, ShapeOptWarning
 from shapeopt.field import Field
 from shapeopt.functionals.base import Functional
 from shapeopt.mesh import measure as _measure
+
+if TYPE_CHECKING:
+    from shapeopt.mesh import Mesh
+    from shapeopt.selection import Selection
+
+    # what the vectorized scalar helpers take and return: a number, or an array of them
+    _Real = Union[float, NDArray[np.float64]]
 
 __all__ = [
     "Hydrogel",
@@ -61,7 +72,7 @@ __all__ = [
 ]
 
 #: The paper's parameters in the physical form (Table 1; phi_initial = 0.6 for Fig. 2).
-PAPER_PARAMETERS = {"chi": 0.499, "phi_ref": 0.0359465, "elastic": 1.0}
+PAPER_PARAMETERS: dict[str, float] = {"chi": 0.499, "phi_ref": 0.0359465, "elastic": 1.0}
 
 # polymer fractions this close to 1 (or below this) are finite but lose most of their digits
 _PHI_NEAR_ONE = 1e-10
@@ -173,7 +184,9 @@ def _mixing_pressure(phi, a, b, c):
     return _mixing_pressure_of(phi, np.log1p(-phi), a, b, c)
 
 
-def element_pressure_of_phi(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
+def element_pressure_of_phi(
+    phi: ArrayLike, a: float, b: float, c: float, d: _Real, phiref: float, phi0: _Real, charge_fraction: _Real = 0.0, salt: float = 0.0
+) -> _Real:
     """``P = dE/dV`` of one element as a function of its polymer fraction (coefficient form).
 
     ``P < 0`` means the element wants to grow.  Vectorized over ``phi`` (and over ``phi0``,
@@ -197,7 +210,9 @@ def _pressure_slope(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0
         return slope
 
 
-def energy_per_reference_measure(phi, a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
+def energy_per_reference_measure(
+    phi: ArrayLike, a: float, b: float, c: float, d: _Real, phiref: float, phi0: _Real, charge_fraction: _Real = 0.0, salt: float = 0.0
+) -> _Real:
     """``E / V0`` of a homogeneous element at polymer fraction ``phi`` (uses ``V = phi0 V0/phi``)."""
     phi = np.asarray(phi, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -211,8 +226,15 @@ def energy_per_reference_measure(phi, a, b, c, d, phiref, phi0, charge_fraction=
     return energy
 
 
-def osmotic_pressure(phi, chi=PAPER_PARAMETERS["chi"], phi_initial=None, phi_ref=PAPER_PARAMETERS["phi_ref"],
-                     elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
+def osmotic_pressure(
+    phi: ArrayLike,
+    chi: float = PAPER_PARAMETERS["chi"],
+    phi_initial: _Real | None = None,
+    phi_ref: float = PAPER_PARAMETERS["phi_ref"],
+    elastic: float = PAPER_PARAMETERS["elastic"],
+    charge_fraction: float = 0.0,
+    salt: float = 0.0,
+) -> _Real:
     """Osmotic pressure in units of ``k_B T / nu_s`` (the paper's Appendix).
 
     Without ``phi_initial``: the mixing part ``Pi_mix = -(phi + ln(1-phi) + chi phi^2)``.
@@ -271,7 +293,9 @@ def _stable_roots(a, b, c, d, phiref, phi0, f=0.0, s=0.0):
     return stable
 
 
-def free_swelling_phi(a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
+def free_swelling_phi(
+    a: float, b: float, c: float, d: float, phiref: float, phi0: float, charge_fraction: float = 0.0, salt: float = 0.0
+) -> float:
     """Equilibrium polymer fraction of a freely swelling homogeneous gel (coefficient form).
 
     The stable root (``d2E/dV2 > 0``) of ``dE/dV = 0`` on ``(0, 1)`` of lowest energy, found
@@ -295,8 +319,15 @@ def free_swelling_phi(a, b, c, d, phiref, phi0, charge_fraction=0.0, salt=0.0):
     return min(stable, key=lambda pe: pe[1])[0]
 
 
-def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                    elastic=PAPER_PARAMETERS["elastic"], swollen=False, charge_fraction=0.0, salt=0.0):
+def equilibrium_phi(
+    phi_initial: float,
+    chi: float = PAPER_PARAMETERS["chi"],
+    phi_ref: float = PAPER_PARAMETERS["phi_ref"],
+    elastic: float = PAPER_PARAMETERS["elastic"],
+    swollen: bool = False,
+    charge_fraction: float = 0.0,
+    salt: float = 0.0,
+) -> float:
     """Free-swelling polymer fraction ``phi_eq`` of the physical form (see :func:`free_swelling_phi`).
 
     Parameters
@@ -332,15 +363,27 @@ def equilibrium_phi(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARA
     return phi
 
 
-def swelling_ratio(phi_initial, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                   elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
+def swelling_ratio(
+    phi_initial: float,
+    chi: float = PAPER_PARAMETERS["chi"],
+    phi_ref: float = PAPER_PARAMETERS["phi_ref"],
+    elastic: float = PAPER_PARAMETERS["elastic"],
+    charge_fraction: float = 0.0,
+    salt: float = 0.0,
+) -> float:
     """Free volumetric swelling ratio ``r_sw = V_f / V_i = phi_initial / phi_eq``."""
     return float(phi_initial) / equilibrium_phi(phi_initial, chi, phi_ref, elastic,
                                                 charge_fraction=charge_fraction, salt=salt)
 
 
-def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PARAMETERS["phi_ref"],
-                            elastic=PAPER_PARAMETERS["elastic"], charge_fraction=0.0, salt=0.0):
+def phi0_for_swelling_ratio(
+    r_sw: float,
+    chi: float = PAPER_PARAMETERS["chi"],
+    phi_ref: float = PAPER_PARAMETERS["phi_ref"],
+    elastic: float = PAPER_PARAMETERS["elastic"],
+    charge_fraction: float = 0.0,
+    salt: float = 0.0,
+) -> float:
     """The initial polymer fraction ``phi_initial`` whose free swelling ratio is ``r_sw``.
 
     Solves ``P(phi_initial / r_sw; phi_initial) = 0`` for the swollen fraction (the elastic
@@ -376,6 +419,7 @@ def phi0_for_swelling_ratio(r_sw, chi=PAPER_PARAMETERS["chi"], phi_ref=PAPER_PAR
         except NoEquilibriumError:
             continue
     if not found:
+        largest: float | str
         try:
             largest = swelling_ratio(1.0 - 1e-12, chi, phi_ref, elastic, charge_fraction=f, salt=s)
             largest = f"; the largest reachable ratio (phi_initial -> 1) is about {largest:.6g}"
@@ -428,8 +472,19 @@ class Hydrogel(Functional):
     or below 1e-12) also warn.
     """
 
-    def __init__(self, reference_mesh, a=0.0, b=1.0, c=0.0, d=-1.0, phiref=None, phi0=None, grade=None,
-                 charge_fraction=0.0, salt=0.0):
+    def __init__(
+        self,
+        reference_mesh: Mesh,
+        a: float = 0.0,
+        b: float = 1.0,
+        c: float = 0.0,
+        d: float | Field | ArrayLike = -1.0,
+        phiref: float | None = None,
+        phi0: float | Field | ArrayLike | None = None,
+        grade: int | None = None,
+        charge_fraction: float | Field | ArrayLike = 0.0,
+        salt: float = 0.0,
+    ) -> None:
         super().__init__()
         if not hasattr(reference_mesh, "max_grade"):
             raise ParameterError(f"Hydrogel needs a reference Mesh as its first argument, got {reference_mesh!r}")
@@ -444,16 +499,17 @@ class Hydrogel(Functional):
                 f"measure are 1..{top}; give a grade in that range (default: the top grade {top})"
             )
         self.grade = int(grade)
-        self.a = _number("a", a)
-        self.b = _number("b", b)
-        self.c = _number("c", c)
+        self.a: float = _number("a", a)
+        self.b: float = _number("b", b)
+        self.c: float = _number("c", c)
         if phiref is None:
             raise ParameterError("Hydrogel parameter phiref is required: a number > 0 (the paper uses 0.0359465)")
-        self.phiref = _number("phiref", phiref, low=0.0)
+        self.phiref: float = _number("phiref", phiref, low=0.0)
         if phi0 is None:
             raise ParameterError("Hydrogel parameter phi0 is required: a number in (0, 1) or a Field on the element grade")
-        self.phi0 = self._coefficient("phi0", phi0, reference_mesh, low=0.0, high=1.0)
-        self.d = self._coefficient("d", d, reference_mesh)
+        self.phi0: float | Field = self._coefficient("phi0", phi0, reference_mesh, low=0.0, high=1.0)
+        self.d: float | Field = self._coefficient("d", d, reference_mesh)
+        self.charge_fraction: float | Field
         if isinstance(charge_fraction, Field):
             self.charge_fraction = self._coefficient("charge_fraction", charge_fraction, reference_mesh)
             values = charge_fraction.values
@@ -464,7 +520,7 @@ class Hydrogel(Functional):
         else:
             self.charge_fraction = _number("charge_fraction", charge_fraction, low=0.0, high=1.0, low_open=False,
                                            valid="[0, 1)")
-        self.salt = _number("salt", salt, low=0.0, low_open=False, valid="[0, inf)")
+        self.salt: float = _number("salt", salt, low=0.0, low_open=False, valid="[0, inf)")
         self.fields = tuple(f for f in (self.phi0, self.d, self.charge_fraction) if isinstance(f, Field))
 
         X = reference_mesh.element_coordinates(self.grade)
@@ -478,14 +534,23 @@ class Hydrogel(Functional):
                 f"Hydrogel reference element {e} (vertices {reference_mesh.cells(self.grade)[e].tolist()}) has zero "
                 f"measure ({bad.size} degenerate reference element(s)); fix the reference mesh"
             )
-        self.reference = reference_mesh
+        self.reference: Mesh = reference_mesh
         self._V0 = V0
         self._sign = sign
         self._phi0_near_one_warning()
 
     @classmethod
-    def flory_rehner(cls, reference, chi, phi_initial, phi_ref, elastic=1.0, grade=None, charge_fraction=0.0,
-                     salt=0.0):
+    def flory_rehner(
+        cls,
+        reference: Mesh,
+        chi: float,
+        phi_initial: float | Field | ArrayLike,
+        phi_ref: float,
+        elastic: float | Field | ArrayLike = 1.0,
+        grade: int | None = None,
+        charge_fraction: float | Field | ArrayLike = 0.0,
+        salt: float = 0.0,
+    ) -> Hydrogel:
         """The physical form (paper section 2): ``a=0, b=1, c=chi, d=-elastic``,
         ``phi0=phi_initial``, ``phiref=phi_ref``; ``phi_initial``, ``elastic`` and
         ``charge_fraction`` may be Fields.  ``charge_fraction`` and ``salt``: an ionic gel."""
@@ -691,7 +756,7 @@ class Hydrogel(Functional):
         return tuple(out)
 
     # -- per-element physics ------------------------------------------------------------------
-    def element_phi(self, mesh, selection=None):
+    def element_phi(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.float64]:
         """Polymer fraction ``phi = phi0 V0 / V`` of every element (NaN outside the selection;
         ``inf``/negative where an element is degenerate or inverted)."""
         el = self.elements(mesh, selection)
@@ -700,7 +765,7 @@ class Hydrogel(Functional):
         out[el.ids] = self._phi(el, V)[0]
         return out
 
-    def element_pressure(self, mesh, selection=None):
+    def element_pressure(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.float64]:
         """``P = dE/dV`` of every element (NaN outside the selection or the domain).
 
         ``P < 0``: the element pushes outwards.  The force of the gel on vertex ``i`` is
@@ -712,27 +777,28 @@ class Hydrogel(Functional):
         out[el.ids] = np.where(ok, self._pressure(el, phi), np.nan)
         return out
 
-    def osmotic_pressure(self, mesh, selection=None):
+    def osmotic_pressure(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.float64]:
         """Osmotic pressure ``Pi = -P`` of every element (the paper's Appendix, with elasticity)."""
         return -self.element_pressure(mesh, selection)
 
-    def free_swelling_phi(self):
+    def free_swelling_phi(self) -> float:
         """Equilibrium polymer fraction of this gel swelling freely (scalar phi0 and d only)."""
         if self.fields:
             raise FunctionalError("free_swelling_phi needs a homogeneous gel: phi0, d or charge_fraction is a Field "
                                   "here")
-        return free_swelling_phi(self.a, self.b, self.c, self.d, self.phiref, self.phi0, self.charge_fraction,
+        # a homogeneous gel: phi0, d and charge_fraction are numbers here, not Fields
+        return free_swelling_phi(self.a, self.b, self.c, self.d, self.phiref, self.phi0, self.charge_fraction,  # type: ignore[arg-type]
                                  self.salt)
 
-    def free_swelling_ratio(self):
+    def free_swelling_ratio(self) -> float:
         """``V_f / V_i`` of this gel swelling freely (scalar phi0 and d only)."""
-        return self.phi0 / self.free_swelling_phi()
+        return self.phi0 / self.free_swelling_phi()  # type: ignore[return-value]  # a number here
 
     equilibrium_phi = staticmethod(equilibrium_phi)
     phi0_for_swelling_ratio = staticmethod(phi0_for_swelling_ratio)
     swelling_ratio = staticmethod(swelling_ratio)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         def show(v):
             return "Field" if isinstance(v, Field) else repr(v)
 

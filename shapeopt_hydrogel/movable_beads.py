@@ -12,13 +12,24 @@ gel vertex out.  As ``K`` grows the answer approaches the fixed beads'; as it fa
 swells more.  See docs/movable-beads.md for ``K`` against the pressure of a packing.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 import shapeopt as so
 from shapeopt.errors import ParameterError
 
 from .bead_contacts import BeadContacts, BeadSpacing
 from .obstacles import Beads
+
+if TYPE_CHECKING:
+    from shapeopt.dofs import Unknowns
+    from shapeopt.mesh import Mesh
+    from shapeopt.problem import OptimizationProblem
+    from shapeopt.selection import Selection
 
 __all__ = ["TetheredBeads"]
 
@@ -32,7 +43,7 @@ class TetheredBeads:
     :meth:`tether_forces`, :meth:`contact_areas` and :meth:`pressures` report them.
     """
 
-    def __init__(self, centers, radius, stiffness):
+    def __init__(self, centers: ArrayLike, radius: float, stiffness: float) -> None:
         C = np.array(centers, dtype=float)
         if C.ndim != 2 or C.shape[0] == 0 or not np.all(np.isfinite(C)):
             raise ParameterError(f"TetheredBeads centers must be a finite (n_beads, dim) array, got shape {C.shape}")
@@ -42,18 +53,18 @@ class TetheredBeads:
         if not (np.isfinite(stiffness) and stiffness > 0):
             raise ParameterError(f"TetheredBeads stiffness must be a finite number > 0 (omit it for fixed beads), "
                                  f"got {stiffness!r}")
-        self.anchors = C
-        self.radius = radius
-        self.stiffness = stiffness
-        self.unknowns = so.Unknowns(C.copy(), name="bead centres")
-        self.contacts = None
+        self.anchors: NDArray[np.float64] = C
+        self.radius: float = radius
+        self.stiffness: float = stiffness
+        self.unknowns: Unknowns = so.Unknowns(C.copy(), name="bead centres")
+        self.contacts: BeadContacts | None = None
 
     @property
-    def centers(self):
+    def centers(self) -> NDArray[np.float64]:
         """The current (after a solve: the solved) centres."""
         return self.unknowns.values
 
-    def add_to(self, problem, selection=None):
+    def add_to(self, problem: OptimizationProblem, selection: Selection | None = None) -> BeadContacts:
         """Add the beads to ``problem``: their centres as unknowns, one contact row per
         (vertex of ``selection``, bead), the pairwise spacing and the tether.  Returns the
         contact constraint."""
@@ -65,21 +76,21 @@ class TetheredBeads:
         problem.add_energy(so.Tether(self.unknowns, self.stiffness, anchor=self.anchors))
         return self.contacts
 
-    def as_fixed(self):
+    def as_fixed(self) -> Beads:
         """The beads where they are now, as fixed :class:`~shapeopt_hydrogel.obstacles.Beads`
         (for the geometric checks and analyses of a solved state)."""
         return Beads(self.centers, self.radius)
 
-    def displacements(self):
+    def displacements(self) -> NDArray[np.float64]:
         """``c - c0`` per bead ``(n_beads, dim)``."""
         return self.centers - self.anchors
 
-    def tether_forces(self):
+    def tether_forces(self) -> NDArray[np.float64]:
         """The force the gel exerts on each bead at equilibrium, ``K (c - c0)``: what the
         tether holds back ``(n_beads, dim)``."""
         return self.stiffness * self.displacements()
 
-    def contact_areas(self, mesh, selection=None, tol=1e-6):
+    def contact_areas(self, mesh: Mesh, selection: Selection | None = None, tol: float = 1e-6) -> NDArray[np.float64]:
         """The gel's surface area in contact with each bead ``(n_beads,)``: the tributary
         areas (a third of each adjacent boundary triangle) of the boundary vertices on bead
         ``b``'s surface (level set within ``tol`` of 0), so a patch narrower than a triangle
@@ -96,7 +107,7 @@ class TetheredBeads:
         on_bead = np.abs(np.einsum("vbi,vbi->vb", u, u) - 1.0) <= tol  # (nv, n_beads)
         return tributary @ on_bead
 
-    def pressures(self, mesh, selection=None, tol=1e-6):
+    def pressures(self, mesh: Mesh, selection: Selection | None = None, tol: float = 1e-6) -> NDArray[np.float64]:
         """Mean confinement pressure on each bead: ``|K (c - c0)|`` over its contact area
         (NaN for a bead the gel does not touch)."""
         area = self.contact_areas(mesh, selection, tol)
@@ -104,5 +115,5 @@ class TetheredBeads:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(area > 0, force / area, np.nan)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"TetheredBeads({self.anchors.shape[0]} beads, radius={self.radius!r}, stiffness={self.stiffness!r})"

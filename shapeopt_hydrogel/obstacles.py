@@ -26,7 +26,12 @@ of radius ``r`` (infinite for a plane: a half-space is convex, so no straight st
 two points outside it ever enters it).  Newton's barrier phases refuse such steps.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.errors import FunctionalError, ParameterError
 
@@ -34,6 +39,10 @@ from shapeopt.errors import FunctionalError, ParameterError
 _QUARTER_TURN_SAGITTA = 1.0 - np.sqrt(0.5)
 
 from .potentials import ScalarPotential
+
+if TYPE_CHECKING:
+    from shapeopt.constraints import Constraint
+    from shapeopt.selection import Selection
 
 __all__ = ["Obstacle", "Sphere", "Ellipsoid", "Superellipsoid", "Plane", "Beads"]
 
@@ -62,18 +71,22 @@ class Obstacle(ScalarPotential):
     ``_level_gradient(P)`` and ``_level_hessian(P)`` on points ``(n, dim)``, and the
     ScalarPotential evaluates them as given (nothing is traced)."""
 
-    def __init__(self):
+    _level: Callable[[NDArray[np.float64]], NDArray[np.float64]]
+    _level_gradient: Callable[[NDArray[np.float64]], NDArray[np.float64]]
+    _level_hessian: Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+    def __init__(self) -> None:
         super().__init__(self._level, gradient=self._level_gradient, hessian=self._level_hessian)
 
     def _check_dim(self, P, size):
         if P.shape[1] != size:
             raise FunctionalError(f"{type(self).__name__} is {size}-dimensional; the points are {P.shape[1]}-dimensional")
 
-    def contains(self, points, tol=0.0):
+    def contains(self, points: ArrayLike, tol: float = 0.0) -> NDArray[np.bool_]:
         """Boolean mask of points strictly inside the obstacle (``f < -tol``)."""
         return self.values_at(points) < -tol
 
-    def constraint(self, selection=None):
+    def constraint(self, selection: Selection | None = None) -> Constraint:
         """The one-sided constraint that keeps the vertices of ``selection`` out of (or, for a
         plane, on the positive side of) this obstacle."""
         from shapeopt.constraints import LocalConstraint
@@ -84,7 +97,7 @@ class Obstacle(ScalarPotential):
 class Superellipsoid(Obstacle):
     """``sum_i |(x_i - c_i) / r_i|^n - 1 >= 0`` outside; ``n = 2`` is an ellipsoid."""
 
-    def __init__(self, center, radii, n=4):
+    def __init__(self, center: ArrayLike, radii: ArrayLike, n: float = 4) -> None:
         self.center = _vector("center", center, type(self).__name__)
         self.radii = np.broadcast_to(_positive("radii", radii, type(self).__name__, self.center.size),
                                      self.center.shape).copy()
@@ -140,7 +153,7 @@ class Superellipsoid(Obstacle):
 class Ellipsoid(Superellipsoid):
     """``sum_i ((x_i - c_i) / r_i)^2 - 1 >= 0`` outside."""
 
-    def __init__(self, center, radii):
+    def __init__(self, center: ArrayLike, radii: ArrayLike) -> None:
         super().__init__(center, radii, n=2)
 
     def __repr__(self):
@@ -150,7 +163,7 @@ class Ellipsoid(Superellipsoid):
 class Sphere(Ellipsoid):
     """``|x - c|^2 / r^2 - 1 >= 0`` outside the sphere (a disk in 2D)."""
 
-    def __init__(self, center, radius):
+    def __init__(self, center: ArrayLike, radius: float) -> None:
         r = _positive("radius", radius, "Sphere")
         if r.size != 1:
             raise ParameterError(f"Sphere radius must be one number, got {radius!r}; use Ellipsoid for several radii")
@@ -164,7 +177,7 @@ class Sphere(Ellipsoid):
 class Plane(Obstacle):
     """``normal . x - offset >= 0``: the gel stays on the side the normal points to."""
 
-    def __init__(self, normal, offset=0.0):
+    def __init__(self, normal: ArrayLike, offset: float = 0.0) -> None:
         self.normal = _vector("normal", normal, "Plane")
         if not np.any(self.normal != 0):
             raise ParameterError("Plane normal must not be the zero vector")
@@ -213,7 +226,7 @@ class Beads(Obstacle):
     radius : float
     """
 
-    def __init__(self, centers, radius):
+    def __init__(self, centers: ArrayLike, radius: float) -> None:
         from scipy.spatial import cKDTree
 
         C = np.array(centers, dtype=float)
@@ -229,17 +242,17 @@ class Beads(Obstacle):
         self._tree = cKDTree(C)
         super().__init__()
 
-    def nearest(self, points):
+    def nearest(self, points: ArrayLike) -> NDArray[np.int_]:
         """Index of the nearest bead of each point ``(n,)``."""
         P = self._points(points)
         self._check_dim(P, self.centers.shape[1])
         return self._tree.query(P, k=1)[1]
 
-    def spheres(self):
+    def spheres(self) -> list[Sphere]:
         """The beads as separate :class:`Sphere` obstacles."""
         return [Sphere(c, self.radius) for c in self.centers]
 
-    def constraint(self, selection=None):
+    def constraint(self, selection: Selection | None = None) -> Constraint:
         """One smooth one-sided constraint per bead
         (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`): a vertex in the crease
         between overlapping beads has one row per bead, where the union's level set has a kink."""

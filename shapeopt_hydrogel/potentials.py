@@ -13,14 +13,24 @@ the obstacles of :mod:`shapeopt_hydrogel.obstacles` are ScalarPotentials given t
 analytic level set, gradient and Hessian.
 """
 
+from __future__ import annotations
+
 import warnings
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from shapeopt import symbolic
 from shapeopt.errors import FunctionalError, ParameterError, SelectionError, ShapeOptWarning
 from shapeopt.functionals import assemble
 from shapeopt.functionals.base import Functional
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+    from shapeopt.mesh import Mesh
+    from shapeopt.selection import Selection
 
 __all__ = ["ScalarPotential", "PairwisePotential"]
 
@@ -211,7 +221,7 @@ class ScalarPotential(Functional):
 
     grade = 0
 
-    def __init__(self, potential, gradient=None, hessian=None):
+    def __init__(self, potential: Any, gradient: Any = None, hessian: Callable[..., ArrayLike] | None = None) -> None:
         super().__init__()
         _check_potential(potential)
         if gradient is not None and not (callable(gradient) or isinstance(gradient, (list, tuple))
@@ -222,7 +232,7 @@ class ScalarPotential(Functional):
         self.potential = potential
         self._user_gradient = gradient
         self._user_hessian = hessian
-        self._compiled = {}  # dim -> dict of point functions
+        self._compiled: dict[int, Any] = {}  # dim -> dict of point functions
 
     # -- compilation, once per dimension ------------------------------------------------
     def _functions(self, dim):
@@ -313,17 +323,17 @@ class ScalarPotential(Functional):
             raise ParameterError(f"points must have shape (n, dim) with dim in 1..3, got {np.shape(points)}")
         return P
 
-    def values_at(self, points):
+    def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """``f`` at points ``(n, dim)``: ``(n,)``."""
         P = self._points(points)
         return self._functions(P.shape[1])["value"](P)
 
-    def gradient_at(self, points):
+    def gradient_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """``df/dx`` at points: ``(n, dim)``."""
         P = self._points(points)
         return self._functions(P.shape[1])["gradient"](P)
 
-    def hessian_at(self, points):
+    def hessian_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """``d2f/dx2`` at points: ``(n, dim, dim)``."""
         P = self._points(points)
         return self._functions(P.shape[1])["hessian"](P)
@@ -451,7 +461,13 @@ class PairwisePotential(Functional):
 
     grade = 0
 
-    def __init__(self, potential, derivative=None, cutoff=None, second_derivative=None):
+    def __init__(
+        self,
+        potential: Any,
+        derivative: Callable[[Any], Any] | None = None,
+        cutoff: float | None = None,
+        second_derivative: Callable[[Any], Any] | None = None,
+    ) -> None:
         super().__init__()
         if not (callable(potential) or symbolic.is_expression(potential) or isinstance(potential, str)):
             raise ParameterError(f"PairwisePotential needs a callable phi(r) or a sympy expression, got {potential!r}")
@@ -474,7 +490,7 @@ class PairwisePotential(Functional):
             raise SelectionError("the selection belongs to a different mesh")
         return np.asarray(selection.ids(0))
 
-    def pairs(self, mesh, selection=None):
+    def pairs(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.int_]:
         """Interacting vertex pairs ``(m, 2)`` (vertex ids, ``i < j``)."""
         ids = self._vertex_ids(mesh, selection)
         if self.cutoff is None:
@@ -496,19 +512,19 @@ class PairwisePotential(Functional):
     # -- public API (not an element sum) ---------------------------------------------------------
     # The pairs are assembled as two-vertex elements (m, 2): gradients (m, 2, dim) and Hessian
     # blocks (m, 2, dim, 2, dim) go through the one scatter in shapeopt.functionals.assemble.
-    def integrand(self, mesh, selection=None):
+    def integrand(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.float64]:
         """Per vertex: half the energy of every pair it belongs to, shape ``(nv,)``."""
         pairs, _, r = self._geometry(mesh, selection)
         with np.errstate(all="ignore"):
             e = 0.5 * self.radial.value(r)
         return assemble.scatter_values(pairs, np.repeat(e[:, None], 2, axis=1), mesh.nv)
 
-    def total(self, mesh, selection=None):
+    def total(self, mesh: Mesh, selection: Selection | None = None) -> float:
         _, _, r = self._geometry(mesh, selection)
         with np.errstate(all="ignore"):
             return float(np.sum(self.radial.value(r)))
 
-    def value_and_gradient(self, mesh, selection=None):
+    def value_and_gradient(self, mesh: Mesh, selection: Selection | None = None) -> tuple[float, NDArray[np.float64]]:
         pairs, D, r = self._geometry(mesh, selection)
         with np.errstate(all="ignore"):
             value = float(np.sum(self.radial.value(r)))
@@ -516,10 +532,10 @@ class PairwisePotential(Functional):
         g = assemble.scatter_gradient(pairs, np.stack([force, -force], axis=1), mesh.nv, by_slot=True)
         return value, g
 
-    def gradient(self, mesh, selection=None):
+    def gradient(self, mesh: Mesh, selection: Selection | None = None) -> NDArray[np.float64]:
         return self.value_and_gradient(mesh, selection)[1]
 
-    def hessian(self, mesh, selection=None, psd=False):
+    def hessian(self, mesh: Mesh, selection: Selection | None = None, psd: bool = False) -> sp.csr_matrix:
         """Sparse ``(nv*dim, nv*dim)``: per pair the block
         ``K = phi'' r_hat r_hat^T + (phi'/r) (I - r_hat r_hat^T)`` at (i,i) and (j,j), ``-K`` at
         (i,j) and (j,i).  ``psd=True`` clips the two eigenvalues ``phi''`` and ``phi'/r`` of each

@@ -27,12 +27,21 @@ For a gel built by ``Hydrogel(ref, ..., d, phiref, phi0)`` the network's modulus
 units is ``-d * (phiref / phi0)^(2/3)``: :meth:`NetworkShear.for_gel` reads it off.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from shapeopt.errors import FunctionalError, MeshError, ParameterError
 from shapeopt.field import Field
 from shapeopt.functionals.base import Functional
 from shapeopt.mesh import measure as _measure
+
+if TYPE_CHECKING:
+    from shapeopt.mesh import Mesh
+
+    from .hydrogel import Hydrogel
 
 __all__ = ["NetworkShear"]
 
@@ -51,12 +60,13 @@ class NetworkShear(Functional):
         Defaults to the reference's top grade.
     """
 
-    def __init__(self, reference_mesh, modulus=1.0, grade=None):
+    def __init__(self, reference_mesh: Mesh, modulus: float | Field = 1.0, grade: int | None = None) -> None:
         super().__init__()
         k = reference_mesh.max_grade if grade is None else int(grade)
         if k < 1 or k > reference_mesh.max_grade:
             raise ParameterError(f"NetworkShear grade must be between 1 and {reference_mesh.max_grade}, got {grade!r}")
         self.grade = k
+        values: Any
         if isinstance(modulus, Field):
             if modulus.grade != k or modulus.shape != ():
                 raise ParameterError(f"a NetworkShear modulus Field must hold one number per grade-{k} element")
@@ -81,12 +91,12 @@ class NetworkShear(Functional):
         self._count = X.shape[0]
 
     @classmethod
-    def for_gel(cls, gel):
+    def for_gel(cls, gel: Hydrogel) -> NetworkShear:
         """The network shear matching a :class:`~shapeopt_hydrogel.hydrogel.Hydrogel`'s
         elastic term: modulus ``-d (phiref / phi0)^(2/3)`` on its reference."""
         d = gel.d.values if isinstance(gel.d, Field) else gel.d
         phi0 = gel.phi0.values if isinstance(gel.phi0, Field) else gel.phi0
-        modulus = -np.asarray(d, dtype=float) * np.cbrt((gel.phiref / np.asarray(phi0, dtype=float)) ** 2)
+        modulus: Any = -np.asarray(d, dtype=float) * np.cbrt((gel.phiref / np.asarray(phi0, dtype=float)) ** 2)
         if np.ndim(modulus):
             modulus = Field(gel.reference, modulus, grade=gel.grade if gel.grade is not None else gel.reference.max_grade)
         else:

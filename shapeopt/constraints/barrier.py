@@ -8,10 +8,18 @@ gets this one, from the protocol alone — so a plugin's constraint (on extra un
 works with Newton's contact strategy without writing a barrier.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
 import numpy as np
 
 from ..functionals.barrier import barrier_terms
 from ..terms import Term
+
+if TYPE_CHECKING:
+    from ..dofs import DofBlock, DofLayout, State
+    from .base import Constraint
 
 __all__ = ["RowBarrier"]
 
@@ -26,17 +34,17 @@ class RowBarrier(Term):
     """
 
     #: interior points of a step where the path is checked
-    PATH_POINTS = (0.25, 0.5, 0.75)
+    PATH_POINTS: tuple[float, ...] = (0.25, 0.5, 0.75)
 
-    def __init__(self, constraint, gap, stiffness):
+    def __init__(self, constraint: Constraint, gap: float, stiffness: float) -> None:
         from ..errors import ParameterError
 
         for name, value in (("gap", gap), ("stiffness", stiffness)):
             if not (np.isfinite(value) and value > 0):
                 raise ParameterError(f"RowBarrier {name} must be a finite number > 0, got {value!r}")
-        self.constraint = constraint
-        self.gap = float(gap)
-        self.stiffness = float(stiffness)
+        self.constraint: Constraint = constraint
+        self.gap: float = float(gap)
+        self.stiffness: float = float(stiffness)
 
     def _terms(self, state, layout):
         rows = self.constraint.rows(state, layout)
@@ -45,11 +53,11 @@ class RowBarrier(Term):
         B, dB, d2B = barrier_terms(s[near])
         return rows, near, B, dB, d2B
 
-    def value(self, state):
+    def value(self, state: State) -> float:
         rows, near, B, _, _ = self._terms(state, state.layout)
         return self.stiffness * float(np.sum(B))
 
-    def gradients(self, state, layout):
+    def gradients(self, state: State, layout: DofLayout) -> tuple[float, list[tuple[DofBlock, Any]]]:
         rows, near, B, dB, _ = self._terms(state, layout)
         weights = np.zeros(rows.m)
         with np.errstate(invalid="ignore"):
@@ -58,7 +66,7 @@ class RowBarrier(Term):
         parts = [(b, g[layout.slice(b)].reshape(b.shape)) for b in layout.blocks]
         return self.stiffness * float(np.sum(B)), parts
 
-    def hessians(self, state, layout, psd=False):
+    def hessians(self, state: State, layout: DofLayout, psd: bool = False) -> list[tuple[tuple[DofBlock, DofBlock], Any]]:
         import scipy.sparse as sp
 
         rows, near, _, dB, d2B = self._terms(state, layout)
@@ -73,7 +81,7 @@ class RowBarrier(Term):
             if C is not None:
                 H = H + C
         H = H.tocsr()
-        parts = []
+        parts: list[tuple[tuple[DofBlock, DofBlock], Any]] = []
         for i, a in enumerate(layout.blocks):
             for b in layout.blocks[i:]:
                 M = H[layout.slice(a)][:, layout.slice(b)]
@@ -81,15 +89,15 @@ class RowBarrier(Term):
                     parts.append(((a, b), M))
         return parts
 
-    def has_hessian(self, layout):
+    def has_hessian(self, layout: DofLayout) -> bool:
         return self.constraint.has_curvature(layout)
 
-    def check_step(self, path):
+    def check_step(self, path: Callable[[float], State]) -> str | None:
         for t in self.PATH_POINTS:
             if np.any(self.constraint.through(path(t))):
                 return f"the step would carry its unknowns through {self.constraint}"
         return None
 
     @property
-    def name(self):
+    def name(self) -> str:
         return f"RowBarrier({type(self.constraint).__name__})"

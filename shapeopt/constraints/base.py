@@ -14,11 +14,24 @@ constraint (a two-sided bound, one constraint per bead, a constraint on extra un
 one small subclass: see ``docs/architecture.md``.
 """
 
+from __future__ import annotations
+
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._typing import BoolArray, FloatArray
+
 from ..errors import ParameterError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+    from ..dofs import DofLayout, State
+    from ..mesh import Mesh
+    from ..terms import Term
+    from .rows import ConstraintRows
 
 __all__ = ["Constraint"]
 
@@ -35,28 +48,28 @@ class Constraint(ABC):
         vertex): Newton adds them to its sparse matrix as an exact low-rank term instead.
     """
 
-    onesided = False
-    dense = False
+    onesided: bool = False
+    dense: bool = False
 
     @abstractmethod
-    def rows(self, state, layout):
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         """The :class:`~shapeopt.constraints.rows.ConstraintRows` of this constraint at
         ``state``: residual ``(m,)``, Jacobian ``(m, layout.n)``, one-sided flags."""
 
-    def curvature(self, state, layout, weights):
+    def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         """``sum_i weights_i * Hessian(residual_i)``, sparse ``(layout.n, layout.n)``, or None
         when the constraint has no second derivatives."""
         return None
 
-    def has_curvature(self, layout):
+    def has_curvature(self, layout: DofLayout) -> bool:
         """Whether :meth:`curvature` is available (Newton needs it for equality rows)."""
         return False
 
-    def freeze(self, mesh):
+    def freeze(self, mesh: Mesh) -> None:
         """Fix any target left open (a global constraint's default: its value now)."""
         return None
 
-    def barrier(self, gap, stiffness):
+    def barrier(self, gap: float, stiffness: float) -> Term:
         """A :class:`~shapeopt.terms.Term` that keeps this one-sided constraint's residuals
         positive: zero beyond ``gap`` (in the residual's units), infinite at the bound.
         Default: :class:`~shapeopt.constraints.barrier.RowBarrier`, built from :meth:`rows`
@@ -67,13 +80,13 @@ class Constraint(ABC):
 
         return RowBarrier(self, gap, stiffness)
 
-    def penetration(self, state):
+    def penetration(self, state: State) -> FloatArray:
         """How far each row is past its bound (0 where it holds), in the constraint's own
         units: a length when it knows its geometry, else the residual's."""
         rows = self.rows(state, state.layout)
         return np.maximum(-rows.residual, 0.0)
 
-    def through(self, state):
+    def through(self, state: State) -> BoolArray:
         """Boolean mask of the rows whose element is *through* the bound, not merely on or
         near it (a vertex carried across an obstacle).  Default: none (no geometry known)."""
         return np.zeros(self.rows(state, state.layout).m, dtype=bool)

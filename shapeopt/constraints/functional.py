@@ -4,10 +4,15 @@
 one-sided local constraint stands in for while contacts are found (:class:`ConstraintBarrier`).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import scipy.sparse as sp
+
+from .._typing import BoolArray, FloatArray
 
 from ..errors import FunctionalError
 from ..functionals import assemble
@@ -17,6 +22,11 @@ from ..selection import Selection
 from ..terms import Energy
 from .base import Constraint
 from .rows import ConstraintRows
+
+if TYPE_CHECKING:
+    from ..dofs import DofBlock, DofLayout, State
+    from ..mesh import Mesh
+    from ..terms import Term
 
 __all__ = ["GlobalConstraint", "LocalConstraint", "ConstraintBarrier"]
 
@@ -44,13 +54,13 @@ class GlobalConstraint(Constraint):
 
     dense = True
 
-    def freeze(self, mesh):
+    def freeze(self, mesh: Mesh) -> None:
         if self.target is None:
             self.target = float(self.functional.total(mesh, self.selection))
 
-    def rows(self, state, layout):
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         f, mesh = self.functional, state.mesh
-        parts = []
+        parts: list[tuple[DofBlock, Any]] = []
         if layout.vertex_block is not None:
             value, g = f.value_and_gradient(mesh, self.selection)
             parts.append((layout.vertex_block, sp.csr_matrix(g.reshape(1, -1))))
@@ -59,9 +69,10 @@ class GlobalConstraint(Constraint):
         for block in _field_blocks(f, layout):
             grad = f.field_gradient(mesh, block.field, self.selection)
             parts.append((block, sp.csr_matrix(grad.reshape(1, -1))))
-        return ConstraintRows.of(self, [value - self.target], layout.place_columns(parts, 1))
+        # the target is frozen before an optimizer asks for rows
+        return ConstraintRows.of(self, [value - self.target], layout.place_columns(parts, 1))  # type: ignore[operator]
 
-    def has_curvature(self, layout):
+    def has_curvature(self, layout: DofLayout) -> bool:
         f = self.functional
         fields = _field_blocks(f, layout)
         if layout.vertex_block is not None and not f.has_hessian:
@@ -70,7 +81,7 @@ class GlobalConstraint(Constraint):
             return False
         return not (fields and layout.vertex_block is not None)
 
-    def curvature(self, state, layout, weights):
+    def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         if not self.has_curvature(layout):
             return None
         f, mesh = self.functional, state.mesh
@@ -81,7 +92,7 @@ class GlobalConstraint(Constraint):
                  for b in _field_blocks(f, layout)]
         return layout.place_hessian(parts)
 
-    def __str__(self):
+    def __str__(self) -> str:
         target = "its initial value" if self.target is None else f"{self.target:.12g}"
         return f"constraint {self.functional!r} on {_describe_selection(self.selection)} == {target}"
 
@@ -103,7 +114,7 @@ class LocalConstraint(Constraint):
         sel = self.selection if self.selection is not None else f.default_selection(mesh)
         return None if sel is None else sel.ids(f.element_grade(mesh))
 
-    def count(self, mesh):
+    def count(self, mesh: Mesh) -> int:
         """Number of rows on ``mesh``."""
         ids = self._ids(mesh)
         return mesh.count(self.functional.element_grade(mesh)) if ids is None else ids.shape[0]
@@ -144,9 +155,10 @@ class LocalConstraint(Constraint):
         cells = el.cells if block.field.grade == 0 else el.ids[:, None]
         return values, assemble.element_jacobian(cells, grads.reshape(el.n, cells.shape[1], w), block.size, w)
 
-    def rows(self, state, layout):
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         mesh = state.mesh
-        values, parts = None, []
+        values: Any = None
+        parts: list[tuple[DofBlock, Any]] = []
         if layout.vertex_block is not None:
             values, J = self._vertex_jacobian(mesh)
             parts.append((layout.vertex_block, J))
@@ -160,10 +172,10 @@ class LocalConstraint(Constraint):
         return ConstraintRows.of(self, residual, layout.place_columns(parts, residual.shape[0]), self.onesided)
 
     # -- curvature --------------------------------------------------------------------------
-    def has_curvature(self, layout):
+    def has_curvature(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None and self.functional.has_hessian
 
-    def curvature(self, state, layout, weights):
+    def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         """``sum_e weights_e * Hessian(integrand_e)`` (vertex unknowns), or None."""
         if layout.vertex_block is None:
             return None
@@ -184,7 +196,7 @@ class LocalConstraint(Constraint):
         return layout.place_hessian([((layout.vertex_block, layout.vertex_block), H)])
 
     # -- obstacles --------------------------------------------------------------------------
-    def barrier(self, gap, stiffness):
+    def barrier(self, gap: float, stiffness: float) -> Term:
         if not self.onesided:
             return super().barrier(gap, stiffness)
         return ConstraintBarrier(self, gap, stiffness)
@@ -198,21 +210,23 @@ class LocalConstraint(Constraint):
         f = self.functional
         return f.element_grade(mesh) == 0 and hasattr(f, "depth_at") and hasattr(f, "tunnel_depth")
 
-    def penetration(self, state):
+    def penetration(self, state: State) -> FloatArray:
         """How deep each row's vertex is inside its obstacle: a length when the level set
         knows its geometry (``depth_at``, as the obstacles do), else the residual's units."""
         if self._knows_geometry(state.mesh):
-            return np.maximum(self.functional.depth_at(self._points(state)), 0.0)
+            level_set: Any = self.functional  # has depth_at and tunnel_depth
+            return np.maximum(level_set.depth_at(self._points(state)), 0.0)
         return super().penetration(state)
 
-    def through(self, state):
+    def through(self, state: State) -> BoolArray:
         """Vertices deeper inside their obstacle than its ``tunnel_depth``: a straight step
         whose path dips that deep went through the obstacle, not around it."""
         if self._knows_geometry(state.mesh):
-            return self.penetration(state) > self.functional.tunnel_depth
+            level_set: Any = self.functional
+            return self.penetration(state) > level_set.tunnel_depth
         return super().through(state)
 
-    def __str__(self):
+    def __str__(self) -> str:
         op = ">=" if self.onesided else "=="
         return (
             f"local constraint {self.functional!r} on {_describe_selection(self.selection)}: "
@@ -226,14 +240,14 @@ class ConstraintBarrier(Energy):
     which also refuses a step whose straight path carries a vertex through the obstacle."""
 
     #: interior points of a step where the path is checked
-    PATH_POINTS = (0.25, 0.5, 0.75)
+    PATH_POINTS: tuple[float, ...] = (0.25, 0.5, 0.75)
 
-    def __init__(self, constraint, gap, stiffness):
+    def __init__(self, constraint: LocalConstraint, gap: float, stiffness: float) -> None:
         super().__init__(Barrier(constraint.functional, gap=gap, stiffness=stiffness, target=constraint.target),
                          constraint.selection)
-        self.constraint = constraint
+        self.constraint: LocalConstraint = constraint
 
-    def check_step(self, path):
+    def check_step(self, path: Callable[[float], State]) -> str | None:
         # a straight step that slides a contact vertex along a curved obstacle dips into it
         # between its (feasible) end points: harmless, only iterates count; a dip past the
         # obstacle's tunnel depth carries the vertex to its far side

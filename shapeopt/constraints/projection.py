@@ -11,18 +11,26 @@ and are released when their multiplier says the force pulls away from the bound.
 Fixed degrees of freedom are removed from every column before anything is solved.
 """
 
+from __future__ import annotations
+
 import warnings
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike
 
 from ..errors import ShapeOptWarning
+from .._typing import BoolArray, FloatArray
+
+if TYPE_CHECKING:
+    from .rows import ConstraintRows
 
 __all__ = ["gram_solve", "project", "active_rows", "project_with_active_set", "reproject", "constraint_violation"]
 
 
-def gram_solve(Jf, b):
+def gram_solve(Jf: Any, b: FloatArray) -> FloatArray:
     """Solve ``(Jf Jf^T) y = b`` for the multipliers, robust to redundant rows."""
     m = Jf.shape[0]
     if m == 0:
@@ -37,7 +45,7 @@ def gram_solve(Jf, b):
     return spla.splu(G).solve(b)
 
 
-def project(g, J, free):
+def project(g: FloatArray, J: Any, free: BoolArray) -> tuple[FloatArray, FloatArray]:
     """Remove from ``g`` its components normal to the rows of ``J`` (free dofs only).
 
     Returns ``(projected, multipliers)`` with ``projected = g - J^T multipliers`` on the free
@@ -52,12 +60,14 @@ def project(g, J, free):
     return out, lam
 
 
-def active_rows(rows, tol):
+def active_rows(rows: ConstraintRows, tol: float) -> BoolArray:
     """Equality rows always; one-sided rows at or past their bound (residual < tol)."""
     return ~rows.onesided | (rows.residual < tol)
 
 
-def project_with_active_set(g, rows, free, tol, max_release=10):
+def project_with_active_set(
+    g: FloatArray, rows: ConstraintRows, free: BoolArray, tol: float, max_release: int = 10
+) -> tuple[FloatArray, BoolArray, FloatArray]:
     """Project the gradient ``g`` onto the tangent space of the active constraints.
 
     One-sided rows are active where ``residual < tol``; an active one-sided row whose
@@ -80,7 +90,7 @@ def project_with_active_set(g, rows, free, tol, max_release=10):
     return projected, active, lam
 
 
-def constraint_violation(rows):
+def constraint_violation(rows: ConstraintRows) -> float:
     """Largest violation: ``|residual|`` of equality rows, ``max(-residual, 0)`` of one-sided rows."""
     if rows.m == 0:
         return 0.0
@@ -88,7 +98,15 @@ def constraint_violation(rows):
     return float(np.max(viol))
 
 
-def reproject(x, evaluate_rows, free, ctol, max_steps, warn=True, hold=None):
+def reproject(
+    x: ArrayLike,
+    evaluate_rows: Callable[[FloatArray], ConstraintRows],
+    free: BoolArray,
+    ctol: float,
+    max_steps: int,
+    warn: bool = True,
+    hold: ArrayLike | None = None,
+) -> tuple[FloatArray, ConstraintRows, float, int]:
     """Newton iterations on the constraint residuals back to the constraint set.
 
     Each iteration takes the minimum-norm correction ``dx = -J^T (J J^T)^-1 r`` over the

@@ -1,9 +1,15 @@
 """The rows of every constraint at one point, kept in blocks by the constraint that owns them."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Any, Iterable
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
+
+from .._typing import BoolArray, FloatArray
 
 __all__ = ["ConstraintRows"]
 
@@ -25,33 +31,34 @@ class ConstraintRows:
         built by hand.
     """
 
-    residual: np.ndarray
+    residual: FloatArray
     jacobian: sp.csr_matrix
-    onesided: np.ndarray
-    owners: list = field(default_factory=list)
+    onesided: BoolArray
+    owners: list[tuple[Any, int, int]] = field(default_factory=list)
 
     @property
-    def m(self):
+    def m(self) -> int:
         return self.residual.shape[0]
 
     @staticmethod
-    def empty(n):
+    def empty(n: int) -> ConstraintRows:
         return ConstraintRows(np.zeros(0), sp.csr_matrix((0, n)), np.zeros(0, dtype=bool))
 
     @staticmethod
-    def of(owner, residual, jacobian, onesided=False):
+    def of(owner: Any, residual: ArrayLike, jacobian: Any, onesided: bool | ArrayLike = False) -> ConstraintRows:
         """The rows of one constraint ``owner``."""
         residual = np.asarray(residual, dtype=float).reshape(-1)
         flags = np.full(residual.shape[0], bool(onesided)) if np.ndim(onesided) == 0 else np.asarray(onesided, bool)
         return ConstraintRows(residual, jacobian.tocsr(), flags, [(owner, 0, residual.shape[0])])
 
     @staticmethod
-    def stack(blocks, n):
+    def stack(blocks: Iterable[ConstraintRows], n: int) -> ConstraintRows:
         """One set of rows from several (their owners' spans shifted to the new rows)."""
         blocks = [b for b in blocks if b.m]
         if not blocks:
             return ConstraintRows.empty(n)
-        owners, start = [], 0
+        owners: list[tuple[Any, int, int]] = []
+        start = 0
         for b in blocks:
             owners += [(owner, start + lo, start + hi) for owner, lo, hi in b.owners]
             start += b.m
@@ -62,7 +69,7 @@ class ConstraintRows:
             owners,
         )
 
-    def span(self, owner):
+    def span(self, owner: Any) -> slice:
         """The slice of ``owner``'s rows."""
         for o, lo, hi in self.owners:
             if o is owner:
@@ -70,7 +77,7 @@ class ConstraintRows:
         raise KeyError(f"{owner!r} owns no rows here")
 
     @property
-    def dense(self):
+    def dense(self) -> BoolArray:
         """Rows whose owner couples many unknowns at once (``owner.dense``: a global
         constraint); solvers keep them out of sparse factorizations."""
         mask = np.zeros(self.m, dtype=bool)

@@ -4,13 +4,15 @@
 (``so.functionals.Hydrogel``) resolve names through the ``shapeopt.functionals`` entry points.
 """
 
+from __future__ import annotations
+
 from .base import Elements, Functional
 from .registry import available, get, refresh
 
 __all__ = ["Elements", "Functional", "available", "get", "refresh"]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> type:
     if name.startswith("_"):
         raise AttributeError(name)
     from ..errors import PluginError
@@ -21,5 +23,5 @@ def __getattr__(name):
         raise AttributeError(str(exc)) from None
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(available()))

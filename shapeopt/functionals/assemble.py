@@ -1,18 +1,30 @@
 """The one place where per-element results become per-vertex arrays and sparse matrices."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, cast
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from ..mesh.mesh import HessianPattern
 
 __all__ = ["dof_index", "element_jacobian", "scatter_element_values", "scatter_gradient", "scatter_hessian",
            "scatter_values"]
 
 
-def dof_index(cells, dim):
+def dof_index(cells: IntArray, dim: int) -> IntArray:
     """Flat vertex-major degree-of-freedom ids ``v*dim + j``, shape ``(n, k+1, dim)``."""
     return cells[:, :, None] * dim + np.arange(dim)
 
 
-def scatter_gradient(cells, grads, nv, cells_T=None, by_slot=False):
+def scatter_gradient(
+    cells: IntArray, grads: FloatArray, nv: int, cells_T: IntArray | None = None, by_slot: bool = False
+) -> FloatArray:
     """Sum element gradients ``(n, k+1, dim)`` onto vertices: returns ``(nv, dim)``.
 
     ``grads`` may be any strided view of that shape; a coordinate-major one (the transpose of
@@ -42,10 +54,10 @@ def scatter_gradient(cells, grads, nv, cells_T=None, by_slot=False):
         return out
     index = dof_index(cells, dim)
     flat = np.bincount(index.ravel(), weights=np.ascontiguousarray(grads).ravel(), minlength=nv * dim)
-    return flat.reshape(nv, dim)
+    return cast("FloatArray", flat.reshape(nv, dim))  # a weighted bincount is float
 
 
-def element_jacobian(cells, grads, n_columns, width=None):
+def element_jacobian(cells: IntArray, grads: FloatArray, n_columns: int, width: int | None = None) -> sp.csr_matrix:
     """Sparse ``(n, n_columns)`` matrix whose row ``e`` is element ``e``'s gradient
     ``grads[e]`` (``(k+1, width)`` per element) placed at its vertices' entries
     ``v*width + j``: the Jacobian of per-element values, one row per element."""
@@ -65,18 +77,25 @@ def _scatter_rows(rows, values, n):
     return flat.reshape((n,) + shape)
 
 
-def scatter_values(cells, values, nv):
+def scatter_values(cells: IntArray, values: FloatArray, nv: int) -> FloatArray:
     """Sum per-element-vertex values ``(n, k+1, *shape)`` onto vertices: ``(nv, *shape)``."""
     return _scatter_rows(cells, values, nv)
 
 
-def scatter_element_values(ids, values, n):
+def scatter_element_values(ids: ArrayLike, values: ArrayLike, n: int) -> FloatArray:
     """Per-element values ``(m, *shape)`` of the grade-k elements ``ids`` as an array over the
     whole grade, ``(n, *shape)``: zero for the elements not in ``ids`` (a repeated id sums)."""
     return _scatter_rows(np.asarray(ids), np.asarray(values, dtype=float), n)
 
 
-def scatter_hessian(cells, blocks, nv, dim=None, pattern=None, by_slot=False):
+def scatter_hessian(
+    cells: IntArray,
+    blocks: FloatArray,
+    nv: int,
+    dim: int | None = None,
+    pattern: HessianPattern | None = None,
+    by_slot: bool = False,
+) -> sp.csr_matrix:
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
     ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass the
     :class:`~shapeopt.mesh.mesh.HessianPattern` of these cells (``mesh.hessian_pattern(k)``

@@ -14,15 +14,26 @@ are active before it enforces them exactly (see :mod:`shapeopt.optimize.contact`
 also a functional like any other.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray
 
 from ..errors import FunctionalError, ParameterError
 from .base import Functional
 
+if TYPE_CHECKING:
+    from ..mesh.mesh import Mesh
+    from ..selection import Selection
+
 __all__ = ["Barrier"]
 
 
-def barrier_terms(s):
+def barrier_terms(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``B(s)``, ``B'(s)`` and ``B''(s)`` (``inf``/``nan`` for ``s <= 0``)."""
     s = np.asarray(s, dtype=float)
     B = np.zeros_like(s)
@@ -57,7 +68,7 @@ class Barrier(Functional):
         The bound (the constraint is ``integrand >= target``).
     """
 
-    def __init__(self, functional, gap=1e-3, stiffness=1.0, target=0.0):
+    def __init__(self, functional: Functional, gap: float = 1e-3, stiffness: float = 1.0, target: float = 0.0) -> None:
         super().__init__()
         if not isinstance(functional, Functional):
             raise ParameterError(f"Barrier needs a shapeopt Functional, got {type(functional).__name__}")
@@ -70,17 +81,17 @@ class Barrier(Functional):
         self.target = float(target)
         self.fields = functional.fields
 
-    def element_grade(self, mesh):
+    def element_grade(self, mesh: Mesh) -> int:
         return self.functional.element_grade(mesh)
 
-    def default_selection(self, mesh):
+    def default_selection(self, mesh: Mesh) -> Selection | None:
         return self.functional.default_selection(mesh)
 
     def element_data(self, mesh, grade):
         return self.functional.element_data(mesh, grade)
 
     @property
-    def has_hessian(self):
+    def has_hessian(self) -> bool:
         return self.functional.has_hessian
 
     def _scaled(self, values):

@@ -37,18 +37,30 @@ Functionals that are not sums over elements (all-pairs interactions, say) overri
 public methods directly and keep the same signatures.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable, Sequence
+
 import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from ..errors import FieldError, FunctionalError, SelectionError
+from .._typing import FloatArray, IntArray
 from ..mesh.mesh import gather_coordinates_T
 from . import assemble
+
+if TYPE_CHECKING:
+    from ..field import Field
+    from ..mesh.mesh import Mesh
+    from ..selection import Selection
 
 __all__ = ["Elements", "Functional", "psd_blocks"]
 
 _UNSET = object()
 
 
-def psd_blocks(blocks):
+def psd_blocks(blocks: FloatArray) -> FloatArray:
     """Project Hessian blocks ``(n, k+1, dim, k+1, dim)`` onto the PSD cone, element by element
     (one batched symmetric eigendecomposition)."""
     shape = blocks.shape
@@ -68,21 +80,31 @@ class Elements:
     so a kernel pays only for what it reads.
     """
 
-    def __init__(self, mesh, grade, ids, cells, fields=(), data=None, cells_T=None, prepare=None):
-        self.mesh = mesh
-        self.grade = grade
-        self.ids = ids  # (n,) element ids within the grade
-        self.cells = cells  # (n, k+1) vertex ids
-        self.fields = fields  # per field: (n, k+1, *shape) vertex fields, (n, *shape) grade-k fields
-        self.data = {} if data is None else data  # per-element arrays restricted to ids
+    def __init__(
+        self,
+        mesh: Mesh,
+        grade: int,
+        ids: IntArray,
+        cells: IntArray,
+        fields: tuple[NDArray[Any], ...] = (),
+        data: dict[str, NDArray[Any]] | None = None,
+        cells_T: IntArray | None = None,
+        prepare: Callable[[], Any] | None = None,
+    ) -> None:
+        self.mesh: Mesh = mesh
+        self.grade: int = grade
+        self.ids: IntArray = ids  # (n,) element ids within the grade
+        self.cells: IntArray = cells  # (n, k+1) vertex ids
+        self.fields: tuple[NDArray[Any], ...] = fields  # per field: (n, k+1, *shape) vertex fields, (n, *shape) grade-k fields
+        self.data: dict[str, NDArray[Any]] = {} if data is None else data  # per-element arrays restricted to ids
         self._cells_T = cells_T
         self._prepare = prepare  # () -> the functional's prepared data
-        self._prepared = _UNSET
-        self._X = None
-        self._XT = None
+        self._prepared: Any = _UNSET
+        self._X: FloatArray | None = None
+        self._XT: FloatArray | None = None
 
     @property
-    def prepared(self):
+    def prepared(self) -> Any:
         """What the functional's ``prepare`` step gave for this mesh's topology (``None``
         without one); for the whole grade, whatever the selection."""
         if self._prepared is _UNSET:
@@ -90,25 +112,25 @@ class Elements:
         return self._prepared
 
     @property
-    def n(self):
+    def n(self) -> int:
         return self.ids.shape[0]
 
     @property
-    def cells_T(self):
+    def cells_T(self) -> IntArray:
         """``cells.T`` as a contiguous ``(k+1, n)`` array."""
         if self._cells_T is None:
             self._cells_T = np.ascontiguousarray(self.cells.T)
         return self._cells_T
 
     @property
-    def X(self):
+    def X(self) -> FloatArray:
         """Stacked coordinates ``(n, k+1, dim)``."""
         if self._X is None:
             self._X = self.mesh.vertices[self.cells]
         return self._X
 
     @property
-    def XT(self):
+    def XT(self) -> FloatArray:
         """Coordinate-major coordinates ``(dim, k+1, n)``: ``XT[j, a]`` is coordinate j of
         vertex a of every element, contiguous."""
         if self._XT is None:
@@ -127,33 +149,33 @@ class Functional:
         (instance attribute) the :class:`~shapeopt.Field` objects the integrand depends on.
     """
 
-    grade = None
+    grade: int | None = None
 
-    def __init__(self):
-        self.fields = ()
+    def __init__(self) -> None:
+        self.fields: tuple[Field, ...] = ()
 
     # -- what a subclass provides -------------------------------------------------------
-    def element_values(self, el):
+    def element_values(self, el: Elements) -> FloatArray:
         return self.element_gradients(el)[0]
 
-    def element_gradients(self, el):
+    def element_gradients(self, el: Elements) -> tuple[FloatArray, FloatArray]:
         raise FunctionalError(f"{type(self).__name__} does not provide a gradient kernel")
 
-    def element_hessians(self, el):
+    def element_hessians(self, el: Elements) -> FloatArray:
         raise FunctionalError(f"{type(self).__name__} has no Hessian; use a gradient-based method")
 
-    def element_field_gradients(self, el):
+    def element_field_gradients(self, el: Elements) -> Sequence[FloatArray]:
         raise FunctionalError(f"{type(self).__name__} does not depend on a field")
 
-    def element_field_hessians(self, el):
+    def element_field_hessians(self, el: Elements) -> Sequence[FloatArray]:
         raise FunctionalError(f"{type(self).__name__} has no field Hessian; use a gradient-based method")
 
-    def element_data(self, mesh, grade):
+    def element_data(self, mesh: Mesh, grade: int) -> dict[str, NDArray[Any]]:
         """Per-element arrays for the whole grade (e.g. reference measures); sliced to the
         selection before the kernels see them."""
         return {}
 
-    def prepare(self, mesh, grade):
+    def prepare(self, mesh: Mesh, grade: int) -> Any:
         """Data that follows from the connectivity alone (``None``: nothing to prepare).
 
         Called once per mesh topology by :meth:`prepared`; must not read the vertex positions
@@ -161,31 +183,31 @@ class Functional:
         """
         return None
 
-    def default_selection(self, mesh):
+    def default_selection(self, mesh: Mesh) -> Selection | None:
         """Selection used when none is given (``None``: every element)."""
         return None
 
     @property
-    def has_hessian(self):
+    def has_hessian(self) -> bool:
         """Whether an exact Hessian is available."""
         own = type(self).element_hessians is not Functional.element_hessians
         return own or type(self).hessian is not Functional.hessian
 
     @property
-    def has_field_hessian(self):
+    def has_field_hessian(self) -> bool:
         """Whether an exact Hessian with respect to the field values is available."""
         own = type(self).element_field_hessians is not Functional.element_field_hessians
         return own or type(self).field_hessian is not Functional.field_hessian
 
     # -- the machinery ------------------------------------------------------------------
-    def prepared(self, mesh, grade=None):
+    def prepared(self, mesh: Mesh, grade: int | None = None) -> Any:
         """This functional's :meth:`prepare` result for ``mesh``'s topology, computed once
         and kept with the mesh (:meth:`shapeopt.Mesh.prepared`).  ``grade`` defaults to
         :meth:`element_grade`."""
         k = self.element_grade(mesh) if grade is None else int(grade)
         return mesh.prepared(self, k)
 
-    def element_grade(self, mesh):
+    def element_grade(self, mesh: Mesh) -> int:
         """The grade this functional integrates over on ``mesh``."""
         k = mesh.max_grade if self.grade is None else int(self.grade)
         if k > mesh.max_grade:
@@ -204,7 +226,7 @@ class Functional:
             raise SelectionError("the selection belongs to a different mesh")
         return selection.ids(k)
 
-    def elements(self, mesh, selection=None):
+    def elements(self, mesh: Mesh, selection: Selection | None = None) -> Elements:
         """The :class:`Elements` batch for ``mesh`` restricted to ``selection``."""
         k = self.element_grade(mesh)
         ids = self._selected_ids(mesh, k, selection)
@@ -233,27 +255,27 @@ class Functional:
         raise FieldError(f"a grade-{f.grade} field cannot be used by a functional on grade {k}")
 
     # -- public API ---------------------------------------------------------------------
-    def integrand(self, mesh, selection=None):
+    def integrand(self, mesh: Mesh, selection: Selection | None = None) -> FloatArray:
         """One value per grade-k element (zero outside the selection)."""
         el = self.elements(mesh, selection)
         return assemble.scatter_element_values(el.ids, self.element_values(el), mesh.count(el.grade))
 
-    def total(self, mesh, selection=None):
+    def total(self, mesh: Mesh, selection: Selection | None = None) -> float:
         """The functional's value: the sum of its integrand."""
         return float(np.sum(self.element_values(self.elements(mesh, selection))))
 
-    def value_and_gradient(self, mesh, selection=None):
+    def value_and_gradient(self, mesh: Mesh, selection: Selection | None = None) -> tuple[float, FloatArray]:
         """``(total, gradient)`` in one pass; gradient has the shape of ``mesh.vertices``."""
         el = self.elements(mesh, selection)
         values, grads = self.element_gradients(el)
         g = assemble.scatter_gradient(el.cells, grads, mesh.nv, cells_T=el.cells_T)
         return float(np.sum(values)), g
 
-    def gradient(self, mesh, selection=None):
+    def gradient(self, mesh: Mesh, selection: Selection | None = None) -> FloatArray:
         """d total / d vertex positions, shape ``(nv, dim)``."""
         return self.value_and_gradient(mesh, selection)[1]
 
-    def hessian(self, mesh, selection=None, psd=False):
+    def hessian(self, mesh: Mesh, selection: Selection | None = None, psd: bool = False) -> sp.csr_matrix:
         """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major.
 
         With ``psd=True`` every element's block is projected onto the positive semidefinite
@@ -267,14 +289,14 @@ class Functional:
         pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
-    def field_index(self, field):
+    def field_index(self, field: Field) -> int:
         """Position of ``field`` in ``self.fields`` (the kernels' per-field outputs follow it)."""
         for index, f in enumerate(self.fields):
             if f is field:
                 return index
         raise FieldError(f"{type(self).__name__} does not depend on this field")
 
-    def field_gradient(self, mesh, field, selection=None):
+    def field_gradient(self, mesh: Mesh, field: Field, selection: Selection | None = None) -> FloatArray:
         """d total / d field values, shape of ``field.values``."""
         index = self.field_index(field)
         el = self.elements(mesh, selection)
@@ -283,7 +305,7 @@ class Functional:
             return assemble.scatter_values(el.cells, grads, mesh.nv)
         return assemble.scatter_element_values(el.ids, grads, field.values.shape[0])
 
-    def field_hessian(self, mesh, field, selection=None, psd=False):
+    def field_hessian(self, mesh: Mesh, field: Field, selection: Selection | None = None, psd: bool = False) -> sp.csr_matrix:
         """Sparse Hessian with respect to ``field``'s values (flattened, element-major);
         ``psd=True`` projects every element's block onto the PSD cone first."""
         index = self.field_index(field)
@@ -299,7 +321,7 @@ class Functional:
             blocks = psd_blocks(blocks)
         return assemble.scatter_hessian(cells, blocks, count)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         params = {k: v for k, v in vars(self).items() if not k.startswith("_") and k != "fields"}
         inner = ", ".join(f"{k}={v!r}" for k, v in params.items() if np.ndim(v) == 0)
         return f"{type(self).__name__}({inner})"

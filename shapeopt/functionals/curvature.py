@@ -9,12 +9,23 @@ each and the chain rule goes back through per-element kernels: no Python loop ov
 two neighbours only, so its blocks are assembled like those of a three-vertex element.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
 import numpy as np
+import scipy.sparse as sp
+
+from .._typing import FloatArray
 
 from ..errors import FunctionalError
 from ..mesh import measure as _m
 from . import assemble
 from .base import Functional, psd_blocks
+
+if TYPE_CHECKING:
+    from ..mesh.mesh import Mesh
+    from ..selection import Selection
 
 __all__ = ["LineCurvatureSq", "MeanCurvatureSq"]
 
@@ -30,8 +41,9 @@ class _VertexFunctional(Functional):
     """
 
     grade = 0
+    _evaluate: Callable[[Mesh, FloatArray, bool], tuple[FloatArray, Any]]
 
-    def element_grade(self, mesh):
+    def element_grade(self, mesh: Mesh) -> int:
         return 0
 
     def _vertex_weights(self, mesh, selection):
@@ -43,16 +55,16 @@ class _VertexFunctional(Functional):
         weights[ids] = 1.0
         return weights
 
-    def integrand(self, mesh, selection=None):
+    def integrand(self, mesh: Mesh, selection: Selection | None = None) -> FloatArray:
         """One value per vertex (zero outside the selection)."""
         weights = self._vertex_weights(mesh, selection)
         return self._evaluate(mesh, weights, False)[0] * weights
 
-    def total(self, mesh, selection=None):
+    def total(self, mesh: Mesh, selection: Selection | None = None) -> float:
         """Sum of the per-vertex integrand."""
         return float(np.sum(self.integrand(mesh, selection)))
 
-    def value_and_gradient(self, mesh, selection=None):
+    def value_and_gradient(self, mesh: Mesh, selection: Selection | None = None) -> tuple[float, FloatArray]:
         """``(total, gradient)``; the gradient has the shape of ``mesh.vertices``."""
         weights = self._vertex_weights(mesh, selection)
         values, grad = self._evaluate(mesh, weights, True)
@@ -156,7 +168,7 @@ class LineCurvatureSq(_VertexFunctional):
         grads = np.stack([-df_dp, df_dp - df_dq, df_dq], axis=1)
         return values, assemble.scatter_gradient(cells, grads, mesh.nv)
 
-    def hessian(self, mesh, selection=None, psd=False):
+    def hessian(self, mesh: Mesh, selection: Selection | None = None, psd: bool = False) -> sp.csr_matrix:
         """Sparse ``(nv*dim, nv*dim)`` Hessian, vertex-major, exact.
 
         Each two-edge vertex's term ``theta^2 / l`` depends on its edge vectors ``p`` and

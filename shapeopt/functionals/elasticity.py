@@ -24,11 +24,18 @@ with ``P = A E`` (``k x dim``) and ``R = E^T A E`` (``dim x dim``).  Edge-vector
 become vertex derivatives through ``E = D X``, ``D = [-1 | I]``.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import FunctionalError, MeshError, ParameterError
 from ..mesh import measure as _m
 from .base import Functional
+
+if TYPE_CHECKING:
+    from ..mesh.mesh import Mesh
 
 __all__ = ["LinearElasticity", "lame_parameters"]
 
@@ -37,7 +44,7 @@ __all__ = ["LinearElasticity", "lame_parameters"]
 _DEGENERATE_RATIO = 1e-12
 
 
-def lame_parameters(poisson_ratio):
+def lame_parameters(poisson_ratio: float) -> tuple[float, float]:
     """Lamé parameters ``(mu, lambda)`` for unit Young's modulus, as in Morpho.
 
     Parameters
@@ -114,7 +121,10 @@ class LinearElasticity(Functional):
     energy of a uniform deformation is the continuum density times the reference measure.
     """
 
-    def __init__(self, reference, poisson_ratio=0.3, grade=None):
+    grade: int
+    reference: Mesh
+
+    def __init__(self, reference: Mesh, poisson_ratio: float = 0.3, grade: int | None = None) -> None:
         super().__init__()
         if not hasattr(reference, "cells") or not hasattr(reference, "vertices"):
             raise ParameterError(f"reference must be a shapeopt.Mesh, got {type(reference).__name__}")
@@ -131,26 +141,26 @@ class LinearElasticity(Functional):
 
     # -- parameters -----------------------------------------------------------------------
     @property
-    def poisson_ratio(self):
+    def poisson_ratio(self) -> float:
         """Poisson's ratio; setting it updates the Lamé parameters (Morpho's ``poissonratio``)."""
         return self._poisson_ratio
 
     @poisson_ratio.setter
-    def poisson_ratio(self, value):
+    def poisson_ratio(self, value: float) -> None:
         self._poisson_ratio = _check_poisson(value)
         self._mu, self._lambda = lame_parameters(self._poisson_ratio)
 
     @property
-    def mu(self):
+    def mu(self) -> float:
         """Shear modulus (first Lamé parameter for unit Young's modulus)."""
         return self._mu
 
     @property
-    def lam(self):
+    def lam(self) -> float:
         """Lamé's lambda for unit Young's modulus."""
         return self._lambda
 
-    def update(self, reference=None):
+    def update(self, reference: Mesh | None = None) -> None:
         """Recompute the cached reference data, optionally from a new reference mesh.
 
         Morpho's ``update()`` / ``update(newref)``.

@@ -17,6 +17,8 @@ the vertices by ``d/dX_0 = -sum_a d/dE_a``.  The Hessian is
 does) and also edges and triangles embedded in higher dimensions.
 """
 
+from __future__ import annotations
+
 import numpy as np
 
 from ..errors import FieldError, ParameterError
@@ -59,7 +61,7 @@ class GradSq(Functional):
         higher-dimensional space (a surface in 3D: the surface gradient).
     """
 
-    def __init__(self, field, grade=None):
+    def __init__(self, field: Field, grade: int | None = None) -> None:
         super().__init__()
         _check_field(field, "GradSq")
         if field.grade != 0:
@@ -140,7 +142,7 @@ class NormSq(Functional):
     to them are zero.  ``field_gradient`` is ``2 phi``.
     """
 
-    def __init__(self, field):
+    def __init__(self, field: Field) -> None:
         super().__init__()
         _check_field(field, "NormSq")
         self.field = field

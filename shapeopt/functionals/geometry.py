@@ -1,5 +1,7 @@
 """Geometric functionals: lengths, areas, volumes, and enclosed areas and volumes."""
 
+from __future__ import annotations
+
 import numpy as np
 
 from ..mesh import measure as _m
@@ -11,7 +13,7 @@ __all__ = ["Measure", "Length", "Area", "Volume", "AreaEnclosed", "VolumeEnclose
 class Measure(Functional):
     """The measure (length, area or volume) of the elements of one grade."""
 
-    def __init__(self, grade=None):
+    def __init__(self, grade: int | None = None) -> None:
         super().__init__()
         self.grade = grade
 
@@ -29,21 +31,21 @@ class Measure(Functional):
 class Length(Measure):
     """Total length of the edges (grade 1)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(grade=1)
 
 
 class Area(Measure):
     """Total area of the triangles (grade 2)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(grade=2)
 
 
 class Volume(Measure):
     """Total volume of the tetrahedra (grade 3)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(grade=3)
 
 

@@ -42,9 +42,13 @@ move with the vertices):
 with ``S_ai = sum_q w_q f_i(x_q) lambda_qa`` and ``F = sum_q w_q f(x_q)``.
 """
 
+from __future__ import annotations
+
 import warnings
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import symbolic
 from ..errors import FieldError, FunctionalError, ParameterError, ShapeOptWarning
@@ -327,7 +331,16 @@ class _CallableIntegrand:
 class _QuadratureIntegral(Functional):
     """Shared machinery of the integral functionals (see the module docstring)."""
 
-    def __init__(self, f, fields=(), order=None, tol=None, gradient=None, hessian=None, field_gradient=None):
+    def __init__(
+        self,
+        f: Any,
+        fields: Field | Sequence[Field] | Mapping[Any, Field] = (),
+        order: int | None = None,
+        tol: float | None = None,
+        gradient: Callable[..., ArrayLike] | None = None,
+        hessian: Callable[..., ArrayLike] | None = None,
+        field_gradient: Callable[..., Sequence[ArrayLike]] | None = None,
+    ) -> None:
         super().__init__()
         if order is not None:
             if isinstance(order, bool) or not isinstance(order, (int, np.integer, float)) or int(order) != order or order < 0:
@@ -341,9 +354,9 @@ class _QuadratureIntegral(Functional):
             raise ParameterError(f"tol must be a positive number (the relative accuracy of the adaptive quadrature), got {tol!r}")
         self.order = order
         self.tol = None if tol is None else float(tol)
-        self._exact_orders = {}
+        self._exact_orders: dict[Any, Any] = {}
         self.fields, groups = self._read_fields(fields)
-        self._models = {}
+        self._models: dict[Any, Any] = {}
         if callable(f) and not symbolic.is_expression(f):
             self._init_callable(f, gradient, hessian, field_gradient)
         else:
@@ -471,7 +484,7 @@ class _QuadratureIntegral(Functional):
         return state
 
     @property
-    def has_hessian(self):
+    def has_hessian(self) -> bool:
         """Whether exact Hessians w.r.t. positions are available."""
         if self.expression is not None or self._traceable:
             return True

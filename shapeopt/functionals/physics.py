@@ -1,8 +1,13 @@
 """Physical energies built from geometry: surface tension and gravity."""
 
+from __future__ import annotations
+
 import numbers
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray
 
 from ..errors import ParameterError
 from ..mesh import measure as _m
@@ -29,9 +34,9 @@ class SurfaceTension(Functional):
     so ``prob.add_energy(SurfaceTension(0.1))`` on a tetrahedral gel is its surface energy.
     """
 
-    def __init__(self, sigma=1.0):
+    def __init__(self, sigma: float = 1.0) -> None:
         super().__init__()
-        self.sigma = _finite("sigma", sigma)
+        self.sigma: float = _finite("sigma", sigma)
 
     def element_grade(self, mesh):
         return max(mesh.max_grade - 1, 0)
@@ -69,9 +74,11 @@ class Gravity(Functional):
         (e.g. ``(0, 0, -9.81)``) and the energy is ``-density * g . x``.
     """
 
-    def __init__(self, density=1.0, g=9.81):
+    def __init__(self, density: float = 1.0, g: float | ArrayLike = 9.81) -> None:
         super().__init__()
-        self.density = _finite("density", density)
+        self.g: float | FloatArray
+        self._up: FloatArray | None
+        self.density: float = _finite("density", density)
         if isinstance(g, numbers.Number):
             self.g = _finite("g", g)
             self._up = None

@@ -5,40 +5,42 @@ under ``[project.entry-points."shapeopt.functionals"]``.  Classes load on first 
 cached; a plugin that fails to import gives a warning naming it, not a crash.
 """
 
+from __future__ import annotations
+
 import warnings
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 from ..errors import PluginError, ShapeOptWarning
 
 GROUP = "shapeopt.functionals"
 
-_entry_points = None
-_loaded = {}
+_entry_points: dict[str, EntryPoint] | None = None
+_loaded: dict[str, type] = {}
 
 
-def _points():
+def _points() -> dict[str, EntryPoint]:
     global _entry_points
     if _entry_points is None:
-        found = {}
+        found: dict[str, EntryPoint] = {}
         for ep in entry_points(group=GROUP):
             found.setdefault(ep.name, ep)
         _entry_points = found
     return _entry_points
 
 
-def refresh():
+def refresh() -> None:
     """Forget what was discovered (after installing a plugin in a running session)."""
     global _entry_points
     _entry_points = None
     _loaded.clear()
 
 
-def available():
+def available() -> list[str]:
     """Sorted names of every registered functional (built-ins and plugins)."""
     return sorted(_points())
 
 
-def get(name):
+def get(name: str) -> type:
     """The functional class registered under ``name``."""
     if name in _loaded:
         return _loaded[name]

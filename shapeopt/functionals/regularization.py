@@ -4,12 +4,24 @@ EquiElement is a sum over vertices, not over elements, so it overrides the publi
 :class:`~shapeopt.Functional` (same signatures; ``integrand`` returns one value per vertex).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray
 
 from ..errors import FieldError, FunctionalError, ParameterError
 from ..mesh import measure as _m
 from . import assemble
 from .base import Functional
+
+if TYPE_CHECKING:
+    from ..field import Field
+    from ..mesh.mesh import Mesh
+    from ..selection import Selection
 
 __all__ = ["EquiElement"]
 
@@ -47,7 +59,7 @@ class EquiElement(Functional):
 
     grade = 0  # the integrand lives on vertices
 
-    def __init__(self, grade=None, weight=None):
+    def __init__(self, grade: int | None = None, weight: Field | ArrayLike | None = None) -> None:
         super().__init__()
         integer = isinstance(grade, (int, np.integer)) and not isinstance(grade, bool)
         if grade is not None and (not integer or not 1 <= int(grade) <= 3):
@@ -55,7 +67,7 @@ class EquiElement(Functional):
         self.size_grade = None if grade is None else int(grade)
         self.weight = weight
 
-    def element_grade(self, mesh):
+    def element_grade(self, mesh: Mesh) -> int:
         return 0
 
     def prepare(self, mesh, grade):
@@ -137,15 +149,15 @@ class EquiElement(Functional):
         return values, assemble.scatter_gradient(cells, grads, nv)
 
     # -- public API (per-vertex integrand) -------------------------------------------------
-    def integrand(self, mesh, selection=None):
+    def integrand(self, mesh: Mesh, selection: Selection | None = None) -> FloatArray:
         """One value per vertex: the size variance of its elements (zero outside the selection)."""
         return self._evaluate(mesh, selection, False)[0]
 
-    def total(self, mesh, selection=None):
+    def total(self, mesh: Mesh, selection: Selection | None = None) -> float:
         """Sum of the per-vertex integrand."""
         return float(np.sum(self._evaluate(mesh, selection, False)[0]))
 
-    def value_and_gradient(self, mesh, selection=None):
+    def value_and_gradient(self, mesh: Mesh, selection: Selection | None = None) -> tuple[float, FloatArray]:
         """``(total, gradient)``; the gradient has the shape of ``mesh.vertices``."""
         values, grad = self._evaluate(mesh, selection, True)
         return float(np.sum(values)), grad

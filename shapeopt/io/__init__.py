@@ -8,20 +8,28 @@ format (:mod:`shapeopt.io.morpho_format`); every other extension goes to meshio
 :func:`register_format`.
 """
 
+from __future__ import annotations
+
 import os
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
 from ..errors import MeshFormatError, ParameterError
 from .meshio_format import read_meshio, write_meshio
 from .morpho_format import read_morpho, write_morpho
 
+if TYPE_CHECKING:
+    from ..mesh import Mesh
+
 __all__ = ["read", "write", "register_format", "formats"]
 
 # format name -> (reader, writer); extension -> format name.  Unlisted extensions use meshio.
-_FORMATS = {}
-_EXTENSIONS = {}
+_FORMATS: dict[str, tuple[Callable[..., Any], Callable[..., Any]]] = {}
+_EXTENSIONS: dict[str, str] = {}
 
 
-def register_format(name, extensions, reader, writer):
+def register_format(
+    name: str, extensions: Iterable[str], reader: Callable[..., Mesh], writer: Callable[..., Any]
+) -> None:
     """Register a mesh file format.
 
     Parameters
@@ -40,7 +48,7 @@ def register_format(name, extensions, reader, writer):
         _EXTENSIONS[ext.lower()] = name
 
 
-def formats():
+def formats() -> dict[str, list[str]]:
     """Registered format names and their extensions (meshio handles all the others)."""
     return {name: sorted(e for e, n in _EXTENSIONS.items() if n == name) for name in _FORMATS}
 
@@ -75,7 +83,9 @@ def _with_dim(mesh, dim, path):
     return Mesh(V, {g: mesh.cells(g) for g in mesh.grades if g > 0})
 
 
-def read(path, dim=None, return_data=False, file_format=None):
+def read(
+    path: str | os.PathLike[str], dim: int | None = None, return_data: bool = False, file_format: str | None = None
+) -> Mesh | tuple[Mesh, dict[str, Any], dict[str, Any]]:
     """Read a mesh file.
 
     Parameters
@@ -117,7 +127,14 @@ def read(path, dim=None, return_data=False, file_format=None):
     return read_meshio(path, dim=dim, return_data=return_data, file_format=file_format)
 
 
-def write(path, mesh, point_data=None, cell_data=None, grades=None, file_format=None):
+def write(
+    path: str | os.PathLike[str],
+    mesh: Mesh,
+    point_data: Mapping[str, Any] | None = None,
+    cell_data: Mapping[str, Any] | None = None,
+    grades: Iterable[int] | None = None,
+    file_format: str | None = None,
+) -> None:
     """Write a mesh file.
 
     Parameters

@@ -18,9 +18,13 @@ The general case (a k-simplex in dim > k, e.g. a triangle in 3D) uses the Gram m
 with ``P = G^-1 E`` and ``Pi = E^T G^-1 E`` the projector onto the element's span.
 """
 
+from __future__ import annotations
+
 from math import factorial
 
 import numpy as np
+
+from .._typing import FloatArray
 
 __all__ = [
     "add_tet_volume_hessian",
@@ -35,7 +39,7 @@ __all__ = [
 ]
 
 
-def edge_vectors(X):
+def edge_vectors(X: FloatArray) -> FloatArray:
     """Edge vectors from vertex 0: shape ``(n, k, dim)``."""
     return X[:, 1:, :] - X[:, :1, :]
 
@@ -69,7 +73,7 @@ def _triple(a, b, c):
     return np.einsum("ni,ni->n", a, np.cross(b, c))
 
 
-def signed_measure(X):
+def signed_measure(X: FloatArray) -> FloatArray:
     """Signed measure of k-simplices in k dimensions (``X.shape[1] - 1 == X.shape[2]``)."""
     n, kp1, d = X.shape
     k = kp1 - 1
@@ -85,7 +89,7 @@ def signed_measure(X):
     return np.linalg.det(E) / factorial(k)
 
 
-def signed_measure_gradient(X):
+def signed_measure_gradient(X: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Signed measure and its gradient for k-simplices in k dimensions."""
     n, kp1, d = X.shape
     k = kp1 - 1
@@ -142,7 +146,7 @@ def _signed_hessian_edges(E):
     return HE
 
 
-def measure(X):
+def measure(X: FloatArray) -> FloatArray:
     """Unsigned measure of each simplex: length, area, volume (any k <= dim)."""
     n, kp1, d = X.shape
     k = kp1 - 1
@@ -160,7 +164,7 @@ def measure(X):
     return np.sqrt(np.clip(np.linalg.det(G), 0.0, None)) / factorial(k)
 
 
-def measure_gradient(X):
+def measure_gradient(X: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Unsigned measure and its gradient w.r.t. the element's vertices."""
     n, kp1, d = X.shape
     k = kp1 - 1
@@ -229,7 +233,7 @@ def _tet_volume_hessian_basis():
 _TET_VOLUME_HESSIAN_BASIS = _tet_volume_hessian_basis()
 
 
-def add_tet_volume_hessian(H, X, scale):
+def add_tet_volume_hessian(H: FloatArray, X: FloatArray, scale: FloatArray) -> None:
     """``H += scale * d2(6 V_signed)`` for tetrahedra ``X`` ``(n, 4, 3)``, in place.
 
     The signed volume is trilinear in the edges ``E_a = x_a - x_0``: with ``S_a = [E_a]_x``,
@@ -247,7 +251,7 @@ def add_tet_volume_hessian(H, X, scale):
     flat += E @ _TET_VOLUME_HESSIAN_BASIS
 
 
-def measure_hessian(X):
+def measure_hessian(X: FloatArray) -> FloatArray:
     """Hessian blocks ``(n, k+1, dim, k+1, dim)`` of the unsigned measure."""
     n, kp1, d = X.shape
     k = kp1 - 1
@@ -322,7 +326,7 @@ def _tet_det_T(E, cofactor=None):
     return det
 
 
-def signed_tet_volume_T(XT):
+def signed_tet_volume_T(XT: FloatArray) -> FloatArray:
     """Signed volumes ``(n,)`` of tetrahedra from coordinate-major ``XT`` ``(3, 4, n)``."""
     det = _tet_det_T(_tet_edges_T(XT))
     det /= 6.0
@@ -358,7 +362,7 @@ def _finish_tet_gradient(G, scale):
     return G
 
 
-def signed_tet_volume_gradient_T(XT):
+def signed_tet_volume_gradient_T(XT: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Signed volumes ``(n,)`` and their gradients ``(3, 4, n)`` from coordinate-major
     tetrahedron coordinates ``XT`` ``(3, 4, n)``."""
     E, G = _tet_cofactors_T(XT)
@@ -398,7 +402,7 @@ def _triangle_area_gradient_T(XT):
     return 0.5 * norm, G
 
 
-def measure_gradient_T(XT):
+def measure_gradient_T(XT: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Unsigned measure and gradient on coordinate-major input ``XT`` ``(dim, k+1, n)``.
 
     Returns ``(values (n,), gradient (dim, k+1, n))``.
@@ -413,7 +417,7 @@ def measure_gradient_T(XT):
     return value, np.ascontiguousarray(grad.transpose(2, 1, 0))
 
 
-def measure_T(XT):
+def measure_T(XT: FloatArray) -> FloatArray:
     """Unsigned measure on coordinate-major input ``XT`` ``(dim, k+1, n)``."""
     d, kp1, _ = XT.shape
     if kp1 == 4 and d == 3:

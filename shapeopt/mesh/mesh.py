@@ -1,11 +1,20 @@
 """The simplicial mesh: vertex positions plus elements of each grade, with cached topology."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import MeshError
+from .._typing import BoolArray, FloatArray, IntArray
 from . import measure as _measure
 from . import topology as _topology
+
+if TYPE_CHECKING:
+    from ..functionals.base import Functional
 
 __all__ = ["HessianPattern", "Mesh", "gather_coordinates_T"]
 
@@ -52,7 +61,7 @@ def _as_cells(array, grade, nv):
     return np.ascontiguousarray(cells)
 
 
-def gather_coordinates_T(vertices, cells_T):
+def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
     """Coordinate-major element coordinates ``(dim, k+1, n)`` from ``vertices`` ``(nv, dim)``
     and contiguous vertex ids ``cells_T`` ``(k+1, n)``.
 
@@ -81,10 +90,10 @@ class HessianPattern:
     :meth:`Mesh.hessian_pattern`.
     """
 
-    def __init__(self, cells, nv, dim):
+    def __init__(self, cells: IntArray, nv: int, dim: int) -> None:
         n, kp1 = cells.shape
-        self.shape = (nv * dim, nv * dim)
-        self.n_blocks = n
+        self.shape: tuple[int, int] = (nv * dim, nv * dim)
+        self.n_blocks: int = n
         # vertex pairs (u, v) of every element, and the vertex-level CSR they form
         u = np.repeat(cells, kp1, axis=1).ravel().astype(np.int64)
         v = np.tile(cells, (1, kp1)).ravel().astype(np.int64)
@@ -102,10 +111,10 @@ class HessianPattern:
         base = (dim * dim * vindptr[u] + dim * q)[:, None, None]
         slots = base + i[None] * (dim * degree[u])[:, None, None] + j[None]
         # reorder to the block layout (n, a, i, b, j)
-        self.slots = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
-        self.nnz = int(unique.size * dim * dim)
+        self.slots: IntArray = slots.reshape(n, kp1, kp1, dim, dim).transpose(0, 1, 3, 2, 4).ravel()
+        self.nnz: int = int(unique.size * dim * dim)
         row_lengths = np.repeat(dim * degree, dim)
-        self.indptr = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
+        self.indptr: IntArray = np.concatenate([[0], np.cumsum(row_lengths)]).astype(np.int64)
         # column ids: for each vertex row u and component i, the neighbours' dofs in order
         cols = (dim * vindices[:, None] + np.arange(dim)).ravel()  # per vertex-CSR entry, dim columns
         starts = dim * vindptr[:nv]
@@ -113,9 +122,9 @@ class HessianPattern:
         rep_start = np.repeat(starts, dim)
         rep_len = np.repeat(dim * degree, dim)
         offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
-        self.indices = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
+        self.indices: IntArray = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
 
-    def csr(self, data):
+    def csr(self, data: ArrayLike) -> sp.csr_matrix:
         """The CSR matrix with this pattern and the given ``(nnz,)`` data."""
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
@@ -146,7 +155,7 @@ class Mesh:
     :meth:`shapeopt.Functional.prepare` returns).
     """
 
-    def __init__(self, vertices, cells=None):
+    def __init__(self, vertices: ArrayLike, cells: ArrayLike | Mapping[int, ArrayLike] | None = None) -> None:
         V = np.asarray(vertices, dtype=float)
         if V.ndim == 1:
             V = V[:, None]
@@ -158,9 +167,10 @@ class Mesh:
         if bad.size:
             raise MeshError(f"vertex {int(bad[0])} has a non-finite coordinate {V[bad[0]].tolist()}")
         self._vertices = np.ascontiguousarray(V)
-        self._cells = {}
-        self._given = set()
+        self._cells: dict[int, IntArray] = {}
+        self._given: set[int] = set()
         if cells is not None:
+            items: Iterable[tuple[Any, Any]]
             if isinstance(cells, dict):
                 items = cells.items()
             else:
@@ -182,56 +192,56 @@ class Mesh:
                 self._cells[grade] = _as_cells(arr, grade, self.nv)
                 self._given.add(grade)
         self._cells[0] = np.arange(self.nv, dtype=np.int64)[:, None]
-        self._cache = {}
+        self._cache: dict[tuple[Any, ...], Any] = {}
 
     # -- basic properties ---------------------------------------------------------------
     @property
-    def vertices(self):
+    def vertices(self) -> FloatArray:
         """Vertex positions, float array ``(nv, dim)``."""
         return self._vertices
 
     @vertices.setter
-    def vertices(self, value):
+    def vertices(self, value: ArrayLike) -> None:
         V = np.asarray(value, dtype=float)
         if V.shape != self._vertices.shape:
             raise MeshError(f"new vertices must have shape {self._vertices.shape}, got {V.shape}")
         self._vertices = np.array(V, dtype=float, order="C")
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Spatial dimension (number of coordinates per vertex)."""
         return self._vertices.shape[1]
 
     @property
-    def nv(self):
+    def nv(self) -> int:
         """Number of vertices."""
         return self._vertices.shape[0]
 
     @property
-    def max_grade(self):
+    def max_grade(self) -> int:
         """The highest grade present (0 for a point cloud)."""
         return max(self._cells)
 
     @property
-    def grades(self):
+    def grades(self) -> list[int]:
         """Grades currently stored (given or derived), ascending."""
         return sorted(self._cells)
 
-    def has_grade(self, k):
+    def has_grade(self, k: int) -> bool:
         return k in self._cells
 
-    def cells(self, k):
+    def cells(self, k: int) -> IntArray:
         """Grade-k elements ``(n_k, k+1)``; derived from a higher grade if not yet present."""
         k = int(k)
         if k not in self._cells:
             self.add_grade(k)
         return self._cells[k]
 
-    def count(self, k):
+    def count(self, k: int) -> int:
         """Number of grade-k elements (derived on demand)."""
         return self.cells(k).shape[0]
 
-    def add_grade(self, k):
+    def add_grade(self, k: int) -> Mesh:
         """Derive grade-k elements from the highest grade present; idempotent.
 
         The derived elements are sorted vertex-id rows in lexicographic order, so the result
@@ -255,7 +265,7 @@ class Mesh:
         self._cache[("faces_of", k, top)] = inverse
         return self
 
-    def copy(self):
+    def copy(self) -> Mesh:
         """A deep copy (vertices and elements); cached topology is shared safely."""
         new = Mesh.__new__(Mesh)
         new._vertices = self._vertices.copy()
@@ -264,7 +274,7 @@ class Mesh:
         new._cache = dict(self._cache)  # values are never mutated in place
         return new
 
-    def with_vertices(self, vertices):
+    def with_vertices(self, vertices: ArrayLike) -> Mesh:
         """A copy of this mesh with other vertex positions (same topology, shared cache)."""
         new = Mesh.__new__(Mesh)
         new._vertices = self._vertices  # replaced just below through the validating setter
@@ -282,18 +292,18 @@ class Mesh:
             return value
 
     # -- per-topology data for kernels and assembly ---------------------------------------------
-    def cells_T(self, k):
+    def cells_T(self, k: int) -> IntArray:
         """``cells(k).T`` as a contiguous ``(k+1, n_k)`` array: the index layout that the
         coordinate-major kernels (``Elements.XT``) and the scatter read row by row."""
         k = int(k)
         return self._cached(("cells_T", k), lambda: np.ascontiguousarray(self.cells(k).T))
 
-    def hessian_pattern(self, k):
+    def hessian_pattern(self, k: int) -> HessianPattern:
         """The :class:`HessianPattern` of Hessians assembled from blocks on all grade-k elements."""
         k = int(k)
         return self._cached(("hessian_pattern", k), lambda: HessianPattern(self.cells(k), self.nv, self.dim))
 
-    def prepared(self, functional, grade):
+    def prepared(self, functional: Functional, grade: int) -> Any:
         """``functional.prepare(self, grade)``, computed once for this topology.
 
         This is where :meth:`shapeopt.Functional.prepared` keeps every functional's
@@ -309,7 +319,7 @@ class Mesh:
         return self._cached(key, lambda: (functional, functional.prepare(self, grade)))[1]
 
     # -- connectivity -------------------------------------------------------------------
-    def incidence(self, low, high):
+    def incidence(self, low: int, high: int) -> sp.csr_matrix:
         """Sparse ``(n_low, n_high)`` 0/1 matrix: which grade-``low`` elements bound which
         grade-``high`` elements.  ``incidence(0, k)`` says which elements touch each vertex."""
         low, high = int(low), int(high)
@@ -323,7 +333,7 @@ class Mesh:
 
         return self._cached(("incidence", low, high), build)
 
-    def connectivity(self, k, via=None):
+    def connectivity(self, k: int, via: int | None = None) -> sp.csr_matrix:
         """Sparse ``(n_k, n_k)`` matrix: elements of grade k sharing a grade-``via`` face
         (default: vertices for k = 0 via edges)."""
         k = int(k)
@@ -340,7 +350,7 @@ class Mesh:
         C.data[:] = 1
         return C
 
-    def boundary(self, k=None):
+    def boundary(self, k: int | None = None) -> IntArray:
         """Ids of the grade-k elements on the boundary.
 
         The boundary consists of the faces of the top grade that belong to exactly one
@@ -366,7 +376,7 @@ class Mesh:
 
         return self._cached(("boundary", k), build)
 
-    def oriented_boundary(self):
+    def oriented_boundary(self) -> IntArray:
         """The boundary faces as vertex-id rows ``(n_faces, dim)``, each ordered so that its
         normal points out of the mesh.
 
@@ -408,27 +418,27 @@ class Mesh:
         return self._cached(("oriented_boundary",), build)
 
     # -- geometry -----------------------------------------------------------------------
-    def element_coordinates(self, k, ids=None):
+    def element_coordinates(self, k: int, ids: IntArray | BoolArray | Sequence[int] | None = None) -> FloatArray:
         """Stacked coordinates ``(n, k+1, dim)`` of grade-k elements (all, or ``ids``)."""
         cells = self.cells(k)
         if ids is not None:
             cells = cells[ids]
         return self._vertices[cells]
 
-    def element_coordinates_T(self, k):
+    def element_coordinates_T(self, k: int) -> FloatArray:
         """Coordinate-major coordinates ``(dim, k+1, n)`` of every grade-k element: row
         ``[j, a]`` is coordinate j of vertex a of each element, contiguous (the layout of the
         fast kernels, :func:`gather_coordinates_T`)."""
         return gather_coordinates_T(self._vertices, self.cells_T(k))
 
-    def measures(self, k=None):
+    def measures(self, k: int | None = None) -> FloatArray:
         """Unsigned measure of every grade-k element (default: top grade)."""
         k = self.max_grade if k is None else int(k)
         if k == 3 and self.dim == 3:
             return np.abs(_measure.signed_tet_volume_T(self.element_coordinates_T(3)))
         return _measure.measure(self.element_coordinates(k))
 
-    def signed_measures(self, k=None):
+    def signed_measures(self, k: int | None = None) -> FloatArray:
         """Signed measures for grade k == dim (orientation of each element)."""
         k = self.max_grade if k is None else int(k)
         if k != self.dim:
@@ -438,11 +448,11 @@ class Mesh:
             return _measure.signed_tet_volume_T(self.element_coordinates_T(3))
         return _measure.signed_measure(self.element_coordinates(k))
 
-    def orientation(self, k=None):
+    def orientation(self, k: int | None = None) -> NDArray[np.int8]:
         """Sign (+1/-1, 0 if degenerate) of each top-dimensional element."""
         return np.sign(self.signed_measures(k)).astype(np.int8)
 
-    def inverted(self, reference, k=None):
+    def inverted(self, reference: Mesh, k: int | None = None) -> BoolArray:
         """Boolean mask: elements whose orientation differs from that in ``reference``.
 
         Meshes read from files mix orientations, so inversion is a sign change relative to a
@@ -453,10 +463,10 @@ class Mesh:
         now = self.orientation(k)
         return (now != ref) | (now == 0)
 
-    def bounding_box(self):
+    def bounding_box(self) -> tuple[FloatArray, FloatArray]:
         """``(lower, upper)`` corners of the vertices."""
         return self._vertices.min(axis=0), self._vertices.max(axis=0)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         parts = ", ".join(f"{self.count(k)} {_GRADE_PLURALS[k]}" for k in self.grades if k > 0)
         return f"Mesh({self.nv} vertices in {self.dim}D" + (f", {parts}" if parts else "") + ")"

@@ -6,13 +6,21 @@ or a study log can check; :func:`radius_ratios` and :func:`min_angles` give the 
 values behind it.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 from itertools import combinations
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import MeshError
 from . import measure as _measure
+
+from .._typing import FloatArray
+
+if TYPE_CHECKING:
+    from .mesh import Mesh
 
 __all__ = ["MeshQuality", "quality", "radius_ratios", "min_angles"]
 
@@ -45,7 +53,7 @@ class MeshQuality:
     volume: float
 
     @property
-    def min_dihedral_angle(self):
+    def min_dihedral_angle(self) -> float:
         """Alias of :attr:`min_angle` (the dihedral angle for tetrahedral meshes)."""
         return self.min_angle
 
@@ -88,7 +96,7 @@ def _tetra_radius_ratio(X):
     return np.clip(ratio, 0.0, 1.0)
 
 
-def radius_ratios(mesh):
+def radius_ratios(mesh: Mesh) -> FloatArray:
     """Normalized radius ratio ``k * r_in / r_circ`` of every top-grade element.
 
     Equilateral simplices score 1, degenerate ones 0.  Edges score 1 (0 if degenerate).
@@ -141,7 +149,7 @@ def _tetra_dihedral_angles(X):
     return np.stack(angles, axis=1)
 
 
-def min_angles(mesh):
+def min_angles(mesh: Mesh) -> FloatArray:
     """Smallest angle (degrees) of every top-grade element.
 
     Dihedral angles for tetrahedra, corner angles for triangles, 180 for edges.
@@ -154,7 +162,7 @@ def min_angles(mesh):
     return _tetra_dihedral_angles(X).min(axis=1)
 
 
-def quality(mesh):
+def quality(mesh: Mesh) -> MeshQuality:
     """Quality summary of the top-grade elements of ``mesh``.
 
     Parameters

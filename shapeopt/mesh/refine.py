@@ -14,11 +14,16 @@ shortest diagonal (the choice that keeps the children's shape closest to the par
 triangles into four, edges into two.
 """
 
+from __future__ import annotations
+
 from itertools import combinations
+from typing import Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import MeshError
+from .._typing import FloatArray, IntArray
 from .mesh import Mesh
 
 __all__ = ["refine", "Refinement"]
@@ -50,12 +55,12 @@ class Refinement:
         The coarse edges, in the order of the new vertices ``coarse.nv + i``.
     """
 
-    def __init__(self, mesh, parents, edges):
-        self.mesh = mesh
-        self.parents = parents
-        self.edges = edges
+    def __init__(self, mesh: Mesh, parents: dict[int, IntArray], edges: IntArray) -> None:
+        self.mesh: Mesh = mesh
+        self.parents: dict[int, IntArray] = parents
+        self.edges: IntArray = edges
 
-    def prolong(self, values):
+    def prolong(self, values: ArrayLike) -> NDArray[Any]:
         """Vertex values (positions of a deformed state, a vertex field) of the coarse mesh
         carried to the fine one: kept at the coarse vertices, averaged along each edge (the
         linear interpolant; a deformed state's new boundary vertices lie on its chords)."""
@@ -101,7 +106,12 @@ def _orient_like(V, children, parents, parent_cells, coarse_V):
     return children
 
 
-def refine(mesh, project=None, times=1, details=False):
+def refine(
+    mesh: Mesh,
+    project: Callable[[FloatArray], ArrayLike] | None = None,
+    times: int = 1,
+    details: bool = False,
+) -> Mesh | Refinement:
     """Split every element of ``mesh`` into ``2^k`` children (``times`` rounds).
 
     Parameters

@@ -3,15 +3,20 @@
 Pure functions of integer cell arrays; :class:`~shapeopt.mesh.Mesh` caches their results.
 """
 
+from __future__ import annotations
+
 from itertools import combinations
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
+
+from .._typing import IntArray
 
 __all__ = ["faces_of", "vertex_incidence", "incidence", "boundary_faces"]
 
 
-def faces_of(cells, k):
+def faces_of(cells: ArrayLike, k: int) -> tuple[IntArray, IntArray]:
     """All grade-k sub-simplices of ``cells`` (shape ``(n, K+1)``).
 
     Returns ``(faces, inverse)``: the unique faces as sorted vertex-id rows in lexicographic
@@ -27,7 +32,7 @@ def faces_of(cells, k):
     return faces.astype(np.int64), inverse.reshape(n, len(combos))
 
 
-def vertex_incidence(cells, nv):
+def vertex_incidence(cells: ArrayLike, nv: int) -> sp.csr_matrix:
     """Sparse ``(nv, n)`` matrix with a 1 where vertex v belongs to element e."""
     cells = np.asarray(cells)
     n, kp1 = cells.shape
@@ -36,7 +41,7 @@ def vertex_incidence(cells, nv):
     return sp.csr_matrix((np.ones(rows.size, dtype=np.int64), (rows, cols)), shape=(nv, n))
 
 
-def incidence(low_cells, high_cells, nv):
+def incidence(low_cells: IntArray, high_cells: IntArray, nv: int) -> sp.csr_matrix:
     """Sparse ``(n_low, n_high)`` 0/1 matrix: low element i is a face of high element j."""
     k = low_cells.shape[1] - 1
     A = vertex_incidence(low_cells, nv)
@@ -49,7 +54,7 @@ def incidence(low_cells, high_cells, nv):
     )
 
 
-def boundary_faces(cells):
+def boundary_faces(cells: IntArray) -> IntArray:
     """Faces (grade K-1) of ``cells`` that belong to exactly one cell, sorted rows."""
     faces, inverse = faces_of(cells, cells.shape[1] - 2)
     counts = np.bincount(inverse.ravel(), minlength=faces.shape[0])

@@ -13,6 +13,10 @@ obstacles are found by the barrier strategy (:mod:`.contact`).  Every run return
 :class:`OptimizeResult`.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from ..dofs import DofLayout, FieldBlock, Unknowns, VertexBlock
 from ..errors import ParameterError
 from ..field import Field
@@ -26,6 +30,9 @@ from .result import MESSAGES, OptimizeResult, OptimizeState
 from .stepper import Stepper
 from .target import ProblemTarget
 from .vector import FunctionTerm, minimize_vector
+
+if TYPE_CHECKING:
+    from ..problem import OptimizationProblem
 
 __all__ = ["ShapeOptimizer", "FieldOptimizer", "Optimizer", "OptimizeResult", "OptimizeState", "MESSAGES",
            "METHODS", "Method", "register_method", "get_method", "Stepper", "Engine", "Settings",
@@ -58,11 +65,11 @@ class ShapeOptimizer(Optimizer):
     True
     """
 
-    def __init__(self, problem, mesh=None):
+    def __init__(self, problem: OptimizationProblem, mesh: Mesh | None = None) -> None:
         mesh = problem.mesh if mesh is None else mesh
         if not isinstance(mesh, Mesh):
             raise ParameterError("ShapeOptimizer needs a Mesh (pass it, or build the problem with one)")
-        self.mesh = mesh
+        self.mesh: Mesh = mesh
         super().__init__(problem, DofLayout([VertexBlock(mesh)] + list(problem.unknowns)))
 
 
@@ -70,10 +77,10 @@ class FieldOptimizer(Optimizer):
     """Optimize the values of ``field`` (on its mesh, or ``mesh``) and the problem's extra
     :class:`~shapeopt.dofs.Unknowns`, if any, for ``problem``."""
 
-    def __init__(self, problem, field, mesh=None):
+    def __init__(self, problem: OptimizationProblem, field: Field, mesh: Mesh | None = None) -> None:
         if not isinstance(field, Field):
             raise ParameterError("FieldOptimizer needs a shapeopt Field")
-        self.field = field
+        self.field: Field = field
         problem.add_field(field)
         layout = DofLayout([FieldBlock(field)] + list(problem.unknowns), mesh=field.mesh if mesh is None else mesh)
         super().__init__(problem, layout)

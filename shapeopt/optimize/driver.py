@@ -8,17 +8,27 @@ options (its attributes) and the method's options into copies, and runs an
 Morpho-style scripts read as before.
 """
 
+from __future__ import annotations
+
 from dataclasses import fields, replace
+from typing import TYPE_CHECKING, Any, Callable
 
 from ..errors import ParameterError
 from .engine import Engine, Settings
 from .methods import get_method
 from .target import ProblemTarget
 
+if TYPE_CHECKING:
+    from .._typing import FloatArray
+    from ..dofs import DofLayout
+    from ..problem import OptimizationProblem
+    from .result import OptimizeResult, OptimizeState
+    from .stepper import Stepper
+
 __all__ = ["Optimizer", "DRIVER_OPTIONS"]
 
 #: options every method shares (attributes of the optimizer, Morpho's names)
-DRIVER_OPTIONS = Settings.names()
+DRIVER_OPTIONS: tuple[str, ...] = Settings.names()
 
 
 class Optimizer:
@@ -46,30 +56,45 @@ class Optimizer:
     keyword arguments of :meth:`minimize` (their defaults: :meth:`method_options`).
     """
 
-    def __init__(self, problem, layout, settings=None):
-        self.problem = problem
-        self.layout = layout
-        self.target = ProblemTarget(problem, layout)
+    # the shared options, set from Settings in __init__
+    stepsize: float
+    steplimit: float
+    etol: float
+    ctol: float
+    maxconstraintsteps: int
+    quiet: bool
+    gtol: float
+    gatol: float
+    force_scale: float
+    activetol: float
+    max_shortenings: int
+    strict_convergence: bool
+    max_blocked: int
+
+    def __init__(self, problem: OptimizationProblem, layout: DofLayout, settings: Settings | None = None) -> None:
+        self.problem: OptimizationProblem = problem
+        self.layout: DofLayout = layout
+        self.target: ProblemTarget = ProblemTarget(problem, layout)
         for f in fields(Settings):
             setattr(self, f.name, getattr(settings or Settings(), f.name))
-        self._method_options = {}
+        self._method_options: dict[str, Any] = {}
         # what a method leaves for its next call on this optimizer (Newton: its factorization
         # and shift), so a Morpho-style loop of newton(1) calls continues one solve
-        self.carry = {}
+        self.carry: dict[str, Any] = {}
 
     # -- options ------------------------------------------------------------------------
-    def settings(self, **overrides):
+    def settings(self, **overrides: Any) -> Settings:
         """The shared options now (a validated :class:`Settings` copy), with ``overrides``."""
         values = {name: getattr(self, name) for name in DRIVER_OPTIONS}
         values.update(overrides)
         return Settings(**values)
 
-    def for_problem(self, problem, settings=None):
+    def for_problem(self, problem: OptimizationProblem, settings: Settings | None = None) -> Optimizer:
         """An :class:`Optimizer` of another ``problem`` over the same unknowns, with these
         ``settings`` (default: this optimizer's); a strategy runs its phases on such."""
         return Optimizer(problem, self.layout, settings or self.settings())
 
-    def method_options(self, method):
+    def method_options(self, method: str) -> Any:
         """This optimizer's default options of ``method`` (a dataclass instance; change its
         fields to change the default of every later run of that method on this optimizer)."""
         spec = get_method(method)
@@ -78,11 +103,11 @@ class Optimizer:
         return self._method_options[spec.name]
 
     # -- public helpers -----------------------------------------------------------------
-    def total_energy(self):
+    def total_energy(self) -> float:
         """The problem's total energy at the current state."""
         return self.target.energy(self.target.get())
 
-    def total_force(self):
+    def total_force(self) -> FloatArray:
         """The force the optimizer moves along: minus the energy gradient, projected onto the
         tangent space of the active constraints, zero on fixed unknowns (shape of the
         unknowns: ``(nv, dim)`` for a mesh)."""
@@ -90,7 +115,7 @@ class Optimizer:
         return (-point.projected).reshape(self.target.shape)
 
     # -- the one entry ------------------------------------------------------------------
-    def minimize(self, method, n=1, callback=None, **options):
+    def minimize(self, method: str, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """Run ``n`` iterations of the registered ``method`` (a name in
         :data:`~shapeopt.optimize.methods.METHODS`); returns an :class:`OptimizeResult`.
 
@@ -113,31 +138,39 @@ class Optimizer:
             return spec.solve(self, n, callback, settings, method_options)
         return self.run(spec.stepper, n, callback, settings, method_options, method=spec.name)
 
-    def run(self, stepper, n, callback, settings, options, method=None):
+    def run(
+        self,
+        stepper: Callable[..., Stepper],
+        n: int,
+        callback: Callable[[OptimizeState], Any] | None,
+        settings: Settings,
+        options: Any,
+        method: str | None = None,
+    ) -> OptimizeResult:
         """One engine run of ``stepper(engine, options)`` with ``settings`` (what
         :meth:`minimize` does for a method without a ``solve`` of its own)."""
         return Engine(self.target, settings).run(lambda engine: stepper(engine, options), n, callback, method=method)
 
     # -- Morpho's names -----------------------------------------------------------------
-    def relax(self, n=1, callback=None, **options):
+    def relax(self, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """``n`` steps of fixed-step gradient descent (``x -= stepsize * force``), Morpho's
         method and the paper's; a step that would be invalid is halved until it is not."""
         return self.minimize("relax", n, callback, **options)
 
-    def linesearch(self, n=1, callback=None, **options):
+    def linesearch(self, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """``n`` iterations of steepest descent with a line minimization (bracket, then
         Brent to a relative tolerance of 1e-3 in at most 10 iterations)."""
         return self.minimize("linesearch", n, callback, **options)
 
-    def conjugate_gradient(self, n=1, callback=None, **options):
+    def conjugate_gradient(self, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """``n`` iterations of nonlinear conjugate gradients with the Hager–Zhang beta."""
         return self.minimize("conjugate_gradient", n, callback, **options)
 
-    def lbfgs(self, n=1, callback=None, **options):
+    def lbfgs(self, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """``n`` iterations of limited-memory BFGS on the projected gradient (``memory=10``)."""
         return self.minimize("lbfgs", n, callback, **options)
 
-    def newton(self, n=1, callback=None, **options):
+    def newton(self, n: int = 1, callback: Callable[[OptimizeState], Any] | None = None, **options: Any) -> OptimizeResult:
         """``n`` iterations of constrained Newton–Krylov on the Lagrangian's exact Hessian, with
         a backtracking line search; obstacles are found with barriers first.  Falls back to
         :meth:`lbfgs` when a term has no Hessian.  Options:
@@ -145,24 +178,24 @@ class Optimizer:
         return self.minimize("newton", n, callback, **options)
 
     @property
-    def contact(self):
+    def contact(self) -> str:
         """Shorthand for ``method_options("newton").contact`` (``"barrier"`` or ``"active-set"``)."""
         return self.method_options("newton").contact
 
     @contact.setter
-    def contact(self, value):
+    def contact(self, value: str) -> None:
         self._method_options["newton"] = replace(self.method_options("newton"), contact=value)
 
     @property
-    def contact_gap(self):
+    def contact_gap(self) -> float:
         """Shorthand for ``method_options("newton").contact_gap``."""
         return self.method_options("newton").contact_gap
 
     @contact_gap.setter
-    def contact_gap(self, value):
+    def contact_gap(self, value: float) -> None:
         self._method_options["newton"] = replace(self.method_options("newton"), contact_gap=value)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(stepsize={self.stepsize}, steplimit={self.steplimit}, etol={self.etol}, "
             f"ctol={self.ctol}, maxconstraintsteps={self.maxconstraintsteps}, quiet={self.quiet})"

@@ -21,13 +21,21 @@ sparse Cholesky, without touching Newton::
     register_linear_solver(MySolver())
 """
 
+from __future__ import annotations
+
 import warnings
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+    from .._typing import FloatArray
 
 __all__ = ["Factorization", "LinearSolver", "SuperLU", "Pardiso", "Auto", "DenseSolver", "LINEAR_SOLVERS",
            "register_linear_solver", "get_linear_solver", "with_low_rank"]
@@ -46,34 +54,40 @@ class Factorization:
         Its order.
     """
 
-    def __init__(self, apply=None, positive_definite=None, size=0, ok=True):
+    def __init__(
+        self,
+        apply: Callable[[FloatArray], FloatArray] | None = None,
+        positive_definite: bool | None = None,
+        size: int = 0,
+        ok: bool = True,
+    ) -> None:
         self._apply = apply
-        self.positive_definite = positive_definite
-        self.size = int(size)
-        self.ok = bool(ok) and apply is not None
+        self.positive_definite: bool | None = positive_definite
+        self.size: int = int(size)
+        self.ok: bool = bool(ok) and apply is not None
 
-    def apply(self, r):
-        return self._apply(r)
+    def apply(self, r: FloatArray) -> FloatArray:
+        return self._apply(r)  # type: ignore[misc]  # only called when ok
 
-    def __call__(self, r):
-        return self._apply(r)
+    def __call__(self, r: FloatArray) -> FloatArray:
+        return self._apply(r)  # type: ignore[misc]
 
     @classmethod
-    def failed(cls, size):
+    def failed(cls, size: int) -> Factorization:
         return cls(None, False, size, ok=False)
 
 
 class LinearSolver:
     """Base of the backends: subclasses set ``name`` and implement :meth:`setup`."""
 
-    name = "linear solver"
+    name: str = "linear solver"
 
-    def setup(self, A, low_rank=None):
+    def setup(self, A: sp.spmatrix, low_rank: tuple[FloatArray, float] | None = None) -> Factorization:
         """Factor ``A + rho U^T U`` (``low_rank = (U, rho)``, ``U`` dense ``(m, n)``);
         returns a :class:`Factorization`."""
         raise ParameterError(f"{type(self).__name__} does not implement setup(A, low_rank)")
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 
 
@@ -221,10 +235,10 @@ class DenseSolver(LinearSolver):
 
 
 #: name -> backend instance
-LINEAR_SOLVERS = {}
+LINEAR_SOLVERS: dict[str, LinearSolver] = {}
 
 
-def register_linear_solver(solver):
+def register_linear_solver(solver: LinearSolver) -> LinearSolver:
     """Make a :class:`LinearSolver` instance available by its ``name``; returns it."""
     if not isinstance(solver, LinearSolver):
         raise ParameterError(f"register_linear_solver needs a LinearSolver instance, got {type(solver).__name__}")
@@ -232,7 +246,7 @@ def register_linear_solver(solver):
     return solver
 
 
-def get_linear_solver(solver):
+def get_linear_solver(solver: str | LinearSolver) -> LinearSolver:
     """A backend from its name or itself."""
     if isinstance(solver, LinearSolver):
         return solver

@@ -12,13 +12,19 @@ Options are per run: the dataclass instance a run uses is a copy, so tuning one 
 changes another (or another optimizer).
 """
 
+from __future__ import annotations
+
 import logging
 from dataclasses import dataclass, fields
 from functools import partial
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..errors import ParameterError
+
+if TYPE_CHECKING:
+    from .result import OptimizeResult
 
 logger = logging.getLogger("shapeopt.optimize")
 
@@ -191,17 +197,17 @@ class Method:
     stepper: type
     options: type
     summary: str = ""
-    solve: object = None
+    solve: Callable[..., OptimizeResult] | None = None
 
-    def option_names(self):
+    def option_names(self) -> list[str]:
         return [f.name for f in fields(self.options)]
 
 
 #: name -> :class:`Method`, in the order tables list them
-METHODS = {}
+METHODS: dict[str, Method] = {}
 
 
-def register_method(method):
+def register_method(method: Method) -> Method:
     """Add (or replace) a :class:`Method` in :data:`METHODS`; returns it."""
     if not isinstance(method, Method):
         raise ParameterError(f"register_method needs a Method, got {type(method).__name__}")
@@ -209,7 +215,7 @@ def register_method(method):
     return method
 
 
-def get_method(name):
+def get_method(name: str) -> Method:
     """The :class:`Method` registered under ``name``."""
     try:
         return METHODS[name]

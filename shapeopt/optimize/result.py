@@ -1,13 +1,19 @@
 """The one result type every optimizer returns, the per-iteration state, and the message table."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import NDArray
+
+from .._typing import FloatArray
 
 __all__ = ["OptimizeResult", "OptimizeState", "MESSAGES"]
 
 #: why a run stopped -> the message a user reads
-MESSAGES = {
+MESSAGES: dict[str, str] = {
     "gtol": "converged: projected force below gtol with constraints within ctol",
     "roundoff": "converged: the Newton decrement is below the energy's round-off (no decrease is measurable)",
     "etol": "stopped: the energy changes less than etol per iteration, but the projected force is above gtol",
@@ -28,7 +34,7 @@ class OptimizeState:
 
     method: str
     iteration: int
-    x: np.ndarray
+    x: FloatArray
     energy: float
     force_norm: float
     step: float
@@ -91,12 +97,12 @@ class OptimizeResult:
     message: str
     iterations: int
     energy: float
-    history: np.ndarray
-    force_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
-    times: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    history: FloatArray
+    force_history: FloatArray = field(repr=False, default_factory=lambda: np.zeros(0))
+    times: FloatArray = field(repr=False, default_factory=lambda: np.zeros(0))
     constraint_violation: float = 0.0
-    violation_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
-    active_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, dtype=int))
+    violation_history: FloatArray = field(repr=False, default_factory=lambda: np.zeros(0))
+    active_history: NDArray[np.int_] = field(repr=False, default_factory=lambda: np.zeros(0, dtype=int))
     force: float = float("nan")
     force_scale: float = float("nan")
     active: int = 0
@@ -106,10 +112,10 @@ class OptimizeResult:
     n_hessian: int = 0
     rejected_trials: int = 0
     method: str = ""
-    x: np.ndarray = field(repr=False, default=None)
+    x: FloatArray | None = field(repr=False, default=None)
 
     @classmethod
-    def chain(cls, results, method, judge=None):
+    def chain(cls, results: Iterable[OptimizeResult], method: str, judge: Iterable[OptimizeResult] | None = None) -> OptimizeResult:
         """One result for runs made one after the other (the phases of a strategy): summed
         iterations and evaluations, histories joined, times continued, the final state's
         energy, residual and point.  The outcome is that of ``judge`` (default: all runs):
@@ -146,16 +152,16 @@ class OptimizeResult:
         )
 
     @property
-    def relative_force(self):
+    def relative_force(self) -> float:
         """``force / force_scale``: what ``gtol`` bounds."""
         return self.force / self.force_scale if self.force_scale > 0 else float("inf")
 
     @property
-    def success(self):
+    def success(self) -> bool:
         """Alias of :attr:`converged` (scipy's name)."""
         return self.converged
 
-    def __str__(self):
+    def __str__(self) -> str:
         return (
             f"{self.method}: {self.message} after {self.iterations} iterations; energy {self.energy:.12g}, "
             f"projected force {self.force:.2e} ({self.relative_force:.1e} of its scale), "

@@ -1,6 +1,12 @@
 """The stepper protocol: an algorithm on flat vectors, driven by an engine."""
 
+from __future__ import annotations
+
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .engine import Engine, Point, Trial
 
 __all__ = ["Stepper"]
 
@@ -13,16 +19,16 @@ class Stepper(ABC):
     ``options`` the method's options dataclass.  It sees flat vectors only.
     """
 
-    name = "stepper"
+    name: str = "stepper"
 
-    def __init__(self, engine, options=None):
-        self.engine = engine
-        self.options = options
+    def __init__(self, engine: Engine, options: Any = None) -> None:
+        self.engine: Engine = engine
+        self.options: Any = options
 
     @abstractmethod
-    def step(self, point):
+    def step(self, point: Point) -> Trial | None:
         """Return a :class:`~shapeopt.optimize.engine.Trial` to accept, or None to stop."""
 
-    def accepted(self, old, new):
+    def accepted(self, old: Point, new: Point) -> None:
         """Hook called after ``new`` is accepted (steppers with memory update it here)."""
         return None

@@ -6,12 +6,21 @@ registered method — and every option it takes — runs on an ordinary function
 Rosenbrock's, with the same engine, safety and result type as on a mesh.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from ..dofs import DofLayout, Unknowns
 from ..errors import ParameterError
 from ..terms import Term
+
+if TYPE_CHECKING:
+    from .._typing import FloatArray
+    from .result import OptimizeResult, OptimizeState
 
 __all__ = ["FunctionTerm", "minimize_vector"]
 
@@ -20,12 +29,18 @@ class FunctionTerm(Term):
     """``fun(x)`` of an :class:`~shapeopt.dofs.Unknowns` block, with its gradient ``jac(x)``
     and optionally its Hessian ``hess(x)`` (dense or sparse ``(n, n)``)."""
 
-    def __init__(self, unknowns, fun, jac, hess=None):
+    def __init__(
+        self,
+        unknowns: Unknowns,
+        fun: Callable[[FloatArray], float],
+        jac: Callable[[FloatArray], ArrayLike],
+        hess: Callable[[FloatArray], Any] | None = None,
+    ) -> None:
         if not (callable(fun) and callable(jac)):
             raise ParameterError("FunctionTerm needs callables fun(x) and jac(x)")
         if hess is not None and not callable(hess):
             raise ParameterError("FunctionTerm hess must be a callable hess(x)")
-        self.unknowns = unknowns
+        self.unknowns: Unknowns = unknowns
         self.fun, self.jac, self.hess = fun, jac, hess
 
     def _x(self, state):
@@ -55,7 +70,16 @@ class FunctionTerm(Term):
         return getattr(self.fun, "__name__", "function")
 
 
-def minimize_vector(fun, x0, jac, hess=None, method="lbfgs", n=1000, callback=None, **options):
+def minimize_vector(
+    fun: Callable[[FloatArray], float],
+    x0: ArrayLike,
+    jac: Callable[[FloatArray], ArrayLike],
+    hess: Callable[[FloatArray], Any] | None = None,
+    method: str = "lbfgs",
+    n: int = 1000,
+    callback: Callable[[OptimizeState], Any] | None = None,
+    **options: Any,
+) -> OptimizeResult:
     """Minimize ``fun`` over vectors from ``x0`` with a registered method; returns the
     :class:`~shapeopt.optimize.OptimizeResult` (its ``x`` is the answer).
 
