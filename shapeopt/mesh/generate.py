@@ -18,7 +18,7 @@ import math
 from itertools import combinations
 
 import numpy as np
-from scipy.spatial import ConvexHull, Delaunay
+from scipy.spatial import ConvexHull, Delaunay, cKDTree
 
 from ..errors import MeshError, ParameterError
 from .mesh import Mesh
@@ -26,7 +26,7 @@ from .quality import MeshQuality, min_angles, quality, radius_ratios
 from .refine import Refinement, refine
 
 __all__ = [
-    "ball", "nested_balls", "onto_sphere", "sphere", "box", "line", "circle", "from_levelset",
+    "ball", "nested_balls", "onto_sphere", "point_sizing", "sphere", "box", "line", "circle", "from_levelset",
     "refine", "Refinement", "quality", "radius_ratios", "min_angles", "MeshQuality",
 ]
 
@@ -38,6 +38,11 @@ _RETRIANGULATE = 0.2
 # default surface edge length of 3D balls, relative to the radius: the inscribed polyhedron
 # of a uniform h = 0.3 mesh misses 3.4% of the volume, at 0.18 R it misses about 1.2%
 _SURFACE_H = 0.18
+# a graded ball refuses a size field that would need more points than this (the Delaunay
+# triangulations of the relaxation grow with it): ~40x the default ball's
+_MAX_GRADED_POINTS = 400_000
+# lattice points generated at once while a graded ball thins its fine lattice (memory bound)
+_LATTICE_CHUNK = 500_000
 
 
 # ---------------------------------------------------------------------------------------
@@ -215,8 +220,13 @@ def _relax(points, inside, project, pinned, h, iterations, geps, size=None, fixe
     return p
 
 
-def _finish(points, inside, project, h, geps, seed, max_repairs=12):
-    """Final triangulation, cleaning and sliver repair; returns (points, cells)."""
+def _finish(points, inside, project, h, geps, seed, max_repairs=12, size=None):
+    """Final triangulation, cleaning and sliver repair; returns (points, cells).
+
+    ``size(x)``, when given, is the relative target edge length: a sliver's vertices are
+    nudged by a fraction of the local size instead of ``h`` (a graded mesh's coarse
+    elements need larger nudges than its finest).
+    """
     rng = np.random.default_rng(seed)
     dim = points.shape[1]
     p = points.copy()
@@ -249,7 +259,8 @@ def _finish(points, inside, project, h, geps, seed, max_repairs=12):
             return q, cells
         p = q.copy()
         step = rng.normal(size=(victims.size, dim))
-        step *= (0.15 * h) / np.linalg.norm(step, axis=1, keepdims=True)
+        local_h = h if size is None else size(p[victims])[:, None]
+        step *= (0.15 * local_h) / np.linalg.norm(step, axis=1, keepdims=True)
         p[victims] += step
         out = inside(p) < 0
         p[out] = project(p[out])
@@ -508,6 +519,191 @@ def _ball3(radius, h, surface_h, center, seed, iterations):
     return Mesh(center + radius * V, {3: cells})
 
 
+def _graded_sphere_points(size, h_min, rng, iterations=30):
+    """Unit-sphere points spaced by ``size(x)`` (relative lengths, smallest about ``h_min``),
+    relaxed along the sphere; returns the points.
+
+    A Fibonacci spiral at the finest spacing is thinned to the local density (DistMesh
+    rejection: a point survives with probability ``(h_min / size)^2``), then the points
+    repel each other along the edges of their convex hull towards edge lengths proportional
+    to ``size`` at the edges' midpoints.
+    """
+    n = max(int(round(8.0 * math.pi / (math.sqrt(3.0) * h_min * h_min))) + 2, 12)
+    p = _sphere_points(n)
+    p = p[rng.random(n) < (h_min / size(p)) ** 2]
+    n = p.shape[0]
+    tri = ConvexHull(p).simplices
+    for it in range(iterations):
+        bars = _edges(tri, n)
+        vec = p[bars[:, 0]] - p[bars[:, 1]]
+        L = np.sqrt(np.einsum("ij,ij->i", vec, vec))
+        target = size(0.5 * (p[bars[:, 0]] + p[bars[:, 1]]))
+        L0 = 1.2 * target * np.sqrt(np.sum(L**2) / np.sum(target**2))
+        F = (np.maximum(L0 - L, 0.0) / L)[:, None] * vec
+        force = np.zeros_like(p)
+        for j in range(3):
+            force[:, j] = np.bincount(bars[:, 0], F[:, j], n) - np.bincount(bars[:, 1], F[:, j], n)
+        force -= np.einsum("ij,ij->i", force, p)[:, None] * p
+        p = p + 0.2 * force
+        p /= np.linalg.norm(p, axis=1, keepdims=True)
+        if it % 5 == 4:
+            tri = ConvexHull(p).simplices
+    return p
+
+
+def _thinned_lattice(size, h_coarse, h_min, rng):
+    """Interior points of the unit ball for the size field ``size`` (relative lengths):
+    the body-centred lattice of spacing ``h_coarse`` where the field asks for no less, and
+    a lattice of spacing ``h_min`` thinned to the local density (a point survives with
+    probability ``(h_min / size)^3``) where it asks for finer elements.  Points closer to
+    the sphere than 0.7 of their size are left out: the pinned surface points are there.
+
+    The fine lattice is generated slab by slab (at most ``_LATTICE_CHUNK`` points at once),
+    so a fine field near a few points does not hold the whole fine lattice in memory.
+    """
+    coarse_enough = h_coarse * (1.0 - 1e-9)
+    core = _lattice(np.full(3, -1.0), np.full(3, 1.0), h_coarse)
+    s = size(core)
+    core = core[(s >= coarse_enough) & (np.linalg.norm(core, axis=1) < 1.0 - 0.7 * s)]
+    a = 1.08 * h_min  # the spacing _lattice uses for h_min
+    axes = [np.arange(-1.0 - a, 1.0 + a, a) for _ in range(3)]
+    yz = np.stack(np.meshgrid(axes[1], axes[2], indexing="ij"), axis=-1).reshape(-1, 2)
+    per_slab = max(_LATTICE_CHUNK // (2 * yz.shape[0]), 1)
+    kept = [core]
+    for start in range(0, axes[0].size, per_slab):
+        xs = axes[0][start:start + per_slab]
+        grid = np.column_stack([np.repeat(xs, yz.shape[0]), np.tile(yz, (xs.size, 1))])
+        for sub in (grid, grid + 0.5 * a):
+            r = np.linalg.norm(sub, axis=1)
+            sub, r = sub[r < 1.0], r[r < 1.0]
+            if not sub.size:
+                continue
+            s = size(sub)
+            wanted = (s < coarse_enough) & (r < 1.0 - 0.7 * s)
+            sub, s = sub[wanted], s[wanted]
+            kept.append(sub[rng.random(sub.shape[0]) < (h_min / s) ** 3])
+        if sum(k.shape[0] for k in kept) > _MAX_GRADED_POINTS:
+            break
+    return np.vstack(kept)
+
+
+def _ball3_graded(radius, h, surface_h, center, seed, iterations, user_size):
+    """The 3D ball of :func:`ball` with the edge length ``min(user_size(x), the ungraded
+    ball's)`` at every point ``x`` (absolute coordinates)."""
+    hi = h / radius
+    hs = surface_h / radius
+    width = 2.0 * hi
+    rng = np.random.default_rng(seed)
+
+    def layer(x):  # the ungraded ball's field: surface_h on the sphere, h from 2 h deep
+        depth = 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
+        return hs + (hi - hs) * np.clip(depth / width, 0.0, 1.0)
+
+    def size(x):
+        values = np.asarray(user_size(center + radius * x), dtype=float)
+        if values.shape != (x.shape[0],):
+            raise ParameterError(f"size must map (n, 3) points to n edge lengths, got shape {values.shape}")
+        bad = ~(np.isfinite(values) & (values > 0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ParameterError(f"size must give positive finite edge lengths; it gives {values[i]!r} at "
+                                 f"{(center + radius * x[i]).round(6).tolist()}")
+        return np.minimum(values / radius, layer(x))
+
+    # the finest edge the field asks for, probed on the sphere at the ungraded spacing and
+    # then at the finest one found (a finer feature smaller than that spacing is missed)
+    h_min = hs
+    for _ in range(2):
+        n_probe = max(int(round(8.0 * math.pi / (math.sqrt(3.0) * h_min * h_min))) + 2, 12)
+        surface_size = size(_sphere_points(n_probe))
+        volume_probe = _lattice(np.full(3, -1.0), np.full(3, 1.0), max(h_min, 0.5 * hi))
+        volume_size = size(volume_probe[np.linalg.norm(volume_probe, axis=1) < 1.0])
+        h_min = min(h_min, float(surface_size.min()), float(volume_size.min()))
+    # refuse a field that needs too many points before building any: the sphere's area and
+    # the ball's volume over each point's share at the local size (triangulated surface:
+    # sqrt(3)/2 s^2 per point; body-centred lattice of side 1.08 s: 2 points per cube)
+    expected = (4.0 * math.pi * np.mean(2.0 / (math.sqrt(3.0) * surface_size**2))
+                + 4.0 / 3.0 * math.pi * np.mean(2.0 / (1.08 * volume_size) ** 3))
+    if expected > _MAX_GRADED_POINTS:
+        raise ParameterError(
+            f"the size field asks for about {expected:,.0f} points, more than {_MAX_GRADED_POINTS:,} "
+            f"(finest edge {h_min * radius:.3g}); raise its smallest edge length or confine the fine region")
+    shell = _graded_sphere_points(size, h_min, rng)
+    inner = _thinned_lattice(size, hi, h_min, rng)
+    points = np.vstack([shell, inner])
+    if points.shape[0] > _MAX_GRADED_POINTS:
+        raise ParameterError(
+            f"the size field asks for more than {_MAX_GRADED_POINTS:,} points (finest edge {h_min * radius:.3g}); "
+            "raise its smallest edge length or confine the fine region")
+    pinned = np.zeros(points.shape[0], dtype=bool)
+    pinned[: shell.shape[0]] = True
+
+    def inside(x):
+        return 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
+
+    def project(x):
+        return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+    geps = 1e-3 * h_min
+    points = _relax(points, inside, project, pinned, h_min, iterations, geps, size=size)
+    V, cells = _finish(points, inside, project, h_min, geps, seed, size=size)
+    return Mesh(center + radius * V, {3: cells})
+
+
+def point_sizing(points, near, far, radius=0.0, grading=0.3):
+    """A size field for :func:`ball`'s ``size``: edge length ``near`` within ``radius`` of
+    any of ``points``, growing by ``grading`` per unit of distance beyond, ``far`` at most.
+
+    The field is Lipschitz with constant ``grading``: neighbouring elements differ in size by
+    about that fraction of their own, which keeps the graded mesh's elements well shaped
+    (0.3, the default, changes the edge length by 30 % per edge length of distance).
+
+    Parameters
+    ----------
+    points : array_like (m, dim)
+        Where the mesh must be fine (for a ball meshed around the contacts of an obstacle:
+        the surface points facing the obstacle).
+    near, far : float
+        Edge lengths at the points and far from them (``near <= far``).
+    radius : float
+        Distance from the points within which the edge length stays ``near``.
+    grading : float
+        Growth of the edge length per unit distance, in (0, 1].
+
+    Returns
+    -------
+    callable
+        ``size(x)``: ``(n, dim)`` points -> ``n`` edge lengths.
+
+    Examples
+    --------
+    >>> import numpy as np, shapeopt as so
+    >>> size = so.meshgen.point_sizing([[0, 0, 1]], near=0.05, far=0.3, radius=0.2)
+    >>> size(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.5], [0.0, 0.0, -1.0]])).round(3).tolist()
+    [0.05, 0.14, 0.3]
+    """
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[0] == 0 or not np.all(np.isfinite(P)):
+        raise ParameterError(f"points must be a non-empty (m, dim) array of finite coordinates, got shape {P.shape}")
+    near = _positive("near", near)
+    far = _positive("far", far)
+    if near > far:
+        raise ParameterError(f"near ({near:g}) must not exceed far ({far:g}): near is the finer edge length")
+    radius = float(radius)
+    if not math.isfinite(radius) or radius < 0:
+        raise ParameterError(f"radius must be a finite number >= 0, got {radius!r}")
+    grading = _positive("grading", grading)
+    if grading > 1.0:
+        raise ParameterError(f"grading must be in (0, 1] (edge length growth per unit distance), got {grading:g}")
+    tree = cKDTree(P)
+
+    def size(x):
+        distance, _ = tree.query(np.asarray(x, dtype=float), k=1)
+        return np.minimum(far, near + grading * np.maximum(distance - radius, 0.0))
+
+    return size
+
+
 def _ball2(radius, h, center, seed, iterations):
     unit_h = h / radius
     n = max(int(math.ceil(2.0 * math.pi / unit_h)), 3)
@@ -532,7 +728,7 @@ def _ball2(radius, h, center, seed, iterations):
     return Mesh(center + radius * V, {2: cells})
 
 
-def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface_h=None):
+def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface_h=None, size=None):
     """Mesh of a ball: tetrahedra in 3D, a triangulated disk in 2D, an interval in 1D.
 
     Parameters
@@ -551,6 +747,14 @@ def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface
         3D only: edge length on the sphere, at most ``h``; the elements grow from it to
         ``h`` over a depth of ``2 h``.  Default ``min(h, 0.18 * radius)``: a uniform
         ``h = 0.3`` ball (``surface_h=0.3``) misses 3.4% of the volume, the default 1.3%.
+    size : callable, optional
+        3D only: a graded mesh.  ``size(x)`` maps points ``x`` of shape ``(n, 3)`` (absolute
+        coordinates, inside the ball) to ``n`` target edge lengths; the mesh has edges of
+        about ``min(size(x), h, the surface_h layer)`` at ``x``, so it refines where ``size``
+        asks for less and is never coarser than without it.  The field should vary slowly
+        (a change of at most ~0.3 edge lengths per edge length of distance keeps the
+        elements' quality); :func:`point_sizing` builds one that is fine near given points.
+        Without ``size`` the mesh is the ungraded one, unchanged.
 
     Returns
     -------
@@ -566,18 +770,28 @@ def ball(radius=1.0, h=0.2, dim=3, center=None, seed=0, iterations=None, surface
     >>> m = so.meshgen.ball(1.0, h=0.3)
     >>> abs(so.Volume().total(m) / (4 / 3 * np.pi) - 1) < 0.03
     True
+    >>> fine_top = so.meshgen.point_sizing([[0, 0, 1]], near=0.08, far=0.4, radius=0.2)
+    >>> g = so.meshgen.ball(1.0, h=0.4, size=fine_top)
+    >>> so.meshgen.quality(g).min_radius_ratio > 0.1
+    True
     """
     radius = _positive("radius", radius)
     h = _positive("h", h)
     dim = _dimension(dim)
     c = _point("center", center, dim)
+    if size is not None and (dim != 3 or not callable(size)):
+        raise ParameterError("size grades 3D balls only and must be a callable h(x) on (n, 3) points, "
+                             f"got {size!r} with dim={dim}")
     if dim == 1:
         return line(c - radius, c + radius, h=h)
     if dim == 2:
         return _ball2(radius, h, c, seed, 150 if iterations is None else int(iterations))
     surface_h = min(h, _SURFACE_H * radius) if surface_h is None else _positive("surface_h", surface_h)
     surface_h = min(surface_h, h)
-    return _ball3(radius, h, surface_h, c, seed, 40 if iterations is None else int(iterations))
+    iterations = 40 if iterations is None else int(iterations)
+    if size is not None:
+        return _ball3_graded(radius, h, surface_h, c, seed, iterations, size)
+    return _ball3(radius, h, surface_h, c, seed, iterations)
 
 
 def onto_sphere(radius=1.0, center=None):

@@ -179,3 +179,97 @@ def test_bad_arguments():
         so.meshgen.from_levelset(lambda x: 1.0, [[0, 0], [1, 1]], 0.3)
     with pytest.raises(so.MeshError, match="sign of f"):
         so.meshgen.from_levelset(lambda x: -np.ones(len(x)), [[0, 0], [1, 1]], 0.3)
+
+
+# -- graded balls (size=) -------------------------------------------------------------------
+TOP = np.array([[0.0, 0.0, 1.0]])
+_GRADED = {}
+
+
+def _graded():
+    """A ball fine (0.08) within 0.25 of its north pole, 0.4 in the interior."""
+    if not _GRADED:
+        size = so.meshgen.point_sizing(TOP, near=0.08, far=0.4, radius=0.25)
+        _GRADED["mesh"] = so.meshgen.ball(1.0, h=0.4, size=size)
+    return _GRADED["mesh"]
+
+
+def _edge_lengths_and_midpoints(mesh):
+    edges = mesh.cells(1)
+    X = mesh.vertices[edges]
+    return np.linalg.norm(X[:, 1] - X[:, 0], axis=1), X.mean(axis=1)
+
+
+def test_graded_ball_is_fine_where_asked_and_coarse_inside():
+    m = _graded()
+    lengths, mid = _edge_lengths_and_midpoints(m)
+    near = np.linalg.norm(mid - TOP, axis=1) < 0.25
+    core = (np.linalg.norm(mid, axis=1) < 0.5) & (mid[:, 2] < 0.0)  # beyond the grading's reach
+    far_surface = mid[:, 2] < -0.5
+    assert near.sum() > 100 and core.sum() > 20
+    # the asked-for lengths, to within what the relaxation's spring rest lengths allow
+    assert 0.06 < np.median(lengths[near]) < 0.12
+    assert np.median(lengths[core]) > 0.3
+    assert np.median(lengths[core]) > 3 * np.median(lengths[near])
+    # elsewhere on the surface the ungraded ball's surface edge (min(h, 0.18 R))
+    assert 0.14 < np.median(lengths[far_surface & (np.linalg.norm(mid, axis=1) > 0.95)]) < 0.26
+
+
+def test_graded_ball_is_closed_oriented_and_well_shaped():
+    m = _graded()
+    _assert_clean(m)
+    # closed: every edge of the boundary surface borders exactly two boundary triangles
+    faces = m.cells(2)[m.boundary(2)]
+    pairs = np.sort(faces[:, [[0, 1], [1, 2], [0, 2]]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(pairs, axis=0, return_counts=True)
+    assert np.all(counts == 2)
+    radii = np.linalg.norm(m.vertices[m.boundary(0)], axis=1)
+    assert np.abs(radii - 1.0).max() < 1e-12
+    assert so.Volume().total(m) == pytest.approx(4.0 / 3.0 * math.pi, rel=0.02)
+    # as well shaped as the ungraded ball of the same h (min dihedral 8.0 deg, radius ratio 0.226)
+    q, uniform = so.meshgen.quality(m), so.meshgen.quality(so.meshgen.ball(1.0, h=0.4, surface_h=0.24))
+    assert q.min_radius_ratio >= 0.19 and q.min_angle > 0.75 * uniform.min_angle
+    assert q.mean_radius_ratio > 0.95 * uniform.mean_radius_ratio
+    assert q.n_elements > 2 * uniform.n_elements
+
+
+def test_graded_ball_is_deterministic_and_ungraded_without_size():
+    size = so.meshgen.point_sizing(TOP, near=0.15, far=0.4, radius=0.2)
+    a = so.meshgen.ball(1.0, h=0.4, size=size)
+    b = so.meshgen.ball(1.0, h=0.4, size=size)
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.cells(3), b.cells(3))
+    plain, none = so.meshgen.ball(1.0, h=0.4), so.meshgen.ball(1.0, h=0.4, size=None)
+    assert np.array_equal(plain.vertices, none.vertices) and np.array_equal(plain.cells(3), none.cells(3))
+
+
+def test_graded_ball_follows_center_and_radius():
+    center = np.array([1.0, -2.0, 0.5])
+    size = so.meshgen.point_sizing([center + [0.0, 0.0, 2.0]], near=0.2, far=0.8, radius=0.4)
+    m = so.meshgen.ball(2.0, h=0.8, center=center, size=size)
+    lengths, mid = _edge_lengths_and_midpoints(m)
+    near = np.linalg.norm(mid - (center + [0.0, 0.0, 2.0]), axis=1) < 0.4
+    assert near.sum() > 20 and np.median(lengths[near]) < 0.3
+    assert so.Volume().total(m) == pytest.approx(4.0 / 3.0 * math.pi * 8.0, rel=0.02)
+
+
+def test_point_sizing_values():
+    size = so.meshgen.point_sizing([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], near=0.1, far=0.5, radius=0.2, grading=0.5)
+    x = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.7], [1.0, 0.0, 0.1], [-1.0, 0.0, 0.0]])
+    assert np.allclose(size(x), [0.1, 0.15, 0.1, 0.5])
+
+
+def test_graded_ball_bad_arguments():
+    with pytest.raises(so.ParameterError, match="n edge lengths"):
+        so.meshgen.ball(1.0, h=0.4, size=lambda x: 0.1)
+    with pytest.raises(so.ParameterError, match="positive finite edge lengths"):
+        so.meshgen.ball(1.0, h=0.4, size=lambda x: np.where(x[:, 2] > 0.9, -1.0, 0.3))
+    with pytest.raises(so.ParameterError, match="3D balls only"):
+        so.meshgen.ball(1.0, h=0.4, dim=2, size=lambda x: np.full(len(x), 0.1))
+    with pytest.raises(so.ParameterError, match="more than"):
+        so.meshgen.ball(1.0, h=0.4, size=lambda x: np.full(len(x), 0.02))
+    with pytest.raises(so.ParameterError, match="near .* must not exceed far"):
+        so.meshgen.point_sizing(TOP, near=0.5, far=0.1)
+    with pytest.raises(so.ParameterError, match="grading"):
+        so.meshgen.point_sizing(TOP, near=0.1, far=0.5, grading=2.0)
+    with pytest.raises(so.ParameterError, match="points"):
+        so.meshgen.point_sizing(np.zeros((0, 3)), near=0.1, far=0.5)
