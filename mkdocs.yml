@@ -28,6 +28,7 @@ nav:
       - Hydrogels: hydrogel.md
       - Movable beads: movable-beads.md
       - The study and the hydrogel command: study.md
+      - Sweeps, records and checkpoints: sweeps.md
       - Analysis: analysis.md
       - The paper's protocol: paper-protocol.md
       - Speed and accuracy: speed-accuracy.md

@@ -11,6 +11,7 @@ Names from modules with heavy or optional dependencies load on first use.
 """
 
 import importlib
+from importlib import metadata as _metadata
 
 from .errors import (
     FieldError,
@@ -32,7 +33,10 @@ from .mesh import Mesh
 from .selection import Selection
 from .testing import check_field_gradient, check_field_hessian, check_gradient, check_hessian
 
-__version__ = "0.1.0"
+try:  # the installed distribution's version: one number, in pyproject.toml
+    __version__ = _metadata.version("shapeopt")
+except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 # modules reachable as attributes, imported on first access
 _LAZY_MODULES = {

@@ -10,6 +10,7 @@ physics: :func:`equilibrium_phi`, :func:`phi0_for_swelling_ratio`, :func:`swelli
 """
 
 import importlib
+from importlib import metadata as _metadata
 
 from .hydrogel import (
     PAPER_PARAMETERS,
@@ -23,6 +24,11 @@ from .hydrogel import (
     phi0_for_swelling_ratio,
     swelling_ratio,
 )
+
+try:  # shipped in the shapeopt distribution, so its version
+    __version__ = _metadata.version("shapeopt")
+except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "0+unknown"
 
 # name -> module (loaded on first use, so `import shapeopt_hydrogel` stays light)
 _LAZY = {

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.errors import OptimizationError, ParameterError
 
-__all__ = ["place_beads", "bead_overlap", "closest_distance", "thomson_energy"]
+__all__ = ["place_beads", "random_packing", "bead_overlap", "closest_distance", "thomson_energy"]
 
 
 def thomson_energy(centers: ArrayLike) -> float:
@@ -81,3 +81,39 @@ def closest_distance(centers: ArrayLike) -> float:
 def bead_overlap(centers: ArrayLike, bead_radius: float) -> float:
     """Largest overlap ``2 R_b - min_{i<j} |c_i - c_j|`` of equal beads (``<= 0``: none overlap)."""
     return float(2.0 * bead_radius - closest_distance(centers))
+
+
+def random_packing(n: int, bead_radius: float, gel_radius: float = 1.0, thickness: float | None = None,
+                   seed: int | None = 0, attempts: int = 200_000) -> NDArray[np.float64]:
+    """Centres of ``n`` non-overlapping beads at random in the shell around a gel ball:
+    ``gel_radius + R_b <= |c| <= gel_radius + R_b + thickness`` (default ``thickness = 2 R_b``),
+    every pair at least ``2 R_b`` apart (random sequential addition, uniform in the shell's
+    volume, seeded).  The beads nearest the gel just touch it or stand clear of it; a
+    random packing, unlike the Thomson shell of :func:`place_beads`, is irregular and loose.
+
+    Raises :class:`~shapeopt.errors.ParameterError` when ``n`` beads do not fit after
+    ``attempts`` candidates (give a thicker shell or fewer beads).
+    """
+    n, R = int(n), float(bead_radius)
+    inner = float(gel_radius) + R
+    outer = inner + (2.0 * R if thickness is None else float(thickness))
+    rng = np.random.default_rng(seed)
+    centers = np.empty((n, 3))
+    placed = tried = 0
+    while placed < n and tried < attempts:
+        batch = 1024
+        tried += batch
+        direction = rng.normal(size=(batch, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        radius = np.cbrt(rng.uniform(inner**3, outer**3, size=batch))  # uniform in the shell's volume
+        for candidate in direction * radius[:, None]:
+            if placed and np.min(np.linalg.norm(centers[:placed] - candidate, axis=1)) < 2.0 * R:
+                continue
+            centers[placed] = candidate
+            placed += 1
+            if placed == n:
+                break
+    if placed < n:
+        raise ParameterError(f"only {placed} of {n} beads of radius {R:g} fit without overlap in the shell "
+                             f"{inner:g} <= |c| <= {outer:g}; give a thicker shell or fewer beads")
+    return centers

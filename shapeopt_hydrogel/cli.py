@@ -4,7 +4,7 @@ Subcommands::
 
     hydrogel confine [options]     the unconfined and confined equilibria, analysis, figures
     hydrogel free [options]        the unconfined equilibrium alone
-    hydrogel sweep [options]       swelling suppression c vs N_b (Fig. 3G), in parallel
+    hydrogel sweep [options]       swelling suppression c over a grid of cases (Fig. 3G), on dask
     hydrogel converge [options]    c on nested meshes, Richardson-extrapolated
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
@@ -18,7 +18,6 @@ gel, a face through an obstacle: nothing is written); 2 for bad input; 130 when 
 
 import argparse
 import sys
-from types import SimpleNamespace
 
 from shapeopt.errors import ShapeOptError
 
@@ -30,6 +29,7 @@ EXIT_CODES = {
     2: "bad input (the message names it)",
     3: "a solve stopped before converging: results written, marked NOT CONVERGED",
     4: "a solved state failed its geometric checks: nothing written",
+    5: "a sweep's case raised an error: recorded as failed (--retry-failed runs it again)",
     130: "interrupted",
 }
 
@@ -61,6 +61,10 @@ def _gel_options(p, out_default):
                    help=f"reference polymer fraction (default {d['phi_ref']:g})")
     g.add_argument("--elastic", type=float, default=d["elastic"],
                    help=f"relative elastic strength (default {d['elastic']:g})")
+    g.add_argument("--charge-fraction", type=float, default=d["charge_fraction"], metavar="F",
+                   help="fixed charges per monomer of an ionic gel, with the ideal Donnan term (default 0: neutral)")
+    g.add_argument("--salt", type=float, default=d["salt"], metavar="C_S",
+                   help="salt concentration of the bath per lattice site, for an ionic gel (default 0)")
     g.add_argument("--gel-radius", type=float, default=d["gel_radius"],
                    help=f"radius of the initial ball (default {d['gel_radius']:g})")
     g.add_argument("--network-scale", type=float, default=d["network_scale"], metavar="EPS",
@@ -80,6 +84,11 @@ def _gel_options(p, out_default):
     g.add_argument("--surface-mesh-size", type=float, default=d["surface_mesh_size"], metavar="H",
                    help="edge length on the ball's surface (default min(H, 0.18 R), finer where beads need "
                         "it: two swollen edges per bead radius)")
+    g.add_argument("--contact-mesh-size", type=float, default=d["contact_mesh_size"], metavar="H",
+                   help="grade the ball: this edge length on the surface patches facing the beads, coarser "
+                        "elsewhere (default: an ungraded ball)")
+    g.add_argument("--contact-patch-radius", type=float, default=d["contact_patch_radius"], metavar="R",
+                   help="radius of those patches on the initial ball (default R_b / r_sw^(1/3))")
     s = p.add_argument_group("solver")
     s.add_argument("--protocol", choices=PROTOCOLS, default=d["protocol"],
                    help="equilibrium: solved to the force test (default); paper: the paper's fixed-step protocol "
@@ -112,8 +121,17 @@ def _bead_options(p, with_count=True):
                        help=f"number of beads N_b (default {d['beads']})")
     p.add_argument("--bead-radius", type=float, default=d["bead_radius"], metavar="R_B",
                    help=f"bead radius R_b (default {d['bead_radius']:g})")
+    p.add_argument("--bead-stiffness", type=float, default=d["bead_stiffness"], metavar="K",
+                   help="tether each bead to its place by K/2 |c - c0|^2 (a finite confinement; the beads move, "
+                        "summary.json reports their displacements and pressures); default: fixed beads")
     p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
                    help=f"voxels across the simulated image (default {d['image_resolution']})")
+
+
+def _version():
+    from . import __version__
+
+    return __version__
 
 
 def build_parser():
@@ -122,17 +140,16 @@ def build_parser():
 
     parser = argparse.ArgumentParser(prog="hydrogel", description="Hydrogel swelling under confinement "
                                      "(the paper's confined-bead study).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s (shapeopt) {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,converge,run}")
     confine = sub.add_parser("confine", help="unconfined and confined equilibria, analysis and figures")
     _bead_options(confine)
-    _gel_options(confine, "results")
+    _gel_options(confine, "results/confine")
+    _checkpoint_options(confine)
     free = sub.add_parser("free", help="the unconfined equilibrium alone")
     _gel_options(free, "results/free")
-    sweep = sub.add_parser("sweep", help="swelling suppression c vs N_b (Fig. 3G), in parallel")
-    counts = ",".join(str(n) for n in DEFAULT_BEAD_COUNTS)
-    sweep.add_argument("--bead-counts", default=counts, metavar="LIST",
-                       help=f"comma-separated N_b values (default {counts})")
-    sweep.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes (default: all cores)")
+    sweep = sub.add_parser("sweep", help="swelling suppression c over a grid of cases (Fig. 3G), on dask")
+    _sweep_options(sweep, DEFAULT_BEAD_COUNTS)
     _bead_options(sweep, with_count=False)
     _gel_options(sweep, "results/sweep")
     converge = sub.add_parser("converge", help="c on nested meshes (each level halves every edge), extrapolated")
@@ -144,7 +161,44 @@ def build_parser():
     run.add_argument("scene", metavar="SCENE.toml")
     run.add_argument("--out", default=None, metavar="DIR", help="output directory (default: the scene's, else results/<scene name>)")
     run.add_argument("--quiet", action="store_true", help="no progress bars")
+    _checkpoint_options(run)
     return parser
+
+
+def _sweep_options(p, default_counts):
+    counts = f"{default_counts[0]}:{default_counts[-1]}:{default_counts[1] - default_counts[0]}"
+    g = p.add_argument_group("grid (each LIST is comma-separated values or a range start:stop:step, both ends "
+                             "included; the cases are every combination)")
+    g.add_argument("--bead-counts", default=None, metavar="LIST", help=f"N_b values (default {counts})")
+    g.add_argument("--bead-radii", default=None, metavar="LIST", help="R_b values (default: --bead-radius)")
+    g.add_argument("--swelling-ratios", default=None, metavar="LIST", help="r_sw values (default: --swelling-ratio)")
+    g.add_argument("--mesh-sizes", default=None, metavar="LIST", help="h values (default: --mesh-size)")
+    g.add_argument("--seeds", default=None, metavar="LIST", help="seeds of the beads and the mesh (default: --seed)")
+    g.add_argument("--networks", default=None, metavar="LIST", help="networks (default: --network)")
+    g.add_argument("--bead-stiffnesses", default=None, metavar="LIST",
+                   help="tether stiffnesses K of the beads (c against K; default: --bead-stiffness)")
+    g.add_argument("--scene", default=None, metavar="SCENE.toml",
+                   help="sweep a scene file instead, over the keys given by --grid")
+    g.add_argument("--grid", action="append", default=[], metavar="KEY=LIST",
+                   help="with --scene: a scene key and its values, e.g. --grid beads.count=5,10 (repeatable)")
+    x = p.add_argument_group("execution")
+    x.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the cases on the dask cluster of this scheduler (e.g. tcp://host:8786); default: a "
+                        "local cluster of --jobs worker processes")
+    x.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="local worker processes (default: all cores; 1: in this process)")
+    x.add_argument("--retry-failed", action="store_true",
+                   help="run the cases recorded as failed again (finished cases are always skipped)")
+
+
+def _checkpoint_options(p):
+    c = p.add_argument_group("checkpoints")
+    c.add_argument("--checkpoint-every", default=None, metavar="N|Ss",
+                   help="save the solve every N iterations (or every S seconds: 30s) beside the output directory "
+                        "(.DIR.checkpoint.npz, removed when the run completes)")
+    c.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoint an interrupted run of the same options left (a run without "
+                        "one starts afresh)")
 
 
 def parameters_from_args(args):
@@ -158,16 +212,6 @@ def parameters_from_args(args):
         return ConfinementParameters.preset(given["quality"], **values)
     # mesh options left out keep the parameters' defaults
     return ConfinementParameters(**{k: v for k, v in values.items() if v is not None or k == "surface_mesh_size"})
-
-
-def _bead_counts(text):
-    try:
-        counts = [int(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise ShapeOptError(f"--bead-counts must be comma-separated integers, got {text!r}") from None
-    if not counts or min(counts) < 1:
-        raise ShapeOptError(f"--bead-counts needs integers >= 1, got {text!r}")
-    return counts
 
 
 def _advice(stages, network):
@@ -192,6 +236,12 @@ def _advice(stages, network):
     return lines
 
 
+def _say_resumed(checkpoint):
+    if checkpoint is not None:
+        print(f"resumed from the checkpoint of the {checkpoint.stage} stage at iteration {checkpoint.iteration} "
+              f"({checkpoint.meta.get('phase', 'stage finished')})", file=sys.stderr)
+
+
 def main(argv=None):
     """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`)."""
     from .analysis import GeometryError
@@ -200,10 +250,21 @@ def main(argv=None):
     progress = not args.quiet
     network = getattr(args, "network", None)
     try:
+        if args.command not in ("run", "sweep"):  # a sweep's directory accumulates records: it checks its own
+            from .study.output_dir import check_output_directory
+
+            check_output_directory(args.out)  # before any work: a bad --out fails now, not after the solve
         if args.command == "confine":
             from .study import run_confinement
 
-            result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress)
+            if args.checkpoint_every or args.resume:
+                from .study.checkpoint import run_confinement_checkpointed
+
+                result, resumed = run_confinement_checkpointed(parameters_from_args(args), args.out,
+                                                               args.checkpoint_every, args.resume, progress)
+                _say_resumed(resumed)
+            else:
+                result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = result.stages
@@ -215,19 +276,9 @@ def main(argv=None):
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = {"free": result.stage}
         elif args.command == "sweep":
-            from .study import run_sweep
+            from .study.sweep import sweep_command
 
-            result = run_sweep(_bead_counts(args.bead_counts), parameters_from_args(args), jobs=args.jobs, out_dir=args.out,
-                               progress=progress)
-            print(result.table())
-            print(f"wrote {len(result.files)} files to {args.out}")
-            failed = [r for r in result.rows if r["criterion"] == "geometry"]
-            for r in failed:
-                print(f"hydrogel sweep: N_b = {r['beads']}: the solved state fails its geometric checks: {r['error']}",
-                      file=sys.stderr)
-            if failed:
-                return 4
-            stages = {f"N_b = {r['beads']} confined": SimpleNamespace(**r) for r in result.rows}
+            return sweep_command(args, parameters_from_args(args), progress)
         elif args.command == "converge":
             from .study.convergence import run_convergence
 
@@ -239,9 +290,18 @@ def main(argv=None):
                       for row, r in zip(result.levels, result.results)}
         else:
             from .scene import load_scene, run_scene
+            from .scene.run import output_directory
+            from .study.output_dir import check_output_directory
 
             scene = load_scene(args.scene)
-            result = run_scene(scene, out_dir=args.out, progress=progress)
+            check_output_directory(output_directory(scene, args.out), "--out" if args.out else "output.dir")
+            if args.checkpoint_every or args.resume:
+                from .study.checkpoint import run_scene_checkpointed
+
+                result, resumed = run_scene_checkpointed(scene, args.checkpoint_every, args.resume, args.out, progress)
+                _say_resumed(resumed)
+            else:
+                result = run_scene(scene, out_dir=args.out, progress=progress)
             print(result.table())
             print(f"wrote {len(result.files)} files to {result.out_dir}")
             stages = result.stages
@@ -255,6 +315,9 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"hydrogel {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as err:  # the disk filled up, a directory vanished...: the output is left as it was
+        print(f"hydrogel {args.command}: error: cannot write the results: {err}", file=sys.stderr)
+        return 2
     if getattr(args, "protocol", None) == "paper":
         # asked for a fixed number of steps, and labelled so everywhere: not a failure
         print("note: the paper's fixed-step protocol: the states are not equilibria", file=sys.stderr)

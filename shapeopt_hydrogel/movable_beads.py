@@ -68,6 +68,9 @@ class TetheredBeads:
         """Add the beads to ``problem``: their centres as unknowns, one contact row per
         (vertex of ``selection``, bead), the pairwise spacing and the tether.  Returns the
         contact constraint."""
+        # fresh unknowns from where the beads are now: a second solve (a restart from an
+        # answer) continues from the solved centres and never shares a block with the first
+        self.unknowns = so.Unknowns(self.centers.copy(), name="bead centres")
         problem.add_unknowns(self.unknowns)
         self.contacts = BeadContacts(self.unknowns, self.radius, selection)
         problem.add_constraint(self.contacts)
@@ -76,10 +79,26 @@ class TetheredBeads:
         problem.add_energy(so.Tether(self.unknowns, self.stiffness, anchor=self.anchors))
         return self.contacts
 
+    def report(self, mesh: Mesh, selection: Selection | None = None) -> dict:
+        """What a solved state says about the beads (JSON-ready): the stiffness, each bead's
+        displacement, the gel's force on it, its contact area and mean pressure."""
+        area = self.contact_areas(mesh, selection)
+        pressure = self.pressures(mesh, selection)
+        finite = np.isfinite(pressure)
+        return {"stiffness": self.stiffness, "displacements": self.displacements().tolist(),
+                "forces": self.tether_forces().tolist(), "contact_areas": area.tolist(),
+                "pressures": [float(p) if ok else None for p, ok in zip(pressure, finite)],
+                "mean_displacement": float(np.linalg.norm(self.displacements(), axis=1).mean()),
+                "mean_pressure": float(pressure[finite].mean()) if finite.any() else None}
+
     def as_fixed(self) -> Beads:
         """The beads where they are now, as fixed :class:`~shapeopt_hydrogel.obstacles.Beads`
         (for the geometric checks and analyses of a solved state)."""
         return Beads(self.centers, self.radius)
+
+    def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
+        """The level set of the beads where they are now (``>= 0`` outside every bead)."""
+        return self.as_fixed().values_at(points)
 
     def displacements(self) -> NDArray[np.float64]:
         """``c - c0`` per bead ``(n_beads, dim)``."""

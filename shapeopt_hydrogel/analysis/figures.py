@@ -6,6 +6,7 @@ use pyvista off-screen.  Both are imported inside the functions, so importing th
 is cheap.
 """
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,11 @@ def _add_beads(pyvista, plotter, centers, radii, opacity):
         plotter.add_mesh(sphere, color=_BEAD_COLOR, opacity=opacity, smooth_shading=True)
 
 
+def _plain(text):
+    """Matplotlib mathtext (``$r_{sw}$``) as the plain text a 3D render's title can show."""
+    return re.sub(r"\\([A-Za-z]+)", r"\1", text).replace("$", "").replace("{", "").replace("}", "")
+
+
 def _finish_render(plotter, path, view):
     if view == "iso":
         plotter.camera_position = "iso"
@@ -147,8 +153,8 @@ def render_gel(mesh, path, bead_centers=None, bead_radius=None, *, bead_opacity=
 
 
 def render_force_field(mesh, forces, path, bead_centers=None, bead_radius=None, *,
-                       values=None, label="force magnitude", bead_opacity=0.15, window_size=(900, 900),
-                       view="iso", cmap="inferno"):
+                       values=None, label="force magnitude", title=None, bead_opacity=0.15,
+                       window_size=(900, 900), view="iso", cmap="inferno"):
     """The boundary force field coloured on the gel's surface (cf. the paper's Fig. 4A–C).
 
     Parameters
@@ -164,7 +170,9 @@ def render_force_field(mesh, forces, path, bead_centers=None, bead_radius=None, 
         Colour by these per-vertex values instead (e.g. a contact pressure); ``label`` names
         them on the colour bar.
     label : str
-        Colour-bar title.
+        Colour-bar title (with the unit of the values).
+    title : str, optional
+        Written above the render (mathtext such as ``$N_b$`` is shown as plain text).
 
     Returns
     -------
@@ -182,8 +190,11 @@ def render_force_field(mesh, forces, path, bead_centers=None, bead_radius=None, 
     surface = _surface(pyvista, mesh, shown)
     plotter.add_mesh(surface, scalars="values", cmap=cmap, smooth_shading=True,
                      scalar_bar_args={"title": label, "color": "black", "vertical": True,
-                                      "position_x": 0.85, "position_y": 0.1, "height": 0.8})
+                                      "position_x": 0.8, "position_y": 0.1, "height": 0.75,
+                                      "title_font_size": 16, "label_font_size": 14})
     _add_beads(pyvista, plotter, centers, radii, bead_opacity)
+    if title:
+        plotter.add_text(_plain(title), position="upper_edge", font_size=10, color="black")
     return _finish_render(plotter, path, view)
 
 
@@ -203,8 +214,8 @@ def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, a
     extent : (left, right, bottom, top), optional
         Taken from a ProjectionImage by default.
     beads : array_like (n, 3), optional
-        Bead centres, drawn as hazy translucent disks with outlines (as the beads look in
-        the experiment); needs ``bead_radius``.
+        Bead centres, drawn as circle outlines (the gel stays visible beneath them); needs
+        ``bead_radius``.
     axis : {'x', 'y', 'z'}, optional
         The viewing axis (taken from a ProjectionImage by default, else 'z').
     title : str, optional
@@ -244,8 +255,8 @@ def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, a
         xy, radii, depth = bead_disks(centers, radii, axis=k)
         order = np.argsort(depth)  # far beads first, near ones drawn over them
         disks = [Circle(xy[i], radii[i]) for i in order]
-        ax.add_collection(PatchCollection(disks, facecolor=(0.55, 0.55, 0.55, 0.12),
-                                          edgecolor=(0.3, 0.3, 0.3, 0.6), linewidth=0.8))
+        ax.add_collection(PatchCollection(disks, facecolor="none", edgecolor=(0.35, 0.35, 0.35, 0.8),
+                                          linewidth=0.9))
         left, right, bottom, top = extent
         lo = np.minimum([left, bottom], (xy - radii[:, None]).min(axis=0))
         hi = np.maximum([right, top], (xy + radii[:, None]).max(axis=0))
@@ -307,8 +318,12 @@ def plot_slice(mesh_slice, path, *, label=r"$\mathrm{tr}\,\mathbf{CG}$", cmap="v
     return path
 
 
-def plot_radial_profiles(profiles, path, *, reference=True, title=None):
+def plot_radial_profiles(profiles, path, *, reference=True, reference_label="no strain", title=None):
     """Angular averages vs normalized radius, one panel per quantity (cf. Fig. 3H–I).
+
+    Every bin with samples is drawn, from the innermost: its mean as a marker at the bin's
+    centre, its spread (one standard deviation) as a band; empty bins are left out (a profile
+    made with ``merge_empty=True`` has none).
 
     Parameters
     ----------
@@ -320,6 +335,9 @@ def plot_radial_profiles(profiles, path, *, reference=True, title=None):
     path : str or Path
     reference : bool
         Draw the no-strain values (I1 = 3, I3 = 1) as dashed lines.
+    reference_label : str
+        Their legend entry (say what the strain is relative to).
+    title : str, optional
 
     Returns
     -------
@@ -342,7 +360,7 @@ def plot_radial_profiles(profiles, path, *, reference=True, title=None):
             ax.fill_between(prof.radius[ok], (prof.mean - prof.std)[ok], (prof.mean + prof.std)[ok],
                             color=line.get_color(), alpha=0.2, linewidth=0)
         if reference and quantity in _NO_STRAIN:
-            ax.axhline(_NO_STRAIN[quantity], color="0.4", linestyle="--", linewidth=1, label="no strain")
+            ax.axhline(_NO_STRAIN[quantity], color="0.4", linestyle="--", linewidth=1, label=reference_label)
         ax.set_xlabel("normalized radius $r / r_{max}$")
         ax.set_ylabel(_QUANTITY_LABELS.get(quantity, quantity))
         ax.set_xlim(0, 1)

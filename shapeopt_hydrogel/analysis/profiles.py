@@ -72,7 +72,7 @@ class RadialProfile:
         return np.column_stack([self.radius, self.mean, self.std, self.count])
 
 
-def radial_profile(values, positions, center=None, bins=20, normalize=True, weights=None):
+def radial_profile(values, positions, center=None, bins=20, normalize=True, weights=None, merge_empty=False):
     """Average a quantity over angles: its mean and spread against distance from a centre.
 
     This is the paper's angular average of ``tr CG`` and ``det CG`` (Fig. 3H–I): samples (e.g.
@@ -96,6 +96,12 @@ def radial_profile(values, positions, center=None, bins=20, normalize=True, weig
     weights : array_like (n,), optional
         Per-sample weights, e.g. element volumes (``mesh.measures()``), so the average is a
         volume average rather than an element average.
+    merge_empty : bool
+        Merge every bin without samples into the next one outwards (trailing empty bins into
+        the last one with samples), so that every bin has a mean and the innermost starts at
+        the centre.  On a coarse mesh no element centroid lies near the centre: with 20
+        equal bins the first few would otherwise be empty and the profile would start away
+        from the centre.
 
     Returns
     -------
@@ -144,6 +150,15 @@ def radial_profile(values, positions, center=None, bins=20, normalize=True, weig
     # right-closed last bin so that the outermost sample (r = max) is counted
     idx = np.clip(np.searchsorted(edges, r, side="right") - 1, 0, n_bins - 1)
     inside = (r >= edges[0]) & (r <= edges[-1])
+    if merge_empty and np.any(inside):
+        filled = np.bincount(idx[inside], minlength=n_bins) > 0
+        # an edge stays where the bin below it has samples since the last edge kept
+        kept = [0] + [i + 1 for i in range(n_bins - 1) if filled[i]]
+        last = int(np.flatnonzero(filled)[-1])
+        kept = [k for k in kept if k <= last] + [n_bins]
+        edges = edges[kept]
+        n_bins = edges.size - 1
+        idx = np.clip(np.searchsorted(edges, r, side="right") - 1, 0, n_bins - 1)
     idx, v_in, w_in = idx[inside], v[inside], w[inside]
     count = np.bincount(idx, minlength=n_bins)
     w_sum = np.bincount(idx, weights=w_in, minlength=n_bins)

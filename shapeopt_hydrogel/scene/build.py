@@ -40,6 +40,7 @@ def build_case(scene, progress=True):
     Raises :class:`~shapeopt_hydrogel.scene.SceneError` naming the key of anything that
     cannot be built.
     """
+    from ..movable_beads import TetheredBeads
     from ..obstacles import Beads
 
     built = {"energies": ["Hydrogel"], "constraints": []}
@@ -48,7 +49,7 @@ def build_case(scene, progress=True):
     network = scene.get("gel", "network", default=_DEFAULTS["network"])
     built["network"] = network
     obstacles = _obstacles(scene, reference, progress, built["constraints"])
-    beads = [o for o in obstacles if isinstance(o, Beads)]
+    beads = [o for o in obstacles if isinstance(o, (Beads, TetheredBeads))]
     energies = _energies(scene, gel, network, built["energies"])
     s = scene.get("solver", default={})
     solver = SolverSettings(method=s.get("method", _DEFAULTS["method"]),
@@ -99,10 +100,31 @@ def _reference_mesh(scene):
         spec.refinements = int(gel.get("refinements", preset.refinements))
         if "surface_mesh_size" not in gel:
             spec.surface_mesh_size = preset.surface_mesh_size(spec)
+    centers = None
+    if "contact_mesh_size" in gel:
+        # graded towards the beads: the surface points facing them are known before the mesh
+        centers, bead_radius = _bead_centers(scene, spec.gel_radius)
+        spec.contact_mesh_size = float(gel["contact_mesh_size"])
+        spec.contact_patch_radius = float(gel.get("contact_patch_radius",
+                                                  bead_radius / spec.swelling_ratio ** (1.0 / 3.0)))
     try:
-        return reference_ball(spec, seed=int(gel.get("seed", _DEFAULTS["seed"])))
+        return reference_ball(spec, seed=int(gel.get("seed", _DEFAULTS["seed"])), bead_centers=centers)
     except ShapeOptError as err:
         raise scene.error(("gel", "mesh_size"), str(err)) from None
+
+
+def _bead_centers(scene, gel_radius):
+    """``(centres, radius)`` of the scene's ``[beads]``: its ``centers``, or ``count`` placed on
+    the shell around a ball of ``gel_radius`` as the study places them."""
+    from ..beads import place_beads
+
+    kind = OBSTACLE_KINDS["beads"]
+    (path, table), = kind.tables(scene)
+    values = kind.values(scene, path, table)
+    radius = float(values["radius"])
+    if values["centers"] is not None:
+        return np.array(values["centers"], dtype=float), radius
+    return place_beads(int(values["count"]), radius, gel_radius, seed=int(values["seed"])), radius
 
 
 def _gel(scene, reference):
@@ -115,6 +137,7 @@ def _gel(scene, reference):
     chi = float(gel.get("chi", _DEFAULTS["chi"]))
     phi_ref = float(gel.get("phi_ref", _DEFAULTS["phi_ref"]))
     elastic_base = gel.get("elastic", _DEFAULTS["elastic"])
+    ions = {"charge_fraction": float(gel.get("charge_fraction", 0.0)), "salt": float(gel.get("salt", 0.0))}
     if "phi_initial" in gel:
         phi_base = gel["phi_initial"]
     else:
@@ -123,7 +146,7 @@ def _gel(scene, reference):
                               "needs a uniform elastic; with a varying elastic give phi_initial")
         try:
             phi_base = phi0_for_swelling_ratio(float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"])), chi=chi,
-                                               phi_ref=phi_ref, elastic=float(elastic_base))
+                                               phi_ref=phi_ref, elastic=float(elastic_base), **ions)
         except ShapeOptError as err:
             raise scene.error(("gel", "swelling_ratio"), str(err)) from None
     regions = gel.get("region", [])
@@ -131,7 +154,7 @@ def _gel(scene, reference):
     phi0 = _region_field(scene, reference, phi_base, "phi_initial", 0.0, 1.0, centroids, regions)
     elastic = _region_field(scene, reference, elastic_base, "elastic", -1e-300, None, centroids, regions)
     try:
-        hydrogel = Hydrogel.flory_rehner(reference, chi=chi, phi_initial=phi0, phi_ref=phi_ref, elastic=elastic)
+        hydrogel = Hydrogel.flory_rehner(reference, chi=chi, phi_initial=phi0, phi_ref=phi_ref, elastic=elastic, **ions)
     except ShapeOptError as err:
         raise scene.error(("gel",), str(err)) from None
     return hydrogel, (phi0 if isinstance(phi0, float) else "field")

@@ -7,11 +7,12 @@ nothing is ever passed to ``eval``.
 """
 
 import ast
+import difflib
 import math
 
 import numpy as np
 
-__all__ = ["Expression", "FUNCTIONS", "CONSTANTS", "VARIABLES"]
+__all__ = ["Expression", "FUNCTIONS", "CONSTANTS", "VARIABLES", "ALLOWED"]
 
 FUNCTIONS = {
     "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log, "sqrt": np.sqrt,
@@ -26,6 +27,18 @@ _BINARY = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply, ast.Div
 _COMPARE = {ast.Lt: np.less, ast.LtE: np.less_equal, ast.Gt: np.greater, ast.GtE: np.greater_equal,
             ast.Eq: np.equal, ast.NotEq: np.not_equal}
 _MAX_EXPRESSION = 500
+#: what an expression may contain, as every refusal says
+ALLOWED = ("an expression may use numbers, x, y, z, r (= |x|), pi, e, + - * / ** %, comparisons "
+           "(< <= > >= == !=), and, or, not, parentheses and the functions " + ", ".join(sorted(FUNCTIONS)))
+_OPERATOR_TEXT = {ast.FloorDiv: "//", ast.MatMult: "@", ast.BitAnd: "&", ast.BitOr: "|", ast.BitXor: "^",
+                  ast.LShift: "<<", ast.RShift: ">>", ast.Invert: "~", ast.Is: "is", ast.IsNot: "is not",
+                  ast.In: "in", ast.NotIn: "not in"}
+_NODE_TEXT = {ast.Attribute: "attribute access", ast.Subscript: "indexing", ast.List: "a list", ast.Tuple: "a tuple",
+              ast.Set: "a set", ast.Dict: "a dictionary", ast.Lambda: "a lambda", ast.IfExp: "an if-else expression",
+              ast.ListComp: "a comprehension", ast.SetComp: "a comprehension", ast.DictComp: "a comprehension",
+              ast.GeneratorExp: "a comprehension", ast.JoinedStr: "a string", ast.NamedExpr: "an assignment",
+              ast.Starred: "unpacking", ast.Await: "await", ast.Yield: "yield", ast.YieldFrom: "yield",
+              ast.Slice: "a slice"}
 
 
 class Expression:
@@ -47,54 +60,68 @@ class Expression:
 
     def __init__(self, text, name="expression"):
         if not isinstance(text, str) or not text.strip():
-            raise ValueError("an expression must be a non-empty string")
+            raise ValueError(f"an expression must be a non-empty string; {ALLOWED}")
         if len(text) > _MAX_EXPRESSION:
             raise ValueError(f"an expression may have at most {_MAX_EXPRESSION} characters")
+        source = text.strip()
         try:
-            tree = ast.parse(text.strip(), mode="eval")
+            tree = ast.parse(source, mode="eval")
         except SyntaxError as err:
-            raise ValueError(f"cannot parse {text!r}: {err.msg}") from None
+            raise ValueError(f"cannot parse {text!r} ({err.msg}); {ALLOWED}") from None
         self.text = text
         self.name = name
+        self._source = source
         self._check(tree.body)
         self._tree = tree.body
+
+    def _refuse(self, node, what, hint=None):
+        """The error for ``node``: what it is (quoted from the text when that says more) and
+        what is allowed."""
+        part = ast.get_source_segment(self._source, node) or self._source
+        quoted = "" if repr(part) in what else f" in {part!r}"
+        hint = f" ({hint})" if hint else ""
+        return ValueError(f"{what} is not allowed{quoted}{hint}; {ALLOWED}")
 
     def _check(self, node):
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise ValueError(f"only numbers are allowed as constants, got {node.value!r}")
+                raise self._refuse(node, "a string" if isinstance(node.value, str) else "a constant other than a number")
         elif isinstance(node, ast.Name):
             if node.id not in VARIABLES and node.id not in CONSTANTS:
-                raise ValueError(f"unknown name {node.id!r} (allowed: {', '.join(VARIABLES + tuple(CONSTANTS))} "
-                                 f"and the functions {', '.join(sorted(FUNCTIONS))})")
+                close = difflib.get_close_matches(node.id, VARIABLES + tuple(CONSTANTS) + tuple(FUNCTIONS), n=1)
+                raise self._refuse(node, f"the name {node.id!r}", f"did you mean {close[0]!r}?" if close else None)
         elif isinstance(node, ast.BinOp):
             if type(node.op) not in _BINARY:
-                raise ValueError(f"operator {type(node.op).__name__} is not allowed")
+                raise self._refuse(node, f"the operator {_OPERATOR_TEXT.get(type(node.op), type(node.op).__name__)!r}")
             self._check(node.left)
             self._check(node.right)
         elif isinstance(node, ast.UnaryOp):
             if not isinstance(node.op, (ast.UAdd, ast.USub, ast.Not)):
-                raise ValueError(f"operator {type(node.op).__name__} is not allowed")
+                raise self._refuse(node, f"the operator {_OPERATOR_TEXT.get(type(node.op), type(node.op).__name__)!r}")
             self._check(node.operand)
         elif isinstance(node, ast.BoolOp):
             for v in node.values:
                 self._check(v)
         elif isinstance(node, ast.Compare):
-            if not all(type(op) in _COMPARE for op in node.ops):
-                raise ValueError("only <, <=, >, >=, ==, != comparisons are allowed")
+            for op in node.ops:
+                if type(op) not in _COMPARE:
+                    raise self._refuse(node, f"the comparison {_OPERATOR_TEXT.get(type(op), type(op).__name__)!r}")
             self._check(node.left)
             for c in node.comparators:
                 self._check(c)
         elif isinstance(node, ast.Call):
-            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
-                shown = node.func.id if isinstance(node.func, ast.Name) else ast.dump(node.func)[:40]
-                raise ValueError(f"function {shown!r} is not allowed (allowed: {', '.join(sorted(FUNCTIONS))})")
+            if not isinstance(node.func, ast.Name):
+                raise self._refuse(node, "calling something other than a function by its name")
+            if node.func.id not in FUNCTIONS:
+                close = difflib.get_close_matches(node.func.id, tuple(FUNCTIONS), n=1)
+                raise self._refuse(node, f"the function {node.func.id!r}",
+                                   f"did you mean {close[0]!r}?" if close else None)
             if node.keywords:
-                raise ValueError("keyword arguments are not allowed")
+                raise self._refuse(node, "a keyword argument")
             for a in node.args:
                 self._check(a)
         else:
-            raise ValueError(f"{type(node).__name__} is not allowed in an expression")
+            raise self._refuse(node, _NODE_TEXT.get(type(node), "this construct"))
 
     def __call__(self, points):
         """Evaluate on points ``(n, 3)``; returns an array ``(n,)``."""

@@ -121,6 +121,13 @@ def _count(scene, path, value):
     return check_number(scene, path, value, low=1, low_open=False, integer=True)
 
 
+def _placement(scene, path, value):
+    if value not in ("shell", "random"):
+        raise scene.error(path, f"must be 'shell' (the Thomson problem on the shell touching the gel) or 'random' "
+                                f"(a random non-overlapping packing around it), got {value!r}")
+    return value
+
+
 def _seed(scene, path, value):
     return check_number(scene, path, value, low=0, low_open=False, integer=True)
 
@@ -148,11 +155,21 @@ def _beads(values, reference, progress):
 
     radius = float(values["radius"])
     if values["centers"] is not None:
-        return Beads(np.array(values["centers"], dtype=float), radius)
-    # on the shell around the gel as meshed
-    R = float(np.linalg.norm(reference.vertices[reference.boundary(0)], axis=1).max())
-    with StageProgress("beads", None, progress):
-        centers = place_beads(int(values["count"]), radius, R, seed=int(values["seed"]))
+        centers = np.array(values["centers"], dtype=float)
+    else:
+        # on the shell around the gel as meshed
+        R = float(np.linalg.norm(reference.vertices[reference.boundary(0)], axis=1).max())
+        with StageProgress("beads", None, progress):
+            if values["placement"] == "random":
+                from ..beads import random_packing
+
+                centers = random_packing(int(values["count"]), radius, R, values["thickness"], seed=int(values["seed"]))
+            else:
+                centers = place_beads(int(values["count"]), radius, R, seed=int(values["seed"]))
+    if values["stiffness"] is not None:
+        from ..movable_beads import TetheredBeads
+
+        return TetheredBeads(centers, radius, float(values["stiffness"]))
     return Beads(centers, radius)
 
 
@@ -195,7 +212,9 @@ def _smallest_radius(values):
 #: table name -> :class:`ObstacleKind`, in the order the obstacles are built and constrained
 OBSTACLE_KINDS = {kind.table: kind for kind in (
     ObstacleKind("beads", (Key("radius", _positive, required=True), Key("count", _count), Key("centers", _centers),
-                           Key("seed", _seed, default=ConfinementParameters.defaults()["seed"])),
+                           Key("seed", _seed, default=ConfinementParameters.defaults()["seed"]),
+                           Key("stiffness", _positive), Key("placement", _placement, default="shell"),
+                           Key("thickness", _positive)),
                  _beads, single=True, check=_one_placement, missing="beads need a {key}", label=_beads_label,
                  size=_radius),
     ObstacleKind("wall", (Key("normal", _direction, required=True), Key("offset", _any_number, required=True)),

@@ -8,15 +8,16 @@ from ..study.outputs import OUTPUTS
 from ..study.parameters import NETWORKS, QUALITY_PRESETS, check_method
 from .document import Scene, SceneError, toml_module
 from .obstacle_kinds import OBSTACLE_KINDS
-from .values import check_field_value, check_keys, check_number, check_tables
+from .values import check_field_value, check_keys, check_number, check_tables, did_you_mean
 
 __all__ = ["SCENE_KEYS", "load_scene", "parse_scene", "validate"]
 
 #: table -> allowed keys (the scene-file reference in docs/study.md lists them all)
 SCENE_KEYS = {
     "": {"name", "description", "gel", *OBSTACLE_KINDS, "energy", "solver", "output"},
-    "gel": {"mesh", "radius", "mesh_size", "surface_mesh_size", "refinements", "quality", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
-            "phi_initial", "region"},
+    "gel": {"mesh", "radius", "mesh_size", "surface_mesh_size", "contact_mesh_size", "contact_patch_radius",
+            "refinements", "quality", "seed", "chi", "phi_ref", "elastic", "swelling_ratio", "network",
+            "phi_initial", "region", "charge_fraction", "salt"},
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
@@ -80,12 +81,17 @@ def _validate_gel(scene):
     if "mesh" in gel:
         if not isinstance(gel["mesh"], str):
             raise scene.error(("gel", "mesh"), f"must be a file name, got {gel['mesh']!r}")
-        for k in ("radius", "mesh_size", "surface_mesh_size", "quality"):
+        for k in ("radius", "mesh_size", "surface_mesh_size", "contact_mesh_size", "contact_patch_radius", "quality"):
             if k in gel:
                 raise scene.error(("gel", k), "is for a generated ball; this scene reads its mesh from a file")
-    for k in ("radius", "mesh_size", "surface_mesh_size", "phi_ref"):
+    for k in ("radius", "mesh_size", "surface_mesh_size", "contact_mesh_size", "contact_patch_radius", "phi_ref"):
         if k in gel:
             check_number(scene, ("gel", k), gel[k], low=0.0)
+    for k in ("contact_mesh_size", "contact_patch_radius"):
+        if k in gel and "beads" not in scene.data:
+            raise scene.error(("gel", k), "grades the ball towards the beads' contacts: the scene needs a [beads] table")
+    if "contact_patch_radius" in gel and "contact_mesh_size" not in gel:
+        raise scene.error(("gel", "contact_patch_radius"), "sizes the patches of contact_mesh_size: give that too")
     if "seed" in gel:
         check_number(scene, ("gel", "seed"), gel["seed"], low=0, low_open=False, integer=True)
     if "refinements" in gel:
@@ -95,6 +101,12 @@ def _validate_gel(scene):
                                               f"got {gel['quality']!r}")
     if "chi" in gel:
         check_number(scene, ("gel", "chi"), gel["chi"])
+    if "charge_fraction" in gel:
+        check_number(scene, ("gel", "charge_fraction"), gel["charge_fraction"], low=0.0, low_open=False)
+        if gel["charge_fraction"] >= 1.0:
+            raise scene.error(("gel", "charge_fraction"), f"is charges per monomer, below 1; got {gel['charge_fraction']!r}")
+    if "salt" in gel:
+        check_number(scene, ("gel", "salt"), gel["salt"], low=0.0, low_open=False)
     if "network" in gel and gel["network"] not in NETWORKS:
         raise scene.error(("gel", "network"), f"must be {' or '.join(repr(n) for n in NETWORKS)}, "
                                               f"got {gel['network']!r}")
@@ -136,8 +148,10 @@ def _validate_energies(scene):
             raise scene.error(("energy", i, "functional") if "functional" in e else ("energy", i),
                               "an energy needs functional = \"<registered name>\"")
         if e["functional"] not in so.functionals.available():
-            raise scene.error(("energy", i, "functional"), f"unknown functional {e['functional']!r} "
-                                                           f"(registered: {', '.join(so.functionals.available())})")
+            raise scene.error(("energy", i, "functional"),
+                              f"unknown functional {e['functional']!r}"
+                              f"{did_you_mean(e['functional'], so.functionals.available())} "
+                              f"(registered: {', '.join(so.functionals.available())})")
         if "prefactor" in e:
             check_number(scene, ("energy", i, "prefactor"), e["prefactor"])
         params = e.get("parameters", {})
@@ -177,7 +191,8 @@ def _validate_output(scene):
             raise scene.error(("output", "write"), f"must be a list of output names ({', '.join(OUTPUTS)})")
         for w in o["write"]:
             if w not in OUTPUTS:
-                raise scene.error(("output", "write"), f"unknown output {w!r} (known: {', '.join(OUTPUTS)})")
+                raise scene.error(("output", "write"),
+                                  f"unknown output {w!r}{did_you_mean(w, OUTPUTS)} (known: {', '.join(OUTPUTS)})")
         if {"contact"} & set(o["write"]) and "beads" not in scene.data:
             raise scene.error(("output", "write"), "the contact output needs [beads]")
     if "free_reference" in o and not isinstance(o["free_reference"], bool):

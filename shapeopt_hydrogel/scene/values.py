@@ -1,12 +1,13 @@
 """Checks of a scene's values: each raises the scene's error naming the key and its line,
 or returns the value to build with."""
 
+import difflib
 import math
 
 from .document import key_text
 from .expression import Expression
 
-__all__ = ["check_number", "check_vector", "check_field_value", "check_keys", "check_tables"]
+__all__ = ["check_number", "check_vector", "check_field_value", "check_keys", "check_tables", "did_you_mean"]
 
 
 def check_number(scene, path, value, low=None, high=None, low_open=True, integer=False):
@@ -61,7 +62,14 @@ def check_keys(scene, path, table, allowed):
         raise scene.error(path, f"must be a table, got {type(table).__name__}")
     for key in table:
         if key not in allowed:
-            raise scene.error(tuple(path) + (key,), f"unknown key (allowed here: {', '.join(sorted(allowed))})")
+            raise scene.error(tuple(path) + (key,), f"unknown key{did_you_mean(key, allowed)} "
+                                                    f"(allowed here: {', '.join(sorted(allowed))})")
+
+
+def did_you_mean(name, known):
+    """`` (did you mean 'X'?)`` for the known name closest to ``name``, or ``""``."""
+    close = difflib.get_close_matches(str(name), sorted(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def check_tables(scene, key, allowed):

@@ -3,7 +3,7 @@
 One call reproduces the paper's protocol for ``(N_b, R_b, r_sw)``::
 
     from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
-    result = run_confinement(ConfinementParameters(beads=20, bead_radius=0.7), out_dir="results")
+    result = run_confinement(ConfinementParameters(beads=20, bead_radius=0.7), out_dir="results/confine")
     print(result.c, result.table())
 
 Stages, each timed and (optionally) shown as a progress bar on stderr:

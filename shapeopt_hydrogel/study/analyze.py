@@ -43,7 +43,8 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
             centres = an.element_centroids(confined)
             w = confined.measures()
             centre = an.gel_centroid(confined)
-            out.profiles = {q: an.radial_profile(v, centres, center=centre, bins=20, weights=w)
+            # 20 bins, the empty ones (near the centre on a coarse mesh) merged outwards
+            out.profiles = {q: an.radial_profile(v, centres, center=centre, bins=20, weights=w, merge_empty=True)
                             for q, v in (("I1", inv.I1), ("I3", inv.I3))}
         if "slice" in want:
             out.strain_slice = an.slice_elements(confined, inv.I1, axis="z", offset=0.0)

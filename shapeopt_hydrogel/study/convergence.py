@@ -39,9 +39,9 @@ class Extrapolation:
         Whether the last differences shrink monotonically (the precondition of the formula).
     """
 
-    limit: float = None
-    error: float = None
-    order: float = None
+    limit: float | None = None
+    error: float | None = None
+    order: float | None = None
     converging: bool = False
 
 
@@ -110,24 +110,25 @@ class ConvergenceResult:
 
 
     def write_csv(self, out_dir):
-        """``out_dir/convergence.csv``: one row per level, then the limit; returns its path."""
+        """``out_dir/convergence.csv``: one row per level, then the limit; returns its path.
+        The directory is written whole (:func:`~.output_dir.staged_directory`)."""
         import csv
         from pathlib import Path
 
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        path = out / "convergence.csv"
+        from .output_dir import staged_directory
+
         keys = ["refinements", "edge_length", "tetrahedra", "c", "converged", "iterations", "seconds", "wall_time"]
         e = self.extrapolation
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(keys)
-            for row in self.levels:
-                w.writerow([row[k] for k in keys])
-            w.writerow([])
-            w.writerow(["c_inf", "error", "order", "converging"])
-            w.writerow([e.limit, e.error, e.order, e.converging])
-        return path
+        with staged_directory(out_dir) as out:
+            with open(out / "convergence.csv", "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(keys)
+                for row in self.levels:
+                    w.writerow([row[k] for k in keys])
+                w.writerow([])
+                w.writerow(["c_inf", "error", "order", "converging"])
+                w.writerow([e.limit, e.error, e.order, e.converging])
+        return Path(out_dir) / "convergence.csv"
 
 
 def run_convergence(params, levels=3, progress=False):

@@ -1,5 +1,13 @@
 """The files a run writes: the output names, their dispatch (:func:`write_outputs`) and the
-CSV, JSON and VTU writers."""
+CSV, JSON and VTU writers.
+
+Every VTU file holds one kind of cell and no NaN, so ParaView (or meshio) opens it with every
+array on every cell: ``free.vtu`` / ``confined.vtu`` the tetrahedra with their data,
+``free_surface.vtu`` / ``confined_surface.vtu`` the boundary triangles (each with the data of
+the tetrahedron it bounds, and the contact forces at its vertices), ``beads.vtu`` the bead
+centres as vertex cells with their radius (for glyphs) and ``beads_surface.vtu`` the beads
+as triangulated spheres.
+"""
 
 import csv
 import json
@@ -8,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["FIGURES", "OUTPUTS", "SWEEP_COLUMNS", "write_outputs", "write_summary", "write_sweep", "plot_sweep",
-           "write_csv", "write_json", "write_mesh", "gel_cell_data"]
+           "write_csv", "write_json", "write_mesh", "write_volume", "write_surface", "write_beads",
+           "write_bead_surfaces", "gel_cell_data", "mark_not_converged"]
 
 #: output name -> file written by :func:`write_outputs`
 FIGURES = {
@@ -19,6 +28,10 @@ FIGURES = {
     "forces": "forces.png",          # Fig. 4A-C: boundary force field
     "contact": "contact.png",        # Fig. 4D: contact pressure with the Hertz fit
 }
+
+#: the unit of the contact forces: energy density (k_B T per solvent-molecule volume nu_s)
+#: times length squared, lengths in the unit the gel radius is given in
+FORCE_UNIT = "k_B T L^2 / nu_s"
 
 #: every output :func:`write_outputs` knows
 OUTPUTS = ("summary", "meshes", "beads", "history", *FIGURES)
@@ -51,6 +64,93 @@ def write_mesh(path, mesh, **data):
 
     so.write(path, mesh, **data)
     return Path(path)
+
+
+def write_volume(path, mesh, cell_data=None, point_data=None):
+    """The top-grade elements of ``mesh`` alone (the tetrahedra of a gel, no faces or edges)
+    with ``cell_data`` (one row per element) and ``point_data`` (one row per vertex) as a
+    VTU file; returns the path."""
+    return write_mesh(path, mesh, cell_data=cell_data or {}, point_data=point_data or {}, grades=[mesh.max_grade])
+
+
+def _boundary_owners(mesh):
+    """The outward-oriented boundary faces of a tetrahedral mesh and the tetrahedron each
+    belongs to."""
+    faces = mesh.oriented_boundary()
+    incidence = mesh.incidence(mesh.max_grade - 1, mesh.max_grade)[mesh.boundary(mesh.max_grade - 1)].tocsr()
+    incidence.sort_indices()
+    return faces, incidence.indices[incidence.indptr[:-1]]
+
+
+def _write_meshio(path, points, cell_type, cells, cell_data, point_data):
+    import meshio
+
+    meshio.write(str(path), meshio.Mesh(points, [(cell_type, cells)], point_data=point_data,
+                                        cell_data={k: [np.asarray(v)] for k, v in cell_data.items()}))
+    return Path(path)
+
+
+def write_surface(path, mesh, cell_data=None, point_data=None):
+    """The boundary surface of a tetrahedral ``mesh`` as a triangle-only VTU file over the
+    boundary vertices: ``cell_data`` given per tetrahedron is written on the boundary
+    triangle(s) of each (plus ``element``, the tetrahedron's id), ``point_data`` given per
+    vertex of ``mesh`` at the boundary vertices; returns the path."""
+    faces, owners = _boundary_owners(mesh)
+    used, local = np.unique(faces, return_inverse=True)
+    cells = {name: np.asarray(v)[owners] for name, v in (cell_data or {}).items()}
+    cells["element"] = owners.astype(np.int64)
+    points = {name: np.asarray(v)[used] for name, v in (point_data or {}).items()}
+    points["vertex"] = used.astype(np.int64)
+    return _write_meshio(path, mesh.vertices[used], "triangle", local.reshape(faces.shape), cells, points)
+
+
+def write_beads(path, centers, radius, displacements=None):
+    """The beads as vertex cells at their centres with point data ``radius``, ``diameter``
+    (a glyph source of diameter 1, such as ParaView's default sphere, scaled by it is the
+    bead) and ``bead`` (its index), and for beads that moved ``displacement`` (from where
+    they were placed); returns the path."""
+    C = np.atleast_2d(np.asarray(centers, dtype=float))
+    R = np.broadcast_to(np.asarray(radius, dtype=float), (len(C),)).copy()
+    ids = np.arange(len(C))
+    data = {"radius": R, "diameter": 2.0 * R, "bead": ids}
+    if displacements is not None:
+        data["displacement"] = np.asarray(displacements, dtype=float)
+    return _write_meshio(path, C, "vertex", ids[:, None], {}, data)
+
+
+def _icosphere(subdivisions=2):
+    """A unit sphere triangulated from the icosahedron: vertices ``(n, 3)`` and outward
+    triangles."""
+    t = (1.0 + 5.0 ** 0.5) / 2.0
+    V = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
+    F = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+        unique, index = np.unique(edges, axis=0, return_inverse=True)
+        index = index.ravel()
+        mid = len(V) + index.reshape(3, -1).T  # the midpoints of edges 01, 12, 20 of each face
+        V = np.concatenate([V, 0.5 * (V[unique[:, 0]] + V[unique[:, 1]])])
+        a, b, c = F.T
+        ab, bc, ca = mid.T
+        F = np.concatenate([np.c_[a, ab, ca], np.c_[ab, b, bc], np.c_[ca, bc, c], np.c_[ab, bc, ca]])
+    V /= np.linalg.norm(V, axis=1, keepdims=True)
+    return V, F
+
+
+def write_bead_surfaces(path, centers, radius, subdivisions=3):
+    """The beads as triangulated spheres (an icosahedron refined ``subdivisions`` times: 1280
+    triangles each by default) in one triangle-only VTU file, with cell data ``bead`` (which
+    bead a triangle belongs to) and point data ``radius``; returns the path."""
+    C = np.atleast_2d(np.asarray(centers, dtype=float))
+    R = np.broadcast_to(np.asarray(radius, dtype=float), (len(C),))
+    V, F = _icosphere(subdivisions)
+    points = (R[:, None, None] * V[None] + C[:, None, :]).reshape(-1, 3)
+    cells = (F[None] + len(V) * np.arange(len(C))[:, None, None]).reshape(-1, 3)
+    return _write_meshio(path, points, "triangle", cells, {"bead": np.repeat(np.arange(len(C)), len(F))},
+                         {"radius": np.repeat(R, len(V))})
 
 
 def gel_cell_data(gel, mesh, I1, I3):
@@ -92,8 +192,20 @@ def write_summary(out_dir, summary):
     return write_json(Path(out_dir) / "summary.json", summary)
 
 
+def _write_state(out, name, mesh, cell_data, forces, pressure, contacts):
+    """``NAME.vtu`` (the tetrahedra) and ``NAME_surface.vtu`` (the boundary triangles) of one
+    solved state; returns their paths."""
+    forces = np.zeros_like(mesh.vertices) if forces is None else np.asarray(forces, dtype=float)
+    point_data = {"contact_force": forces}
+    surface_points = {"contact_force": forces, "contact_force_magnitude": np.linalg.norm(forces, axis=1),
+                      "contact_pressure": np.asarray(pressure, dtype=float),
+                      "in_contact": np.asarray(contacts, dtype=np.int8)}
+    return [write_volume(out / f"{name}.vtu", mesh, cell_data, point_data),
+            write_surface(out / f"{name}_surface.vtu", mesh, cell_data, surface_points)]
+
+
 def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radius, analysis,
-                  summary=None, history=None, label=None, note=None):
+                  summary=None, history=None, label=None, note=None, bead_displacements=None):
     """Write the requested ``outputs`` (names in :data:`OUTPUTS`) into ``out_dir``.
 
     ``free`` may be ``None``; ``confined`` is the constrained equilibrium, or ``None`` for a
@@ -101,8 +213,6 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
     run that is not an equilibrium is stamped: with ``note`` (the paper's fixed-step
     protocol), or NOT CONVERGED with the stages' reasons.  Returns the paths.
     """
-    import shapeopt as so
-
     from .. import analysis as an
 
     out = Path(out_dir)
@@ -117,15 +227,17 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
     if "meshes" in want:
         if free is not None:
             ones = np.ones(free.count(free.max_grade))
-            files.append(write_mesh(out / "free.vtu", free, cell_data=gel_cell_data(gel, free, 3.0 * ones, ones),
-                                    point_data={"contact_force": np.zeros_like(free.vertices)}))  # touches nothing
+            # the free state is the strain's reference (CG = 1) and touches nothing
+            files += _write_state(out, "free", free, gel_cell_data(gel, free, 3.0 * ones, ones),
+                                  np.zeros_like(free.vertices), np.zeros(free.nv), np.zeros(free.nv, dtype=bool))
         if confined is not None:
-            files.append(write_mesh(out / "confined.vtu", confined, cell_data=gel_cell_data(gel, confined, a.I1, a.I3),
-                                    point_data={"contact_force": a.forces}))
+            pressure = a.pressure.magnitude if a.pressure is not None else np.zeros(confined.nv)
+            contacts = a.contacts if a.contacts is not None else np.zeros(confined.nv, dtype=bool)
+            files += _write_state(out, "confined", confined, gel_cell_data(gel, confined, a.I1, a.I3), a.forces,
+                                  pressure, contacts)
     if "beads" in want and has_beads:
-        C = np.asarray(bead_centers, dtype=float)
-        files.append(write_mesh(out / "beads.vtu", so.Mesh(C),
-                                point_data={"radius": np.full(len(C), float(bead_radius))}))
+        files.append(write_beads(out / "beads.vtu", bead_centers, bead_radius, bead_displacements))
+        files.append(write_bead_surfaces(out / "beads_surface.vtu", bead_centers, bead_radius))
     if "history" in want and history:
         for name, st in history.items():
             files.append(write_csv(out / f"history_{name}.csv",
@@ -150,14 +262,18 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
         files.append(write_csv(out / "slice_trCG.csv", ["x", "y", "tr_CG", "element"],
                                [centre[:, 0], centre[:, 1], s.values, s.element_ids]))
     if "profiles" in want and a.profiles is not None:
-        files.append(an.plot_radial_profiles({label: a.profiles}, out / FIGURES["profiles"]))
+        files.append(an.plot_radial_profiles({label: a.profiles}, out / FIGURES["profiles"],
+                                             title=f"strain of the confined gel relative to the free-swollen gel, "
+                                                   f"{label}",
+                                             reference_label="free-swollen gel (no strain)"))
         p1, p3 = a.profiles["I1"], a.profiles["I3"]
         files.append(write_csv(out / "profiles.csv",
                                ["r_normalized", "I1_mean", "I1_std", "I3_mean", "I3_std", "count"],
                                [p1.radius, p1.mean, p1.std, p3.mean, p3.std, p1.count]))
     if "forces" in want and a.forces is not None:
         files.append(an.render_force_field(shown, a.forces, out / FIGURES["forces"], beads, radius,
-                                           label="|contact force|"))
+                                           label=f"contact force ({FORCE_UNIT})",
+                                           title=f"contact forces on the gel's surface, {label}"))
     if "contact" in want and a.contact_profile is not None:
         files.append(an.plot_contact_profile(a.contact_profile, out / FIGURES["contact"], a.hertz,
                                              title=f"contact pressure, {label}"))
@@ -178,13 +294,22 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
 
 def write_sweep(result, out_dir):
     """``sweep.csv``, ``sweep.png`` and ``summary.json`` of a
-    :class:`~.results.SweepResult` into ``out_dir``; returns the paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    :class:`~.results.SweepResult`, written whole into ``out_dir``
+    (:func:`~.output_dir.staged_directory`); returns the paths.  The figure of a sweep with
+    a point that did not converge is stamped NOT CONVERGED (NOT AN EQUILIBRIUM for the
+    paper's fixed-step protocol)."""
+    from .output_dir import staged_directory
+
     rows = result.rows
-    return [write_csv(out / "sweep.csv", list(SWEEP_COLUMNS), [[r[k] for r in rows] for k in SWEEP_COLUMNS]),
-            plot_sweep(result, out / "sweep.png"),
-            write_summary(out, result.summary())]
+    with staged_directory(out_dir) as out:
+        files = [write_csv(out / "sweep.csv", list(SWEEP_COLUMNS), [[r[k] for r in rows] for k in SWEEP_COLUMNS]),
+                 plot_sweep(result, out / "sweep.png")]
+        note = getattr(result.parameters, "protocol_note", None)
+        reasons = [f"N_b = {r['beads']}: {r['criterion']}" for r in rows if not r["converged"]]
+        if note or reasons:
+            mark_not_converged(files[-1], [note] if note else reasons, "NOT AN EQUILIBRIUM" if note else "NOT CONVERGED")
+        files.append(write_summary(out, result.summary()))
+    return [Path(out_dir) / f.name for f in files]
 
 
 def plot_sweep(result, path):

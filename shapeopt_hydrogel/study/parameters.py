@@ -66,7 +66,7 @@ class QualityPreset:
     mesh_size: float
     refinements: int
     summary: str
-    surface_cap: float = None
+    surface_cap: float | None = None
 
     def surface_mesh_size(self, params):
         """The surface edge length this preset gives ``params`` (None: the study's rule)."""
@@ -127,6 +127,15 @@ class ConfinementParameters:
         ``r_sw = V_free / V_i`` of the unconfined gel; sets ``phi0``.
     chi, phi_ref, elastic : float
         Flory–Rehner parameters (default: the paper's, ``PAPER_PARAMETERS``).
+    charge_fraction, salt : float
+        An ionic gel: fixed charges per monomer ``f`` in [0, 1) and the bath's salt
+        concentration per lattice site (the ideal Donnan term of
+        :class:`~shapeopt_hydrogel.Hydrogel`); ``swelling_ratio`` is then the ionic gel's free
+        swelling ratio.  Default 0, 0: a neutral gel, as in the paper.
+    bead_stiffness : float, optional
+        Tether the beads to their places with ``K/2 |c - c0|^2`` (a finite confinement:
+        :class:`~shapeopt_hydrogel.movable_beads.TetheredBeads`), ``K`` > 0 in the gel's units.
+        None (default): fixed beads, the paper's infinitely stiff confinement.
     gel_radius : float
         Radius ``R`` of the initial (reference) ball.
     mesh_size : float
@@ -141,6 +150,15 @@ class ConfinementParameters:
         Edge length on its sphere.  Default: ``so.meshgen.ball``'s ``min(h, 0.18 R)``, and
         with beads at most ``R_b / (2 r_sw^(1/3))``, so the swollen surface has two edges per
         bead radius (:data:`FACES_PER_BEAD_RADIUS`) where the beads press.
+    contact_mesh_size : float, optional
+        A graded ball (``so.meshgen.ball(..., size=...)``): this edge length on the patches
+        of the surface that face the beads (where the gel will touch them), growing by 0.3
+        per unit distance to ``surface_mesh_size`` on the rest of the surface and to
+        ``mesh_size`` in the interior (:func:`~.model.contact_sizing`).  Must be finer than
+        the surface edge.  None (default): the ungraded ball.
+    contact_patch_radius : float, optional
+        Radius of those patches on the reference sphere.  Default ``R_b / r_sw^(1/3)``, the
+        bead's radius in reference lengths (:func:`~.model.contact_patch_radius`).
     method : str
         Optimizer for both equilibria: a method registered in ``shapeopt.optimize.METHODS``
         (``newton``, the default, ``lbfgs``, ``conjugate_gradient``, ``linesearch``,
@@ -186,10 +204,15 @@ class ConfinementParameters:
     chi: float = PAPER_PARAMETERS["chi"]
     phi_ref: float = PAPER_PARAMETERS["phi_ref"]
     elastic: float = PAPER_PARAMETERS["elastic"]
+    charge_fraction: float = 0.0
+    salt: float = 0.0
+    bead_stiffness: float | None = None
     gel_radius: float = 1.0
     mesh_size: float = DEFAULT_MESH_SIZE
     refinements: int = 0
-    surface_mesh_size: float = None
+    surface_mesh_size: float | None = None
+    contact_mesh_size: float | None = None
+    contact_patch_radius: float | None = None
     method: str = "newton"
     max_iterations: int = 500
     gtol: float = 1e-10
@@ -239,8 +262,12 @@ class ConfinementParameters:
                 bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
                 raise ParameterError(f"parameter {name} must be {kind}{bound}, got {value!r}")
 
-        if self.surface_mesh_size is not None:
-            number("surface_mesh_size", 0.0)
+        for name in ("surface_mesh_size", "contact_mesh_size", "contact_patch_radius"):
+            if getattr(self, name) is not None:
+                number(name, 0.0)
+        if self.contact_mesh_size is not None and not self.beads:
+            raise ParameterError("parameter contact_mesh_size grades the mesh towards the beads' contacts; "
+                                 "with beads = 0 there are none: leave it out")
         number("beads", 0, low_open=False, integer=True)
         for name in ("bead_radius", "gel_radius", "mesh_size", "phi_ref", "gtol", "ctol"):
             number(name, 0.0)
@@ -248,6 +275,13 @@ class ConfinementParameters:
         number("swelling_ratio", 1.0)
         number("chi")
         number("elastic", 0.0)
+        number("charge_fraction", 0.0, low_open=False)
+        if self.charge_fraction >= 1.0:
+            raise ParameterError(f"parameter charge_fraction must be below 1 (charges per monomer), "
+                                 f"got {self.charge_fraction!r}")
+        number("salt", 0.0, low_open=False)
+        if self.bead_stiffness is not None:
+            number("bead_stiffness", 0.0)
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
         number("refinements", 0, low_open=False, integer=True)

@@ -8,10 +8,14 @@ differ only in how they build their case and which result they make of it.
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
 
 from ..analysis import untouched_obstacles
 from ..progress import StageProgress
 from .analyze import analyze
+from .output_dir import check_output_directory, staged_directory
 from .outputs import OUTPUTS, write_outputs, write_summary
 from .results import Analysis
 from .solver import SolverSettings, confine
@@ -65,18 +69,18 @@ class Case:
     gel: object
     energies: list = field(default_factory=list)
     obstacles: list = field(default_factory=list)
-    bead_centers: object = None
-    bead_radius: float = None
+    bead_centers: object | None = None
+    bead_radius: float | None = None
     solver: SolverSettings = field(default_factory=SolverSettings)
     outputs: tuple = OUTPUTS
     free: bool = True
     confined: bool = True
-    free_state: tuple = None
-    free_geometry: object = None
-    confined_start: object = None
+    free_state: tuple | None = None
+    free_geometry: object | None = None
+    confined_start: object | None = None
     image_resolution: int = 128
-    label: str = None
-    note: str = None
+    label: str | None = None
+    note: str | None = None
 
 
 @dataclass
@@ -98,6 +102,24 @@ class CaseRun:
     files: list = field(default_factory=list)
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
+    bead_centers: object | None = None
+    beads: dict = field(default_factory=dict)
+
+
+def solved_obstacles(obstacles):
+    """The obstacles where a solve left them: beads that move (tethered) as fixed beads at
+    their solved centres, the others as they are."""
+    return [o.as_fixed() if hasattr(o, "as_fixed") else o for o in obstacles]
+
+
+def solved_bead_centers(case):
+    """The bead centres after a solve: the tethered beads' solved centres, else the case's."""
+    moved = [o for o in case.obstacles if hasattr(o, "as_fixed")]
+    return moved[0].centers.copy() if moved else case.bead_centers
+
+
+def _displacements(beads):
+    return None if not beads else np.asarray(beads["displacements"], dtype=float)
 
 
 def check_stage(mesh, case, obstacles):
@@ -108,7 +130,8 @@ def check_stage(mesh, case, obstacles):
     never a result."""
     from ..analysis import check_geometry
 
-    beads = dict(bead_centers=case.bead_centers, bead_radius=case.bead_radius) if obstacles else {}
+    beads = dict(bead_centers=solved_bead_centers(case), bead_radius=case.bead_radius) if obstacles else {}
+    obstacles = solved_obstacles(obstacles)
     return check_geometry(mesh, list(obstacles), reference=case.reference, **beads).raise_if_failed()
 
 
@@ -124,7 +147,11 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         :class:`CaseRun` itself (which has no summary).
     out_dir : str or Path, optional
         Where the case's outputs go (``summary.json`` last, after the total wall time);
-        nothing is written without it.
+        nothing is written without it.  It is checked before the first solve
+        (:func:`~.output_dir.check_output_directory`), and written whole
+        (:func:`~.output_dir.staged_directory`): the files go into a temporary sibling that
+        replaces ``out_dir`` when every one is written, so an error or Ctrl-C while writing
+        leaves ``out_dir`` as it was.
     progress : bool
         A progress bar per stage on stderr.
     timings : dict, optional
@@ -138,6 +165,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     """
     import shapeopt as so
 
+    if out_dir is not None:
+        check_output_directory(out_dir)  # before any solve: a bad directory is no reason to lose one
     started = time.perf_counter() if started is None else started
     timings = {} if timings is None else timings
     solver = case.solver.as_dict()
@@ -156,30 +185,38 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     elif case.free_geometry is not None:
         geometry["free"] = case.free_geometry
     analysis = Analysis()
+    bead_centers, beads = case.bead_centers, {}
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, start=case.confined_start, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
-        untouched = untouched_obstacles(confined, case.obstacles)
+        obstacles = solved_obstacles(case.obstacles)
+        bead_centers = solved_bead_centers(case)
+        beads = next((o.report(confined) for o in case.obstacles if hasattr(o, "report")), {})
+        untouched = untouched_obstacles(confined, obstacles)
         with StageProgress("analysis", None, progress) as bar:
-            analysis = analyze(free, confined, case.gel, case.bead_centers, case.bead_radius, outputs=case.outputs,
+            analysis = analyze(free, confined, case.gel, bead_centers, case.bead_radius, outputs=case.outputs,
                                image_resolution=case.image_resolution, energies=case.energies,
-                               obstacles=case.obstacles)
+                               obstacles=obstacles)
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
-                  untouched=untouched)
+                  untouched=untouched, bead_centers=bead_centers, beads=beads)
     result = run if make_result is None else make_result(run)
     result.files = []
-    if out_dir is not None:
+    if out_dir is None:
+        timings["total"] = time.perf_counter() - started
+        return result
+    with staged_directory(out_dir) as staging:
         with StageProgress("output", None, progress) as bar:
-            result.files = write_outputs(out_dir, [o for o in case.outputs if o != "summary"], case.gel, free,
-                                         confined, case.bead_centers, case.bead_radius, analysis, history=stages,
-                                         label=case.label, note=case.note)
+            files = write_outputs(staging, [o for o in case.outputs if o != "summary"], case.gel, free, confined,
+                                  bead_centers, case.bead_radius, analysis, history=stages, label=case.label,
+                                  note=case.note, bead_displacements=_displacements(beads))
         timings["output"] = bar.seconds
-    timings["total"] = time.perf_counter() - started
-    if out_dir is not None and "summary" in case.outputs:
-        result.files.append(write_summary(out_dir, result.summary()))
+        timings["total"] = time.perf_counter() - started
+        if "summary" in case.outputs:
+            files.append(write_summary(staging, result.summary()))
+    result.files = [Path(out_dir) / Path(f).relative_to(staging) for f in files]
     return result

@@ -11,12 +11,11 @@ from shapeopt.errors import ParameterError
 
 from ..progress import StageProgress
 from .analyze import swelling_suppression
-from .execution import map_in_processes, worker_count
 from .model import gel_functional, network_energies, reference_ball
-from .outputs import OUTPUTS, write_sweep
+from .outputs import OUTPUTS
 from .parameters import DEFAULT_BEAD_COUNTS, ConfinementParameters
 from .pipeline import Case, run_case
-from .results import ConfinementResult, FreeResult, SweepResult, finite_or_none, mesh_statistics
+from .results import ConfinementResult, FreeResult, finite_or_none, mesh_statistics
 from .solver import SolverSettings
 
 __all__ = ["confinement_case", "run_confinement", "run_free", "run_sweep", "sweep_point", "clear_free_states"]
@@ -30,8 +29,12 @@ _FREE_STATES_KEPT = 4
 def _free_key(params):
     from .model import surface_mesh_size
 
-    return (params.gel_radius, params.mesh_size, params.refinements, surface_mesh_size(params), params.seed,
-            params.chi, params.phi_ref, params.elastic, params.swelling_ratio, params.model_network,
+    # a graded mesh follows the beads' placement, so it depends on the beads too
+    graded = ((params.contact_mesh_size, params.contact_patch_radius, params.beads, params.bead_radius)
+              if params.contact_mesh_size is not None else None)
+    return (params.gel_radius, params.mesh_size, params.refinements, surface_mesh_size(params), graded, params.seed,
+            params.chi, params.phi_ref, params.elastic, params.charge_fraction, params.salt, params.swelling_ratio,
+            params.model_network,
             params.network_scale, SolverSettings.of(params))
 
 
@@ -47,29 +50,35 @@ def clear_free_states():
     _FREE_STATES.clear()
 
 
-def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=None):
+def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=None, bead_centers=None):
     """The :class:`~.pipeline.Case` of ``params``: the reference ball (or ``free[0]``), its
     gel and network, and ``params.beads`` beads placed on the shell.
 
     ``free``: ``(reference, free_equilibrium, stage)`` solved before (see
     :func:`run_confinement`).  The wall times of the mesh and bead stages go into ``timings``.
+    ``bead_centers``: the packing of ``params`` placed before (a sweep shares one per
+    ``(N_b, R_b, seed)``), instead of placing it again.
     Returns ``(case, bead_centers)`` (``bead_centers`` of shape ``(0, 3)`` without beads).
     """
     from ..beads import place_beads
+    from ..movable_beads import TetheredBeads
     from ..obstacles import Beads
 
     timings = {} if timings is None else timings
-    with StageProgress("mesh", None, progress) as bar:
-        reference = reference_ball(params) if free is None else free[0]
-        gel = gel_functional(reference, params)
-    timings["mesh"] = bar.seconds
+    # the beads first: a graded mesh (contact_mesh_size) is fine where they will touch the gel
     with StageProgress("beads", None, progress) as bar:
-        centers = (place_beads(params.beads, params.bead_radius, params.gel_radius, seed=params.seed)
+        centers = (np.asarray(bead_centers, dtype=float) if bead_centers is not None and params.beads else
+                   place_beads(params.beads, params.bead_radius, params.gel_radius, seed=params.seed)
                    if params.beads else np.zeros((0, 3)))
     timings["beads"] = bar.seconds
+    with StageProgress("mesh", None, progress) as bar:
+        reference = reference_ball(params, bead_centers=centers) if free is None else free[0]
+        gel = gel_functional(reference, params)
+    timings["mesh"] = bar.seconds
     case = Case(
         reference=reference, gel=gel, energies=network_energies(gel, params),
-        obstacles=[Beads(centers, params.bead_radius)] if params.beads else [],
+        obstacles=([] if not params.beads else [Beads(centers, params.bead_radius)] if params.bead_stiffness is None
+                   else [TetheredBeads(centers, params.bead_radius, params.bead_stiffness)]),
         bead_centers=centers if params.beads else None, bead_radius=params.bead_radius,
         solver=SolverSettings.of(params), outputs=tuple(outputs),
         free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
@@ -79,7 +88,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
 
 
 def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None, start=None,
-                    reuse_free=True):
+                    reuse_free=True, bead_centers=None):
     """The paper's confined-bead study for one ``(N_b, R_b, r_sw)``; returns a
     :class:`~.results.ConfinementResult`.
 
@@ -104,6 +113,8 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
         The free equilibrium does not depend on the beads: a run keeps it, and a later run in
         this process with the same gel, mesh and solver takes it instead of solving it again
         (the last four are kept; :func:`clear_free_states` forgets them).  False: solve it.
+    bead_centers : ndarray (N_b, 3), optional
+        The bead packing of ``params`` placed before (the seeded placement gives the same).
     """
     params = params or ConfinementParameters()
     started = time.perf_counter()
@@ -113,7 +124,7 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
     if key in _FREE_STATES:
         reference, vertices, stage, free_geometry = _FREE_STATES[key]
         free = (reference.copy(), reference.with_vertices(vertices.copy()), stage)
-    case, centers = confinement_case(params, outputs, free, progress, timings)
+    case, centers = confinement_case(params, outputs, free, progress, timings, bead_centers)
     if free_geometry is not None:
         case = replace(case, free_geometry=free_geometry)
     if start is not None:
@@ -126,10 +137,12 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
     def result(run):
         return ConfinementResult(
             parameters=params, reference=case.reference, free=run.free, confined=run.confined,
-            bead_centers=centers, V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf,
+            bead_centers=centers if run.bead_centers is None else run.bead_centers,
+            V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf,
             c=swelling_suppression(run.V_i, run.V_free, run.V_conf), stages=run.stages, timings=run.timings,
             analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.edge_length),
-            geometry=run.geometry, untouched=run.untouched)
+            geometry=run.geometry, untouched=run.untouched,
+            moved_beads={"placed": centers.tolist(), **run.beads} if run.beads else {})
 
     out = run_case(case, result, out_dir, progress, timings, started)
     if key is not None and key not in _FREE_STATES and out.free is not None:
@@ -187,43 +200,32 @@ def sweep_point(task):
             "closest_distance": finite_or_none(res.closest_bead_distance), "error": None}
 
 
-def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=None, progress=True):
-    """Swelling suppression ``c`` against ``N_b`` (the paper's Fig. 3G); returns a
-    :class:`~.results.SweepResult`.
+def run_sweep(bead_counts=DEFAULT_BEAD_COUNTS, params=None, jobs=None, out_dir=None, progress=True, *,
+              bead_radii=None, swelling_ratios=None, mesh_sizes=None, seeds=None, networks=None, quality=None,
+              scheduler=None, retry_failed=False, bead_stiffnesses=None):
+    """Swelling suppression ``c`` over a grid of cases (by default against ``N_b``, the
+    paper's Fig. 3G); returns a :class:`~.sweep.GridSweepResult` (``rows``, ``c``,
+    ``table()``, ``summary()``).
 
-    The free equilibrium does not depend on the beads: it is computed once, and the confined
-    runs (one per ``N_b``) go to ``jobs`` worker processes (default: all cores;
-    ``jobs=1`` runs in this process).  Writes ``sweep.csv``, ``sweep.png`` and
-    ``summary.json`` into ``out_dir`` when given.
+    Each of ``bead_counts``, ``bead_radii``, ``swelling_ratios``, ``mesh_sizes``, ``seeds``,
+    ``networks`` and ``bead_stiffnesses`` (tethered beads) is a list, a range text ``"start:stop:step"`` (both ends included) or
+    None (``params``' value); the cases are their product (:func:`~.sweep.grid_cases`).  The
+    free equilibrium is computed once per gel and mesh and the bead packing once per
+    ``(N_b, R_b, seed)``; the cases run on dask.distributed: a ``LocalCluster`` of ``jobs``
+    worker processes (default: all cores; ``jobs=1`` runs in this process), or the cluster
+    whose scheduler is at ``scheduler``.
+
+    With ``out_dir``, every finished case is a record ``out_dir/records/<hash>.json`` and
+    ``sweep.csv``, ``sweep.png`` and ``summary.json`` are rebuilt from the records; a case
+    with a record is not run again (one that failed only with ``retry_failed``).  See
+    :func:`~.sweep.sweep`.
     """
-    params = params or ConfinementParameters()
-    counts = [int(n) for n in bead_counts]
-    if not counts or min(counts) < 1:
-        raise ParameterError(f"a sweep needs bead counts >= 1, got {bead_counts!r}")
-    started = time.perf_counter()
-    reference = reference_ball(params)
-    gel = gel_functional(reference, params)
-    free_case = Case(reference=reference, gel=gel, energies=network_energies(gel, params),
-                     solver=SolverSettings.of(params), outputs=(), confined=False)
-    free = run_case(free_case, progress=progress)
-    free_stage = free.stages["free"]
-    tasks = [(reference.vertices, reference.cells(3), free.free.vertices, free_stage, replace(params, beads=n))
-             for n in counts]
-    jobs = worker_count(len(tasks), jobs)
-    with StageProgress("sweep", len(tasks), progress) as bar:
-        def show(row):
-            bar.update(1, N_b=row["beads"], c=f"{row['c']:.1f}%")
+    from .sweep import grid_cases, sweep
 
-        if jobs == 1:
-            rows = []
-            for task in tasks:
-                rows.append(sweep_point(task))
-                show(rows[-1])
-        else:
-            rows = map_in_processes(sweep_point, tasks, jobs, on_result=show)
-    rows.sort(key=lambda r: r["beads"])
-    result = SweepResult(params, free.V_i, free.V_free, free_stage, rows, time.perf_counter() - started,
-                         mesh_stats=mesh_statistics(reference, params.edge_length))
-    if out_dir is not None:
-        result.files = write_sweep(result, out_dir)
-    return result
+    axes = dict(beads=bead_counts, bead_radius=bead_radii, swelling_ratio=swelling_ratios, mesh_size=mesh_sizes,
+                seed=seeds, network=networks, bead_stiffness=bead_stiffnesses)
+    axes = {name: values for name, values in axes.items() if values is not None}
+    params = params or ConfinementParameters()
+    cases = grid_cases(params, quality=quality, **axes)
+    return sweep(cases, out_dir, parameters=params, axes=list(axes), scheduler=scheduler, jobs=jobs,
+                 retry_failed=retry_failed, progress=progress)

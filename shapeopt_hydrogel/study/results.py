@@ -70,7 +70,7 @@ class StageResult:
     force_scale: float = float("nan")
     gtol: float = float("nan")
     active_contacts: int = 0
-    min_multiplier: float = None
+    min_multiplier: float | None = None
     force_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     violation_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     active_history: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, dtype=int))
@@ -126,18 +126,18 @@ class Analysis:
     image : ProjectionImage
     """
 
-    I1: np.ndarray = None
-    I3: np.ndarray = None
-    profiles: dict = None
-    strain_slice: object = None
-    forces: np.ndarray = None
-    contacts: np.ndarray = None
-    free_surface_force: float = None
-    tangential_fraction: float = None
-    pressure: object = None
-    contact_profile: object = None
-    hertz: object = None
-    image: object = None
+    I1: np.ndarray | None = None
+    I3: np.ndarray | None = None
+    profiles: dict | None = None
+    strain_slice: object | None = None
+    forces: np.ndarray | None = None
+    contacts: np.ndarray | None = None
+    free_surface_force: float | None = None
+    tangential_fraction: float | None = None
+    pressure: object | None = None
+    contact_profile: object | None = None
+    hertz: object | None = None
+    image: object | None = None
 
     def hertz_summary(self):
         """The Hertz fit's parameters as a dict (``None`` without a fit)."""
@@ -178,6 +178,10 @@ class ConfinementResult(StagedRun):
     mesh_stats : dict
     files : list of Path
         Files written (empty without ``out_dir``).
+    moved_beads : dict
+        For tethered beads (``bead_stiffness``): where they were placed, their displacements,
+        the gel's force on each, contact areas and pressures (empty for fixed beads);
+        ``bead_centers`` are then the solved centres.
     """
 
     parameters: ConfinementParameters
@@ -196,6 +200,7 @@ class ConfinementResult(StagedRun):
     files: list = field(default_factory=list)
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
+    moved_beads: dict = field(default_factory=dict)
 
     @property
     def closest_bead_distance(self):
@@ -217,7 +222,7 @@ class ConfinementResult(StagedRun):
                       "shell_radius": p.gel_radius + p.bead_radius,
                       "closest_distance": finite_or_none(self.closest_bead_distance),
                       "overlapping": bool(self.closest_bead_distance < 2 * p.bead_radius),
-                      "centers": self.bead_centers.tolist()},
+                      "centers": self.bead_centers.tolist(), **self.moved_beads},
             "solver": {k: v.as_dict() for k, v in self.stages.items()},
             **trust_summary(self.stages, self.geometry, self.untouched),
             "protocol": protocol_summary(p, self.V_i, self.V_conf),
@@ -247,6 +252,7 @@ class ConfinementResult(StagedRun):
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         rows += trust_rows(self.geometry, self.untouched)
+        rows += moved_bead_rows(self.moved_beads)
         if self.parameters.protocol == "paper":
             pr = protocol_summary(self.parameters, self.V_i, self.V_conf)
             rows.append(("protocol", pr["note"]))
@@ -309,7 +315,7 @@ class SweepResult:
     rows: list
     seconds: float
     files: list = field(default_factory=list)
-    mesh_stats: dict = None
+    mesh_stats: dict | None = None
 
     @property
     def bead_counts(self):
@@ -382,6 +388,7 @@ class SceneResult(StagedRun):
     built: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
+    moved_beads: dict = field(default_factory=dict)
 
     def summary(self):
         """The JSON-ready summary written to ``summary.json``."""
@@ -392,7 +399,8 @@ class SceneResult(StagedRun):
                **trust_summary(self.stages, self.geometry, self.untouched),
                "timings": self.timings, "versions": package_versions()}
         if self.bead_centers is not None:
-            out["beads"] = {"centers": self.bead_centers, "closest_distance": closest_distance(self.bead_centers)}
+            out["beads"] = {"centers": self.bead_centers, "closest_distance": closest_distance(self.bead_centers),
+                            **self.moved_beads}
         if self.analysis.hertz is not None:
             out["hertz"] = self.analysis.hertz_summary()
         return jsonable(out)
@@ -407,6 +415,7 @@ class SceneResult(StagedRun):
             rows.append(("c", f"{self.c:.2f} %"))
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         rows += trust_rows(self.geometry, self.untouched)
+        rows += moved_bead_rows(self.moved_beads)
         rows.append(("wall time", _timings_text(self.timings)))
         return format_table(rows, f"hydrogel run: {self.scene.name}")
 
@@ -450,6 +459,16 @@ def trust_summary(stages, geometry, untouched):
     return {"converged": not not_converged, "not_converged": not_converged,
             "geometry": {k: geometry_summary(r) for k, r in geometry.items()},
             "untouched_obstacles": list(untouched)}
+
+
+def moved_bead_rows(moved):
+    """Terminal-table rows for tethered beads (none for fixed beads)."""
+    if not moved:
+        return []
+    pressure = moved["mean_pressure"]
+    shown = "none touch the gel" if pressure is None else f"mean pressure {pressure:.4g} k_B T / nu_s"
+    return [("moved beads", f"stiffness {moved['stiffness']:g}: mean |c - c0| = {moved['mean_displacement']:.4g}, "
+                            f"{shown}")]
 
 
 def trust_rows(geometry, untouched):

@@ -60,9 +60,15 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
     turn, each with ``max_iterations``).  The trial steps the optimizer rejected are counted
     in :attr:`StageResult.rejected_trials`.  ``callback(state)`` is called after every
-    accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.
+    accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.  Inside
+    :func:`~.checkpoint.checkpointing`, the run's checkpointer sees every accepted iteration
+    and the finished stage.
     """
     import shapeopt as so
+
+    from .checkpoint import active_checkpointer
+
+    checkpointer = active_checkpointer()
 
     complaint = check_method(method)
     if complaint is not None:
@@ -73,17 +79,21 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     opt.etol = etol
     opt.stepsize = stepsize
     opt.ctol = ctol
+    if checkpointer is not None:
+        checkpointer.prepare(name, opt)  # a resumed stage continues with the saved Newton state
     methods = method.split("+")
     results = []
     with StageProgress(name, max_iterations * len(methods), progress) as bar:
         def both(state):
             bar.callback(state)
+            if checkpointer is not None:
+                checkpointer.iteration(name, state, opt.carry)
             return None if callback is None else callback(state)
 
         for m in methods:
             results.append(opt.minimize(m, max_iterations, callback=both))
     chain = so.optimize.OptimizeResult.chain(results, "+".join(r.method for r in results), judge=results[-1:])
-    return StageResult(
+    stage = StageResult(
         name=name, method=chain.method, converged=bool(chain.converged), iterations=int(chain.iterations),
         criterion=chain.criterion, message=chain.message, energy=float(chain.energy),
         n_energy=int(chain.n_energy), n_gradient=int(chain.n_gradient), n_hessian=int(chain.n_hessian),
@@ -94,6 +104,9 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
         force_history=chain.force_history, violation_history=chain.violation_history,
         active_history=chain.active_history,
     )
+    if checkpointer is not None:
+        checkpointer.stage_finished(name, mesh, stage)
+    return stage
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
@@ -114,5 +127,8 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:
-            problem.add_constraint(obstacle.constraint(boundary))
+            if hasattr(obstacle, "add_to"):  # beads that move: unknowns, constraints and energies of their own
+                obstacle.add_to(problem, boundary)
+            else:
+                problem.add_constraint(obstacle.constraint(boundary))
     return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback, **solver)

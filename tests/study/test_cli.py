@@ -13,9 +13,10 @@ def test_confine_writes_every_file(tmp_path, capsys):
     out = tmp_path / "res"
     assert main(["confine", "--beads", "5", "--max-iterations", "200", "--out", str(out), *TINY]) == 0
     names = {p.name for p in out.iterdir()}
-    expected = {"summary.json", "free.vtu", "confined.vtu", "beads.vtu", "profiles.csv", "contact_profile.csv",
+    expected = {"summary.json", "free.vtu", "confined.vtu", "free_surface.vtu", "confined_surface.vtu", "beads.vtu",
+                "beads_surface.vtu", "history_free.csv", "history_confined.csv", "profiles.csv", "contact_profile.csv",
                 "image.csv", "slice_trCG.csv", *FIGURES.values()}
-    assert expected <= names
+    assert names == expected
     summary = json.loads((out / "summary.json").read_text())
     for key in ("parameters", "mesh", "V_i", "V_free", "V_conf", "c", "solver", "timings", "versions", "seed"):
         assert key in summary

@@ -83,7 +83,7 @@ def test_good_scene_runs_and_builds_only_what_it_names(tmp_path):
     scene.write_text(GOOD)
     out = tmp_path / "out"
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
-    assert {p.name for p in out.iterdir()} == {"summary.json", "confined.vtu"}
+    assert {p.name for p in out.iterdir()} == {"summary.json", "confined.vtu", "confined_surface.vtu"}
     loaded = load_scene(scene)
     assert loaded.name == "tiny"
 

@@ -1,0 +1,180 @@
+"""A sweep's results store: one JSON record per finished case, written atomically.
+
+A sweep's directory accumulates: ``OUT/records/<hash>.json`` holds one case (its parameters,
+``c``, the volumes, the solver report and the timings, or the error it raised), named by
+the hash of its fully resolved parameters and the package version
+(:func:`parameter_hash`).  A record is written into a temporary file in the same directory
+and renamed into place (:func:`write_record`), so a sweep killed at any instant leaves every
+record either whole or absent: rerunning the same sweep reads them (:func:`read_records`)
+and runs only the cases that have none.  ``sweep.csv`` and the figures are rebuilt from the
+records, so they always describe every case finished so far.
+
+Unlike a single run's directory (:mod:`~.output_dir`, replaced whole), a sweep's directory
+is never replaced: :func:`check_sweep_directory` accepts a missing or empty directory, or one
+that holds only what sweeps write (:data:`SWEEP_FILES` and ``records/``).
+"""
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from fnmatch import fnmatch
+from pathlib import Path
+
+from .output_dir import OutputDirectoryError, _nearest_existing, _probe
+
+__all__ = ["RECORDS_DIRECTORY", "SWEEP_FILES", "parameter_hash", "write_record", "read_records", "write_atomic",
+           "check_sweep_directory", "package_version"]
+
+#: where a sweep's records live, inside its directory
+RECORDS_DIRECTORY = "records"
+
+#: the files a sweep writes beside ``records/`` (rebuilt from the records on every run)
+SWEEP_FILES = ("sweep.csv", "sweep.png", "sweep_mesh_size.png", "summary.json")
+
+# the temporary files write_atomic makes: hidden, so a reader never mistakes one for a record
+_TEMPORARY = ".*.tmp"
+
+
+def package_version():
+    """The installed version of the package (part of every record's hash)."""
+    from .. import __version__
+
+    return __version__
+
+
+def _canonical(value):
+    """``value`` with floats that are integers kept as floats and numpy scalars as Python
+    numbers, so equal parameters always serialise (and hash) alike."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        return _canonical(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
+
+
+def parameter_hash(parameters, version=None):
+    """The name of a case's record: the SHA-256 (first 20 hex digits) of its fully resolved
+    parameters (a dict, e.g. ``ConfinementParameters.as_dict()``), serialised with sorted
+    keys, together with the package version (a new version runs every case again)."""
+    payload = {"parameters": _canonical(parameters), "version": version or package_version()}
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def write_atomic(path, text):
+    """Write ``text`` to ``path`` whole or not at all: into a temporary file in the same
+    directory (same file system), flushed to disk, then renamed over ``path``
+    (``os.replace`` is atomic), so a reader never sees a partial file."""
+    path = Path(path)
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())  # an ordinary file once in place, not mkstemp's 0600
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            os.unlink(temporary)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _umask():
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_record(out_dir, record):
+    """Write ``record`` (a JSON-ready dict with a ``"hash"``) as
+    ``out_dir/records/<hash>.json``, atomically; returns the path."""
+    directory = Path(out_dir) / RECORDS_DIRECTORY
+    directory.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(_canonical(record), indent=1, sort_keys=True) + "\n"
+    return write_atomic(directory / f"{record['hash']}.json", text)
+
+
+def read_records(out_dir):
+    """``{hash: record}`` of every record in ``out_dir/records`` (empty if there is none).
+
+    Temporary files a killed sweep left behind are removed; a record that cannot be read as
+    JSON (edited by hand, say) is left out, so its case runs again and rewrites it.
+    """
+    directory = Path(out_dir) / RECORDS_DIRECTORY
+    if not directory.is_dir():
+        return {}
+    records = {}
+    for entry in sorted(directory.iterdir()):
+        if fnmatch(entry.name, _TEMPORARY):
+            entry.unlink(missing_ok=True)
+            continue
+        if entry.suffix != ".json":
+            continue
+        try:
+            record = json.loads(entry.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(record, dict) and record.get("hash") == entry.stem:
+            records[entry.stem] = record
+    return records
+
+
+def _is_sweep_entry(entry):
+    if fnmatch(entry.name, _TEMPORARY):  # left by a sweep killed while writing; removed by the next
+        return True
+    if entry.is_dir():
+        return entry.name == RECORDS_DIRECTORY and all(
+            e.is_file() and (e.suffix == ".json" or fnmatch(e.name, _TEMPORARY)) for e in entry.iterdir())
+    return entry.is_file() and entry.name in SWEEP_FILES
+
+
+def check_sweep_directory(path, option="--out"):
+    """Check that a sweep can write (and accumulate records in) the directory ``path``;
+    returns it as a :class:`Path`.
+
+    ``path`` may be missing, empty, or a directory a sweep wrote (holding only
+    :data:`SWEEP_FILES` and ``records/`` with its JSON records): its records are kept and
+    the finished cases are not run again.  Raises
+    :class:`~.output_dir.OutputDirectoryError` naming ``option`` and what to change, for a
+    file, a path under a file, a directory holding anything else, the working directory, or
+    a place this process cannot write.
+    """
+    out = Path(path).expanduser()
+    if str(path).strip() == "":
+        raise OutputDirectoryError(f"{option} is empty: give a directory to write the sweep into")
+    resolved = out.resolve()
+    if resolved == Path.cwd().resolve() or resolved in Path.cwd().resolve().parents:
+        raise OutputDirectoryError(f"{option} {path} is the working directory (or contains it): give a directory "
+                                   f"of its own for the sweep, e.g. {option} results/sweep")
+    if os.path.lexists(out):
+        if not out.is_dir():
+            raise OutputDirectoryError(f"{option} {path} is a file, not a directory: give a directory "
+                                       f"(it is made if missing)")
+        foreign = sorted((e for e in out.iterdir() if not _is_sweep_entry(e)), key=lambda e: e.name)
+        if foreign:
+            names = ", ".join(repr(e.name + ("/" if e.is_dir() else "")) for e in foreign[:3])
+            more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+            raise OutputDirectoryError(
+                f"{option} {path} holds {names}{more}, which no sweep writes: give a new or empty directory, or "
+                f"one a sweep wrote (its records are kept and its finished cases skipped)")
+        where = resolved
+    else:
+        where = _nearest_existing(resolved.parent)
+        if not where.is_dir():
+            raise OutputDirectoryError(f"{option} {path}: {where} is a file, so no directory can be made under it: "
+                                       f"give a directory path")
+    problem = _probe(where)
+    if problem is not None:
+        raise OutputDirectoryError(f"{option} {path}: cannot write in {where} ({problem}): give a directory you can "
+                                   f"write")
+    return out
