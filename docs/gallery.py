@@ -41,6 +41,7 @@ ENTRIES = {
     "cube_to_sphere": (lambda out: _python("cube_to_sphere.py", "--out", out),
                        (("cube_to_sphere.png", "gallery/cube_to_sphere.png"),)),
     "droplet": (lambda out: _python("droplet2d.py", "--out", out), (("droplet.png", "gallery/droplet.png"),)),
+    "bilayer": (lambda out: _python("bilayer.py", "--out", out), (("bilayer.png", "gallery/bilayer.png"),)),
     "gel_on_wall": (lambda out: _hydrogel("run", str(EXAMPLES / "scenes" / "gel_on_wall.toml"), "--out", out,
                                           "--quiet"),
                     (("render.png", "gallery/gel_on_wall.png"),)),

@@ -1,6 +1,7 @@
 """The proof examples draw their figures (``--out DIR``; docs/gallery.md shows them), run
 small here, into a temporary directory."""
 
+import bilayer
 import catenoid
 import cube_to_sphere
 import droplet2d
@@ -33,3 +34,11 @@ def test_droplet_figure(tmp_path):
     free, _ = droplet2d.droplet(iterations=50)
     sessile, _ = droplet2d.droplet(aspect=1.0, gravity=2.0, floor=-0.9, iterations=10)
     assert _is_png(droplet2d.plot(free, sessile, tmp_path / "droplet.png"))
+
+
+def test_bilayer_bends_towards_the_less_swollen_layer_and_draws_it(tmp_path):
+    curvature, result = bilayer.main(["--out", str(tmp_path)])
+    assert result.converged and curvature > 0  # the more swollen top layer ends convex
+    flipped = bilayer.bend(mismatch=-0.2)[3]
+    assert flipped < 0
+    assert _is_png(tmp_path / "bilayer.png")
