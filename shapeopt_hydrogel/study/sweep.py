@@ -409,7 +409,7 @@ class GridSweepResult:
 # -- outputs --------------------------------------------------------------------------------
 def _group_label(key, names):
     symbols = {"bead_radius": "$R_b$", "swelling_ratio": "$r_{sw}$", "mesh_size": "$h$", "network": "network",
-               "beads": "$N_b$"}
+               "beads": "$N_b$", "bead_stiffness": "$K$"}
     return ", ".join(f"{symbols.get(n, n)} = {v:g}" if isinstance(v, float) else f"{symbols.get(n, n)} = {v}"
                      for n, v in zip(names, key))
 
@@ -435,6 +435,8 @@ def _plot_against(rows, x_name, group_names, path, xlabel):
         spread = np.array([np.nanstd(v) if np.isfinite(v).sum() > 1 else 0.0 for v in values])
         ax.errorbar(xs, mean, yerr=spread if spread.any() else None, marker="o", capsize=3,
                     label=_group_label(key, group_names) or None)
+    if x_name == "bead_stiffness":
+        ax.set_xscale("log")  # tethers span decades
     ax.set_xlabel(xlabel)
     ax.set_ylabel(r"swelling suppression $c$ (%)")
     seeds = {r["seed"] for r in rows}
@@ -457,14 +459,17 @@ def _figure_rows(result):
         p = case.parameters
         rows.append({"beads": p.beads, "bead_radius": p.bead_radius, "swelling_ratio": p.swelling_ratio,
                      "mesh_size": p.mesh_size, "network": p.network, "seed": p.seed, "c": record.get("c"),
+                     # fixed beads (None) sort and plot as an infinitely stiff tether
+                     "bead_stiffness": np.inf if p.bead_stiffness is None else p.bead_stiffness,
                      "converged": record.get("converged"), "status": record["status"],
                      "criterion": record.get("criterion")})
     return rows
 
 
 def write_sweep_tables(result, out_dir):
-    """``sweep.csv``, ``sweep.png`` (c vs N_b, one curve per (R_b, r_sw) and network, error
-    bars over seeds), ``sweep_mesh_size.png`` when h varies, and ``summary.json``, rebuilt
+    """``sweep.csv``, ``sweep.png`` (c vs N_b, one curve per (R_b, r_sw), network and tether
+    stiffness, error bars over seeds), ``sweep_mesh_size.png`` when h varies,
+    ``sweep_bead_stiffness.png`` (c vs K) when the tethers' stiffness does, and ``summary.json``, rebuilt
     from the records; each file replaces its previous version whole.  Returns the paths."""
     from . import outputs
     from .outputs import write_csv, write_json
@@ -481,10 +486,16 @@ def write_sweep_tables(result, out_dir):
         files = [write_csv(staging / "sweep.csv", columns, [[r.get(k) for r in rows] for k in columns])]
         figure_rows = _figure_rows(result) if result.parameters is not None else []
         if figure_rows:
-            varying = [n for n in ("bead_radius", "swelling_ratio", "mesh_size", "network")
+            varying = [n for n in ("bead_radius", "swelling_ratio", "mesh_size", "network", "bead_stiffness")
                        if len({r[n] for r in figure_rows}) > 1]
             figures = [(_plot_against(figure_rows, "beads", varying, staging / "sweep.png", r"number of beads $N_b$"),
                         "beads")]
+            if "bead_stiffness" in varying:
+                finite = [r for r in figure_rows if np.isfinite(r["bead_stiffness"])]
+                figures.append((_plot_against(finite, "bead_stiffness",
+                                              ["beads"] + [n for n in varying if n != "bead_stiffness"],
+                                              staging / "sweep_bead_stiffness.png", r"tether stiffness $K$"),
+                                "bead_stiffness"))
             if "mesh_size" in varying:
                 figures.append((_plot_against(figure_rows, "mesh_size", ["beads"] + [n for n in varying if n != "mesh_size"],
                                               staging / "sweep_mesh_size.png", r"mesh size $h$"), "mesh_size"))

@@ -145,3 +145,12 @@ def test_a_sweep_killed_outright_resumes_without_rerunning_a_finished_case(tmp_p
     assert all(json.loads(text)["attempts"] == 1 for text in after.values())
     assert len(_rows(out / "sweep.csv")) == 6
     assert not [p for p in out.rglob(".*") if p.name != "records"]  # no temporary file left
+
+
+def test_a_sweep_over_the_tethers_stiffness_draws_c_against_K(tmp_path):
+    out = tmp_path / "k"
+    result = run_sweep([4], ConfinementParameters(**TINY), jobs=1, out_dir=out, progress=False,
+                       bead_stiffnesses=[10.0, 0.1])
+    c = {r["bead_stiffness"]: r["c"] for r in result.rows}
+    assert set(c) == {10.0, 0.1} and c[0.1] < c[10.0]  # softer tethers, less suppression
+    assert (out / "sweep_bead_stiffness.png").stat().st_size > 5_000
