@@ -28,6 +28,7 @@ import numpy as np
 
 import shapeopt as so
 from shapeopt_hydrogel import Hydrogel, PairwisePotential, ScalarPotential, swelling_ratio
+from shapeopt_hydrogel.study.outputs import write_beads
 
 PAPER_MESH = Path(__file__).resolve().parent / "data" / "sphereweighted.mesh"
 DEFAULT_OUT = Path("results") / "morpho_port"
@@ -118,7 +119,7 @@ def run(mesh=None, beads=10, bead_radius=0.9, phi0=0.6, loops=5000, steps_per_lo
     step = 10
     rows.append((step, volume.total(m), volume.total(m) / V_i))
     # var vtk = VTKExporter(m); vtk.export("frame.vtk")
-    so.write(str(out / "beads.vtu"), so.Mesh(centers), point_data={"radius": np.full(beads, bead_radius)})
+    write_beads(out / "beads.vtu", centers, bead_radius)  # vertex cells with a radius: reads back, glyphs in ParaView
     bar = None
     if progress:
         from tqdm import tqdm

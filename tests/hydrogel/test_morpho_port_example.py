@@ -31,3 +31,8 @@ def test_the_port_runs_and_writes_its_outputs(tmp_path):
     frame, _, cell_data = so.read(str(tmp_path / "frame_00003.vtu"), return_data=True)
     assert frame.count(3) == ball.count(3) and np.all((0 < cell_data["phi"]) & (cell_data["phi"] < 0.6))
 
+    import meshio
+
+    beads = meshio.read(tmp_path / "beads.vtu")  # vertex cells with radii: it reads back
+    np.testing.assert_allclose(beads.points, centers)
+    np.testing.assert_allclose(beads.point_data["radius"], 0.6)
