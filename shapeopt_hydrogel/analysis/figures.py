@@ -410,7 +410,7 @@ def plot_contact_profile(profile, path, fit=None, *, label=None, show_samples=Tr
         ax.plot(dd, fit(dd), "k--", linewidth=1.5, label=fit.label(), zorder=4)
     ax.set_xlim(0, d_top)
     ax.set_xlabel("normalized arc length $d / R_b$")
-    ax.set_ylabel("contact pressure $p$")
+    ax.set_ylabel(r"contact pressure $p$ ($k_B T / \nu_s$)")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
