@@ -20,8 +20,6 @@ not saved: the resumed solve factorizes again at its first step.
 """
 
 import json
-import os
-import tempfile
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -33,6 +31,7 @@ import numpy as np
 
 from shapeopt.errors import ParameterError
 
+from .output_dir import write_atomically
 from .records import parameter_hash
 
 __all__ = ["CheckpointError", "CheckpointPolicy", "Checkpointer", "Checkpoint", "checkpointing", "active_checkpointer",
@@ -98,21 +97,7 @@ def checkpointing(checkpointer):
 
 def _save_npz(path, arrays):
     """``arrays`` as ``path`` (npz), whole or not at all."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
+    write_atomically(path, lambda f: np.savez(f, **arrays))
 
 
 class Checkpointer:

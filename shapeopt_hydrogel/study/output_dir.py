@@ -15,13 +15,14 @@ import signal
 import tempfile
 import threading
 import uuid
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from fnmatch import fnmatch
 from pathlib import Path
 
 from shapeopt.errors import ParameterError
 
-__all__ = ["OutputDirectoryError", "RUN_FILES", "check_output_directory", "staged_directory"]
+__all__ = ["OutputDirectoryError", "RUN_FILES", "check_output_directory", "checked_directory", "staged_directory",
+           "write_atomically"]
 
 #: names (and patterns) of the files a run writes: a directory holding only these is a
 #: previous run's, and may be replaced by a new run's
@@ -42,11 +43,6 @@ def _is_run_file(entry):
     return entry.is_file() and any(fnmatch(entry.name, pattern) for pattern in RUN_FILES)
 
 
-def _foreign_entries(directory):
-    """The entries of ``directory`` that no run writes (sorted by name)."""
-    return sorted((e for e in directory.iterdir() if not _is_run_file(e)), key=lambda e: e.name)
-
-
 def _nearest_existing(path):
     for p in (path, *path.parents):
         if os.path.lexists(p):
@@ -64,35 +60,31 @@ def _probe(directory):
     return None
 
 
-def check_output_directory(path, option="--out"):
-    """Check that a run can write the directory ``path``; returns it as a :class:`Path`.
+def checked_directory(path, option, allowed, *, working_directory, foreign, write_in_parent):
+    """The checks every output directory shares; returns ``path`` as a :class:`Path`.
 
-    ``path`` may be missing (it and its parents are made when the run writes), empty, or a
-    directory a previous run wrote (holding only :data:`RUN_FILES`; it is replaced when the
-    new run is complete).  Raises :class:`OutputDirectoryError` naming ``option`` and what
-    to change: for a file, a path under a file, a directory holding anything else, the
-    working directory, or a place this process cannot write.  Quick (no solve is started
-    before it), and safe to call again just before writing.
+    ``allowed(entry)``: whether an entry of an existing directory may be there.
+    ``working_directory`` and ``foreign``: the ends of the messages for the working
+    directory and for entries not allowed.  ``write_in_parent``: the writes happen beside
+    the directory (a staged sibling replaces it) rather than inside it.  Raises
+    :class:`OutputDirectoryError` naming ``option`` and what to change.
     """
     out = Path(path).expanduser()
     if str(path).strip() == "":
-        raise OutputDirectoryError(f"{option} is empty: give a directory to write the results into")
+        raise OutputDirectoryError(f"{option} is empty: give a directory to write into")
     resolved = out.resolve()
     if resolved == Path.cwd().resolve() or resolved in Path.cwd().resolve().parents:
-        raise OutputDirectoryError(f"{option} {path} is the working directory (or contains it), which a run does not "
-                                   f"replace: give a new directory, e.g. {option} results/run")
+        raise OutputDirectoryError(f"{option} {path} is the working directory (or contains it){working_directory}")
     if os.path.lexists(out):
         if not out.is_dir():
             raise OutputDirectoryError(f"{option} {path} is a file, not a directory: give a directory "
                                        f"(it is made if missing)")
-        foreign = _foreign_entries(out)
-        if foreign:
-            names = ", ".join(repr(e.name + ("/" if e.is_dir() else "")) for e in foreign[:3])
-            more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
-            raise OutputDirectoryError(
-                f"{option} {path} holds {names}{more}, which no run writes, and a run replaces its directory as a "
-                f"whole: give a new or empty directory, or one a previous run wrote")
-        where = resolved.parent
+        entries = sorted((e for e in out.iterdir() if not allowed(e)), key=lambda e: e.name)
+        if entries:
+            names = ", ".join(repr(e.name + ("/" if e.is_dir() else "")) for e in entries[:3])
+            more = f" and {len(entries) - 3} more" if len(entries) > 3 else ""
+            raise OutputDirectoryError(f"{option} {path} holds {names}{more}{foreign}")
+        where = resolved.parent if write_in_parent else resolved
     else:
         where = _nearest_existing(resolved.parent)
         if not where.is_dir():
@@ -103,6 +95,44 @@ def check_output_directory(path, option="--out"):
         raise OutputDirectoryError(f"{option} {path}: cannot write in {where} ({problem}): give a directory you can "
                                    f"write")
     return out
+
+
+def check_output_directory(path, option="--out"):
+    """Check that a run can write the directory ``path``; returns it as a :class:`Path`.
+
+    ``path`` may be missing (it and its parents are made when the run writes), empty, or a
+    directory a previous run wrote (holding only :data:`RUN_FILES`; it is replaced when the
+    new run is complete).  Raises :class:`OutputDirectoryError` naming ``option`` and what
+    to change: for a file, a path under a file, a directory holding anything else, the
+    working directory, or a place this process cannot write.  Quick (no solve is started
+    before it), and safe to call again just before writing.
+    """
+    return checked_directory(
+        path, option, _is_run_file, write_in_parent=True,
+        working_directory=f", which a run does not replace: give a new directory, e.g. {option} results/run",
+        foreign=(", which no run writes, and a run replaces its directory as a whole: give a new or empty "
+                 "directory, or one a previous run wrote"))
+
+
+def write_atomically(path, write):
+    """Write a file whole or not at all: ``write(f)`` fills a temporary file (binary) in
+    the same directory, which is flushed to disk and renamed over ``path`` (``os.replace``
+    is atomic), so a reader never sees a partial file.  Returns ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())  # an ordinary file once in place, not mkstemp's 0600
+        os.replace(temporary, path)
+    except BaseException:
+        with suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    return path
 
 
 @contextmanager

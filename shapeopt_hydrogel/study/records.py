@@ -17,12 +17,10 @@ that holds only what sweeps write (:data:`SWEEP_FILES` and ``records/``).
 import hashlib
 import json
 import math
-import os
-import tempfile
 from fnmatch import fnmatch
 from pathlib import Path
 
-from .output_dir import OutputDirectoryError, _nearest_existing, _probe
+from .output_dir import checked_directory, write_atomically
 
 __all__ = ["RECORDS_DIRECTORY", "SWEEP_FILES", "parameter_hash", "write_record", "read_records", "write_atomic",
            "check_sweep_directory", "package_version"]
@@ -68,31 +66,8 @@ def parameter_hash(parameters, version=None):
 
 
 def write_atomic(path, text):
-    """Write ``text`` to ``path`` whole or not at all: into a temporary file in the same
-    directory (same file system), flushed to disk, then renamed over ``path``
-    (``os.replace`` is atomic), so a reader never sees a partial file."""
-    path = Path(path)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(temporary, 0o666 & ~_umask())  # an ordinary file once in place, not mkstemp's 0600
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
-def _umask():
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    """Write ``text`` to ``path`` whole or not at all (:func:`~.output_dir.write_atomically`)."""
+    return write_atomically(path, lambda f: f.write(text.encode()))
 
 
 def write_record(out_dir, record):
@@ -149,32 +124,8 @@ def check_sweep_directory(path, option="--out"):
     file, a path under a file, a directory holding anything else, the working directory, or
     a place this process cannot write.
     """
-    out = Path(path).expanduser()
-    if str(path).strip() == "":
-        raise OutputDirectoryError(f"{option} is empty: give a directory to write the sweep into")
-    resolved = out.resolve()
-    if resolved == Path.cwd().resolve() or resolved in Path.cwd().resolve().parents:
-        raise OutputDirectoryError(f"{option} {path} is the working directory (or contains it): give a directory "
-                                   f"of its own for the sweep, e.g. {option} results/sweep")
-    if os.path.lexists(out):
-        if not out.is_dir():
-            raise OutputDirectoryError(f"{option} {path} is a file, not a directory: give a directory "
-                                       f"(it is made if missing)")
-        foreign = sorted((e for e in out.iterdir() if not _is_sweep_entry(e)), key=lambda e: e.name)
-        if foreign:
-            names = ", ".join(repr(e.name + ("/" if e.is_dir() else "")) for e in foreign[:3])
-            more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
-            raise OutputDirectoryError(
-                f"{option} {path} holds {names}{more}, which no sweep writes: give a new or empty directory, or "
-                f"one a sweep wrote (its records are kept and its finished cases skipped)")
-        where = resolved
-    else:
-        where = _nearest_existing(resolved.parent)
-        if not where.is_dir():
-            raise OutputDirectoryError(f"{option} {path}: {where} is a file, so no directory can be made under it: "
-                                       f"give a directory path")
-    problem = _probe(where)
-    if problem is not None:
-        raise OutputDirectoryError(f"{option} {path}: cannot write in {where} ({problem}): give a directory you can "
-                                   f"write")
-    return out
+    return checked_directory(
+        path, option, _is_sweep_entry, write_in_parent=False,
+        working_directory=f": give a directory of its own for the sweep, e.g. {option} results/sweep",
+        foreign=(", which no sweep writes: give a new or empty directory, or one a sweep wrote (its records are "
+                 "kept and its finished cases skipped)"))

@@ -124,7 +124,7 @@ def test_the_output_check_accepts_new_empty_and_previous_run_directories(tmp_pat
 
 
 class _Interrupt(KeyboardInterrupt):
-    pass
+    """A Ctrl-C raised by the test itself (told apart from a real one)."""
 
 
 def _interrupt_after_the_volume_file(monkeypatch):
