@@ -477,6 +477,25 @@ def sphere(radius=1.0, h=0.2, center=None):
     return Mesh(V, {2: _outward(V, tri.astype(np.int64), c)})
 
 
+def _unit_ball_mesh(shell, inner, h, iterations, seed, center, radius, relax_size=None, finish_size=None):
+    """The unit ball's points (``shell`` on the sphere, held there, and ``inner``) relaxed,
+    triangulated and repaired, then scaled to ``radius`` about ``center``."""
+    points = np.vstack([shell, inner])
+    pinned = np.zeros(points.shape[0], dtype=bool)
+    pinned[: shell.shape[0]] = True
+
+    def inside(x):
+        return 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
+
+    def project(x):
+        return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+    geps = 1e-3 * h
+    points = _relax(points, inside, project, pinned, h, iterations, geps, size=relax_size)
+    V, cells = _finish(points, inside, project, h, geps, seed, size=finish_size)
+    return Mesh(center + radius * V, {3: cells})
+
+
 def _ball3(radius, h, surface_h, center, seed, iterations):
     hi = h / radius
     hs = surface_h / radius
@@ -502,21 +521,7 @@ def _ball3(radius, h, surface_h, center, seed, iterations):
         inner = np.vstack([core, fine[keep]])
     else:
         inner = core[r_core < 1.0 - 0.7 * hi]
-    points = np.vstack([shell, inner])
-    pinned = np.zeros(points.shape[0], dtype=bool)
-    pinned[: shell.shape[0]] = True
-
-    def inside(x):
-        return 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
-
-    def project(x):
-        return x / np.linalg.norm(x, axis=1, keepdims=True)
-
-    geps = 1e-3 * hs
-    points = _relax(points, inside, project, pinned, hs, iterations, geps,
-                    size=size if hs < hi else None)
-    V, cells = _finish(points, inside, project, hs, geps, seed)
-    return Mesh(center + radius * V, {3: cells})
+    return _unit_ball_mesh(shell, inner, hs, iterations, seed, center, radius, relax_size=size if hs < hi else None)
 
 
 def _graded_sphere_points(size, h_min, rng, iterations=30):
@@ -635,19 +640,7 @@ def _ball3_graded(radius, h, surface_h, center, seed, iterations, user_size):
         raise ParameterError(
             f"the size field asks for more than {_MAX_GRADED_POINTS:,} points (finest edge {h_min * radius:.3g}); "
             "raise its smallest edge length or confine the fine region")
-    pinned = np.zeros(points.shape[0], dtype=bool)
-    pinned[: shell.shape[0]] = True
-
-    def inside(x):
-        return 1.0 - np.sqrt(np.einsum("ij,ij->i", x, x))
-
-    def project(x):
-        return x / np.linalg.norm(x, axis=1, keepdims=True)
-
-    geps = 1e-3 * h_min
-    points = _relax(points, inside, project, pinned, h_min, iterations, geps, size=size)
-    V, cells = _finish(points, inside, project, h_min, geps, seed, size=size)
-    return Mesh(center + radius * V, {3: cells})
+    return _unit_ball_mesh(shell, inner, h_min, iterations, seed, center, radius, relax_size=size, finish_size=size)
 
 
 def point_sizing(points, near, far, radius=0.0, grading=0.3):
