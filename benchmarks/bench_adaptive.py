@@ -26,7 +26,6 @@ import argparse
 import csv
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -111,21 +110,17 @@ def main(argv=None):
     if args.one:
         print(json.dumps(run_one(json.loads(args.one))))
         return 0
+    from _isolated import run_each
     from _machine import machine_info, machine_report
 
     os.makedirs(args.out, exist_ok=True)
     print(machine_report(), flush=True)
-    rows = []
-    for spec in specs(args.quick):
-        out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
-        if out.returncode:
-            print(f"{spec['label']}: failed: {out.stderr.strip().splitlines()[-1:]}", flush=True)
-            continue
-        row = json.loads(out.stdout.strip().splitlines()[-1])
-        rows.append(row)
+    def report(row):
         print(f"{row['label']:>26}: {row['tetrahedra']:>7} tets, c = {row['c']:.4f} %, {row['iterations']} it, "
               f"mesh {row['mesh_s']:.1f} s, confined {row['confined_s']:.1f} s, total {row['total_s']:.1f} s, "
               f"{row['peak_gb']:.2f} GB, min dihedral {row['min_dihedral']:.1f}", flush=True)
+
+    rows = run_each(__file__, specs(args.quick), report)
     if not rows:
         return 1
     # the reference: the finest uniform level (the most refined mesh everywhere)

@@ -22,7 +22,6 @@ import argparse
 import csv
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -126,22 +125,18 @@ def main(argv=None):
     if args.one:
         print(json.dumps(run_one(json.loads(args.one))))
         return 0
+    from _isolated import run_each
     from _machine import machine_info, machine_report
 
     from shapeopt_hydrogel.study.convergence import richardson
 
     os.makedirs(args.out, exist_ok=True)
     print(machine_report(), flush=True)
-    rows = []
-    for spec in specs(args.levels, args.quick):
-        out = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)], capture_output=True, text=True)
-        if out.returncode:
-            print(f"{spec['label']}: failed: {out.stderr.strip().splitlines()[-1:]}", flush=True)
-            continue
-        row = json.loads(out.stdout.strip().splitlines()[-1])
-        rows.append(row)
+    def report(row):
         print(f"{row['label']:>26}: {row['tetrahedra']:>7} tets, c = {row['c']:.4f} %, {row['iterations']} it, "
               f"confined {row['confined_s']:.1f} s, total {row['total_s']:.1f} s, {row['peak_gb']:.2f} GB", flush=True)
+
+    rows = run_each(__file__, specs(args.levels, args.quick), report)
     nested = sorted((r for r in rows if r["group"] == "nested"), key=lambda r: r["refinements"])
     reference = nested[-1]["c"]
     if len(nested) >= 3:
