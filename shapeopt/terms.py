@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._typing import FloatArray
+from ._typing import FloatArray, IntArray
 
 from .functionals.base import Functional
 from .selection import Selection
@@ -205,6 +205,25 @@ class Energy(Term):
         if psd and self.prefactor > 0:
             return self.prefactor * self.functional.hessian(mesh, self.selection, psd=True)
         return self.prefactor * self.functional.hessian(mesh, self.selection)
+
+    def element_hessian_blocks(self, state: State, layout: DofLayout, psd: bool = False) -> tuple[IntArray, FloatArray] | None:
+        """``(cells, prefactor * element Hessian blocks)`` of the functional's elements, when
+        this term's Hessian is nothing but those blocks scattered to the vertices (no
+        selection, no assembly of its own, no field unknowns); None otherwise.
+
+        :meth:`ProblemTarget.hessian <shapeopt.optimize.target.ProblemTarget.hessian>` sums
+        the blocks of the terms that share a grade before one projection onto the PSD cone
+        and one scatter: the convex model of the sum (a gel's mixing energy and its
+        network's shear on the same tetrahedron), closer to the exact Hessian than the sum
+        of the terms' own models, and half the work."""
+        f = self.functional
+        if (layout.vertex_block is None or self.selection is not None or self._field_blocks(layout)
+                or type(f).hessian is not Functional.hessian or not f.has_hessian):
+            return None
+        if psd and self.prefactor < 0:
+            return None  # its convex model is its exact Hessian (see hessian)
+        el = f.elements(state.mesh, None)
+        return el.cells, self.prefactor * f.element_hessians(el)
 
     def _field_blocks(self, layout):
         blocks = (layout.field_block(f) for f in getattr(self.functional, "fields", ()))

@@ -131,6 +131,8 @@ class NetworkShear(Functional):
         return self._modulus(el) * V0 * (trace / k - ratio ** (2.0 / k))
 
     def element_gradients(self, el):
+        if el.grade == 3 and el.mesh.dim == 3:
+            return self._tet_gradients(el)
         E, Sinv, V0, k, V, dV, ratio = self._parts(el)
         mu = self._modulus(el) * np.ones_like(V0)
         trace = np.einsum("nab,nai,nbi->n", Sinv, E, E)
@@ -144,6 +146,35 @@ class NetworkShear(Functional):
         grad -= ((2.0 / k) * mu * ratio ** (2.0 / k - 1.0))[:, None, None] * dV
         return value, grad
 
+    def _tet_gradients(self, el):
+        """The tetrahedron case on coordinate-major coordinates ``(3, 4, n)``: the same
+        formulas as the general path, on long unit-stride rows."""
+        XT = el.XT
+        V, G = _measure.measure_gradient_T(XT)  # |V| and d|V|/dx, (n,) and (3, 4, n)
+        E = XT[:, 1:, :] - XT[:, :1, :]  # E[j, a]: coordinate j of edge a, (3, 3, n)
+        S = el.data["S_inv"]  # (n, 3, 3)
+        V0 = el.data["V0"]
+        mu = self._modulus(el) * np.ones_like(V0)
+        W = np.empty_like(E)  # W[:, a] = sum_b S_ab E_b: half the gradient of tr(C) per edge
+        for a in range(3):
+            np.multiply(S[:, a, 0], E[:, 0], out=W[:, a])
+            W[:, a] += S[:, a, 1] * E[:, 1]
+            W[:, a] += S[:, a, 2] * E[:, 2]
+        trace = np.einsum("jan,jan->n", E, W)
+        ratio = V / V0
+        p = 2.0 / 3.0
+        value = mu * V0 * (trace / 3.0 - ratio ** p)
+        # d(tr C / 3)/d edge a = (2/3) W_a, onto the edge's end vertex and minus onto vertex 0
+        W *= mu * V0 * p
+        grad = np.empty((3, 4, V.shape[0]))
+        grad[:, 1:] = W
+        np.sum(W, axis=1, out=grad[:, 0])
+        np.negative(grad[:, 0], out=grad[:, 0])
+        # minus d/dx of V0 (V/V0)^(2/3) = (2/3) (V/V0)^(-1/3) dV
+        G *= p * mu * ratio ** (p - 1.0)
+        grad -= G
+        return value, grad.transpose(2, 1, 0)
+
     def element_hessians(self, el):
         E, Sinv, V0, k, V, dV, ratio = self._parts(el)
         mu = self._modulus(el) * np.ones_like(V0)
@@ -156,7 +187,7 @@ class NetworkShear(Functional):
         p = 2.0 / k
         c1 = mu * p * ratio ** (p - 1.0)  # coefficient of d2V
         c2 = mu * p * (p - 1.0) * ratio ** (p - 2.0) / V0  # coefficient of dV dV^T
-        flat = dV.reshape(n, -1)
+        flat = dV.reshape(n, kp1 * dim)
         # -c2 dV dV^T, written straight into the output (no temporaries of the block size)
         H = np.multiply(flat[:, :, None], (-c2[:, None] * flat)[:, None, :]).reshape(n, kp1, dim, kp1, dim)
         for i in range(dim):  # the quadratic term couples equal coordinates only

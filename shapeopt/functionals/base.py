@@ -39,6 +39,7 @@ public methods directly and keep the same signatures.
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
@@ -62,14 +63,70 @@ _UNSET = object()
 
 def psd_blocks(blocks: FloatArray) -> FloatArray:
     """Project Hessian blocks ``(n, k+1, dim, k+1, dim)`` onto the PSD cone, element by element
-    (one batched symmetric eigendecomposition)."""
+    (one batched symmetric eigendecomposition): each block minus its negative spectral part.
+
+    The Hessian of an energy that does not change when its element is translated maps
+    every translation to zero; for such elements the eigenproblem is solved on the
+    ``(k+1) dim - dim`` directions orthogonal to translations (9 x 9 instead of 12 x 12 for
+    a tetrahedron), which gives the same projection for less.  The other elements (a
+    gravity-like term) are decomposed whole."""
     shape = blocks.shape
-    m = shape[1] * shape[2]
-    B = blocks.reshape(shape[0], m, m)
+    n, kp1, dim = shape[:3]
+    m = kp1 * dim
+    B = blocks.reshape(n, m, m)
     B = 0.5 * (B + B.transpose(0, 2, 1))
-    w, Q = np.linalg.eigh(B)
-    np.maximum(w, 0.0, out=w)
-    return np.einsum("nij,nj,nkj->nik", Q, w, Q).reshape(shape)
+    invariant = _translation_invariant(B, kp1, dim) if kp1 > 1 else np.zeros(n, dtype=bool)
+    if invariant.all():
+        return _without_negative_part(B, _translation_complement(kp1, dim)).reshape(shape)
+    if invariant.any():
+        B[invariant] = _without_negative_part(B[invariant], _translation_complement(kp1, dim))
+        B[~invariant] = _without_negative_part(B[~invariant])
+        return B.reshape(shape)
+    return _without_negative_part(B).reshape(shape)
+
+
+def _without_negative_part(B: FloatArray, Q: FloatArray | None = None) -> FloatArray:
+    """The symmetric blocks ``B`` ``(n, m, m)`` minus their negative spectral parts, in place.
+
+    With ``Q`` (``(m, r)``, orthonormal columns spanning everything ``B`` acts on) the
+    eigenproblem is the ``r x r`` one of ``Q^T B Q``.  Only the negative eigenpairs are used
+    (two or three of nine for a swollen gel's tetrahedron), so the correction costs a
+    fraction of rebuilding ``V max(w, 0) V^T``, and the positive part is kept as it was."""
+    n, m = B.shape[0], B.shape[1]
+    if n == 0:
+        return B
+    R = B if Q is None else np.matmul(Q.T, (B.reshape(n * m, m) @ Q).reshape(n, m, Q.shape[1]))
+    w, U = np.linalg.eigh(R)
+    k = int(np.count_nonzero(w < 0.0, axis=1).max())  # eigh sorts ascending: negatives first
+    if k == 0:
+        return B
+    wn = np.minimum(w[:, :k], 0.0)
+    Un = U[:, :, :k]  # (n, r, k)
+    # V = Q U, built as (n, k, m) rows with one matrix product
+    VT = Un.transpose(0, 2, 1) if Q is None else (Un.transpose(0, 2, 1).reshape(n * k, -1) @ Q.T).reshape(n, k, m)
+    B -= np.matmul(VT.transpose(0, 2, 1) * wn[:, None, :], VT)
+    return B
+
+
+def _translation_invariant(B: FloatArray, kp1: int, dim: int) -> NDArray[np.bool_]:
+    """Which symmetric ``(m, m)`` element blocks map every rigid translation to zero (to
+    round-off, 1e-10 of the block's largest entry)."""
+    n, m = B.shape[0], B.shape[1]
+    T = np.tile(np.eye(dim), (kp1, 1))
+    image = np.abs(B.reshape(n * m, m) @ T).reshape(n, -1).max(axis=1)
+    scale = np.abs(B).reshape(n, -1).max(axis=1)
+    return image <= 1e-10 * scale
+
+
+@functools.lru_cache(maxsize=None)
+def _translation_complement(kp1: int, dim: int) -> FloatArray:
+    """An orthonormal basis ``(m, m - dim)`` of the directions of ``kp1`` vertices in
+    ``dim`` dimensions that are orthogonal to all rigid translations."""
+    T = np.tile(np.eye(dim), (kp1, 1)) / np.sqrt(kp1)
+    w, V = np.linalg.eigh(np.eye(kp1 * dim) - T @ T.T)
+    Q = np.ascontiguousarray(V[:, w > 0.5])
+    Q.flags.writeable = False
+    return Q
 
 
 class Elements:

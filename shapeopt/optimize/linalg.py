@@ -23,8 +23,9 @@ sparse Cholesky, without touching Newton::
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, ContextManager
 
 import numpy as np
 import scipy.linalg as sla
@@ -86,6 +87,11 @@ class LinearSolver:
         """Factor ``A + rho U^T U`` (``low_rank = (U, rho)``, ``U`` dense ``(m, n)``);
         returns a :class:`Factorization`."""
         raise ParameterError(f"{type(self).__name__} does not implement setup(A, low_rank)")
+
+    def threads(self) -> ContextManager[object]:
+        """A context the solves with this backend's factorizations run best in (Newton
+        enters it for each step): none by default."""
+        return contextlib.nullcontext()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -177,6 +183,19 @@ class Pardiso(LinearSolver):
         negative = factor.negative + factor.perturbed
         return with_low_rank(factor.solve, negative, size, low_rank)
 
+    def threads(self):
+        """OpenBLAS (numpy's BLAS) held to one thread.  After a call, MKL's OpenMP threads and
+        OpenBLAS's threads both keep spinning for a while; in a Krylov loop, which
+        alternates PARDISO solves with numpy vector work, each pool then waits for cores
+        the other is spinning on: on two cores a solve took 23 ms instead of 9 (h = 0.1, 20,430
+        unknowns).  numpy's BLAS work in a Newton step (dots, small batched products) is
+        no slower on one thread."""
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - a dependency; without it, only slower
+            return contextlib.nullcontext()
+        return ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+
 
 class Auto(LinearSolver):
     """The default: :class:`Pardiso` from :data:`threshold` unknowns up where it is
@@ -195,6 +214,12 @@ class Auto(LinearSolver):
 
     def setup(self, A, low_rank=None):
         return self.choose(A.shape[0]).setup(A, low_rank)
+
+    def threads(self):
+        """PARDISO's thread settings wherever it is registered (they cost nothing below
+        its threshold)."""
+        pardiso = LINEAR_SOLVERS.get("pardiso")
+        return pardiso.threads() if pardiso is not None else contextlib.nullcontext()
 
 
 class DenseSolver(LinearSolver):

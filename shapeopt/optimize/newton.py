@@ -344,7 +344,8 @@ class NewtonStepper(Stepper):
     # -- the step -------------------------------------------------------------------------
     def step(self, point):
         try:
-            return self._step(point)
+            with self.solver.threads():
+                return self._step(point)
         finally:
             self._leave()
 

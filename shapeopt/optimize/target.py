@@ -13,6 +13,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..constraints import ConstraintRows
+from ..functionals.assemble import scatter_hessian
+from ..functionals.base import psd_blocks
 
 __all__ = ["ProblemTarget"]
 
@@ -102,12 +104,32 @@ class ProblemTarget:
         return sorted(set(missing))
 
     def hessian(self, x, psd=False):
-        """Sparse ``(n, n)`` Hessian of the energy; ``psd=True``: the terms' convex models."""
+        """Sparse ``(n, n)`` Hessian of the energy; ``psd=True``: the terms' convex models.
+
+        Terms whose Hessians are element blocks on the same grade
+        (:meth:`Energy.element_hessian_blocks <shapeopt.terms.Energy.element_hessian_blocks>`)
+        are summed element by element first, then projected (``psd``) and scattered once."""
         state = self.state(x)
         self.n_hessian += 1
         parts = []
+        groups = {}  # id(cells) -> (cells, [blocks]): the terms on the very same elements
         for term in self.terms:
-            parts += term.hessians(state, self.layout, psd=psd)
+            blocks = term.element_hessian_blocks(state, self.layout, psd) if hasattr(term, "element_hessian_blocks") else None
+            if blocks is None:
+                parts += term.hessians(state, self.layout, psd=psd)
+            else:
+                groups.setdefault(id(blocks[0]), (blocks[0], []))[1].append(blocks[1])
+        mesh = state.mesh
+        for cells, group in groups.values():
+            total = group[0]
+            for more in group[1:]:
+                total += more
+            if psd:
+                total = psd_blocks(total)
+            grade = cells.shape[1] - 1
+            pattern = mesh.hessian_pattern(grade) if cells is mesh.cells(grade) else None
+            H = scatter_hessian(cells, total, mesh.nv, pattern=pattern)
+            parts.append(((self.layout.vertex_block, self.layout.vertex_block), H))
         return self.layout.place_hessian(parts)
 
     # -- constraints --------------------------------------------------------------------

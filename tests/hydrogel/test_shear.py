@@ -39,6 +39,19 @@ def test_derivatives(make):
     assert so.check_hessian(f, m) < 1e-6
 
 
+def test_tetrahedron_fast_path_matches_central_differences_with_a_field_modulus_and_mixed_orientations():
+    ref = cube_mesh()
+    cells = ref.cells(3).copy()
+    cells[::2, [1, 2]] = cells[::2, [2, 1]]  # every other tetrahedron listed inverted
+    ref = so.Mesh(ref.vertices, {3: cells})
+    modulus = so.Field(ref, np.random.default_rng(1).uniform(0.5, 2.0, ref.count(3)), grade=3)
+    f = NetworkShear(ref, modulus)
+    m = random_perturbation(ref, 0.2, seed=5)
+    assert so.check_gradient(f, m) < 1e-7
+    value, grad = f.value_and_gradient(m)
+    assert value == pytest.approx(f.total(m), rel=1e-12)
+
+
 def test_for_gel_reads_the_network_modulus_and_keeps_free_swelling():
     ref = cube_mesh()
     phi0 = phi0_for_swelling_ratio(3.0)
