@@ -32,7 +32,10 @@ def run_one(spec):
     """One run described by ``spec`` (a dict), in this process: its row."""
     import resource
 
+    from shapeopt.optimize import retain_freed_memory
     from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
+
+    retain_freed_memory()  # as the hydrogel command does
 
     params = (ConfinementParameters.preset(spec["quality"], **spec.get("overrides", {}))
               if "quality" in spec else ConfinementParameters(**spec["parameters"]))
@@ -59,7 +62,7 @@ def specs(levels, quick):
            for level in range(levels if not quick else min(levels, 2))]
     for quality in ("default",) + (() if quick else ("publication",)):
         out.append(dict(label=f"--quality {quality}", group="preset", quality=quality))
-    for h in (0.4, 0.3, 0.25, 0.15):
+    for h in (0.4, 0.3, 0.25, 0.15, 0.1):
         out.append(dict(label=f"h {h:g}", group="mesh", parameters=dict(mesh_size=h)))
     out.append(dict(label="default, gtol 1e-6", group="tolerance", quality="default", overrides=dict(gtol=1e-6)))
     out.append(dict(label="draft, lbfgs", group="method", quality="draft",

@@ -223,7 +223,8 @@ class Energy(Term):
         if psd and self.prefactor < 0:
             return None  # its convex model is its exact Hessian (see hessian)
         el = f.elements(state.mesh, None)
-        return el.cells, self.prefactor * f.element_hessians(el)
+        blocks = f.element_hessians(el)
+        return el.cells, (blocks if self.prefactor == 1.0 else self.prefactor * blocks)
 
     def _field_blocks(self, layout):
         blocks = (layout.field_block(f) for f in getattr(self.functional, "fields", ()))

@@ -248,6 +248,9 @@ def main(argv=None):
 
     args = build_parser().parse_args(argv)
     progress = not args.quiet
+    from shapeopt.optimize import retain_freed_memory
+
+    retain_freed_memory()  # this process is the run: large temporaries reuse their pages
     network = getattr(args, "network", None)
     try:
         if args.command not in ("run", "sweep"):  # a sweep's directory accumulates records: it checks its own

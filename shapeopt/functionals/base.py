@@ -95,7 +95,13 @@ def _without_negative_part(B: FloatArray, Q: FloatArray | None = None) -> FloatA
     n, m = B.shape[0], B.shape[1]
     if n == 0:
         return B
-    R = B if Q is None else np.matmul(Q.T, (B.reshape(n * m, m) @ Q).reshape(n, m, Q.shape[1]))
+    if Q is None:
+        R = B
+    else:
+        r = Q.shape[1]
+        # Q^T B Q as two long products with the constant Q ((B Q)^T Q = Q^T B Q: B is symmetric)
+        BQ = (B.reshape(n * m, m) @ Q).reshape(n, m, r)
+        R = (BQ.transpose(0, 2, 1).reshape(n * r, m) @ Q).reshape(n, r, r)
     w, U = np.linalg.eigh(R)
     k = int(np.count_nonzero(w < 0.0, axis=1).max())  # eigh sorts ascending: negatives first
     if k == 0:
@@ -114,7 +120,8 @@ def _translation_invariant(B: FloatArray, kp1: int, dim: int) -> NDArray[np.bool
     n, m = B.shape[0], B.shape[1]
     T = np.tile(np.eye(dim), (kp1, 1))
     image = np.abs(B.reshape(n * m, m) @ T).reshape(n, -1).max(axis=1)
-    scale = np.abs(B).reshape(n, -1).max(axis=1)
+    flat = B.reshape(n, -1)
+    scale = np.maximum(flat.max(axis=1), -flat.min(axis=1))  # max |B| without a block-sized temporary
     return image <= 1e-10 * scale
 
 

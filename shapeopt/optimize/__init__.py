@@ -21,6 +21,7 @@ from ..dofs import DofLayout, FieldBlock, Unknowns, VertexBlock
 from ..errors import ParameterError
 from ..field import Field
 from ..mesh import Mesh
+from .allocator import retain_freed_memory
 from .contact import BarrierContact
 from .driver import Optimizer
 from .engine import Engine, Settings
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
 __all__ = ["ShapeOptimizer", "FieldOptimizer", "Optimizer", "OptimizeResult", "OptimizeState", "MESSAGES",
            "METHODS", "Method", "register_method", "get_method", "Stepper", "Engine", "Settings",
            "LINEAR_SOLVERS", "LinearSolver", "register_linear_solver", "get_linear_solver",
-           "ProblemTarget", "BarrierContact", "minimize_vector", "FunctionTerm"]
+           "ProblemTarget", "BarrierContact", "minimize_vector", "FunctionTerm", "retain_freed_memory"]
 
 
 class ShapeOptimizer(Optimizer):

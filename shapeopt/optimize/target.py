@@ -121,8 +121,9 @@ class ProblemTarget:
                 groups.setdefault(id(blocks[0]), (blocks[0], []))[1].append(blocks[1])
         mesh = state.mesh
         for cells, group in groups.values():
-            total = group[0]
-            for more in group[1:]:
+            # (a functional's blocks may be an array it keeps: summed into a new one)
+            total = group[0] if len(group) == 1 else group[0] + group[1]
+            for more in group[2:]:
                 total += more
             if psd:
                 total = psd_blocks(total)

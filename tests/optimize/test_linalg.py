@@ -132,3 +132,33 @@ def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
         edges = np.linalg.norm(np.roll(V, -1, axis=0) - V, axis=1)
         assert np.ptp(edges) < 1e-8 * edges.mean()
     assert np.array_equal(results["counting"][1], results["superlu"][1])  # the same backend, the same path
+
+
+def test_pardiso_holds_openblas_to_one_thread_while_newton_steps():
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from shapeopt.optimize.linalg import LINEAR_SOLVERS
+
+    if "pardiso" not in LINEAR_SOLVERS:
+        pytest.skip("MKL PARDISO is not installed here")
+
+    def openblas_threads():
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]
+
+    before = openblas_threads()
+    with LINEAR_SOLVERS["auto"].threads():
+        assert openblas_threads() and all(n == 1 for n in openblas_threads())
+    assert openblas_threads() == before
+    with LINEAR_SOLVERS["superlu"].threads():  # other backends leave the threads alone
+        assert openblas_threads() == before
+
+
+def test_retain_freed_memory_takes_effect_on_glibc_in_its_own_process():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import shapeopt.optimize as o; print(o.retain_freed_memory())"],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    import platform
+
+    expected = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert out == str(expected)
