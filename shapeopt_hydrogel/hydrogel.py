@@ -712,7 +712,15 @@ class Hydrogel(Functional):
         return E, G.transpose(2, 1, 0)
 
     def element_hessians(self, el):
-        V, dV = self._state(el, need_gradient=True)
+        if self._signed and el.grade == 3:
+            # the coordinate-major gradient, laid out (n, 12) for the outer product below
+            Vs, G = _measure.signed_tet_volume_gradient_T(el.XT)
+            sign = el.data["sign"]
+            V = Vs * sign
+            G *= sign
+            dV = np.ascontiguousarray(G.transpose(2, 1, 0))
+        else:
+            V, dV = self._state(el, need_gradient=True)
         phi, ok = self._phi(el, V)
         self._warn(el, phi, ok)
         phi0, d, f = self._parameters(el)

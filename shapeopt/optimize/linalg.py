@@ -166,9 +166,16 @@ class Pardiso(LinearSolver):
     """Intel MKL PARDISO (:mod:`shapeopt.optimize.pardiso`): supernodal symmetric-indefinite
     LDL^T with a nested-dissection ordering, multithreaded; its pivots give the inertia
     (definiteness is exact); low-rank rows by Woodbury as for :class:`SuperLU`.  Registered
-    only where the MKL runtime loads (the ``mkl`` wheel)."""
+    only where the MKL runtime loads (the ``mkl`` wheel), twice: ``"pardiso"`` in double
+    precision and ``"pardiso-single"`` (``single=True``), which factors and solves in single
+    precision: as Newton's preconditioner it is as good (conjugate gradients correct its
+    ~1e-6 relative error in an iteration or two) at half the cost of a solve."""
 
     name = "pardiso"
+
+    def __init__(self, single: bool = False) -> None:
+        self.single = bool(single)
+        self.name = "pardiso-single" if self.single else "pardiso"
 
     def setup(self, A, low_rank=None):
         from .pardiso import PardisoFactor
@@ -176,7 +183,7 @@ class Pardiso(LinearSolver):
         size = A.shape[0]
         if not np.all(np.isfinite(A.data)):
             return Factorization.failed(size)
-        factor = PardisoFactor(A)
+        factor = PardisoFactor(A, single=self.single)
         if not factor.ok:
             return Factorization.failed(size)
         # a perturbed (numerically zero) pivot is counted as negative: not definite
@@ -205,11 +212,12 @@ class Auto(LinearSolver):
 
     name = "auto"
     threshold = 3000
+    large = "pardiso"  # the backend from the threshold up, where it is registered
 
     def choose(self, size):
         """The backend used for a matrix of order ``size``."""
-        if size >= self.threshold and "pardiso" in LINEAR_SOLVERS:
-            return LINEAR_SOLVERS["pardiso"]
+        if size >= self.threshold and self.large in LINEAR_SOLVERS:
+            return LINEAR_SOLVERS[self.large]
         return LINEAR_SOLVERS["superlu"]
 
     def setup(self, A, low_rank=None):
@@ -292,6 +300,7 @@ def _register_pardiso():
 
     if load_mkl() is not None:
         register_linear_solver(Pardiso())
+        register_linear_solver(Pardiso(single=True))
 
 
 _register_pardiso()

@@ -61,7 +61,7 @@ def load_mkl():
     return _mkl
 
 
-def _iparm():
+def _iparm(single=False):
     """PARDISO's control parameters (1-based numbering in its manual; 0-based here)."""
     iparm = np.zeros(64, dtype=np.int32)
     iparm[0] = 1  # these values, not the defaults
@@ -71,6 +71,7 @@ def _iparm():
     iparm[12] = 0
     iparm[17] = -1  # report the factor's non-zeros
     iparm[20] = 1  # Bunch-Kaufman 1x1 and 2x2 pivots
+    iparm[27] = 1 if single else 0  # the matrix, right-hand sides and solutions in single precision
     iparm[34] = 1  # zero-based indices
     return iparm
 
@@ -86,10 +87,17 @@ class PardisoFactor:
         The inertia PARDISO reports: positive and negative pivots, and pivots it had to
         perturb (a numerically singular matrix).
     factor_nonzeros : int
+
+    With ``single=True`` the factorization is computed and applied in single precision: half
+    the memory traffic of a solve and about two thirds of the factorization's time, for
+    solutions accurate to ~1e-6 relative (a preconditioner's job; the inertia still comes
+    from its pivots).
     """
 
-    def __init__(self, A, library=None):
+    def __init__(self, A, library=None, single=False):
         self._mkl = library or load_mkl()
+        self.single = bool(single)
+        self._dtype = np.float32 if single else np.float64
         upper = sp.triu(sp.csr_matrix(A), format="csr")
         upper.sum_duplicates()
         upper.sort_indices()
@@ -98,13 +106,13 @@ class PardisoFactor:
         if np.any(upper.diagonal() == 0):
             upper = _with_explicit_diagonal(upper)
         self.n = n
-        self._data = np.ascontiguousarray(upper.data, dtype=np.float64)
+        self._data = np.ascontiguousarray(upper.data, dtype=self._dtype)
         self._indptr = np.ascontiguousarray(upper.indptr, dtype=np.int32)
         self._indices = np.ascontiguousarray(upper.indices, dtype=np.int32)
         self._pt = np.zeros(64, dtype=np.int64)
-        self._iparm = _iparm()
+        self._iparm = _iparm(self.single)
         self._perm = np.zeros(max(n, 1), dtype=np.int32)
-        self.error = self._call(_ANALYSIS_AND_FACTOR, np.zeros(max(n, 1)), np.zeros(max(n, 1)))
+        self.error = self._call(_ANALYSIS_AND_FACTOR, np.zeros(max(n, 1), self._dtype), np.zeros(max(n, 1), self._dtype))
         self.ok = self.error == 0
         self.positive = int(self._iparm[21])
         self.negative = int(self._iparm[22])
@@ -116,17 +124,18 @@ class PardisoFactor:
     def _call(self, phase, b, x, nrhs=1):
         error = ctypes.c_int32(0)
         int_p = ctypes.POINTER(ctypes.c_int32)
-        double_p = ctypes.POINTER(ctypes.c_double)
+        # (the value arrays are float64, or float32 in single precision: passed untyped)
+        assert self._data.dtype == b.dtype == x.dtype == self._dtype
         self._mkl.pardiso(
             self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
             ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),  # maxfct, mnum
             ctypes.byref(ctypes.c_int32(_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(ctypes.c_int32(phase)),
             ctypes.byref(ctypes.c_int32(self.n)),
-            self._data.ctypes.data_as(double_p), self._indptr.ctypes.data_as(int_p),
+            ctypes.c_void_p(self._data.ctypes.data), self._indptr.ctypes.data_as(int_p),
             self._indices.ctypes.data_as(int_p), self._perm.ctypes.data_as(int_p),
             ctypes.byref(ctypes.c_int32(nrhs)), self._iparm.ctypes.data_as(int_p),
             ctypes.byref(ctypes.c_int32(0)),  # no messages
-            b.ctypes.data_as(double_p), x.ctypes.data_as(double_p), ctypes.byref(error))
+            ctypes.c_void_p(b.ctypes.data), ctypes.c_void_p(x.ctypes.data), ctypes.byref(error))
         return int(error.value)
 
     @property
@@ -135,14 +144,14 @@ class PardisoFactor:
 
     def solve(self, r):
         """``A^-1 r`` for a vector ``(n,)`` or a block of columns ``(n, k)``."""
-        r = np.asarray(r, dtype=np.float64)
-        b = np.asfortranarray(r)  # columns of a block are contiguous for PARDISO
+        r = np.asarray(r)
+        b = np.asfortranarray(r, dtype=self._dtype)  # columns of a block are contiguous for PARDISO
         x = np.zeros_like(b)
         nrhs = 1 if r.ndim == 1 else r.shape[1]
         error = self._call(_SOLVE, b, x, nrhs)
         if error:
             raise ArithmeticError(f"PARDISO solve failed (error {error})")
-        return np.ascontiguousarray(x)
+        return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _with_explicit_diagonal(upper):

@@ -39,7 +39,7 @@ def test_derivatives(make):
     assert so.check_hessian(f, m) < 1e-6
 
 
-def test_tetrahedron_fast_path_matches_central_differences_with_a_field_modulus_and_mixed_orientations():
+def test_tetrahedron_fast_paths_match_central_differences_with_a_field_modulus_and_mixed_orientations():
     ref = cube_mesh()
     cells = ref.cells(3).copy()
     cells[::2, [1, 2]] = cells[::2, [2, 1]]  # every other tetrahedron listed inverted
@@ -48,6 +48,7 @@ def test_tetrahedron_fast_path_matches_central_differences_with_a_field_modulus_
     f = NetworkShear(ref, modulus)
     m = random_perturbation(ref, 0.2, seed=5)
     assert so.check_gradient(f, m) < 1e-7
+    assert so.check_hessian(f, m) < 1e-6
     value, grad = f.value_and_gradient(m)
     assert value == pytest.approx(f.total(m), rel=1e-12)
 

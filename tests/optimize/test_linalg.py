@@ -70,6 +70,26 @@ def test_pardiso_agrees_with_superlu_on_a_stiffness_matrix():
     assert np.allclose(x["pardiso"], x["superlu"], rtol=1e-9, atol=1e-12 * np.abs(x["superlu"]).max())
 
 
+@needs_pardiso
+def test_single_precision_pardiso_is_a_preconditioner_with_the_same_inertia():
+    mesh = so.meshgen.ball(1.0, h=0.35)
+    H = (so.LinearElasticity(mesh.copy()).hessian(mesh) + 1e-3 * sp.identity(3 * mesh.nv)).tocsr()
+    b = np.random.default_rng(3).normal(size=H.shape[0])
+    double, single = LINEAR_SOLVERS["pardiso"].setup(H), LINEAR_SOLVERS["pardiso-single"].setup(H)
+    x, y = double(b), single(b)
+    assert y.dtype == np.float64 and single.positive_definite is True
+    relative = np.linalg.norm(y - x) / np.linalg.norm(x)
+    assert 1e-12 < relative < 1e-4  # single precision, not double: a preconditioner's accuracy
+    shifted = (H - 0.5 * float(np.abs(H.diagonal()).max()) * sp.identity(H.shape[0])).tocsr()
+    assert LINEAR_SOLVERS["pardiso-single"].setup(shifted).positive_definite is False
+    # conjugate gradients preconditioned by it converge in a few iterations
+    from shapeopt.optimize.newton import pcg
+
+    sol, iterations, status = pcg(lambda v: H @ v, b, single, 1e-12, 20)
+    assert status == "converged" and iterations <= 4
+    assert np.linalg.norm(H @ sol - b) <= 1e-11 * np.linalg.norm(b)
+
+
 def test_auto_uses_superlu_below_its_threshold_and_pardiso_above_where_installed():
     auto = LINEAR_SOLVERS["auto"]
     assert isinstance(auto, Auto)
