@@ -8,7 +8,7 @@ Runs, each in its own process (so its peak memory is its own):
   level x8 tetrahedra, 1,390 -> 88,960), solved by Newton to the default force test; its
   finest level is the reference ``c_ref``;
 * the quality presets (``--quality draft|default|publication``) and single meshes of
-  h = 0.3, 0.25, 0.15;
+  h = 0.4, 0.3, 0.25, 0.15, 0.1;
 * the default mesh at a looser force test (``gtol`` 1e-6), and L-BFGS on the draft mesh.
 
 Writes ``speed_accuracy.csv`` (one row per run: mesh, method, gtol, tetrahedra, confined
