@@ -417,12 +417,21 @@ def _sphere_surface_points(h, iterations=30):
     # a closed triangulated surface with N vertices has 2N - 4 triangles of area ~ sqrt(3)/4 h^2
     n = max(int(round(8.0 * math.pi / (math.sqrt(3.0) * h * h))) + 2, 12)
     p = _sphere_points(n)
+    p = _spread_on_sphere(p, iterations, lambda p, bars, L: 1.2 * np.sqrt(np.mean(L**2)))
+    return p, ConvexHull(p).simplices
+
+
+def _spread_on_sphere(p, iterations, rest_lengths):
+    """Unit-sphere points ``p`` pushed apart along the edges of their convex hull: springs
+    that only repel, towards ``rest_lengths(p, bars, L)`` (one number or one per edge),
+    moving along the sphere; the hull is recomputed every 5 steps.  Returns the points."""
+    n = p.shape[0]
     tri = ConvexHull(p).simplices
     for it in range(iterations):
         bars = _edges(tri, n)
         vec = p[bars[:, 0]] - p[bars[:, 1]]
         L = np.sqrt(np.einsum("ij,ij->i", vec, vec))
-        L0 = 1.2 * np.sqrt(np.mean(L**2))
+        L0 = rest_lengths(p, bars, L)
         F = (np.maximum(L0 - L, 0.0) / L)[:, None] * vec
         force = np.zeros_like(p)
         for j in range(3):
@@ -433,8 +442,7 @@ def _sphere_surface_points(h, iterations=30):
         p /= np.linalg.norm(p, axis=1, keepdims=True)
         if it % 5 == 4:
             tri = ConvexHull(p).simplices
-    tri = ConvexHull(p).simplices
-    return p, tri
+    return p
 
 
 def _outward(points, tri, center):
@@ -536,24 +544,12 @@ def _graded_sphere_points(size, h_min, rng, iterations=30):
     n = max(int(round(8.0 * math.pi / (math.sqrt(3.0) * h_min * h_min))) + 2, 12)
     p = _sphere_points(n)
     p = p[rng.random(n) < (h_min / size(p)) ** 2]
-    n = p.shape[0]
-    tri = ConvexHull(p).simplices
-    for it in range(iterations):
-        bars = _edges(tri, n)
-        vec = p[bars[:, 0]] - p[bars[:, 1]]
-        L = np.sqrt(np.einsum("ij,ij->i", vec, vec))
+
+    def rest_lengths(p, bars, L):
         target = size(0.5 * (p[bars[:, 0]] + p[bars[:, 1]]))
-        L0 = 1.2 * target * np.sqrt(np.sum(L**2) / np.sum(target**2))
-        F = (np.maximum(L0 - L, 0.0) / L)[:, None] * vec
-        force = np.zeros_like(p)
-        for j in range(3):
-            force[:, j] = np.bincount(bars[:, 0], F[:, j], n) - np.bincount(bars[:, 1], F[:, j], n)
-        force -= np.einsum("ij,ij->i", force, p)[:, None] * p
-        p = p + 0.2 * force
-        p /= np.linalg.norm(p, axis=1, keepdims=True)
-        if it % 5 == 4:
-            tri = ConvexHull(p).simplices
-    return p
+        return 1.2 * target * np.sqrt(np.sum(L**2) / np.sum(target**2))
+
+    return _spread_on_sphere(p, iterations, rest_lengths)
 
 
 def _thinned_lattice(size, h_coarse, h_min, rng):
