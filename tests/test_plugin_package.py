@@ -45,7 +45,7 @@ def installed_plugin(tmp_path_factory):
     """``(source copy, install target)``: the plugin built from a copy of its source (so no
     build/ or *.egg-info is left in the repository) and installed with ``pip --target``."""
     if not _setuptools_builds_wheels():
-        pytest.skip("building the plugin offline needs setuptools>=70.1 (in the test extra: pip install '.[test]')")
+        pytest.fail("building the plugin offline needs setuptools>=70.1, part of the test extra: pip install '.[test]'")
     root = tmp_path_factory.mktemp("plugin")
     source, target = root / "shapeopt-magnetic", root / "site-packages"
     shutil.copytree(PLUGIN_SOURCE, source, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))

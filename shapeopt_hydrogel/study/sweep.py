@@ -645,10 +645,10 @@ def sweep(cases, out_dir=None, *, parameters=None, axes=None, scheduler=None, jo
         record = existing.get(case.hash)
         return record is None or (retry_failed and record.get("status") == "failed")
 
-    todo = [c for c in cases if wanted(c)]
+    pending = [c for c in cases if wanted(c)]
     finished = {c.hash: existing[c.hash] for c in cases if c.hash in existing}
     counts = {"done": 0, "failed": 0}
-    with StageProgress("sweep", len(todo), progress) as bar:
+    with StageProgress("sweep", len(pending), progress) as bar:
         def on_record(case, content):
             attempts = int((existing.get(case.hash) or {}).get("attempts", 0)) + 1
             record = _finish_record(case, content, attempts)
@@ -665,19 +665,19 @@ def sweep(cases, out_dir=None, *, parameters=None, axes=None, scheduler=None, jo
             bar.update(0, **counts, running=running)
 
         try:
-            if todo and scheduler is None and jobs == 1:
-                _run_here(todo, on_record)
-            elif todo:
+            if pending and scheduler is None and jobs == 1:
+                _run_here(pending, on_record)
+            elif pending:
                 from .cluster import dask_client
                 from .execution import worker_count
 
-                with dask_client(scheduler, n_workers=worker_count(len(todo), jobs)) as client:
-                    _run_on_cluster(client, todo, on_record, progress_update)
+                with dask_client(scheduler, n_workers=worker_count(len(pending), jobs)) as client:
+                    _run_on_cluster(client, pending, on_record, progress_update)
         except KeyboardInterrupt:
             if out_dir is not None:
-                _result(parameters, axes, cases, finished, counts, len(cases) - len(todo), started, out_dir)
+                _result(parameters, axes, cases, finished, counts, len(cases) - len(pending), started, out_dir)
             raise
-    return _result(parameters, axes, cases, finished, counts, len(cases) - len(todo), started, out_dir)
+    return _result(parameters, axes, cases, finished, counts, len(cases) - len(pending), started, out_dir)
 
 
 def _result(parameters, axes, cases, finished, counts, skipped, started, out_dir):

@@ -154,12 +154,9 @@ def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
     assert np.array_equal(results["counting"][1], results["superlu"][1])  # the same backend, the same path
 
 
+@needs_pardiso
 def test_pardiso_holds_openblas_to_one_thread_while_newton_steps():
-    threadpoolctl = pytest.importorskip("threadpoolctl")
-    from shapeopt.optimize.linalg import LINEAR_SOLVERS
-
-    if "pardiso" not in LINEAR_SOLVERS:
-        pytest.skip("MKL PARDISO is not installed here")
+    import threadpoolctl  # a dependency of shapeopt
 
     def openblas_threads():
         return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]

@@ -1,7 +1,6 @@
 """The same sweep through ``--scheduler``, on a ``dask scheduler`` + ``dask worker`` pair
 started here on 127.0.0.1 (free ports) and stopped after."""
 
-import shutil
 import socket
 import subprocess
 import sys
@@ -39,8 +38,7 @@ def _stop(process):
 
 @pytest.fixture
 def scheduler(tmp_path):
-    if shutil.which(_dask_command()[0]) is None and not Path(_dask_command()[0]).exists():
-        pytest.skip("the dask command is not installed")
+    # (dask and distributed are dependencies: their command is always there to start)
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     logs = tmp_path / "logs"
