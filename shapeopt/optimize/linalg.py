@@ -168,8 +168,9 @@ class Pardiso(LinearSolver):
     (definiteness is exact); low-rank rows by Woodbury as for :class:`SuperLU`.  Registered
     only where the MKL runtime loads (the ``mkl`` wheel), twice: ``"pardiso"`` in double
     precision and ``"pardiso-single"`` (``single=True``), which factors and solves in single
-    precision: as Newton's preconditioner it is as good (conjugate gradients correct its
-    ~1e-6 relative error in an iteration or two) at half the cost of a solve."""
+    precision: a solve costs a third, and conjugate gradients correct its ~1e-6 relative error
+    in an iteration or two, but on the confined study at h = 0.1 Newton took 122 iterations
+    with it instead of 78, so it is an option, not the default (docs/optimization.md)."""
 
     name = "pardiso"
 

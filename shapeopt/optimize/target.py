@@ -106,7 +106,7 @@ class ProblemTarget:
     def hessian(self, x, psd=False):
         """Sparse ``(n, n)`` Hessian of the energy; ``psd=True``: the terms' convex models.
 
-        Terms whose Hessians are element blocks on the same grade
+        Terms whose Hessians are element blocks on the very same elements
         (:meth:`Energy.element_hessian_blocks <shapeopt.terms.Energy.element_hessian_blocks>`)
         are summed element by element first, then projected (``psd``) and scattered once."""
         state = self.state(x)
