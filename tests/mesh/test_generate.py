@@ -273,3 +273,19 @@ def test_graded_ball_bad_arguments():
         so.meshgen.point_sizing(TOP, near=0.1, far=0.5, grading=2.0)
     with pytest.raises(so.ParameterError, match="points"):
         so.meshgen.point_sizing(np.zeros((0, 3)), near=0.1, far=0.5)
+
+
+@pytest.mark.parametrize("kwargs, nv, tets, volume", [
+    (dict(h=0.2), 1032, 4833, 4.136021039491135),  # the study's default mesh
+    (dict(h=0.4, surface_h=0.24), 373, 1390, 4.095275424260401),  # --quality draft
+    (dict(h=0.4, size="graded"), 781, 3299, 4.135654526304432),  # a graded ball
+])
+def test_generated_balls_are_reproduced_exactly(kwargs, nv, tets, volume):
+    # every published number of the study was measured on these meshes: a change in the
+    # generator (its surface relaxation, say) must show here, not as a drifting c
+    if kwargs.get("size") == "graded":
+        kwargs = dict(kwargs, size=so.meshgen.point_sizing([[0.0, 0.0, 1.0]], 0.15, 0.4, 0.5))
+    mesh = so.meshgen.ball(1.0, **kwargs)
+    assert (mesh.nv, mesh.count(3)) == (nv, tets)
+    assert float(mesh.measures(3).sum()) == pytest.approx(volume, rel=1e-12)
+    assert abs(volume - 4.0 * np.pi / 3.0) < 0.1  # and it is a unit ball
