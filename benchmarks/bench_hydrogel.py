@@ -3,12 +3,13 @@
     python benchmarks/bench_hydrogel.py [--sizes 1e4 1e5 1e6] [--repeat 3]
 
 For each mesh size (jittered cube grids of tetrahedra, mixed orientations) it times
-``total``, ``value_and_gradient`` and ``hessian`` of the paper's gel (phi0 = 0.3, evaluated
-at a 1.2x scaled state) and prints tetrahedra per second.  The per-element loop reference
+``total``, ``value_and_gradient``, ``hessian`` (the exact Hessian assembled into its sparse
+matrix: the packed kernel and the symmetric scatter) and all three, of the paper's gel
+(phi0 = 0.3, evaluated at a 1.2x scaled state), and prints tetrahedra per second.  The per-element loop reference
 (value + gradient, the formula written out per tetrahedron) runs on the smallest size in the
 same run and is checked against the vectorized result.  Targets (issue 4): value+gradient
 >= 3 M tetrahedra/s at 10^6 (Morpho's C code: 4.3 M/s gradient, 7.2 M/s total; see
-shared/data/README.md).
+shared/data/README.md); Hessian assembly >= 1 M tetrahedra/s (issue 10).
 """
 
 import argparse
@@ -69,6 +70,7 @@ def main(argv=None):
         gel.value_and_gradient(mesh)  # warm the topology caches
         cases = [("total", lambda: gel.total(mesh)), ("value+gradient", lambda: gel.value_and_gradient(mesh))]
         if n <= args.hessian_max:
+            cases.append(("Hessian", lambda: gel.hessian(mesh)))
             cases.append(("value+gradient+Hessian", lambda: (gel.value_and_gradient(mesh), gel.hessian(mesh))))
         if i == 0:
             t_loop = best_time(lambda: loop_value_and_gradient(ref, mesh, **PARAMS), 1)

@@ -207,7 +207,9 @@ class Energy(Term):
         return self.prefactor * self.functional.hessian(mesh, self.selection)
 
     def element_hessian_blocks(self, state: State, layout: DofLayout, psd: bool = False) -> tuple[IntArray, FloatArray] | None:
-        """``(cells, prefactor * element Hessian blocks)`` of the functional's elements, when
+        """``(cells, prefactor * element Hessian blocks)`` of the functional's elements (for
+        the exact Hessian packed, :class:`~shapeopt.functionals.packed.PackedHessians`,
+        where the functional has that fast path), when
         this term's Hessian is nothing but those blocks scattered to the vertices (no
         selection, no assembly of its own, no field unknowns); None otherwise.
 
@@ -223,7 +225,9 @@ class Energy(Term):
         if psd and self.prefactor < 0:
             return None  # its convex model is its exact Hessian (see hessian)
         el = f.elements(state.mesh, None)
-        blocks = f.element_hessians(el)
+        blocks = None if psd else f.element_packed_hessians(el)
+        if blocks is None:
+            blocks = f.element_hessians(el)
         return el.cells, (blocks if self.prefactor == 1.0 else self.prefactor * blocks)
 
     def _field_blocks(self, layout):

@@ -49,6 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 from shapeopt.errors import FunctionalError, ParameterError, ShapeOptError, ShapeOptWarning
 from shapeopt.field import Field
 from shapeopt.functionals.base import Functional
+from shapeopt.functionals.packed import PackedHessians
 from shapeopt.mesh import measure as _measure
 
 if TYPE_CHECKING:
@@ -711,34 +712,45 @@ class Hydrogel(Functional):
         G *= P
         return E, G.transpose(2, 1, 0)
 
+    def element_packed_hessians(self, el):
+        if not (self._signed and el.grade == 3):
+            return None
+        # dP/dV dV dV^T + P d2V, with d2V = sign d2(6 V_signed) / 6 linear in the edges
+        Vs, G = _measure.signed_tet_volume_gradient_T(el.XT)
+        sign = el.data["sign"]
+        V = Vs * sign
+        G *= sign
+        P, dPdV = self._pressure_and_slope(el, V)
+        packed = PackedHessians.empty(V.shape[0], 4, 3)
+        packed.add_outer(G.transpose(1, 0, 2), dPdV)
+        edges = _measure.tet_edges_T(el.XT)
+        edges *= P * sign / 6.0
+        packed.add_linear(_measure.TET_VOLUME_HESSIAN_BASIS_T, edges)
+        return packed
+
     def element_hessians(self, el):
-        if self._signed and el.grade == 3:
-            # the coordinate-major gradient, laid out (n, 12) for the outer product below
-            Vs, G = _measure.signed_tet_volume_gradient_T(el.XT)
-            sign = el.data["sign"]
-            V = Vs * sign
-            G *= sign
-            dV = np.ascontiguousarray(G.transpose(2, 1, 0))
-        else:
-            V, dV = self._state(el, need_gradient=True)
+        packed = self.element_packed_hessians(el)
+        if packed is not None:
+            return packed.full()
+        V, dV = self._state(el, need_gradient=True)
+        P, dPdV = self._pressure_and_slope(el, V)
+        n, kp1, dim = dV.shape
+        flat = dV.reshape(n, kp1 * dim)
+        # dP/dV dV dV^T, written straight into the output
+        H = np.multiply(flat[:, :, None], (dPdV[:, None] * flat)[:, None, :]).reshape(n, kp1, dim, kp1, dim)
+        # measure_hessian uses the current orientation, equal to the reference's where ok
+        H += _measure.measure_hessian(el.X) * P[:, None, None, None, None]
+        return H
+
+    def _pressure_and_slope(self, el, V):
+        """``P = dE/dV`` and ``dP/dV`` per element (NaN outside the domain)."""
         phi, ok = self._phi(el, V)
         self._warn(el, phi, ok)
         phi0, d, f = self._parameters(el)
         P = np.where(ok, self._pressure(el, phi), np.nan)
         with np.errstate(divide="ignore", invalid="ignore"):
             dPdV = -(phi / V) * _pressure_slope(phi, self.a, self.b, self.c, d, self.phiref, phi0, f, self.salt)
-        dPdV = np.where(ok, dPdV, np.nan)
-        n, kp1, dim = dV.shape
-        m = kp1 * dim
-        flat = dV.reshape(n, m)
-        # dP/dV dV dV^T, written straight into the output
-        H = np.multiply(flat[:, :, None], (dPdV[:, None] * flat)[:, None, :]).reshape(n, kp1, dim, kp1, dim)
-        if self._signed and el.grade == 3:
-            _measure.add_tet_volume_hessian(H, el.X, P * el.data["sign"] / 6.0)
-        else:
-            # measure_hessian uses the current orientation, equal to the reference's where ok
-            H += _measure.measure_hessian(el.X) * P[:, None, None, None, None]
-        return H
+        return P, np.where(ok, dPdV, np.nan)
 
     def element_field_gradients(self, el):
         V, _ = self._state(el, need_gradient=False)

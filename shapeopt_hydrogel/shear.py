@@ -36,6 +36,7 @@ import numpy as np
 from shapeopt.errors import FunctionalError, MeshError, ParameterError
 from shapeopt.field import Field
 from shapeopt.functionals.base import Functional
+from shapeopt.functionals.packed import PackedHessians
 from shapeopt.mesh import measure as _measure
 
 if TYPE_CHECKING:
@@ -47,15 +48,15 @@ __all__ = ["NetworkShear"]
 
 
 def _tet_hessian_basis():
-    """``(25, 144)``: rows 0-8 the tetrahedron's ``d2(6 V_signed)`` per edge coordinate (as in
-    :func:`shapeopt.mesh.measure.add_tet_volume_hessian`), rows 9-24 the map of a vertex
-    weight ``M_ab`` onto ``H[a, i, b, i]`` for every coordinate ``i``."""
+    """``(25, 144)``: rows 0-8 the tetrahedron's ``d2(6 V_signed)`` per coordinate-major edge
+    coordinate (:data:`shapeopt.mesh.measure.TET_VOLUME_HESSIAN_BASIS_T`), rows 9-24 the map
+    of a vertex weight ``M_ab`` onto ``H[a, i, b, i]`` for every coordinate ``i``."""
     kron = np.zeros((16, 4, 3, 4, 3))
     for a in range(4):
         for b in range(4):
             for i in range(3):
                 kron[4 * a + b, a, i, b, i] = 1.0
-    return np.vstack([_measure._TET_VOLUME_HESSIAN_BASIS, kron.reshape(16, 144)])
+    return np.vstack([_measure.TET_VOLUME_HESSIAN_BASIS_T, kron.reshape(16, 144)])
 
 
 _TET_HESSIAN_BASIS = _tet_hessian_basis()
@@ -191,8 +192,9 @@ class NetworkShear(Functional):
         return value, grad.transpose(2, 1, 0)
 
     def element_hessians(self, el):
-        if el.grade == 3 and el.mesh.dim == 3:
-            return self._tet_hessians(el)
+        packed = self.element_packed_hessians(el)
+        if packed is not None:
+            return packed.full()
         E, Sinv, V0, k, V, dV, ratio = self._parts(el)
         mu = self._modulus(el) * np.ones_like(V0)
         n, kp1, dim = el.X.shape
@@ -216,11 +218,13 @@ class NetworkShear(Functional):
             H -= c1[:, None, None, None, None] * _measure.measure_hessian(el.X)
         return H
 
-    def _tet_hessians(self, el):
+    def element_packed_hessians(self, el):
         """The tetrahedron case: the volume term's Hessian and the quadratic term's
         ``M (x) I`` are both linear in per-element coefficients (the scaled edges, the 4 x 4
-        vertex weights ``M``), so one product with a constant ``(25, 144)`` basis writes them
-        together; the ``dV dV^T`` term is added to it.  Equal to the general path."""
+        vertex weights ``M``), so they are one product with a constant ``(25, 144)`` basis;
+        the ``dV dV^T`` term is an outer product.  Equal to the general path."""
+        if not (el.grade == 3 and el.mesh.dim == 3):
+            return None
         XT = el.XT
         Vs, G = _measure.signed_tet_volume_gradient_T(XT)  # (n,), (3, 4, n)
         n = Vs.shape[0]
@@ -231,23 +235,20 @@ class NetworkShear(Functional):
         p = 2.0 / 3.0
         c1 = mu * p * ratio ** (p - 1.0)  # coefficient of d2|V| = sign d2(6 V_signed) / 6
         c2 = mu * p * (p - 1.0) * ratio ** (p - 2.0) / V0  # coefficient of dV dV^T (the sign squares away)
-        coef = np.empty((n, 25))
-        edges = coef[:, :9].reshape(n, 3, 3)  # edge a, coordinate l
-        np.subtract(XT[:, 1:, :], XT[:, :1, :], out=edges.transpose(2, 1, 0))
-        coef[:, :9] *= (-c1 * np.sign(Vs) / 6.0)[:, None]
+        coef = np.empty((25, n))
+        np.multiply(_measure.tet_edges_T(XT), -c1 * np.sign(Vs) / 6.0, out=coef[:9])
         # M = D S D^T (2/3) mu V0 with D the edge-to-vertex map: M[a+1, b+1] = S_ab,
         # M[0, b+1] = -sum_a S_ab, M[0, 0] = sum_ab S_ab
-        M = coef[:, 9:].reshape(n, 4, 4)
-        M[:, 1:, 1:] = S
-        M[:, 0, 1:] = -S.sum(axis=1)
-        M[:, 1:, 0] = M[:, 0, 1:]
-        M[:, 0, 0] = S.sum(axis=(1, 2))
-        coef[:, 9:] *= ((2.0 / 3.0) * mu * V0)[:, None]
-        H = coef @ _TET_HESSIAN_BASIS
-        g = np.ascontiguousarray(G.transpose(2, 1, 0)).reshape(n, 12)
-        H3 = H.reshape(n, 12, 12)
-        H3 -= g[:, :, None] * (c2[:, None] * g)[:, None, :]
-        return H.reshape(n, 4, 3, 4, 3)
+        M = coef[9:].reshape(4, 4, n)
+        M[1:, 1:] = S.transpose(1, 2, 0)
+        M[0, 1:] = -S.sum(axis=1).T
+        M[1:, 0] = M[0, 1:]
+        M[0, 0] = S.sum(axis=(1, 2))
+        coef[9:] *= (2.0 / 3.0) * mu * V0
+        packed = PackedHessians.empty(n, 4, 3)
+        packed.add_outer(G.transpose(1, 0, 2), -c2)
+        packed.add_linear(_TET_HESSIAN_BASIS, coef)
+        return packed
 
     def __repr__(self):
         m = "Field" if isinstance(self.modulus, Field) else f"{self.modulus:g}"

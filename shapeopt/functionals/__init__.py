@@ -7,9 +7,10 @@
 from __future__ import annotations
 
 from .base import Elements, Functional
+from .packed import PackedHessians
 from .registry import available, get, refresh
 
-__all__ = ["Elements", "Functional", "available", "get", "refresh"]
+__all__ = ["Elements", "Functional", "PackedHessians", "available", "get", "refresh"]
 
 
 def __getattr__(name: str) -> type:

@@ -9,6 +9,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 from .._typing import FloatArray, IntArray
+from .packed import PackedHessians
 
 if TYPE_CHECKING:
     from ..mesh.mesh import HessianPattern
@@ -90,14 +91,16 @@ def scatter_element_values(ids: ArrayLike, values: ArrayLike, n: int) -> FloatAr
 
 def scatter_hessian(
     cells: IntArray,
-    blocks: FloatArray,
+    blocks: FloatArray | PackedHessians,
     nv: int,
     dim: int | None = None,
     pattern: HessianPattern | None = None,
     by_slot: bool = False,
 ) -> sp.csr_matrix:
     """Assemble Hessian blocks ``(n, k+1, dim, k+1, dim)`` into a sparse CSR matrix of size
-    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``pattern`` may pass the
+    ``(nv*dim, nv*dim)``, vertex-major, duplicates summed.  ``blocks`` may also be
+    :class:`~shapeopt.functionals.packed.PackedHessians` (the upper entries only), scattered
+    with their own slots and the transpose added when ``pattern`` is given.  ``pattern`` may pass the
     :class:`~shapeopt.mesh.mesh.HessianPattern` of these cells (``mesh.hessian_pattern(k)``
     when they are all the grade-k elements): the blocks are then summed into its CSR data
     with one bincount.
@@ -108,6 +111,10 @@ def scatter_hessian(
     fixes the rounding the pair potential's Hessian has always had (see
     :func:`scatter_gradient` for why the bead placement needs that).
     """
+    if isinstance(blocks, PackedHessians):
+        if pattern is not None:
+            return pattern.csr(blocks.scatter(pattern))
+        blocks = blocks.full()
     if pattern is not None:
         return pattern.csr(np.bincount(pattern.slots, weights=blocks.reshape(-1), minlength=pattern.nnz))
     n, kp1, d = blocks.shape[:3]

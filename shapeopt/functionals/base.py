@@ -7,6 +7,8 @@ vectorized kernels that see an :class:`Elements` batch (stacked coordinates ``X`
 * ``element_values(el)`` -> ``(n,)``
 * ``element_gradients(el)`` -> ``(values (n,), gradients (n, k+1, dim))``
 * ``element_hessians(el)`` -> ``(n, k+1, dim, k+1, dim)`` (optional)
+* ``element_packed_hessians(el)`` -> the same, upper entries only, as
+  :class:`~shapeopt.functionals.packed.PackedHessians` (optional; the fast exact assembly)
 * ``element_field_gradients(el)`` -> one array per field in ``self.fields`` (optional)
 * ``element_field_hessians(el)`` -> one array of Hessian blocks per field (optional):
   ``(n, k+1, w, k+1, w)`` for a vertex field with ``w`` numbers per vertex, ``(n, w, w)``
@@ -50,6 +52,7 @@ from ..errors import FieldError, FunctionalError, SelectionError
 from .._typing import FloatArray, IntArray
 from ..mesh.mesh import gather_coordinates_T
 from . import assemble
+from .packed import PackedHessians
 
 if TYPE_CHECKING:
     from ..field import Field
@@ -228,6 +231,12 @@ class Functional:
     def element_hessians(self, el: Elements) -> FloatArray:
         raise FunctionalError(f"{type(self).__name__} has no Hessian; use a gradient-based method")
 
+    def element_packed_hessians(self, el: Elements) -> PackedHessians | None:
+        """Optional fast path: the same Hessians as :meth:`element_hessians`, upper entries
+        only (:class:`~shapeopt.functionals.packed.PackedHessians`), or None where the
+        kernel has none for this batch.  Used for the exact Hessian on all elements of a grade."""
+        return None
+
     def element_field_gradients(self, el: Elements) -> Sequence[FloatArray]:
         raise FunctionalError(f"{type(self).__name__} does not depend on a field")
 
@@ -347,10 +356,13 @@ class Functional:
         the convex model Newton falls back on where the exact Hessian is indefinite.
         """
         el = self.elements(mesh, selection)
+        pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
+        packed = None if psd or pattern is None else self.element_packed_hessians(el)
+        if packed is not None:
+            return assemble.scatter_hessian(el.cells, packed, mesh.nv, pattern=pattern)
         blocks = self.element_hessians(el)
         if psd:
             blocks = psd_blocks(blocks)
-        pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
 
     def field_index(self, field: Field) -> int:

@@ -231,6 +231,16 @@ def _tet_volume_hessian_basis():
 
 
 _TET_VOLUME_HESSIAN_BASIS = _tet_volume_hessian_basis()
+# the same with rows 3 l + c: the order of coordinate-major edges (tet_edges_T)
+TET_VOLUME_HESSIAN_BASIS_T = _TET_VOLUME_HESSIAN_BASIS.reshape(3, 3, 144).transpose(1, 0, 2).reshape(9, 144)
+TET_VOLUME_HESSIAN_BASIS_T.setflags(write=False)
+
+
+def tet_edges_T(XT: FloatArray) -> FloatArray:
+    """Edge vectors ``x_c - x_0`` of coordinate-major tetrahedra ``XT`` ``(3, 4, n)`` as
+    ``(9, n)`` rows ``3 l + (c - 1)`` (coordinate l of edge c): with
+    :data:`TET_VOLUME_HESSIAN_BASIS_T`, ``d2(6 V_signed) = basis^T @ edges`` per element."""
+    return np.subtract(XT[:, 1:, :], XT[:, :1, :]).reshape(9, XT.shape[2])
 
 
 def add_tet_volume_hessian(H: FloatArray, X: FloatArray, scale: FloatArray) -> None:

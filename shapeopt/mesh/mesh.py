@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence, cast
 
 import numpy as np
 import scipy.sparse as sp
@@ -124,9 +124,30 @@ class HessianPattern:
         offsets = np.arange(int(rep_len.sum())) - np.repeat(np.cumsum(rep_len) - rep_len, rep_len)
         self.indices: IntArray = cols[np.repeat(rep_start, rep_len) + offsets].astype(np.int64)
 
+        self._derived: dict[Any, Any] = {}
+
     def csr(self, data: ArrayLike) -> sp.csr_matrix:
         """The CSR matrix with this pattern and the given ``(nnz,)`` data."""
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+    def derived(self, key: Any, build: Callable[[], Any]) -> Any:
+        """``build()``, computed once and kept with the pattern under ``key``: index layouts
+        that follow from the pattern alone (the packed Hessians' slots, say)."""
+        try:
+            return self._derived[key]
+        except KeyError:
+            value = self._derived[key] = build()
+            return value
+
+    def transpose_slots(self) -> tuple[IntArray, IntArray]:
+        """``(mirror, diagonal)``: the position of every entry's transpose ``(j, i)`` (the
+        pattern is symmetric), and the positions of the diagonal entries."""
+        def build():
+            rows = np.repeat(np.arange(self.shape[0]), np.diff(self.indptr))
+            # entries sorted by (column, row) are the transposes of the entries in CSR order
+            mirror = np.lexsort((rows, self.indices))
+            return mirror, np.flatnonzero(rows == self.indices)
+        return cast("tuple[IntArray, IntArray]", self.derived("transpose", build))
 
 
 class Mesh:

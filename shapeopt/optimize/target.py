@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from ..constraints import ConstraintRows
 from ..functionals.assemble import scatter_hessian
 from ..functionals.base import psd_blocks
+from ..functionals.packed import PackedHessians
 
 __all__ = ["ProblemTarget"]
 
@@ -121,6 +122,8 @@ class ProblemTarget:
                 groups.setdefault(id(blocks[0]), (blocks[0], []))[1].append(blocks[1])
         mesh = state.mesh
         for cells, group in groups.values():
+            if not all(isinstance(b, PackedHessians) for b in group):
+                group = [b.full() if isinstance(b, PackedHessians) else b for b in group]
             # (a functional's blocks may be an array it keeps: summed into a new one)
             total = group[0] if len(group) == 1 else group[0] + group[1]
             for more in group[2:]:
