@@ -74,6 +74,8 @@ class BarrierContact:
         onesided = [c for c in problem.constraints if c.onesided]
         newton = {f.name: getattr(options, f.name) for f in fields(options)}
         newton["contact"] = "active-set"  # the phases run Newton itself, not this strategy
+        if newton["contact_rounds"] is None:
+            newton["contact_rounds"] = self.CONTACT_ROUNDS
         x0 = target.get()
         target.start(x0)
         if self.resumes(target, settings, x0, float(options.contact_gap)):
@@ -127,6 +129,10 @@ class BarrierContact:
         # the budget ran out before the exact problem was solved: a barrier's minimum, however
         # converged, holds its contacts only approximately
         return replace(chained, converged=False, criterion="maxiter", message=MESSAGES["maxiter"])
+
+    #: linear solves per step in the active-set phase: the barrier found the contacts, and
+    #: predicting more by linearization only over-predicts (NewtonOptions.contact_rounds)
+    CONTACT_ROUNDS = 1
 
     #: a start with contacts on their bounds and a projected force below this fraction of its
     #: gradient is continued by the active set (the barrier is for finding contacts from afar)

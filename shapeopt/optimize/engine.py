@@ -239,7 +239,8 @@ class Engine:
         try:
             if point.rows.m:
                 x, rows, violation, _ = _c.reproject(
-                    x, self.constraint_rows, free, s.ctol, s.maxconstraintsteps, warn=False, hold=hold
+                    x, self.constraint_rows, free, s.ctol, s.maxconstraintsteps, warn=False,
+                    hold=hold(alpha) if callable(hold) else hold,
                 )
             else:
                 rows, violation = point.rows, 0.0
@@ -267,7 +268,8 @@ class Engine:
 
     def shortened_trial(self, point, d, alpha, with_gradient=False, accept=None, hold=None):
         """Try ``alpha``, halving it until the trial is valid (and ``accept(trial)`` holds);
-        ``hold`` marks one-sided rows the reprojection keeps at their bound."""
+        ``hold`` marks one-sided rows the reprojection keeps at their bound: a mask, or a
+        function of the step length giving one."""
         blocked = False
         for _ in range(self.settings.max_shortenings):
             t = self.trial(point, d, alpha, with_gradient, hold)

@@ -142,6 +142,15 @@ class NewtonOptions:
     contact_gap : float
         Range of the last barrier, in the units of the constraint's residual (1e-2; the
         barrier phases use 0.1, then tenfold narrower ranges down to this one).
+    contact_rounds : int or None
+        Linear solves per step for the direction's contacts: after each, the one-sided rows the
+        step would push past their bound are held too and the direction is solved again, up to
+        this many solves.  Several rounds keep a body swelling into obstacles from afar from
+        inverting the elements behind its boundary; once the contacts are found they
+        over-predict (the linearization puts far more rows in contact than the answer has) and
+        cut the steps short, so one solve, with new contacts held by the line search's
+        reprojection, is better.  ``None`` (the default): 12 with ``contact="active-set"``, 1 in
+        the barrier strategy's active-set phase (its contacts come from the barrier).
     fallback : str
         Method run instead when a term has no exact Hessian (``"lbfgs"``).
     """
@@ -153,6 +162,7 @@ class NewtonOptions:
     linear_solver: object = "auto"
     contact: str = "barrier"
     contact_gap: float = 1e-2
+    contact_rounds: int | None = None
     fallback: str = "lbfgs"
 
     def __post_init__(self):
@@ -161,6 +171,8 @@ class NewtonOptions:
         self.min_shift = _check_number("newton", "min_shift", self.min_shift)
         self.penalty = _check_number("newton", "penalty", self.penalty, strict=True)
         self.contact_gap = _check_number("newton", "contact_gap", self.contact_gap, strict=True)
+        if self.contact_rounds is not None:
+            self.contact_rounds = _check_number("newton", "contact_rounds", self.contact_rounds, low=1, integer=True)
         if self.contact not in ("barrier", "active-set"):
             raise ParameterError(f"newton option contact must be 'barrier' or 'active-set', got {self.contact!r}")
         if self.fallback == "newton" or self.fallback not in METHODS:

@@ -118,6 +118,8 @@ class NewtonStepper(Stepper):
     instead of starting one (a loop of ``newton(1)`` calls costs about one ``newton(n)``)."""
 
     name = "newton"
+    #: linear solves per step for the direction's contacts (NewtonOptions.contact_rounds)
+    CONTACT_ROUNDS = 12
 
     def __init__(self, engine, options, fallback=None, carry=None):
         super().__init__(engine, options)
@@ -127,6 +129,7 @@ class NewtonStepper(Stepper):
         self.min_shift = options.min_shift  # relative floor: keeps zero modes (rigid motions) from swamping the LU
         self.penalty = options.penalty
         self.rel_shift = options.shift
+        self.contact_rounds = self.CONTACT_ROUNDS if options.contact_rounds is None else options.contact_rounds
         self.solver = get_linear_solver(options.linear_solver)
         self.fallback = None
         self.preconditioner = None
@@ -296,9 +299,10 @@ class NewtonStepper(Stepper):
             self.preconditioner = None  # stale: refactor from the current convex model
         return None
 
-    def _direction_with_contacts(self, point, rounds=12):
+    def _direction_with_contacts(self, point):
         """The Newton direction, holding also the one-sided rows it would push past their
-        bound (predicted by linearization): a primal-dual active-set loop.
+        bound (predicted by linearization): a primal-dual active-set loop of up to
+        ``contact_rounds`` solves.
 
         Without it, a step that swells a gel into obstacles moves the interior freely while
         the reprojection holds the boundary back, and the elements between them invert.
@@ -309,7 +313,7 @@ class NewtonStepper(Stepper):
         tol = self.engine.settings.activetol
         dxf = None
         self.held = active
-        for _ in range(rounds):
+        for _ in range(self.contact_rounds):
             dxf = self._direction(point, active)
             if dxf is None or isinstance(dxf, str) or not rows.onesided.any():
                 return dxf
@@ -326,6 +330,40 @@ class NewtonStepper(Stepper):
             index = np.flatnonzero(candidates)
             active[index[hit]] = True
         return dxf
+
+    def _held_rows(self, point, d, alpha0):
+        """The one-sided rows a trial of length ``alpha`` along ``d`` holds on their bound: a
+        function of ``alpha`` (None without one-sided rows; a plain mask when it does not
+        depend on ``alpha``).
+
+        The rows at their bound at ``point`` are always held.  The rows the direction was
+        computed to reach (predicted to be pushed past their bound) are held by the step's
+        first trial, ``alpha0``: it is the direction projected onto its contacts, as an
+        active-set step takes it (a body swelling into obstacles needs that).  Once that trial
+        is rejected, a shorter one holds only the rows it reaches, to first order: snapping
+        the others onto their bounds from wherever they are is a finite jump at any step
+        length, which inverted elements next to them and made the line search halve down to
+        nothing."""
+        rows = point.rows
+        if not rows.onesided.any():
+            return None
+        held = self.held & rows.onesided
+        at_bound = held & point.active
+        ahead = np.flatnonzero(held & ~point.active)
+        if not ahead.size:
+            return at_bound
+        approach = rows.jacobian[ahead] @ d  # d(residual)/d(alpha): negative towards the bound
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach = np.where(approach < 0, rows.residual[ahead] / -approach, np.inf)
+
+        def hold(alpha):
+            if alpha >= alpha0:
+                return held
+            mask = at_bound.copy()
+            mask[ahead[alpha >= (1.0 - 1e-6) * reach]] = True
+            return mask
+
+        return hold
 
     def _at_roundoff(self, point, d, slope):
         """Whether the full Newton step would change the energy by less than its round-off
@@ -389,7 +427,7 @@ class NewtonStepper(Stepper):
             # solution, and against obstacles, a full Newton step can be far too long
             alpha0 = engine.clip_step(d, 1.0)
             # the contacts this step is computed with stay on their bounds (an active set)
-            hold = self.held & point.rows.onesided if point.rows.onesided.any() else None
+            hold = self._held_rows(point, d, alpha0)
             t = engine.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold)
             if t is not None:
                 if t.alpha >= 0.99 * alpha0:

@@ -58,3 +58,66 @@ def test_a_budget_spent_on_the_barrier_is_not_convergence():
         results[n] = opt.newton(n, etol=0.0, gtol=1e-10)
     assert results[200].converged and results[200].iterations == 16  # the barrier phase took them all
     assert results[16].iterations == 16 and not results[16].converged and results[16].criterion == "maxiter"
+
+
+def test_a_short_trial_leaves_a_contact_ahead_short_of_its_bound():
+    """The step's first trial holds every contact its direction was computed with; a shorter
+    one, after that was rejected, holds a contact ahead only from the length that reaches it,
+    instead of snapping it onto its bound from wherever it is."""
+    from types import SimpleNamespace
+
+    import scipy.sparse as sp
+
+    from shapeopt.optimize.newton import NewtonStepper
+
+    rows = SimpleNamespace(onesided=np.array([True, True, True, False]),
+                           residual=np.array([0.0, 0.5, 0.2, 0.0]),
+                           jacobian=sp.csr_matrix(np.eye(4)))
+    point = SimpleNamespace(rows=rows, active=np.array([True, False, False, True]))
+    stepper = NewtonStepper.__new__(NewtonStepper)
+    stepper.held = np.array([True, True, False, True])  # row 1 predicted to be hit, row 2 not
+    d = np.array([0.0, -1.0, -0.1, 0.0])  # row 1 reaches its bound at alpha = 0.5
+    hold = stepper._held_rows(point, d, alpha0=0.8)
+    assert hold(0.8).tolist() == [True, True, False, False]  # the first trial: the direction's contacts
+    assert hold(0.4).tolist() == hold(0.1).tolist() == [True, False, False, False]
+    assert hold(0.5).tolist() == [True, True, False, False]
+    # a row ahead that the direction moves away from is held by no shortened trial
+    assert stepper._held_rows(point, -d, alpha0=1.0)(0.5).tolist() == [True, False, False, False]
+    # without rows ahead the held rows are a plain mask
+    stepper.held = np.array([True, False, False, True])
+    assert stepper._held_rows(point, d, alpha0=1.0).tolist() == [True, False, False, False]
+
+
+def test_the_barrier_strategy_finishes_with_one_contact_round_unless_told_otherwise(monkeypatch):
+    import shapeopt as so
+    from shapeopt.optimize import newton
+    from shapeopt_hydrogel import Hydrogel, NetworkShear, Plane, phi0_for_swelling_ratio
+
+    rounds = []
+    init = newton.NewtonStepper.__init__
+
+    def recording(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        rounds.append(self.contact_rounds)
+
+    monkeypatch.setattr(newton.NewtonStepper, "__init__", recording)
+    ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.6)
+    gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
+    results = {}
+    for contact, given in (("barrier", None), ("active-set", None), ("barrier", 3)):
+        rounds.clear()
+        mesh = ref.copy()
+        prob = so.OptimizationProblem(mesh)
+        prob.add_energy(gel)
+        prob.add_energy(NetworkShear.for_gel(gel))
+        prob.add_constraint(Plane((1, 0, 0), -1.0).constraint(so.Selection(mesh, boundary=True)))
+        opt = so.ShapeOptimizer(prob, mesh)
+        opt.quiet = True
+        results[contact, given] = opt.newton(200, etol=0.0, gtol=1e-10, contact=contact, contact_rounds=given)
+        expected = given if given is not None else (1 if contact == "barrier" else 12)
+        assert rounds and set(rounds) == {expected}
+    assert all(r.converged for r in results.values())
+    energies = [r.energy for r in results.values()]
+    assert max(energies) - min(energies) <= 1e-12 * abs(energies[0])  # the same answer every way
+    with pytest.raises(so.ShapeOptError, match="contact_rounds"):
+        so.optimize.methods.NewtonOptions(contact_rounds=0)
