@@ -1,6 +1,6 @@
 """Throughput of the Hydrogel kernels: vectorized vs a per-element Python loop.
 
-    python benchmarks/bench_hydrogel.py [--sizes 1e4 1e5 1e6] [--repeat 3]
+    python benchmarks/bench_hydrogel.py [--sizes 1e4 1e5 1e6] [--repeat 3] [--retain-memory]
 
 For each mesh size (jittered cube grids of tetrahedra, mixed orientations) it times
 ``total``, ``value_and_gradient``, ``hessian`` (the exact Hessian assembled into its sparse
@@ -60,7 +60,14 @@ def main(argv=None):
     parser.add_argument("--sizes", type=float, nargs="+", default=[1e4, 1e5, 1e6])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--hessian-max", type=float, default=1e6, help="skip the Hessian above this size")
+    parser.add_argument("--retain-memory", action="store_true",
+                        help="keep freed memory in the process, as the hydrogel command does "
+                             "(shapeopt.optimize.retain_freed_memory)")
     args = parser.parse_args(argv)
+    if args.retain_memory:
+        from shapeopt.optimize import retain_freed_memory
+
+        retain_freed_memory()
     rows, loop_rate = [], None
     for i, size in enumerate(sorted(args.sizes)):
         ref = cube_grid(int(size), seed=i)

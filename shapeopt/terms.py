@@ -28,6 +28,7 @@ from .functionals.base import Functional
 from .selection import Selection
 
 if TYPE_CHECKING:
+    from .functionals.packed import PackedHessians
     import scipy.sparse as sp
 
     from .dofs import DofBlock, DofLayout, State, Unknowns
@@ -206,7 +207,9 @@ class Energy(Term):
             return self.prefactor * self.functional.hessian(mesh, self.selection, psd=True)
         return self.prefactor * self.functional.hessian(mesh, self.selection)
 
-    def element_hessian_blocks(self, state: State, layout: DofLayout, psd: bool = False) -> tuple[IntArray, FloatArray] | None:
+    def element_hessian_blocks(
+        self, state: State, layout: DofLayout, psd: bool = False
+    ) -> tuple[IntArray, FloatArray | PackedHessians] | None:
         """``(cells, prefactor * element Hessian blocks)`` of the functional's elements (for
         the exact Hessian packed, :class:`~shapeopt.functionals.packed.PackedHessians`,
         where the functional has that fast path), when
@@ -225,9 +228,8 @@ class Energy(Term):
         if psd and self.prefactor < 0:
             return None  # its convex model is its exact Hessian (see hessian)
         el = f.elements(state.mesh, None)
-        blocks = None if psd else f.element_packed_hessians(el)
-        if blocks is None:
-            blocks = f.element_hessians(el)
+        packed = None if psd else f.element_packed_hessians(el)
+        blocks: FloatArray | PackedHessians = f.element_hessians(el) if packed is None else packed
         return el.cells, (blocks if self.prefactor == 1.0 else self.prefactor * blocks)
 
     def _field_blocks(self, layout):

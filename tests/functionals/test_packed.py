@@ -54,7 +54,7 @@ def test_outer_products_and_linear_maps_add_up_entry_by_entry():
     basis = (basis + basis.transpose(0, 2, 1)).reshape(K, -1)
     coef = rng.standard_normal((K, n))
     for first in ("outer", "linear"):
-        packed = PackedHessians(n, kp1, dim, np.empty(45 * n), chunk=6)
+        packed = PackedHessians(n, kp1, dim, np.empty(45 * n), chunk=6, written=False)
         steps = [lambda: packed.add_outer(g.transpose(1, 0, 2), scale), lambda: packed.add_linear(basis, coef)]
         for step in steps if first == "outer" else steps[::-1]:
             step()
@@ -149,3 +149,18 @@ def test_a_group_of_packed_and_full_terms_sums_to_the_exact_hessian(monkeypatch)
     H = target.hessian(target.get())
     expected = _general_path(gel, mesh, monkeypatch)[1] + 0.7 * _general_path(shear, mesh, monkeypatch)[1]
     assert abs(H - expected).max() <= 1e-12 * abs(expected).max()
+
+
+def test_scaled_and_summed_packs_accumulate_further_adds():
+    rng = np.random.default_rng(4)
+    n = 9
+    g = rng.standard_normal((4, 3, n))
+    scale = rng.standard_normal(n)
+    blocks = _symmetric_blocks(n, 4, 3, seed=5)
+    for packed, base in ((2.0 * PackedHessians.from_full(blocks, chunk=4), 2.0 * blocks),
+                         (PackedHessians.from_full(blocks, chunk=4) + PackedHessians.from_full(blocks, chunk=4),
+                          2.0 * blocks)):
+        packed.add_outer(g, scale)
+        ge = g.reshape(12, n).T
+        expected = base.reshape(n, 12, 12) + scale[:, None, None] * ge[:, :, None] * ge[:, None, :]
+        assert np.allclose(packed.full().reshape(n, 12, 12), expected, rtol=1e-13, atol=1e-13)
