@@ -42,7 +42,7 @@ public methods directly and keep the same signatures.
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -59,7 +59,11 @@ if TYPE_CHECKING:
     from ..mesh.mesh import Mesh
     from ..selection import Selection
 
-__all__ = ["Elements", "Functional", "psd_blocks"]
+__all__ = ["Elements", "Functional", "TOTAL_CHUNK", "psd_blocks"]
+
+TOTAL_CHUNK = 32768
+"""Elements per chunk of an ``elementwise`` functional's :meth:`Functional.total` on large
+batches (measured: 16k-128k elements run alike, the whole batch at 10^6 tetrahedra 1.5x slower)."""
 
 _UNSET = object()
 
@@ -169,6 +173,7 @@ class Elements:
         self._prepared: Any = _UNSET
         self._X: FloatArray | None = None
         self._XT: FloatArray | None = None
+        self._vertices_T: FloatArray | None = None  # shared by the chunks of one batch
 
     @property
     def prepared(self) -> Any:
@@ -201,8 +206,22 @@ class Elements:
         """Coordinate-major coordinates ``(dim, k+1, n)``: ``XT[j, a]`` is coordinate j of
         vertex a of every element, contiguous."""
         if self._XT is None:
-            self._XT = gather_coordinates_T(self.mesh.vertices, self.cells_T)
+            self._XT = gather_coordinates_T(self.mesh.vertices, self.cells_T, self._vertices_T)
         return self._XT
+
+    def chunks(self, size: int) -> Iterator[Elements]:
+        """The batch as consecutive batches of at most ``size`` elements (views of this one's
+        ids, cells, fields and data; coordinates gathered per chunk)."""
+        cells_T = self.cells_T
+        vertices_T = np.ascontiguousarray(self.mesh.vertices.T)
+        for lo in range(0, self.n, size):
+            part = slice(lo, lo + size)
+            chunk = Elements(self.mesh, self.grade, self.ids[part], self.cells[part],
+                             fields=tuple(f[part] for f in self.fields),
+                             data={key: value[part] for key, value in self.data.items()},
+                             cells_T=cells_T[:, part], prepare=self._prepare)
+            chunk._vertices_T = vertices_T
+            yield chunk
 
 
 class Functional:
@@ -214,9 +233,17 @@ class Functional:
         the grade it integrates over; ``None`` means the mesh's top grade.
     ``fields``
         (instance attribute) the :class:`~shapeopt.Field` objects the integrand depends on.
+    ``elementwise``
+        True when ``element_values`` computes every element from that element's own rows of
+        the batch alone (coordinates, vertex ids, fields, ``data``; not ``prepared`` data
+        for the whole grade) and warns of nothing: :meth:`total` may then evaluate a large
+        batch in chunks of :data:`TOTAL_CHUNK` elements, whose temporaries stay in the
+        cache instead of being allocated (and page-faulted) at the size of the mesh.
+        False by default.
     """
 
     grade: int | None = None
+    elementwise: bool = False
 
     def __init__(self) -> None:
         self.fields: tuple[Field, ...] = ()
@@ -335,7 +362,10 @@ class Functional:
 
     def total(self, mesh: Mesh, selection: Selection | None = None) -> float:
         """The functional's value: the sum of its integrand."""
-        return float(np.sum(self.element_values(self.elements(mesh, selection))))
+        el = self.elements(mesh, selection)
+        if self.elementwise and el.n > 2 * TOTAL_CHUNK:
+            return float(sum(np.sum(self.element_values(part)) for part in el.chunks(TOTAL_CHUNK)))
+        return float(np.sum(self.element_values(el)))
 
     def value_and_gradient(self, mesh: Mesh, selection: Selection | None = None) -> tuple[float, FloatArray]:
         """``(total, gradient)`` in one pass; gradient has the shape of ``mesh.vertices``."""

@@ -13,6 +13,8 @@ __all__ = ["Measure", "Length", "Area", "Volume", "AreaEnclosed", "VolumeEnclose
 class Measure(Functional):
     """The measure (length, area or volume) of the elements of one grade."""
 
+    elementwise = True
+
     def __init__(self, grade: int | None = None) -> None:
         super().__init__()
         self.grade = grade

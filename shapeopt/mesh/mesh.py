@@ -61,7 +61,7 @@ def _as_cells(array, grade, nv):
     return np.ascontiguousarray(cells)
 
 
-def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
+def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray, vertices_T: FloatArray | None = None) -> FloatArray:
     """Coordinate-major element coordinates ``(dim, k+1, n)`` from ``vertices`` ``(nv, dim)``
     and contiguous vertex ids ``cells_T`` ``(k+1, n)``.
 
@@ -69,9 +69,10 @@ def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
     into the output: several times faster than gathering ``(n, k+1, dim)`` rows and
     transposing, or than stacking per-coordinate gathers.  ``mode="clip"`` because with the
     default ``"raise"`` numpy buffers ``out`` (a second copy); the ids are valid (the mesh
-    checked them), so clipping never changes one.
+    checked them), so clipping never changes one.  ``vertices_T``: that contiguous
+    ``vertices.T``, when the caller gathers several batches from the same vertices.
     """
-    VT = np.ascontiguousarray(vertices.T)
+    VT = np.ascontiguousarray(vertices.T) if vertices_T is None else vertices_T
     out = np.empty((VT.shape[0],) + cells_T.shape)
     for j in range(VT.shape[0]):
         np.take(VT[j], cells_T, out=out[j], mode="clip")

@@ -91,3 +91,34 @@ def test_built_in_functionals_share_their_prepared_data_across_copies(functional
     assert functional.prepared(moved) is functional.prepared(mesh)
     assert np.isfinite(functional.total(moved))
     assert so.check_gradient(functional, moved) < 1e-6
+
+
+def test_an_elementwise_total_in_chunks_equals_the_whole_sum(monkeypatch):
+    from shapeopt.functionals import base
+    from shapeopt_hydrogel import Hydrogel
+
+    ref = so.meshgen.box([0.0, 0.0, 0.0], [1.0, 1.2, 0.9], 0.2)
+    mesh = random_perturbation(ref.with_vertices(1.3 * ref.vertices), 0.15, seed=8)
+    n = mesh.count(3)
+    gel = Hydrogel(ref, a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465, phi0=0.3)
+    # the chunks cover the batch in order, with their own rows of the data (the gel's V0)
+    el = gel.elements(mesh)
+    parts = list(el.chunks(97))
+    assert [p.n for p in parts] == [97] * (n // 97) + ([n % 97] if n % 97 else [])
+    assert np.array_equal(np.concatenate([gel.element_values(p) for p in parts]), gel.element_values(el))
+    assert np.array_equal(np.concatenate([p.ids for p in parts]), el.ids)
+    volume = so.Volume()
+    whole = volume.total(mesh)
+    selection = so.Selection(mesh, lambda x: x[:, 0] < 0.6)
+    whole_selected = volume.total(mesh, selection)
+    monkeypatch.setattr(base, "TOTAL_CHUNK", 50)  # several chunks on this mesh
+    assert n > 2 * 50 and volume.elementwise
+    calls = []
+    element_values = so.Volume.element_values
+    monkeypatch.setattr(so.Volume, "element_values", lambda self, el: calls.append(el.n) or element_values(self, el))
+    assert abs(volume.total(mesh) - whole) <= 1e-14 * whole
+    assert len(calls) == -(-n // 50) and max(calls) == 50
+    assert abs(volume.total(mesh, selection) - whole_selected) <= 1e-14 * whole_selected
+    assert abs(volume.total(mesh) - float(np.sum(mesh.measures(3)))) <= 1e-13 * whole
+    # a functional that does not declare itself elementwise is evaluated whole
+    assert not gel.elementwise
