@@ -278,8 +278,13 @@ def main(argv=None):
     parser.add_argument("--mesh", default=str(MESH), help="the free-swelling mesh (default: sphereweighted.mesh)")
     parser.add_argument("--csv", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
                                                       "morpho_methods.csv"))
+    parser.add_argument("--retain-memory", action="store_true",
+                        help="keep freed memory in the process (so.optimize.retain_freed_memory), as the "
+                             "hydrogel command does and a script may")
     args = parser.parse_args(argv)
-    print(machine_report())
+    if args.retain_memory:
+        so.optimize.retain_freed_memory()
+    print(machine_report() + (" (freed memory retained)" if args.retain_memory else ""))
     ref = so.read(args.mesh)
     rows = []
     numpy_ms = bench_relax(ref, rows)

@@ -161,6 +161,9 @@ def main(argv=None):
     parser.add_argument("--no-render", action="store_true", help="skip final.png")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    # a loop of short relax steps allocates and frees sub-megabyte arrays; glibc would hand
+    # them back to the system and fault them in again every step (1.8x slower steps)
+    so.optimize.retain_freed_memory()
     m, centers, rows = run(so.read(args.mesh), args.beads, args.bead_radius, args.phi0, args.loops,
                            tension=args.tension, out_dir=args.out, export_every=args.export_every,
                            render=not args.no_render, seed=args.seed, progress=not args.quiet)
