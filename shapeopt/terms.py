@@ -228,8 +228,8 @@ class Energy(Term):
         if psd and self.prefactor < 0:
             return None  # its convex model is its exact Hessian (see hessian)
         el = f.elements(state.mesh, None)
-        packed = None if psd else f.element_packed_hessians(el)
-        blocks: FloatArray | PackedHessians = f.element_hessians(el) if packed is None else packed
+        # (projected after the group is summed: the whole blocks)
+        blocks = f.element_hessians(el) if psd else f.exact_element_hessians(el)
         return el.cells, (blocks if self.prefactor == 1.0 else self.prefactor * blocks)
 
     def _field_blocks(self, layout):

@@ -161,6 +161,7 @@ class Elements:
         data: dict[str, NDArray[Any]] | None = None,
         cells_T: IntArray | None = None,
         prepare: Callable[[], Any] | None = None,
+        vertices_T: FloatArray | None = None,
     ) -> None:
         self.mesh: Mesh = mesh
         self.grade: int = grade
@@ -173,7 +174,7 @@ class Elements:
         self._prepared: Any = _UNSET
         self._X: FloatArray | None = None
         self._XT: FloatArray | None = None
-        self._vertices_T: FloatArray | None = None  # shared by the chunks of one batch
+        self._vertices_T = vertices_T  # mesh.vertices.T contiguous, when the chunks of one batch share it
 
     @property
     def prepared(self) -> Any:
@@ -216,12 +217,10 @@ class Elements:
         vertices_T = np.ascontiguousarray(self.mesh.vertices.T)
         for lo in range(0, self.n, size):
             part = slice(lo, lo + size)
-            chunk = Elements(self.mesh, self.grade, self.ids[part], self.cells[part],
-                             fields=tuple(f[part] for f in self.fields),
-                             data={key: value[part] for key, value in self.data.items()},
-                             cells_T=cells_T[:, part], prepare=self._prepare)
-            chunk._vertices_T = vertices_T
-            yield chunk
+            yield Elements(self.mesh, self.grade, self.ids[part], self.cells[part],
+                           fields=tuple(f[part] for f in self.fields),
+                           data={key: value[part] for key, value in self.data.items()},
+                           cells_T=cells_T[:, part], prepare=self._prepare, vertices_T=vertices_T)
 
 
 class Functional:
@@ -261,7 +260,7 @@ class Functional:
     def element_packed_hessians(self, el: Elements) -> PackedHessians | None:
         """Optional fast path: the same Hessians as :meth:`element_hessians`, upper entries
         only (:class:`~shapeopt.functionals.packed.PackedHessians`), or None where the
-        kernel has none for this batch.  Used for the exact Hessian on all elements of a grade."""
+        kernel has none for this batch.  Used for the exact Hessian (:meth:`exact_element_hessians`)."""
         return None
 
     def element_field_gradients(self, el: Elements) -> Sequence[FloatArray]:
@@ -386,14 +385,16 @@ class Functional:
         the convex model Newton falls back on where the exact Hessian is indefinite.
         """
         el = self.elements(mesh, selection)
+        blocks = psd_blocks(self.element_hessians(el)) if psd else self.exact_element_hessians(el)
         pattern = mesh.hessian_pattern(el.grade) if el.cells is mesh.cells(el.grade) else None
-        packed = None if psd or pattern is None else self.element_packed_hessians(el)
-        if packed is not None:
-            return assemble.scatter_hessian(el.cells, packed, mesh.nv, pattern=pattern)
-        blocks = self.element_hessians(el)
-        if psd:
-            blocks = psd_blocks(blocks)
         return assemble.scatter_hessian(el.cells, blocks, mesh.nv, pattern=pattern)
+
+    def exact_element_hessians(self, el: Elements) -> FloatArray | PackedHessians:
+        """The batch's exact Hessians in the cheapest form the kernels give: packed where
+        :meth:`element_packed_hessians` has them, whole blocks otherwise (what the scatter
+        takes; not meant to be overridden)."""
+        packed = self.element_packed_hessians(el)
+        return self.element_hessians(el) if packed is None else packed
 
     def field_index(self, field: Field) -> int:
         """Position of ``field`` in ``self.fields`` (the kernels' per-field outputs follow it)."""

@@ -177,6 +177,7 @@ class Pardiso(LinearSolver):
     def __init__(self, single: bool = False) -> None:
         self.single = bool(single)
         self.name = "pardiso-single" if self.single else "pardiso"
+        self._blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
 
     def setup(self, A, low_rank=None):
         from .pardiso import PardisoFactor
@@ -197,12 +198,13 @@ class Pardiso(LinearSolver):
         alternates PARDISO solves with numpy vector work, each pool then waits for cores
         the other is spinning on: on two cores a solve took 23 ms instead of 9 (h = 0.1, 20,430
         unknowns).  numpy's BLAS work in a Newton step (dots, small batched products) is
-        no slower on one thread."""
-        try:
+        no slower on one thread.  (Finding the libraries takes 0.6 ms, so it is done once:
+        numpy's OpenBLAS is loaded before any solver exists.)"""
+        if self._blas is None:
             from threadpoolctl import ThreadpoolController
-        except ImportError:  # pragma: no cover - a dependency; without it, only slower
-            return contextlib.nullcontext()
-        return ThreadpoolController().select(internal_api="openblas").limit(limits=1)
+
+            self._blas = ThreadpoolController().select(internal_api="openblas")
+        return self._blas.limit(limits=1)
 
 
 class Auto(LinearSolver):

@@ -37,25 +37,33 @@ def test_the_active_set_alone_is_a_plain_newton_run():
     assert result.method == "newton"
 
 
-def test_a_budget_spent_on_the_barrier_is_not_convergence():
-    # the first barrier phase of this gel beside a wall converges in exactly 16 iterations;
-    # with a budget of 16 the exact (active-set) problem is never solved, so the run must say
-    # it stopped on its budget, not that it converged
+def _gel_beside_a_wall(both_sides=False):
+    """A gel swelling by r_sw = 3 (free radius 1.44) beside the plane x = -1, and with
+    ``both_sides`` between the planes x = -1 and x = 1 (a coarse ball): ``(mesh, optimizer)``.
+    Beside one wall it may float clear of it (the energy ignores translations); between two it
+    must press on both."""
     import shapeopt as so
     from shapeopt_hydrogel import Hydrogel, NetworkShear, Plane, phi0_for_swelling_ratio
 
     ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.6)
     gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
-    results = {}
-    for n in (16, 200):
-        mesh = ref.copy()
-        prob = so.OptimizationProblem(mesh)
-        prob.add_energy(gel)
-        prob.add_energy(NetworkShear.for_gel(gel))
-        prob.add_constraint(Plane((1, 0, 0), -1.0).constraint(so.Selection(mesh, boundary=True)))
-        opt = so.ShapeOptimizer(prob, mesh)
-        opt.quiet = True
-        results[n] = opt.newton(n, etol=0.0, gtol=1e-10)
+    mesh = ref.copy()
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(gel)
+    prob.add_energy(NetworkShear.for_gel(gel))
+    walls = [Plane((1, 0, 0), -1.0)] + ([Plane((-1, 0, 0), -1.0)] if both_sides else [])
+    for wall in walls:
+        prob.add_constraint(wall.constraint(so.Selection(mesh, boundary=True)))
+    opt = so.ShapeOptimizer(prob, mesh)
+    opt.quiet = True
+    return mesh, opt
+
+
+def test_a_budget_spent_on_the_barrier_is_not_convergence():
+    # the first barrier phase of this gel beside a wall converges in exactly 16 iterations;
+    # with a budget of 16 the exact (active-set) problem is never solved, so the run must say
+    # it stopped on its budget, not that it converged
+    results = {n: _gel_beside_a_wall()[1].newton(n, etol=0.0, gtol=1e-10) for n in (16, 200)}
     assert results[200].converged and results[200].iterations == 16  # the barrier phase took them all
     assert results[16].iterations == 16 and not results[16].converged and results[16].criterion == "maxiter"
 
@@ -91,7 +99,6 @@ def test_a_short_trial_leaves_a_contact_ahead_short_of_its_bound():
 def test_the_barrier_strategy_finishes_with_one_contact_round_unless_told_otherwise(monkeypatch):
     import shapeopt as so
     from shapeopt.optimize import newton
-    from shapeopt_hydrogel import Hydrogel, NetworkShear, Plane, phi0_for_swelling_ratio
 
     rounds = []
     init = newton.NewtonStepper.__init__
@@ -101,23 +108,21 @@ def test_the_barrier_strategy_finishes_with_one_contact_round_unless_told_otherw
         rounds.append(self.contact_rounds)
 
     monkeypatch.setattr(newton.NewtonStepper, "__init__", recording)
-    ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.6)
-    gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
     results = {}
     for contact, given in (("barrier", None), ("active-set", None), ("barrier", 3)):
         rounds.clear()
-        mesh = ref.copy()
-        prob = so.OptimizationProblem(mesh)
-        prob.add_energy(gel)
-        prob.add_energy(NetworkShear.for_gel(gel))
-        prob.add_constraint(Plane((1, 0, 0), -1.0).constraint(so.Selection(mesh, boundary=True)))
-        opt = so.ShapeOptimizer(prob, mesh)
-        opt.quiet = True
-        results[contact, given] = opt.newton(200, etol=0.0, gtol=1e-10, contact=contact, contact_rounds=given)
+        mesh, opt = _gel_beside_a_wall(both_sides=True)
+        results[contact, given] = opt.newton(300, etol=0.0, gtol=1e-10, contact=contact, contact_rounds=given)
         expected = given if given is not None else (1 if contact == "barrier" else 12)
         assert rounds and set(rounds) == {expected}
-    assert all(r.converged for r in results.values())
-    energies = [r.energy for r in results.values()]
-    assert max(energies) - min(energies) <= 1e-12 * abs(energies[0])  # the same answer every way
+        # the answer, checked on its geometry: pressed on both walls, no vertex past either
+        x = mesh.vertices[:, 0]
+        assert np.abs(x).max() <= 1.0 + 1e-10
+        assert np.count_nonzero(x < -1.0 + 1e-8) >= 3 and np.count_nonzero(x > 1.0 - 1e-8) >= 3
+    assert all(r.converged and r.relative_force <= 1e-10 and r.min_multiplier >= 0 for r in results.values())
+    # one and three contact rounds after the barrier reach the same answer; the active set
+    # alone, from the same start, may settle on another of the pressed gel's equilibria
+    one, three = results["barrier", None].energy, results["barrier", 3].energy
+    assert abs(one - three) <= 1e-12 * abs(one)
     with pytest.raises(so.ShapeOptError, match="contact_rounds"):
         so.optimize.methods.NewtonOptions(contact_rounds=0)
