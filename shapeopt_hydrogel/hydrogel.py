@@ -695,7 +695,7 @@ class Hydrogel(Functional):
         """The 3D fast path; a large batch chunk by chunk (:func:`~shapeopt.mesh.mesh.kernel_chunk`)."""
         E, phi, ok = np.empty(el.n), np.empty(el.n), np.empty(el.n, dtype=bool)
         for part, chunk in el.chunks(kernel_chunk(el.n)):
-            V = _measure.signed_tet_volume_T(chunk.XT)
+            V = _measure.signed_tet_volume_T(chunk.scratch_XT())
             V *= chunk.data["sign"]
             phi[part], ok[part] = self._phi(chunk, V)
             E[part] = self._energy(chunk, V, phi[part], ok[part])
@@ -719,7 +719,7 @@ class Hydrogel(Functional):
         phi, ok = np.empty(n), np.empty(n, dtype=bool)
         for part, chunk in el.chunks(kernel_chunk(el.n)):
             Gp = G[:, :, part]
-            Vs, _ = _measure.signed_tet_volume_gradient_T(chunk.XT, out=(np.empty(chunk.n), Gp))
+            Vs, _ = _measure.signed_tet_volume_gradient_T(chunk.scratch_XT(), out=(np.empty(chunk.n), Gp))
             sign = chunk.data["sign"]
             V = Vs * sign
             phi[part], ok[part] = self._phi(chunk, V)
@@ -737,7 +737,8 @@ class Hydrogel(Functional):
         packed = PackedHessians.empty(el.n, 4, 3)
         phi, ok = np.empty(el.n), np.empty(el.n, dtype=bool)
         for part, chunk in el.chunks(kernel_chunk(el.n, packed.chunk)):
-            Vs, G = _measure.signed_tet_volume_gradient_T(chunk.XT)
+            XT = chunk.scratch_XT()
+            Vs, G = _measure.signed_tet_volume_gradient_T(XT)
             sign = chunk.data["sign"]
             V = Vs * sign
             G *= sign
@@ -745,7 +746,7 @@ class Hydrogel(Functional):
             P, dPdV = self._pressure_and_slope(chunk, V, phi[part], ok[part])
             section = packed.section(part)
             section.add_outer(G.transpose(1, 0, 2), dPdV)
-            edges = _measure.tet_edges_T(chunk.XT)
+            edges = _measure.tet_edges_T(XT)
             edges *= P * sign / 6.0
             section.add_linear(_measure.TET_VOLUME_HESSIAN_BASIS_T, edges)
         packed.mark_written()

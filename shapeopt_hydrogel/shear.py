@@ -174,7 +174,7 @@ class NetworkShear(Functional):
 
     def _tet_values_and_gradients(self, el, grad):
         """Element values, and their gradients written into ``grad`` ``(3, 4, n)``."""
-        XT = el.XT
+        XT = el.scratch_XT()
         V, G = _measure.measure_gradient_T(XT)  # |V| and d|V|/dx, (n,) and (3, 4, n)
         E = XT[:, 1:, :] - XT[:, :1, :]  # E[j, a]: coordinate j of edge a, (3, 3, n)
         S = el.data["S_inv"]  # (n, 3, 3)
@@ -241,7 +241,7 @@ class NetworkShear(Functional):
         return packed
 
     def _add_packed_tet_hessians(self, el, packed):
-        XT = el.XT
+        XT = el.scratch_XT()
         Vs, G = _measure.signed_tet_volume_gradient_T(XT)  # (n,), (3, 4, n)
         n = Vs.shape[0]
         S = el.data["S_inv"]

@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 from ..errors import FieldError, FunctionalError, SelectionError
 from .._typing import FloatArray, IntArray
 from ..mesh.mesh import gather_coordinates_T, kernel_chunk
+from ..mesh.scratch import scratch
 from . import assemble
 from .packed import PackedHessians
 
@@ -205,6 +206,17 @@ class Elements:
         if self._XT is None:
             self._XT = gather_coordinates_T(self.mesh.vertices, self.cells_T, self._vertices_T)
         return self._XT
+
+    def scratch_XT(self) -> FloatArray:
+        """:attr:`XT` for a kernel that is done with the coordinates before it returns: when
+        they have not been gathered yet, gathered into this thread's scratch array
+        (:mod:`shapeopt.mesh.scratch`: reused from call to call, so large batches do not
+        fault fresh pages in every call) and not kept by the batch."""
+        if self._XT is not None:
+            return self._XT
+        dim = self.mesh.vertices.shape[1]
+        out = scratch("element coordinates", (dim,) + self.cells_T.shape)
+        return gather_coordinates_T(self.mesh.vertices, self.cells_T, self._vertices_T, out=out)
 
     def chunks(self, size: int) -> Iterator[tuple[slice, Elements]]:
         """The batch as consecutive batches of at most ``size`` elements, with the slice of

@@ -21,18 +21,18 @@ class Measure(Functional):
         self.grade = grade
 
     def element_values(self, el):
-        return _m.measure_T(el.XT)
+        return _m.measure_T(el.scratch_XT())
 
     def element_gradients(self, el):
         size = kernel_chunk(el.n)
         if size >= el.n:
-            value, GT = _m.measure_gradient_T(el.XT)
+            value, GT = _m.measure_gradient_T(el.scratch_XT())
             return value, GT.transpose(2, 1, 0)
         # a large batch in chunks whose temporaries stay in the cache (Volume value and
         # gradient at 10^5 tetrahedra 8-9 -> 13 M/s, at 10^6 6 -> 8.7 M/s; at 10^4 whole is faster)
         value, GT = np.empty(el.n), np.empty((el.mesh.dim, el.cells.shape[1], el.n))
         for part, chunk in el.chunks(size):
-            value[part], GT[:, :, part] = _m.measure_gradient_T(chunk.XT)
+            value[part], GT[:, :, part] = _m.measure_gradient_T(chunk.scratch_XT())
         return value, GT.transpose(2, 1, 0)
 
     def element_hessians(self, el):

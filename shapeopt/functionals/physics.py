@@ -51,10 +51,10 @@ class SurfaceTension(Functional):
         return self.prepared(mesh)["boundary"]
 
     def element_values(self, el):
-        return self.sigma * _m.measure_T(el.XT)
+        return self.sigma * _m.measure_T(el.scratch_XT())
 
     def element_gradients(self, el):
-        value, GT = _m.measure_gradient_T(el.XT)
+        value, GT = _m.measure_gradient_T(el.scratch_XT())
         return self.sigma * value, (self.sigma * GT).transpose(2, 1, 0)
 
     def element_hessians(self, el):

@@ -25,6 +25,7 @@ from math import factorial
 import numpy as np
 
 from .._typing import FloatArray
+from .scratch import scratch
 
 __all__ = [
     "add_tet_volume_hessian",
@@ -301,8 +302,10 @@ _CYCLIC = ((1, 2), (2, 0), (0, 1))
 
 
 def _tet_edges_T(XT):
-    """Edge vectors from vertex 0, ``E[j, a] = XT[j, a+1] - XT[j, 0]``: ``(3, 3, n)``."""
-    E = np.empty((3, 3, XT.shape[2]))
+    """Edge vectors from vertex 0, ``E[j, a] = XT[j, a+1] - XT[j, 0]``: ``(3, 3, n)``, in
+    this thread's scratch array (:mod:`~shapeopt.mesh.scratch`): the callers here finish with
+    the edges before they return."""
+    E = scratch("tet edges", (3, 3, XT.shape[2]))
     np.subtract(XT[:, 1:, :], XT[:, :1, :], out=E)
     return E
 

@@ -12,6 +12,7 @@ from ..errors import MeshError
 from .._typing import BoolArray, FloatArray, IntArray
 from . import measure as _measure
 from . import topology as _topology
+from .scratch import scratch
 
 if TYPE_CHECKING:
     from ..functionals.base import Functional
@@ -62,7 +63,8 @@ def _as_cells(array, grade, nv):
     return np.ascontiguousarray(cells)
 
 
-def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray, vertices_T: FloatArray | None = None) -> FloatArray:
+def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray, vertices_T: FloatArray | None = None,
+                         out: FloatArray | None = None) -> FloatArray:
     """Coordinate-major element coordinates ``(dim, k+1, n)`` from ``vertices`` ``(nv, dim)``
     and contiguous vertex ids ``cells_T`` ``(k+1, n)``.
 
@@ -71,10 +73,11 @@ def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray, vertices_T: Fl
     transposing, or than stacking per-coordinate gathers.  ``mode="clip"`` because with the
     default ``"raise"`` numpy buffers ``out`` (a second copy); the ids are valid (the mesh
     checked them), so clipping never changes one.  ``vertices_T``: that contiguous
-    ``vertices.T``, when the caller gathers several batches from the same vertices.
+    ``vertices.T``, when the caller gathers several batches from the same vertices; ``out``:
+    the array to write into (a scratch array, say).
     """
     VT = np.ascontiguousarray(vertices.T) if vertices_T is None else vertices_T
-    out = np.empty((VT.shape[0],) + cells_T.shape)
+    out = np.empty((VT.shape[0],) + cells_T.shape) if out is None else out
     for j in range(VT.shape[0]):
         np.take(VT[j], cells_T, out=out[j], mode="clip")
     return out
@@ -116,12 +119,14 @@ def signed_tet_volumes(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
     """
     n = cells_T.shape[1]
     if n <= ELEMENT_CHUNK:
-        return _measure.signed_tet_volume_T(gather_coordinates_T(vertices, cells_T))
+        XT = gather_coordinates_T(vertices, cells_T, out=scratch("tet coordinates", (3, 4, n)))
+        return _measure.signed_tet_volume_T(XT)
     vertices_T = np.ascontiguousarray(vertices.T)
     out = np.empty(n)
     for lo in range(0, n, ELEMENT_CHUNK):
-        part = slice(lo, lo + ELEMENT_CHUNK)
-        out[part] = _measure.signed_tet_volume_T(gather_coordinates_T(vertices, cells_T[:, part], vertices_T))
+        part = cells_T[:, lo:lo + ELEMENT_CHUNK]
+        XT = gather_coordinates_T(vertices, part, vertices_T, out=scratch("tet coordinates", (3,) + part.shape))
+        out[lo:lo + ELEMENT_CHUNK] = _measure.signed_tet_volume_T(XT)
     return out
 
 
