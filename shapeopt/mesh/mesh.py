@@ -108,25 +108,28 @@ def kernel_chunk(n: int, multiple: int = 1) -> int:
 
 
 def signed_tet_volumes(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
-    """Signed volumes ``(n,)`` of the tetrahedra ``cells_T`` ``(4, n)``, computed in chunks
-    of :data:`ELEMENT_CHUNK`.
+    """Signed volumes ``(n,)`` of the tetrahedra ``cells_T`` ``(4, n)``: the whole batch up to
+    :data:`WHOLE_BATCH` tetrahedra, in chunks of :data:`ELEMENT_CHUNK` beyond
+    (:func:`kernel_chunk`), with the coordinates and edges in scratch arrays
+    (:mod:`~shapeopt.mesh.scratch`).
 
-    Every trial point of every optimizer pays for these (the validity check).  In chunks the
-    temporaries stay in the cache and are reused instead of being allocated at the mesh's
-    size each call, where glibc hands them back to the kernel on ``free`` and the next call
-    faults their pages in again: 2.6x faster at 10^6 tetrahedra, and at 10^4 inside a relax
-    step (whose other arrays are freed between calls) 0.72 -> 0.5 ms a check.
+    Every trial point of every optimizer pays for these (the validity check).  Temporaries at
+    the mesh's size would be allocated every call, and glibc hands them back to the kernel on
+    ``free``, so the next call faulted their pages in again: in chunks they stay in the cache
+    (2.6x faster at 10^6 tetrahedra); below that size the scratch arrays keep them mapped (on
+    the paper's mesh 0.30 ms a check in chunks of 4,096, 0.22 ms whole).
     """
     n = cells_T.shape[1]
-    if n <= ELEMENT_CHUNK:
+    size = kernel_chunk(n)
+    if n <= size:
         XT = gather_coordinates_T(vertices, cells_T, out=scratch("tet coordinates", (3, 4, n)))
         return _measure.signed_tet_volume_T(XT)
     vertices_T = np.ascontiguousarray(vertices.T)
     out = np.empty(n)
-    for lo in range(0, n, ELEMENT_CHUNK):
-        part = cells_T[:, lo:lo + ELEMENT_CHUNK]
+    for lo in range(0, n, size):
+        part = cells_T[:, lo:lo + size]
         XT = gather_coordinates_T(vertices, part, vertices_T, out=scratch("tet coordinates", (3,) + part.shape))
-        out[lo:lo + ELEMENT_CHUNK] = _measure.signed_tet_volume_T(XT)
+        out[lo:lo + size] = _measure.signed_tet_volume_T(XT)
     return out
 
 

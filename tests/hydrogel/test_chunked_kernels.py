@@ -93,7 +93,7 @@ def test_signed_volumes_in_chunks_equal_one_pass(monkeypatch):
     ref, cur = _meshes()
     whole = cur.signed_measures()
     unsigned = cur.measures(3)
-    monkeypatch.setattr(mesh_module, "ELEMENT_CHUNK", 97)
+    _small_chunks(monkeypatch, 97)
     np.testing.assert_array_equal(cur.signed_measures(), whole)
     np.testing.assert_array_equal(cur.measures(3), unsigned)
     assert np.array_equal(np.sign(whole), np.sign(signed_measure(cur.element_coordinates(3))))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import shapeopt as so
+import shapeopt.mesh.mesh as mesh_module
 from shapeopt.mesh.mesh import signed_tet_volumes
 from shapeopt.mesh.scratch import scratch
 from shapeopt.testing import random_perturbation
@@ -82,8 +83,12 @@ def test_threads_evaluating_at_once_give_the_serial_results():
         np.testing.assert_array_equal(got, expected)
 
 
-@pytest.mark.parametrize("n", [10, 5000])
-def test_signed_volumes_whole_and_in_chunks_do_not_alias(n):
+@pytest.mark.parametrize("chunked", [False, True])
+def test_signed_volumes_whole_and_in_chunks_do_not_alias(chunked, monkeypatch):
+    n = 500
+    if chunked:
+        monkeypatch.setattr(mesh_module, "WHOLE_BATCH", 0)
+        monkeypatch.setattr(mesh_module, "ELEMENT_CHUNK", 97)
     rng = np.random.default_rng(0)
     vertices = rng.normal(size=(4 * n, 3))
     cells_T = np.ascontiguousarray(rng.permutation(4 * n).reshape(4, n))
