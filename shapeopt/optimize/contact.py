@@ -10,10 +10,10 @@ the :class:`BarrierContact` strategy:
    in for it (``constraint.barrier(gap, stiffness)``: zero for ``c >= gap``, infinite at
    ``c = 0``), and Newton minimizes the problem with those energies in place of the
    one-sided constraints (global and equality constraints kept), with ``gap`` = 0.1, then
-   tenfold narrower down to ``contact_gap``.  Every iterate is strictly feasible: a trial
-   whose barrier is infinite is rejected, and so is one whose straight path carries a vertex
-   through an obstacle (each barrier term checks the path against its constraint's own
-   geometry).  The first iterate is pushed just clear of the bounds.  If a barrier phase
+   tenfold narrower down to ``contact_gap`` (0.1 by default: one phase).  Every iterate is
+   strictly feasible: a trial whose barrier is infinite is rejected, and so is one whose
+   straight path carries a vertex through an obstacle (each barrier term checks the path
+   against its constraint's own geometry).  The first iterate is pushed just clear of the bounds.  If a barrier phase
    stalls (every step cut short by elements about to invert: the path led to a degenerate
    mesh), Newton starts again from the beginning with the active set alone, within the same
    budget of iterations.

@@ -140,8 +140,9 @@ class NewtonOptions:
         (:class:`~shapeopt.optimize.contact.BarrierContact`); ``"active-set"`` goes straight
         to the active set.
     contact_gap : float
-        Range of the last barrier, in the units of the constraint's residual (1e-2; the
-        barrier phases use 0.1, then tenfold narrower ranges down to this one).
+        Range of the last barrier, in the units of the constraint's residual (0.1: one barrier
+        phase; a smaller gap adds phases of tenfold narrower ranges from 0.1 down to it, which
+        on the study's meshes found the same equilibria in 1.3-2x the iterations).
     contact_rounds : int or None
         Linear solves per step for the direction's contacts: after each, the one-sided rows the
         step would push past their bound are held too and the direction is solved again, up to
@@ -161,7 +162,7 @@ class NewtonOptions:
     penalty: float = 1e6
     linear_solver: object = "auto"
     contact: str = "barrier"
-    contact_gap: float = 1e-2
+    contact_gap: float = 0.1
     contact_rounds: int | None = None
     fallback: str = "lbfgs"
 

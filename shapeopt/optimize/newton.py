@@ -140,12 +140,14 @@ class NewtonStepper(Stepper):
         self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
         self._hessians = {}
         self.held = None
+        self.factored_rows = None  # the constraint rows held when the preconditioner was factored
         self.carry = carry
         if carry is not None and carry.get("key") == self._carry_key():
             self.rhs0 = carry["rhs0"]
             self.rel_shift = carry["rel_shift"]
             self.exact_was_convex = carry["exact_was_convex"]
             self.preconditioner = carry["preconditioner"]
+            self.factored_rows = carry.get("factored_rows")
 
     def _carry_key(self):
         """What the carried state is valid for: this target, its free unknowns, the problem's
@@ -158,7 +160,8 @@ class NewtonStepper(Stepper):
     def _leave(self):
         if self.carry is not None:
             self.carry.update(key=self._carry_key(), rhs0=self.rhs0, rel_shift=self.rel_shift,
-                              exact_was_convex=self.exact_was_convex, preconditioner=self.preconditioner)
+                              exact_was_convex=self.exact_was_convex, preconditioner=self.preconditioner,
+                              factored_rows=self.factored_rows)
 
     # -- pieces ---------------------------------------------------------------------------
     def _hessian(self, point, convex):
@@ -254,8 +257,12 @@ class NewtonStepper(Stepper):
         cg_maxiter = self.cg_maxiter if progress > 1e-3 else 4 * self.cg_maxiter
         convex = None
         for attempt in range(2):
-            fresh = self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != rhs.size
+            # a factorization with other rows held is stale at once: their penalty (rho J^T J,
+            # rho ~1e6 times the Hessian's scale) dominates it, so CG with it makes no progress
+            fresh = (self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != rhs.size
+                     or not np.array_equal(self.factored_rows, active))
             if fresh:
+                self.factored_rows = active.copy()
                 # factor the exact matrix when it is positive definite (then CG converges at
                 # once), otherwise the convex model; until CG has seen the exact matrix
                 # without negative curvature, go straight to the convex model

@@ -60,12 +60,22 @@ def _gel_beside_a_wall(both_sides=False):
 
 
 def test_a_budget_spent_on_the_barrier_is_not_convergence():
-    # the first barrier phase of this gel beside a wall converges in exactly 16 iterations;
-    # with a budget of 16 the exact (active-set) problem is never solved, so the run must say
-    # it stopped on its budget, not that it converged
-    results = {n: _gel_beside_a_wall()[1].newton(n, etol=0.0, gtol=1e-10) for n in (16, 200)}
-    assert results[200].converged and results[200].iterations == 16  # the barrier phase took them all
+    # with two barrier phases (gap 0.1, then 0.01) the first of this gel beside a wall
+    # converges in exactly 16 iterations; with a budget of 16 the narrower barrier and the
+    # exact (active-set) problem are never solved, so the run must say it stopped on its
+    # budget, not that it converged
+    def run(n):
+        opt = _gel_beside_a_wall()[1]
+        opt.contact_gap = 0.01
+        return opt.newton(n, etol=0.0, gtol=1e-10)
+
+    results = {n: run(n) for n in (16, 200)}
+    assert results[200].converged and results[200].iterations == 16  # the first barrier took them all
     assert results[16].iterations == 16 and not results[16].converged and results[16].criterion == "maxiter"
+    # with one barrier phase (the default) its minimum is checked against the exact problem
+    # at once: this gel floats clear of the wall, so it is the answer
+    one = _gel_beside_a_wall()[1].newton(20, etol=0.0, gtol=1e-10)
+    assert one.converged and one.iterations == 20
 
 
 def test_a_short_trial_leaves_a_contact_ahead_short_of_its_bound():
@@ -126,3 +136,28 @@ def test_the_barrier_strategy_finishes_with_one_contact_round_unless_told_otherw
     assert abs(one - three) <= 1e-12 * abs(one)
     with pytest.raises(so.ShapeOptError, match="contact_rounds"):
         so.optimize.methods.NewtonOptions(contact_rounds=0)
+
+
+def test_the_preconditioner_is_factored_with_the_rows_each_direction_holds(monkeypatch):
+    """A factorization made with other constraint rows held is stale at once (their penalty
+    dominates it, and CG with it moved the study's gel by a thousandth of a Newton step):
+    every direction is computed with a preconditioner factored for the rows it holds."""
+    from shapeopt.optimize.newton import NewtonStepper
+
+    original = NewtonStepper._direction
+    seen = []
+
+    def direction(self, point, active):
+        dx = original(self, point, active)
+        if self.preconditioner is not None:
+            seen.append((active.copy(), self.factored_rows.copy()))
+        return dx
+
+    monkeypatch.setattr(NewtonStepper, "_direction", direction)
+    _, opt = _gel_beside_a_wall(both_sides=True)
+    result = opt.newton(200, contact="active-set")
+    assert result.converged
+    held = [tuple(np.flatnonzero(a)) for a, _ in seen]
+    assert len(set(held)) > 2  # the contacts changed along the way
+    for active, factored in seen:
+        np.testing.assert_array_equal(active, factored)
