@@ -178,6 +178,7 @@ class Pardiso(LinearSolver):
         self.single = bool(single)
         self.name = "pardiso-single" if self.single else "pardiso"
         self._blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
+        self._analysis = None  # PARDISO's analysis of the last pattern factored
 
     def setup(self, A, low_rank=None):
         from .pardiso import PardisoFactor
@@ -185,7 +186,9 @@ class Pardiso(LinearSolver):
         size = A.shape[0]
         if not np.all(np.isfinite(A.data)):
             return Factorization.failed(size)
-        factor = PardisoFactor(A, single=self.single)
+        # the last pattern's analysis is reused while matrices keep its pattern
+        factor = PardisoFactor(A, single=self.single, analysis=self._analysis)
+        self._analysis = factor.analysis
         if not factor.ok:
             return Factorization.failed(size)
         # a perturbed (numerically zero) pivot is counted as negative: not definite

@@ -21,12 +21,12 @@ import weakref
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["load_mkl", "PardisoFactor"]
+__all__ = ["load_mkl", "PardisoAnalysis", "PardisoFactor"]
 
 # matrix type: real symmetric indefinite (Bunch-Kaufman pivoting), so one factorization both
 # solves and tells whether the matrix is positive definite
 _REAL_SYMMETRIC_INDEFINITE = -2
-_ANALYSIS_AND_FACTOR, _SOLVE, _RELEASE = 12, 33, -1
+_ANALYSIS, _FACTOR, _SOLVE, _RELEASE_FACTOR, _RELEASE = 11, 22, 33, 0, -1
 
 _mkl = None
 _tried = False
@@ -92,8 +92,86 @@ def _iparm(single=False, threads=1, n=0):
     return iparm
 
 
+def _upper_storage(A):
+    """The upper triangle of symmetric ``A`` as PARDISO stores it: CSR, sorted, every diagonal
+    entry present (even a zero one)."""
+    upper = sp.triu(sp.csr_matrix(A), format="csr")
+    upper.sum_duplicates()
+    upper.sort_indices()
+    if np.any(upper.diagonal() == 0):
+        upper = _with_explicit_diagonal(upper)
+    return upper
+
+
+def _pardiso(library, pt, maxfct, mnum, phase, n, data, indptr, indices, perm, nrhs, iparm, b, x):
+    error = ctypes.c_int32(0)
+    int_p = ctypes.POINTER(ctypes.c_int32)
+    library.pardiso(
+        pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+        ctypes.byref(ctypes.c_int32(maxfct)), ctypes.byref(ctypes.c_int32(mnum)),
+        ctypes.byref(ctypes.c_int32(_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(ctypes.c_int32(phase)),
+        ctypes.byref(ctypes.c_int32(n)),
+        ctypes.c_void_p(data.ctypes.data), indptr.ctypes.data_as(int_p), indices.ctypes.data_as(int_p),
+        perm.ctypes.data_as(int_p), ctypes.byref(ctypes.c_int32(nrhs)), iparm.ctypes.data_as(int_p),
+        ctypes.byref(ctypes.c_int32(0)),  # no messages
+        ctypes.c_void_p(b.ctypes.data), ctypes.c_void_p(x.ctypes.data), ctypes.byref(error))
+    return int(error.value)
+
+
+class PardisoAnalysis:
+    """PARDISO's fill-reducing ordering and symbolic factorization of one sparsity pattern,
+    shared by up to :attr:`MAX_FACTORS` numerical factorizations of matrices with that pattern
+    (PARDISO's ``maxfct`` / ``mnum``).
+
+    Newton factors many matrices on one pattern (the exact Hessian and its convex model, point
+    after point, while the held rows stay the same); the analysis was a quarter of every
+    factorization (0.27 of 1.2 s at 50,703 unknowns) and is now done once per pattern.
+    """
+
+    #: numerical factorizations one analysis holds at once
+    MAX_FACTORS = 4
+
+    def __init__(self, upper, library=None, single=False):
+        self._mkl = library or load_mkl()
+        self.single = bool(single)
+        self.dtype = np.float32 if single else np.float64
+        self.n = n = upper.shape[0]
+        self.indptr = np.ascontiguousarray(upper.indptr, dtype=np.int32)
+        self.indices = np.ascontiguousarray(upper.indices, dtype=np.int32)
+        self.pt = np.zeros(64, dtype=np.int64)
+        self.iparm = _iparm(self.single, _max_threads(self._mkl), n)
+        self.perm = np.zeros(max(n, 1), dtype=np.int32)
+        self.free = list(range(1, self.MAX_FACTORS + 1))
+        data = np.ascontiguousarray(upper.data, dtype=self.dtype)
+        self.error = self.call(1, _ANALYSIS, data, np.zeros(max(n, 1), self.dtype),
+                               np.zeros(max(n, 1), self.dtype), self.iparm)
+        self.ok = self.error == 0
+        # the analysis and every factor live in MKL's memory until released
+        self._finalizer = weakref.finalize(self, _release, self._mkl, self.pt, self.iparm.copy(), n,
+                                           self.MAX_FACTORS)
+
+    def call(self, mnum, phase, data, b, x, iparm, nrhs=1):
+        assert data.dtype == b.dtype == x.dtype == self.dtype
+        return _pardiso(self._mkl, self.pt, self.MAX_FACTORS, mnum, phase, self.n, data, self.indptr,
+                        self.indices, self.perm, nrhs, iparm, b, x)
+
+    def matches(self, upper):
+        """Whether ``upper`` (PARDISO's storage of a matrix) has this analysis's pattern."""
+        return (upper.shape[0] == self.n and np.array_equal(upper.indptr, self.indptr)
+                and np.array_equal(upper.indices, self.indices))
+
+    def release_factor(self, mnum):
+        """Free factor ``mnum``'s memory and its slot."""
+        dummy = np.zeros(1, self.dtype)
+        self.call(mnum, _RELEASE_FACTOR, dummy, dummy, dummy, self.iparm.copy())
+        self.free.append(mnum)
+
+
 class PardisoFactor:
     """The LDL^T factorization of one symmetric sparse matrix (its upper triangle is passed).
+
+    ``analysis``: a :class:`PardisoAnalysis` to reuse when the matrix has its pattern and it
+    has a free slot (a new one is made otherwise; :attr:`analysis` is the one used).
 
     Attributes
     ----------
@@ -110,49 +188,33 @@ class PardisoFactor:
     from its pivots).
     """
 
-    def __init__(self, A, library=None, single=False):
-        self._mkl = library or load_mkl()
-        self.single = bool(single)
-        self._dtype = np.float32 if single else np.float64
-        upper = sp.triu(sp.csr_matrix(A), format="csr")
-        upper.sum_duplicates()
-        upper.sort_indices()
+    def __init__(self, A, library=None, single=False, analysis=None):
+        upper = _upper_storage(A)
         n = upper.shape[0]
-        # every row needs its diagonal entry in PARDISO's symmetric storage, even a zero one
-        if np.any(upper.diagonal() == 0):
-            upper = _with_explicit_diagonal(upper)
         self.n = n
+        self.single = bool(single)
+        if not (analysis is not None and analysis.ok and analysis.single == self.single and analysis.free
+                and analysis.matches(upper)):
+            analysis = PardisoAnalysis(upper, library, single)
+        self.analysis = analysis
+        self._dtype = analysis.dtype
         self._data = np.ascontiguousarray(upper.data, dtype=self._dtype)
-        self._indptr = np.ascontiguousarray(upper.indptr, dtype=np.int32)
-        self._indices = np.ascontiguousarray(upper.indices, dtype=np.int32)
-        self._pt = np.zeros(64, dtype=np.int64)
-        self._iparm = _iparm(self.single, _max_threads(self._mkl), n)
-        self._perm = np.zeros(max(n, 1), dtype=np.int32)
-        self.error = self._call(_ANALYSIS_AND_FACTOR, np.zeros(max(n, 1), self._dtype), np.zeros(max(n, 1), self._dtype))
+        self._iparm = analysis.iparm.copy()
+        self.ok = analysis.ok
+        self.error = analysis.error
+        self.positive = self.negative = self.perturbed = self.factor_nonzeros = 0
+        if not self.ok:
+            return
+        self._mnum = analysis.free.pop(0)
+        zeros = np.zeros(max(n, 1), self._dtype)
+        self.error = analysis.call(self._mnum, _FACTOR, self._data, zeros, zeros.copy(), self._iparm)
         self.ok = self.error == 0
         self.positive = int(self._iparm[21])
         self.negative = int(self._iparm[22])
         self.perturbed = int(self._iparm[13])
         self.factor_nonzeros = int(self._iparm[17])
-        # the factor lives in MKL's memory until released
-        self._finalizer = weakref.finalize(self, _release, self._mkl, self._pt, self._iparm, n)
-
-    def _call(self, phase, b, x, nrhs=1):
-        error = ctypes.c_int32(0)
-        int_p = ctypes.POINTER(ctypes.c_int32)
-        # (the value arrays are float64, or float32 in single precision: passed untyped)
-        assert self._data.dtype == b.dtype == x.dtype == self._dtype
-        self._mkl.pardiso(
-            self._pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-            ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),  # maxfct, mnum
-            ctypes.byref(ctypes.c_int32(_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(ctypes.c_int32(phase)),
-            ctypes.byref(ctypes.c_int32(self.n)),
-            ctypes.c_void_p(self._data.ctypes.data), self._indptr.ctypes.data_as(int_p),
-            self._indices.ctypes.data_as(int_p), self._perm.ctypes.data_as(int_p),
-            ctypes.byref(ctypes.c_int32(nrhs)), self._iparm.ctypes.data_as(int_p),
-            ctypes.byref(ctypes.c_int32(0)),  # no messages
-            ctypes.c_void_p(b.ctypes.data), ctypes.c_void_p(x.ctypes.data), ctypes.byref(error))
-        return int(error.value)
+        # the factor's memory and slot go back to the analysis with this object
+        self._finalizer = weakref.finalize(self, analysis.release_factor, self._mnum)
 
     @property
     def positive_definite(self):
@@ -164,7 +226,7 @@ class PardisoFactor:
         b = np.asfortranarray(r, dtype=self._dtype)  # columns of a block are contiguous for PARDISO
         x = np.zeros_like(b)
         nrhs = 1 if r.ndim == 1 else r.shape[1]
-        error = self._call(_SOLVE, b, x, nrhs)
+        error = self.analysis.call(self._mnum, _SOLVE, self._data, b, x, self._iparm, nrhs)
         if error:
             raise ArithmeticError(f"PARDISO solve failed (error {error})")
         return np.ascontiguousarray(x, dtype=np.float64)
@@ -195,18 +257,9 @@ def _with_explicit_diagonal(upper):
     return sp.csr_matrix((data[order], cols[order], np.cumsum(indptr)), shape=(n, n))
 
 
-def _release(library, pt, iparm, n):
+def _release(library, pt, iparm, n, maxfct=1):
     if library is None or not np.any(pt):
         return
     dummy = np.zeros(1)
-    error = ctypes.c_int32(0)
-    int_p = ctypes.POINTER(ctypes.c_int32)
-    library.pardiso(pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-                    ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
-                    ctypes.byref(ctypes.c_int32(_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(ctypes.c_int32(_RELEASE)),
-                    ctypes.byref(ctypes.c_int32(n)), dummy.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                    np.zeros(1, dtype=np.int32).ctypes.data_as(int_p), np.zeros(1, dtype=np.int32).ctypes.data_as(int_p),
-                    np.zeros(1, dtype=np.int32).ctypes.data_as(int_p), ctypes.byref(ctypes.c_int32(1)),
-                    iparm.ctypes.data_as(int_p), ctypes.byref(ctypes.c_int32(0)),
-                    dummy.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                    dummy.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(error))
+    ids = np.zeros(1, dtype=np.int32)
+    _pardiso(library, pt, maxfct, 1, _RELEASE, n, dummy, ids, ids, ids, 1, iparm, dummy, dummy)

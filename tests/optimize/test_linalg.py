@@ -88,6 +88,40 @@ def test_pardiso_factors_the_same_matrix_to_the_same_bits_every_time(two_level, 
 
 
 @needs_pardiso
+def test_pardiso_factors_of_one_pattern_share_its_analysis():
+    """Matrices with one sparsity pattern are ordered and analysed once: a factor made on a
+    kept analysis solves to the bits of one made afresh, with its own inertia, and several
+    live at once (up to MAX_FACTORS on one analysis; more get a new one)."""
+    from shapeopt.optimize.pardiso import PardisoAnalysis, PardisoFactor
+
+    mesh = so.meshgen.ball(1.0, h=0.35)
+    K = so.LinearElasticity(mesh.copy()).hessian(mesh).tocsr()
+    identity = sp.identity(K.shape[0], format="csr")
+    shifts = [1e-3, -1e-2, 2e-3, 5e-3, 1e-2, 3e-2]  # one indefinite
+    matrices = [(K + s * identity).tocsr() for s in shifts]
+    b = np.random.default_rng(7).normal(size=K.shape[0])
+    first = PardisoFactor(matrices[0])
+    factors = [first] + [PardisoFactor(A, analysis=first.analysis) for A in matrices[1:]]
+    per_analysis = PardisoAnalysis.MAX_FACTORS
+    assert all(f.analysis is first.analysis for f in factors[:per_analysis])
+    assert all(f.analysis is not first.analysis for f in factors[per_analysis:])  # its slots were taken
+    for A, f, shift in zip(matrices, factors, shifts):
+        alone = PardisoFactor(A)
+        assert f.ok and f.positive_definite == (shift > 0) == alone.positive_definite
+        assert f.negative == alone.negative
+        np.testing.assert_array_equal(f.solve(b), alone.solve(b))
+        assert np.linalg.norm(A @ f.solve(b) - b) <= 1e-8 * np.linalg.norm(b)
+    # a released factor's slot is used again; another pattern gets its own analysis
+    analysis = first.analysis
+    del factors, first
+    again = PardisoFactor(matrices[1], analysis=analysis)
+    assert again.analysis is analysis and np.linalg.norm(matrices[1] @ again.solve(b) - b) <= 1e-8 * np.linalg.norm(b)
+    other = PardisoFactor((2.0 * identity).tocsr(), analysis=analysis)  # the diagonal alone
+    assert other.ok and other.analysis is not analysis and other.positive_definite
+    np.testing.assert_allclose(other.solve(b), 0.5 * b, rtol=1e-15)
+
+
+@needs_pardiso
 def test_pardiso_agrees_with_superlu_on_a_stiffness_matrix():
     mesh = so.meshgen.ball(1.0, h=0.35)
     H = so.LinearElasticity(mesh.copy()).hessian(mesh) + 1e-3 * sp.identity(3 * mesh.nv)
