@@ -24,6 +24,7 @@ sparse Cholesky, without touching Newton::
 from __future__ import annotations
 
 import contextlib
+import threading
 import warnings
 from typing import TYPE_CHECKING, Callable, ContextManager
 
@@ -178,7 +179,9 @@ class Pardiso(LinearSolver):
         self.single = bool(single)
         self.name = "pardiso-single" if self.single else "pardiso"
         self._blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
-        self._analysis = None  # PARDISO's analysis of the last pattern factored
+        # PARDISO's analysis of the last pattern factored, per thread: two solves in threads
+        # (a dask worker's) must not share one PARDISO handle
+        self._local = threading.local()
 
     def setup(self, A, low_rank=None):
         from .pardiso import PardisoFactor
@@ -187,8 +190,8 @@ class Pardiso(LinearSolver):
         if not np.all(np.isfinite(A.data)):
             return Factorization.failed(size)
         # the last pattern's analysis is reused while matrices keep its pattern
-        factor = PardisoFactor(A, single=self.single, analysis=self._analysis)
-        self._analysis = factor.analysis
+        factor = PardisoFactor(A, single=self.single, analysis=getattr(self._local, "analysis", None))
+        self._local.analysis = factor.analysis
         if not factor.ok:
             return Factorization.failed(size)
         # a perturbed (numerically zero) pivot is counted as negative: not definite

@@ -239,3 +239,35 @@ def test_retain_freed_memory_takes_effect_on_glibc_in_its_own_process():
 
     expected = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
     assert out == str(expected)
+
+
+@needs_pardiso
+def test_pardiso_solves_in_threads_at_once_do_not_share_an_analysis():
+    """The backend keeps the last pattern's analysis per thread: factorizations in two
+    threads at once (a dask worker's) each get their own PARDISO handle, and solve right."""
+    import threading
+
+    backend = LINEAR_SOLVERS["pardiso"]
+    mesh = so.meshgen.ball(1.0, h=0.35)
+    K = so.LinearElasticity(mesh.copy()).hessian(mesh).tocsr()
+    identity = sp.identity(K.shape[0], format="csr")
+    b = np.random.default_rng(1).normal(size=K.shape[0])
+    residuals, analyses = {}, {}
+    start = threading.Barrier(2)
+
+    def work(name, shift):
+        A = (K + shift * identity).tocsr()
+        start.wait()
+        for _ in range(5):
+            factor = backend.setup(A)
+            x = factor(b)
+        residuals[name] = np.linalg.norm(A @ x - b) / np.linalg.norm(b)
+        analyses[name] = backend._local.analysis
+
+    threads = [threading.Thread(target=work, args=(name, shift)) for name, shift in (("a", 1e-3), ("b", 5e-3))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert max(residuals.values()) <= 1e-8
+    assert analyses["a"] is not analyses["b"]
