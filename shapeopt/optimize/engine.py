@@ -176,6 +176,10 @@ class Engine:
     """One run's machinery over a flat-vector ``target`` (a
     :class:`~shapeopt.optimize.target.ProblemTarget`) with the given :class:`Settings`."""
 
+    #: the factor a fast-converging stepper's step must cut the force by for an energy change
+    #: below ``etol`` not to stop the run (:attr:`~shapeopt.optimize.stepper.Stepper.fast_local_convergence`)
+    FAST_PROGRESS = 0.1
+
     def __init__(self, target, settings):
         self.target = target
         self.settings = settings
@@ -380,7 +384,11 @@ class Engine:
                 # a step cut short by invalid trials (elements about to invert) may change the
                 # energy little without being near a minimum
                 strict = s.strict_convergence
-                if feasible and change < s.etol * scale and not (strict and trial.blocked):
+                # a quadratically converging step (the force down tenfold or more) is progress
+                # however little the energy moved: stopping there left Newton one step short of gtol
+                converging = (getattr(stepper, "fast_local_convergence", False)
+                              and point.force_norm < self.FAST_PROGRESS * previous.force_norm)
+                if feasible and change < s.etol * scale and not (strict and trial.blocked) and not converging:
                     criterion = "etol"  # the energy has stopped changing: not a claim of convergence
                 blocked_run = blocked_run + 1 if trial.blocked else 0
                 if strict and blocked_run >= s.max_blocked:

@@ -119,6 +119,7 @@ class NewtonStepper(Stepper):
     instead of starting one (a loop of ``newton(1)`` calls costs about one ``newton(n)``)."""
 
     name = "newton"
+    fast_local_convergence = True
     #: linear solves per step for the direction's contacts (NewtonOptions.contact_rounds)
     CONTACT_ROUNDS = 12
 

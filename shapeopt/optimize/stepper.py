@@ -20,6 +20,10 @@ class Stepper(ABC):
     """
 
     name: str = "stepper"
+    #: whether the force falls by orders of magnitude per step near a minimum (Newton): the
+    #: engine's energy-change stop (``etol``) then waits while it does, since such a step
+    #: changes the energy by about the force squared, below ``etol`` one step before ``gtol``
+    fast_local_convergence: bool = False
 
     def __init__(self, engine: Engine, options: Any = None) -> None:
         self.engine: Engine = engine

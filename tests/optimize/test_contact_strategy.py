@@ -161,3 +161,25 @@ def test_the_preconditioner_is_factored_with_the_rows_each_direction_holds(monke
     assert len(set(held)) > 2  # the contacts changed along the way
     for active, factored in seen:
         np.testing.assert_array_equal(active, factored)
+
+
+def test_one_barrier_phase_reaches_the_equilibrium_of_two():
+    """The default one barrier phase (contact_gap 0.1) and the tenfold schedule down to 0.01
+    end at the same equilibrium of a gel pressed between two walls, both converged by the
+    force test at the default settings (the default etol does not stop Newton while its force
+    still falls tenfold a step), pressed on both walls and past neither."""
+    import shapeopt as so
+
+    ends = {}
+    for gap in (0.1, 0.01):
+        mesh, opt = _gel_beside_a_wall(both_sides=True)
+        opt.contact_gap = gap
+        result = opt.newton(300)
+        assert result.converged and result.criterion == "gtol" and result.relative_force <= 1e-8
+        x = mesh.vertices[:, 0]
+        assert np.abs(x).max() <= 1.0 + 1e-10
+        assert np.count_nonzero(x < -1.0 + 1e-8) >= 3 and np.count_nonzero(x > 1.0 - 1e-8) >= 3
+        ends[gap] = result.energy, so.Volume().total(mesh)
+    # (the vertices may differ: the gel slides freely along the walls)
+    assert ends[0.1][0] == pytest.approx(ends[0.01][0], rel=1e-11)
+    assert ends[0.1][1] == pytest.approx(ends[0.01][1], rel=1e-8)
