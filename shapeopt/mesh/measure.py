@@ -348,7 +348,8 @@ def signed_tet_volume_T(XT: FloatArray) -> FloatArray:
 
 
 def _tet_cofactors_T(XT, G=None):
-    """Edges ``E`` and an array ``G`` ``(3, 4, n)`` (the one given, or a new one) whose slots
+    """Edges ``E`` (in the scratch array of :func:`_tet_edges_T`: the caller finishes with them
+    before it returns) and an array ``G`` ``(3, 4, n)`` (the one given, or a new one) whose slots
     1..3 hold the cofactors of the edges (``G[:, a+1]`` = the cross product of the other two
     edges, cyclic): the gradient of ``det`` with respect to vertex a+1.  Slot 0 is left for
     the caller."""

@@ -13,10 +13,10 @@ the :class:`BarrierContact` strategy:
    tenfold narrower down to ``contact_gap`` (0.1 by default: one phase).  Every iterate is
    strictly feasible: a trial whose barrier is infinite is rejected, and so is one whose
    straight path carries a vertex through an obstacle (each barrier term checks the path
-   against its constraint's own geometry).  The first iterate is pushed just clear of the bounds.  If a barrier phase
-   stalls (every step cut short by elements about to invert: the path led to a degenerate
-   mesh), Newton starts again from the beginning with the active set alone, within the same
-   budget of iterations.
+   against its constraint's own geometry).  The first iterate is pushed just clear of the
+   bounds.  If a barrier phase stalls (every step cut short by elements about to invert: the
+   path led to a degenerate mesh), Newton starts again from the beginning with the active
+   set alone, within the same budget of iterations.
 2. **Active set.**  From the barrier's minimum, where the contacts sit within ``gap`` of
    their bound, the contacts are moved onto their bounds and the exact problem is solved
    with the active set: the set is now right, the remaining moves are tiny, and Newton

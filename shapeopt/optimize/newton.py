@@ -18,10 +18,10 @@ LU factorization of the *convex model* of the same matrix — every element's He
 projected onto the positive semidefinite cone (``Functional.hessian(..., psd=True)``), no
 concave constraint curvature — computed once and reused while it keeps CG short; it is
 refactored when CG stalls, and when the constraint rows held change (their large penalty
-makes a factorization with other rows useless).  Most iterations therefore cost a Hessian assembly and a few
-triangular solves, not a factorization.  Where the exact Hessian has negative curvature
-(far from a minimum, P * d2V terms of a swelling gel), CG detects it and the iteration uses
-the convex model instead, which always gives a descent direction.  Near a minimum the exact
+makes a factorization with other rows useless).  Most iterations therefore cost a Hessian
+assembly and a few triangular solves, not a factorization.  Where the exact Hessian has
+negative curvature (far from a minimum, P * d2V terms of a swelling gel), CG detects it and
+the iteration uses the convex model instead, which always gives a descent direction.  Near a minimum the exact
 Hessian is positive definite and convergence is quadratic.
 """
 
