@@ -21,7 +21,8 @@ refactored when CG stalls, and when the constraint rows held change (their large
 makes a factorization with other rows useless).  Most iterations therefore cost a Hessian
 assembly and a few triangular solves, not a factorization.  Where the exact Hessian has
 negative curvature (far from a minimum, P * d2V terms of a swelling gel), CG detects it and
-the iteration uses the convex model instead, which always gives a descent direction.  Near a minimum the exact
+the iteration takes CG's iterate before it (truncated Newton), or, when that does not
+descend, a step on the convex model, which always does.  Near a minimum the exact
 Hessian is positive definite and convergence is quadratic.
 """
 
