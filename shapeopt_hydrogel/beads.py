@@ -30,6 +30,15 @@ def place_beads(
     from a random start — but with constrained Newton to full convergence and a seeded start,
     so the same ``seed`` gives the same beads.  ``seed=None`` draws a fresh start.
 
+    The Coulomb energy does not change when every bead turns about the centre, and which
+    turn of its minimum Newton ends at depends on the last bits of the arithmetic on the
+    way (the processor, the linear-algebra library's kernels): a start perturbed by 1e-15
+    gave 20 beads turned by up to 0.3 against the unperturbed run, and the confinement
+    study's c moved by 0.1-0.15 percentage points between two machines.  So the minimum is
+    turned to the rotation closest to the random start (orthogonal Procrustes,
+    :func:`_turned_to`): a minimum that the start's seed determines, on every machine, to the
+    precision of the solve.
+
     Returns an array ``(n, 3)``.  Many large beads overlap one another on the shell (the
     paper's 120/0.3, 40/0.6 and 20/0.7 cases do: jammed beads); that is allowed, and
     :func:`bead_overlap` measures it.
@@ -48,7 +57,7 @@ def place_beads(
     start *= shell_radius / np.linalg.norm(start, axis=1, keepdims=True)
     if n == 1:
         return start
-    mesh = so.Mesh(start)
+    mesh = so.Mesh(start.copy())
     prob = so.OptimizationProblem(mesh)
     prob.add_energy(PairwisePotential("1/r"))
     R2 = shell_radius * shell_radius
@@ -58,13 +67,30 @@ def place_beads(
     opt.etol = 1e-13
     opt.stepsize = 0.01 / np.sqrt(n)  # the paper's scripts' step for the first relaxation
     opt.relax(5)
+    # to round-off, by the force alone, so the turn below does not depend on where the
+    # solve happened to stop
+    opt.gtol, opt.etol = THOMSON_GTOL, 0.0
     result = opt.newton(iterations)
     if not result.converged:
         result = opt.lbfgs(20 * iterations)
     centers = mesh.vertices.copy()
     if not np.all(np.isfinite(centers)):
         raise OptimizationError(f"the Thomson problem for {n} beads did not converge: {result}")
-    return centers
+    return _turned_to(centers, start)
+
+
+THOMSON_GTOL = 1e-12
+"""The Thomson solve's relative force tolerance: quadratic convergence makes it a step or two
+more than the default 1e-8 (20 beads: 91 Newton iterations against 90)."""
+
+
+def _turned_to(points: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``points`` turned about the origin by the proper rotation that brings them closest to
+    ``reference`` (point ``i`` to point ``i``, in the least-squares sense: Kabsch's SVD)."""
+    U, _, Vt = np.linalg.svd(points.T @ reference)
+    flip = np.ones(points.shape[1])
+    flip[-1] = np.sign(np.linalg.det(U @ Vt))  # a rotation, not a reflection
+    return points @ ((U * flip) @ Vt)
 
 
 def closest_distance(centers: ArrayLike) -> float:

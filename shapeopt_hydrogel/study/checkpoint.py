@@ -16,7 +16,12 @@ start at an answer stays there), and the solve from the checkpoint converges to 
 equilibrium as the uninterrupted run: a checkpoint of the active-set phase (contacts on
 their bounds) continues with the active set (``BarrierContact.resumes``), one of a barrier
 phase finds its contacts again from the checkpointed state.  The Newton preconditioner is
-not saved: the resumed solve factorizes again at its first step.
+not saved: the resumed solve factorizes again at its first step, so it takes other steps
+than the interrupted solve would have.  Late in the solve that changes nothing (a 5-bead,
+739-tetrahedron case resumed from each of its iterations 11-36 ended at the uninterrupted
+c to 1e-11); from the barrier phase's first ten iterations the same case ended in other
+equilibria of the contact problem (c -0.32 to +0.40 percentage points away, each converged
+and geometrically checked): the path there decides which contacts the gel settles on.
 """
 
 import json

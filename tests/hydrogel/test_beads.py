@@ -31,6 +31,45 @@ def test_the_same_seed_gives_the_same_beads():
     np.testing.assert_allclose(Beads(a, 0.7).values_at(surface), 0.0, atol=1e-9)
 
 
+def test_the_beads_do_not_depend_on_the_last_bits_of_the_arithmetic(monkeypatch):
+    """The Thomson energy is the same for every turn of its minimum and the turn Newton ends
+    at hangs on the last bits of the path: a start perturbed by 1e-15 (what another processor
+    or BLAS does to the path) gave 20 beads turned by 0.3 before the minimum was turned to the
+    start.  Now they agree to the solve's precision, and the turn is the one closest to the
+    start (no other rotation of the minimum is closer to it)."""
+    import shapeopt_hydrogel.beads as beads_module
+
+    base = place_beads(20, 0.7, seed=0)
+    real_rng = np.random.default_rng
+
+    class PerturbedStart:
+        def __init__(self, seed):
+            self._rng = real_rng(seed)
+
+        def normal(self, size):
+            x = self._rng.normal(size=size)
+            return x * (1.0 + 1e-15 * real_rng(99).normal(size=size))
+
+        def __getattr__(self, name):  # the rest of the generator (symbolic tracing draws points)
+            return getattr(self._rng, name)
+
+    monkeypatch.setattr(beads_module.np.random, "default_rng", PerturbedStart)
+    perturbed = place_beads(20, 0.7, seed=0)
+    monkeypatch.undo()
+    assert np.abs(perturbed - base).max() < 1e-10  # without the turn: 0.29
+    start = real_rng(0).normal(size=(20, 3))
+    start *= 1.7 / np.linalg.norm(start, axis=1, keepdims=True)
+    closest = np.sum((base - start) ** 2)
+    rng = real_rng(5)
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = rng.uniform(-0.05, 0.05)
+        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+        assert np.sum((base @ R.T - start) ** 2) > closest
+
+
 def test_overlap_is_measured_and_bad_input_raises():
     # 10 beads of 0.9 fit on the shell of radius 1.9; 40 beads of 0.6 are jammed (overlap)
     assert bead_overlap(place_beads(10, 0.9, seed=0), 0.9) < 0

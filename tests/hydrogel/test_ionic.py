@@ -71,8 +71,12 @@ def test_the_pressure_is_dE_dV_and_the_osmotic_pressure_its_negative(salt):
         def E(V):
             return float(energy_per_reference_measure(phi0 / V, charge_fraction=f, salt=salt, phi0=phi0, **PAPER))
 
-        V, h = phi0 / phi, 1e-6
-        numeric = (E(V + h) - E(V - h)) / (2 * h)
+        # a fourth-order stencil with a step of 1e-3 V: truncation ~1e-12 relative, round-off
+        # ~1e-13 (the central difference with h = 1e-6 had round-off ~1e-10 |E|, 3e-7 of P
+        # here, more than the tolerance on some processors' log)
+        V = phi0 / phi
+        h = 1e-3 * V
+        numeric = (8 * (E(V + h) - E(V - h)) - (E(V + 2 * h) - E(V - 2 * h))) / (12 * h)
         P = float(element_pressure_of_phi(phi, charge_fraction=f, salt=salt, phi0=phi0, **PAPER))
         assert P == pytest.approx(numeric, rel=1e-7, abs=1e-11)
         Pi = osmotic_pressure(phi, chi=CHI, phi_initial=phi0, phi_ref=PHI_REF, charge_fraction=f, salt=salt)

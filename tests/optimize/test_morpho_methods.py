@@ -73,11 +73,13 @@ def test_conjugate_gradient_keeps_moving_on_the_papers_mesh():
     mesh, opt = free_swelling(ref)
     previous = mesh.vertices.copy()
     moves = []
+    errors = [volume_error(ref, previous.ravel())]
 
     def callback(state):
         nonlocal previous
         X = state.x.reshape(-1, 3)
         moves.append(float(np.abs(X - previous).max()))
+        errors.append(volume_error(ref, state.x))
         previous = X.copy()
 
     with warnings.catch_warnings():
@@ -85,7 +87,10 @@ def test_conjugate_gradient_keeps_moving_on_the_papers_mesh():
         result = opt.conjugate_gradient(150, callback=callback)
     assert result.iterations == 150
     assert np.median(moves) > 1e-5  # the stalled run: 1.7e-11
-    assert volume_error(ref, mesh.vertices.ravel()) < 0.7  # stalled: 0.75; now 0.64
+    # the volume error (0.83 at the start) falls in every 50 iterations: the stalled run sat
+    # at 0.75; the path is chaotic (slivers meet walls), 0.64-0.73 after 150 on two processors
+    assert all(errors[k + 50] < errors[k] - 0.01 for k in (0, 50, 100)), errors[::50]
+    assert errors[-1] < 0.75
     assert not np.any(mesh.inverted(ref))
 
 

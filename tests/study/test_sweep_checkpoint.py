@@ -114,7 +114,9 @@ def test_hydrogel_confine_killed_outright_resumes_to_the_uninterrupted_answer(tm
                     stage = load_checkpoint(path, ConfinementParameters(**TINY).as_dict())
                 except CheckpointError:  # np.load of a file replaced while it reads
                     stage = None
-                if stage is not None and stage.stage == "confined" and stage.iteration >= 10:
+                # (past the barrier phase's first ten iterations: a resume from those can
+                # end in another equilibrium, see shapeopt_hydrogel.study.checkpoint)
+                if stage is not None and stage.stage == "confined" and stage.iteration >= 20:
                     break
             time.sleep(0.02)
     finally:

@@ -3,6 +3,7 @@ hold, an unconverged run says so everywhere (exit status, table, summary, figure
 an obstacle that never touches the gel is reported."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
         run_confinement(ConfinementParameters(surface_mesh_size=0.5, **SMALL_BEADS), out_dir=out, progress=False)
     report = error.value.report
     assert report.centers_inside and not report.ok  # the gel covers the beads it grew over
-    assert "bead 0 (radius 0.3)" in str(error.value) and "--surface-mesh-size" in str(error.value)
+    assert re.search(r"bead \d+ \(radius 0.3\)", str(error.value)) and "--surface-mesh-size" in str(error.value)
     assert not out.exists()  # never a result
 
 
@@ -33,7 +34,7 @@ def test_small_beads_hold_on_the_default_surface():
     assert st.converged and st.relative_force < 1e-10 and st.active_contacts > 0
     report = res.geometry["confined"]
     assert report.ok and not report.centers_inside and report.faces_beyond == 0
-    assert res.c == pytest.approx(25.107, abs=0.01)  # 6310 tetrahedra, 88 Newton iterations
+    assert res.c == pytest.approx(25.146, abs=0.01)  # 6310 tetrahedra
     summary = res.summary()
     assert summary["converged"] is True and summary["geometry"]["confined"]["ok"]
     assert summary["solver"]["confined"]["relative_force"] < 1e-10
