@@ -152,6 +152,12 @@ class NewtonOptions:
         cut the steps short, so one solve, with new contacts held by the line search's
         reprojection, is better.  ``None`` (the default): 12 with ``contact="active-set"``, 1 in
         the barrier strategy's active-set phase (its contacts come from the barrier).
+    vertex_rows : {"project", "penalty"}
+        How held rows that each constrain one vertex (contacts with fixed obstacles) enter
+        the Newton system: ``"project"`` (the default) fixes the step's normal part per
+        vertex and solves in the tangent space (:mod:`shapeopt.optimize.tangent`), so the
+        factored preconditioner does not depend on which contacts are held; ``"penalty"``
+        adds ``penalty`` times their ``J^T J``, as every other row gets.
     fallback : str
         Method run instead when a term has no exact Hessian (``"lbfgs"``).
     """
@@ -164,6 +170,7 @@ class NewtonOptions:
     contact: str = "barrier"
     contact_gap: float = 0.1
     contact_rounds: int | None = None
+    vertex_rows: str = "project"
     fallback: str = "lbfgs"
 
     def __post_init__(self):
@@ -174,6 +181,8 @@ class NewtonOptions:
         self.contact_gap = _check_number("newton", "contact_gap", self.contact_gap, strict=True)
         if self.contact_rounds is not None:
             self.contact_rounds = _check_number("newton", "contact_rounds", self.contact_rounds, low=1, integer=True)
+        if self.vertex_rows not in ("project", "penalty"):
+            raise ParameterError(f"newton option vertex_rows must be 'project' or 'penalty', got {self.vertex_rows!r}")
         if self.contact not in ("barrier", "active-set"):
             raise ParameterError(f"newton option contact must be 'barrier' or 'active-set', got {self.contact!r}")
         if self.fallback == "newton" or self.fallback not in METHODS:

@@ -9,7 +9,11 @@ their bound after release), residuals ``r``, multipliers ``lambda`` and projecte
 on the free degrees of freedom, with ``H`` the Hessian of the Lagrangian (energy Hessians
 minus multiplier-weighted constraint curvature).  ``rho`` is a large penalty: the solution is
 the tangent-space Newton step up to ``O(|delta lambda| / rho)``, and the engine reprojects
-every trial point onto the constraints anyway.  ``mu`` is a small Levenberg–Marquardt shift
+every trial point onto the constraints anyway.  Rows that each constrain one vertex (contacts
+with fixed obstacles) are held without it by default (``NewtonOptions.vertex_rows``): the
+step's normal part is fixed per vertex and CG solves in their tangent space
+(:mod:`shapeopt.optimize.tangent`), so the factorization does not depend on which contacts
+are held.  ``mu`` is a small Levenberg–Marquardt shift
 that keeps zero modes (rigid motions of a free body; the many volume-preserving modes of the
 Hydrogel energy) harmless.
 
@@ -17,9 +21,9 @@ The system is solved by preconditioned conjugate gradients.  The preconditioner 
 LU factorization of the *convex model* of the same matrix — every element's Hessian block
 projected onto the positive semidefinite cone (``Functional.hessian(..., psd=True)``), no
 concave constraint curvature — computed once and reused while it keeps CG short; it is
-refactored when CG stalls, and when the constraint rows held change (their large penalty
-makes a factorization with other rows useless).  Most iterations therefore cost a Hessian
-assembly and a few triangular solves, not a factorization.  Where the exact Hessian has
+refactored when CG stalls, and when the constraint rows held by the penalty change (their
+large penalty makes a factorization with other rows useless).  Most iterations therefore
+cost a Hessian assembly and a few triangular solves, not a factorization.  Where the exact Hessian has
 negative curvature (far from a minimum, P * d2V terms of a swelling gel), CG detects it and
 the iteration takes CG's iterate before it (truncated Newton), or, when that does not
 descend, a step on the convex model, which always does.  Near a minimum the exact
@@ -34,6 +38,7 @@ import scipy.sparse as sp
 from .linalg import get_linear_solver
 from .linesearch import backtrack
 from .stepper import Stepper
+from .tangent import VertexRows, vertex_of_free_dofs
 
 __all__ = ["NewtonStepper", "newton_available", "pcg"]
 
@@ -88,11 +93,16 @@ class _System:
     """The Newton matrix at one point, for one Hessian model, applied without forming the
     dense low-rank part of the global constraint rows."""
 
-    def __init__(self, Hf, Jl, Jg, mu, rho):
+    def __init__(self, Hf, Jl, Jg, mu, rho, projected=None):
         n = Hf.shape[0]
         A = Hf + (sp.identity(n, format="csr") * mu if np.ndim(mu) == 0 else sp.diags(mu, format="csr"))
         if Jl.shape[0]:
             A = A + (Jl.T @ Jl) * rho
+        if projected is not None and projected[0].shape[0]:
+            # rows held by projection: a moderate penalty (NewtonStepper.PROJECTED_PENALTY),
+            # which the projected operator does not see (J P = 0) and which keeps the
+            # factorization of an exact Hessian curving down along the normals definite
+            A = A + (projected[0].T @ projected[0]) * projected[1]
         self.sparse = A.tocsr()
         self.Jg = Jg
         self.rho = rho
@@ -123,6 +133,9 @@ class NewtonStepper(Stepper):
     fast_local_convergence = True
     #: linear solves per step for the direction's contacts (NewtonOptions.contact_rounds)
     CONTACT_ROUNDS = 12
+    #: the penalty of the rows held by projection in the factored matrix, relative to the
+    #: others' (``penalty``, 1e6): 100 times the Hessian's scale (shapeopt.optimize.tangent)
+    PROJECTED_PENALTY = 1e-4
 
     def __init__(self, engine, options, fallback=None, carry=None):
         super().__init__(engine, options)
@@ -143,7 +156,8 @@ class NewtonStepper(Stepper):
         self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
         self._hessians = {}
         self.held = None
-        self.factored_rows = None  # the constraint rows held when the preconditioner was factored
+        self.factored_rows = None  # the penalized constraint rows held when the preconditioner was factored
+        self._vertex_dofs = None  # (vertex of each free unknown, first free unknown of each vertex)
         self.carry = carry
         if carry is not None and carry.get("key") == self._carry_key():
             self.rhs0 = carry["rhs0"]
@@ -198,9 +212,10 @@ class NewtonStepper(Stepper):
         return self.penalty * scale / mean if mean > 0 else 1.0
 
     @staticmethod
-    def _system(H, J, dense, mu, rho):
-        """The Newton matrix; ``dense`` rows (global constraints) stay a low-rank term."""
-        return _System(H, J[~dense], J[dense].toarray(), mu, rho)
+    def _system(H, J, dense, mu, rho, projected=None):
+        """The Newton matrix; ``dense`` rows (global constraints) stay a low-rank term;
+        ``projected`` ``(J, sigma)``: the rows held by projection and their penalty."""
+        return _System(H, J[~dense], J[dense].toarray(), mu, rho, projected)
 
     def _shift_scale(self, diag, scale):
         """The scale of the Levenberg-Marquardt shift: the mean ``|diagonal|`` of the Hessian,
@@ -239,11 +254,41 @@ class NewtonStepper(Stepper):
         diag = np.abs(H_exact.diagonal())
         scale = float(diag.mean()) if diag.size and diag.mean() > 0 else 1.0
         shift_scale = self._shift_scale(diag, scale)
+        # rows of one vertex each are held by projection, the others by a penalty
+        tangent, penalized = None, active
+        if self.options.vertex_rows == "project" and J.shape[0]:
+            if self._vertex_dofs is None:
+                self._vertex_dofs = vertex_of_free_dofs(target.layout, free)
+            local = VertexRows.local(J, self._vertex_dofs[0]) & ~dense
+            if local.any():
+                tangent = VertexRows(J[local], r[local], *self._vertex_dofs, target.layout.vertex_block.mesh.dim)
+                J_projected = J[local]
+                J, dense, r = J[~local], dense[~local], r[~local]
+                penalized = active.copy()
+                penalized[np.flatnonzero(active)[local]] = False
         # the held rows' penalty on the scale of the softest block: a stiff block's scale would
         # make it swamp the soft block's own stiffness
-        rho = self._penalty(J, scale if np.ndim(shift_scale) == 0 else float(shift_scale.min()))
-        rhs = -pf - (rho * (J.T @ r) if J.shape[0] else 0.0)
-        norm = float(np.linalg.norm(rhs))
+        softest = scale if np.ndim(shift_scale) == 0 else float(shift_scale.min())
+        rho = self._penalty(J, softest)
+        projected = None if tangent is None else (J_projected, self._penalty(J_projected, softest) * self.PROJECTED_PENALTY)
+        rhs_free = -pf - (rho * (J.T @ r) if J.shape[0] else 0.0)
+        normal = None if tangent is None else tangent.normal_step(pf.size)
+
+        def system_rhs(system):
+            """The right-hand side CG solves with ``system``: in the tangent space, less what
+            the normal step already does."""
+            return rhs_free if tangent is None else tangent.project(rhs_free - system.matvec(normal))
+
+        def solve(system, rhs):
+            if tangent is None:
+                return pcg(system.matvec, rhs, self.preconditioner, rtol, cg_maxiter)
+            project = tangent.project
+            preconditioner = self.preconditioner
+            dx, its, status = pcg(lambda v: project(system.matvec(project(v))), rhs,
+                                  lambda q: project(preconditioner(project(q))), rtol, cg_maxiter)
+            return (None if dx is None else dx + normal), its, status
+
+        norm = float(np.linalg.norm(rhs_free if tangent is None else tangent.project(rhs_free)))
         if norm == 0.0:
             return None
         if self.rhs0 is None:
@@ -254,7 +299,7 @@ class NewtonStepper(Stepper):
         # not to slow the soft modes (a volume-only gel's stiffness is tiny in shear)
         mu = shift_scale * max(self.rel_shift, self.min_shift, 1e-3 * progress * progress)
         rtol = max(min(0.25, progress), 1e-12)  # forcing term ~ |residual|: quadratic convergence
-        exact = self._system(H_exact, J, dense, mu, rho)
+        exact = self._system(H_exact, J, dense, mu, rho, projected)
         # far from the minimum a stale preconditioner is refreshed rather than iterated on;
         # near it, CG is allowed to converge (quadratic convergence needs the exact step)
         cg_maxiter = self.cg_maxiter if progress > 1e-3 else 4 * self.cg_maxiter
@@ -262,10 +307,10 @@ class NewtonStepper(Stepper):
         for attempt in range(2):
             # a factorization with other rows held is stale at once: their penalty (rho J^T J,
             # rho ~1e6 times the Hessian's scale) dominates it, so CG with it makes no progress
-            fresh = (self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != rhs.size
-                     or not np.array_equal(self.factored_rows, active))
+            fresh = (self.preconditioner is None or not self.preconditioner.ok or self.preconditioner.size != pf.size
+                     or not np.array_equal(self.factored_rows, penalized))
             if fresh:
-                self.factored_rows = active.copy()
+                self.factored_rows = penalized.copy()
                 # factor the exact matrix when it is positive definite (then CG converges at
                 # once), otherwise the convex model; until CG has seen the exact matrix
                 # without negative curvature, go straight to the convex model
@@ -276,7 +321,7 @@ class NewtonStepper(Stepper):
                 # negative curvature of the exact matrix itself)
                 if not (self.preconditioner is not None and self.preconditioner.ok
                         and self.preconditioner.positive_definite is not False):
-                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho)
+                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho, projected)
                     self.preconditioner = convex.factor(self.solver)
                     self.factorizations += 1
                 if not self.preconditioner.ok:
@@ -285,9 +330,9 @@ class NewtonStepper(Stepper):
             best = None
             for system_name in ("exact", "convex"):
                 if system_name == "convex":
-                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho)
+                    convex = convex or self._system(self._hessian(point, convex=True), J, dense, mu, rho, projected)
                 system = exact if system_name == "exact" else convex
-                dx, its, status = pcg(system.matvec, rhs, self.preconditioner, rtol, cg_maxiter)
+                dx, its, status = solve(system, system_rhs(system))
                 self.cg_iterations += its
                 if system_name == "exact":
                     self.exact_was_convex = status != "negative curvature"

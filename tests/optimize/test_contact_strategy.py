@@ -139,9 +139,11 @@ def test_the_barrier_strategy_finishes_with_one_contact_round_unless_told_otherw
 
 
 def test_the_preconditioner_is_factored_with_the_rows_each_direction_holds(monkeypatch):
-    """A factorization made with other constraint rows held is stale at once (their penalty
-    dominates it, and CG with it moved the study's gel by a thousandth of a Newton step):
-    every direction is computed with a preconditioner factored for the rows it holds."""
+    """A factorization made with other constraint rows held by the penalty is stale at once
+    (their penalty dominates it, and CG with it moved the study's gel by a thousandth of a
+    Newton step): every direction is computed with a preconditioner factored for the rows it
+    holds.  (The walls' rows are held by projection by default, which needs no such rule:
+    tests/optimize/test_tangent.py; here they take the penalty.)"""
     from shapeopt.optimize.newton import NewtonStepper
 
     original = NewtonStepper._direction
@@ -155,7 +157,7 @@ def test_the_preconditioner_is_factored_with_the_rows_each_direction_holds(monke
 
     monkeypatch.setattr(NewtonStepper, "_direction", direction)
     _, opt = _gel_beside_a_wall(both_sides=True)
-    result = opt.newton(200, contact="active-set")
+    result = opt.newton(200, contact="active-set", vertex_rows="penalty")
     assert result.converged
     held = [tuple(np.flatnonzero(a)) for a, _ in seen]
     assert len(set(held)) > 2  # the contacts changed along the way

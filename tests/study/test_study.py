@@ -136,7 +136,7 @@ def test_contact_forces_come_from_the_whole_energy():
 
 
 @pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
-    (20, 0.7, 3.0, 75.65), (20, 0.5, 2.4, 64.32), (40, 0.3, 3.0, 78.85), (30, 0.7, 2.4, 79.81)],
+    (20, 0.7, 3.0, 75.65), (20, 0.5, 2.4, 64.61), (40, 0.3, 3.0, 78.85), (30, 0.7, 2.4, 79.81)],
     ids=["default", "20x0.5", "40x0.3", "30x0.7"])
 def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
     """The default case and the paper's three Fig. 4 cases at the default resolution:
