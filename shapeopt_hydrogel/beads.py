@@ -70,7 +70,11 @@ def place_beads(
     # to round-off, by the force alone, so the turn below does not depend on where the
     # solve happened to stop
     opt.gtol, opt.etol = THOMSON_GTOL, 0.0
-    result = opt.newton(iterations)
+    # the shell rows by the penalty: holding them by projection (Newton's default) reaches
+    # 20 beads in 32 iterations instead of 90, but 40 beads of radius 0.3 in a higher local
+    # minimum (Coulomb energy 508.2502 against 508.2118) that a start perturbed by 1e-15
+    # moves away from, so the paper's 40-bead case would depend on the machine again
+    result = opt.newton(iterations, vertex_rows="penalty")
     if not result.converged:
         result = opt.lbfgs(20 * iterations)
     centers = mesh.vertices.copy()

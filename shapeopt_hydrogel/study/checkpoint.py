@@ -17,11 +17,12 @@ equilibrium as the uninterrupted run: a checkpoint of the active-set phase (cont
 their bounds) continues with the active set (``BarrierContact.resumes``), one of a barrier
 phase finds its contacts again from the checkpointed state.  The Newton preconditioner is
 not saved: the resumed solve factorizes again at its first step, so it takes other steps
-than the interrupted solve would have.  Late in the solve that changes nothing (a 5-bead,
-739-tetrahedron case resumed from each of its iterations 11-36 ended at the uninterrupted
-c to 1e-11); from the barrier phase's first ten iterations the same case ended in other
-equilibria of the contact problem (c -0.32 to +0.40 percentage points away, each converged
-and geometrically checked): the path there decides which contacts the gel settles on.
+than the interrupted solve would have.  Late in the solve that changes little (a 5-bead,
+739-tetrahedron case resumed from each of its iterations 11-35 ended at the uninterrupted
+c to 4e-12, from 29-32 to 8e-9: the equilibrium again, to the force test's precision);
+from the barrier phase's first ten iterations the same case ended in other equilibria of
+the contact problem (c -0.32 to +0.40 percentage points away, each converged and
+geometrically checked): the path there decides which contacts the gel settles on.
 """
 
 import json

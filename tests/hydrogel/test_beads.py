@@ -31,7 +31,8 @@ def test_the_same_seed_gives_the_same_beads():
     np.testing.assert_allclose(Beads(a, 0.7).values_at(surface), 0.0, atol=1e-9)
 
 
-def test_the_beads_do_not_depend_on_the_last_bits_of_the_arithmetic(monkeypatch):
+@pytest.mark.parametrize("n, radius", [(20, 0.7), (40, 0.3)])
+def test_the_beads_do_not_depend_on_the_last_bits_of_the_arithmetic(monkeypatch, n, radius):
     """The Thomson energy is the same for every turn of its minimum and the turn Newton ends
     at hangs on the last bits of the path: a start perturbed by 1e-15 (what another processor
     or BLAS does to the path) gave 20 beads turned by 0.3 before the minimum was turned to the
@@ -39,7 +40,7 @@ def test_the_beads_do_not_depend_on_the_last_bits_of_the_arithmetic(monkeypatch)
     start (no other rotation of the minimum is closer to it)."""
     import shapeopt_hydrogel.beads as beads_module
 
-    base = place_beads(20, 0.7, seed=0)
+    base = place_beads(n, radius, seed=0)
     real_rng = np.random.default_rng
 
     class PerturbedStart:
@@ -54,11 +55,13 @@ def test_the_beads_do_not_depend_on_the_last_bits_of_the_arithmetic(monkeypatch)
             return getattr(self._rng, name)
 
     monkeypatch.setattr(beads_module.np.random, "default_rng", PerturbedStart)
-    perturbed = place_beads(20, 0.7, seed=0)
+    perturbed = place_beads(n, radius, seed=0)
     monkeypatch.undo()
-    assert np.abs(perturbed - base).max() < 1e-10  # without the turn: 0.29
-    start = real_rng(0).normal(size=(20, 3))
-    start *= 1.7 / np.linalg.norm(start, axis=1, keepdims=True)
+    # without the turn: 0.29 for 20 beads; 40 beads with their shell rows held by projection
+    # instead of the penalty: 0.24 (another local minimum)
+    assert np.abs(perturbed - base).max() < 1e-10
+    start = real_rng(0).normal(size=(n, 3))
+    start *= (1.0 + radius) / np.linalg.norm(start, axis=1, keepdims=True)
     closest = np.sum((base - start) ** 2)
     rng = real_rng(5)
     for _ in range(20):
