@@ -37,7 +37,9 @@ def place_beads(
     study's c moved by 0.1-0.15 percentage points between two machines.  So the minimum is
     turned to the rotation closest to the random start (orthogonal Procrustes,
     :func:`_turned_to`): a minimum that the start's seed determines, on every machine, to the
-    precision of the solve.
+    precision of the solve (measured for 8-60 beads; where the path reaches the minimum with
+    the beads in another order or reaches another local minimum, as for 5 beads and 40 of
+    radius 0.6, the beads still depend on the machine: docs/hydrogel.md).
 
     Returns an array ``(n, 3)``.  Many large beads overlap one another on the shell (the
     paper's 120/0.3, 40/0.6 and 20/0.7 cases do: jammed beads); that is allowed, and

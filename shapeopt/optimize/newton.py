@@ -9,12 +9,12 @@ their bound after release), residuals ``r``, multipliers ``lambda`` and projecte
 on the free degrees of freedom, with ``H`` the Hessian of the Lagrangian (energy Hessians
 minus multiplier-weighted constraint curvature).  ``rho`` is a large penalty: the solution is
 the tangent-space Newton step up to ``O(|delta lambda| / rho)``, and the engine reprojects
-every trial point onto the constraints anyway.  Rows that each constrain one vertex (contacts
-with fixed obstacles) are held without it by default (``NewtonOptions.vertex_rows``): the
-step's normal part is fixed per vertex and CG solves in their tangent space
-(:mod:`shapeopt.optimize.tangent`), so the factorization does not depend on which contacts
-are held.  ``mu`` is a small Levenberg–Marquardt shift
-that keeps zero modes (rigid motions of a free body; the many volume-preserving modes of the
+every trial point onto the constraints anyway.  Rows that each constrain one vertex
+(contacts with fixed obstacles) are held without it by default
+(``NewtonOptions.vertex_rows``): the step's normal part is fixed per vertex and CG solves in
+their tangent space (:mod:`shapeopt.optimize.tangent`), so the factorization does not depend
+on which contacts are held.  ``mu`` is a small Levenberg–Marquardt shift that keeps zero
+modes (rigid motions of a free body; the many volume-preserving modes of the
 Hydrogel energy) harmless.
 
 The system is solved by preconditioned conjugate gradients.  The preconditioner is a sparse
@@ -23,10 +23,10 @@ projected onto the positive semidefinite cone (``Functional.hessian(..., psd=Tru
 concave constraint curvature — computed once and reused while it keeps CG short; it is
 refactored when CG stalls, and when the constraint rows held by the penalty change (their
 large penalty makes a factorization with other rows useless).  Most iterations therefore
-cost a Hessian assembly and a few triangular solves, not a factorization.  Where the exact Hessian has
-negative curvature (far from a minimum, P * d2V terms of a swelling gel), CG detects it and
-the iteration takes CG's iterate before it (truncated Newton), or, when that does not
-descend, a step on the convex model, which always does.  Near a minimum the exact
+cost a Hessian assembly and a few triangular solves, not a factorization.  Where the exact
+Hessian has negative curvature (far from a minimum, P * d2V terms of a swelling gel), CG
+detects it and the iteration takes CG's iterate before it (truncated Newton), or, when that
+does not descend, a step on the convex model, which always does.  Near a minimum the exact
 Hessian is positive definite and convergence is quadratic.
 """
 

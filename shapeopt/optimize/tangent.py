@@ -102,4 +102,3 @@ class VertexRows:
         dx = np.zeros(n)
         dx[self.index] = self._normal
         return dx
-

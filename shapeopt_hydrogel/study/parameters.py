@@ -36,9 +36,9 @@ def bead_surface_bound(params):
 
 # measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine by
 # benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
-DRAFT_SUMMARY = "1,390 tetrahedra, ~2 s, c 75.24 %"
-DEFAULT_SUMMARY = "4,833 tetrahedra, ~4 s, c 75.65 %"
-PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~40 s, 1 GB, c 75.41 % "
+DRAFT_SUMMARY = "1,390 tetrahedra, ~3 s, c 75.24 %"
+DEFAULT_SUMMARY = "4,833 tetrahedra, ~5 s, c 75.65 %"
+PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~35 s, 1 GB, c 75.41 % "
                        "(0.24 from the default); the meshes' c scatter by +-0.4 points")
 
 
