@@ -122,3 +122,46 @@ def test_contacts_held_by_projection_keep_the_factorization(monkeypatch):
         energies[mode] = result.energy
     assert counts["project"] < counts["penalty"]
     assert energies["project"] == pytest.approx(energies["penalty"], rel=1e-11)
+
+
+def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
+    """Curved obstacles, whose normals turn as the held vertices slide: a gel swelling into a
+    shell of twelve beads ends at the penalty's equilibrium with its contacts held by
+    projection (energy to 1e-10, volume to 1e-8), converged by the force test, and the
+    projection did hold them (every bead row is local).  (At the default settings the
+    penalty run stopped on the energy-change test at a relative force of 1.9e-6; it is run
+    here to the force test alone, etol = 0.)"""
+    import shapeopt as so
+    from shapeopt.optimize import tangent
+    from shapeopt_hydrogel import Beads, Hydrogel, NetworkShear, phi0_for_swelling_ratio, place_beads
+
+    projected = []
+    original = tangent.VertexRows.__init__
+
+    def recording(self, J, *args, **kwargs):
+        projected.append(J.shape[0])
+        original(self, J, *args, **kwargs)
+
+    monkeypatch.setattr(tangent.VertexRows, "__init__", recording)
+    ends = {}
+    for mode in ("project", "penalty"):
+        ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.3)
+        gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
+        mesh = ref.copy()
+        prob = so.OptimizationProblem(mesh)
+        prob.add_energy(gel)
+        prob.add_energy(NetworkShear.for_gel(gel))
+        beads = Beads(place_beads(12, 0.5, seed=0), 0.5)
+        prob.add_constraint(beads.constraint(so.Selection(mesh, boundary=True)))
+        opt = so.ShapeOptimizer(prob, mesh)
+        opt.quiet = True
+        result = opt.newton(300, vertex_rows=mode, gtol=1e-10, **({} if mode == "project" else {"etol": 0.0}))
+        assert result.converged and result.criterion == "gtol" and result.relative_force <= 1e-10
+        assert result.active >= 10  # pressed on the beads (19 contact vertices)
+        surface = mesh.boundary(0)  # the constrained vertices
+        assert beads.values_at(mesh.vertices[surface]).min() >= -1e-9  # none inside a bead
+        ends[mode] = result.energy, so.Volume().total(mesh)
+        if mode == "project":
+            assert projected and max(projected) >= result.active
+    assert ends["project"][0] == pytest.approx(ends["penalty"][0], rel=1e-10)
+    assert ends["project"][1] == pytest.approx(ends["penalty"][1], rel=1e-8)
