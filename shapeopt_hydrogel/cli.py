@@ -145,6 +145,11 @@ def build_parser():
     confine = sub.add_parser("confine", help="unconfined and confined equilibria, analysis and figures")
     _bead_options(confine)
     _gel_options(confine, "results/confine")
+    confine.add_argument_group("solver").add_argument(
+        "--restarts", type=int, default=_defaults()["restarts"], metavar="N",
+        help="check the confined answer: solve again N times from it pushed by a smooth random displacement of a "
+             "quarter edge; reports whether each came back to the same equilibrium, and a lower one found becomes "
+             "the answer (default 0: no check)")
     _checkpoint_options(confine)
     free = sub.add_parser("free", help="the unconfined equilibrium alone")
     _gel_options(free, "results/free")

@@ -173,6 +173,12 @@ class ConfinementParameters:
         (0, the default: never; such a stop is not convergence).
     ctol : float
         Constraint residual.
+    restarts : int
+        Check the confined answer by solving again this many times from it pushed by a
+        smooth random displacement of a quarter edge length (:mod:`~.restarts`): the result
+        says whether every restart came back to the same equilibrium, and a lower one found
+        becomes the answer.  0 (default): no check.  Fixed beads only (not with
+        ``bead_stiffness``).
     seed : int
         Seed of the bead placement and of the mesh generator.
     image_resolution : int
@@ -218,6 +224,7 @@ class ConfinementParameters:
     gtol: float = 1e-10
     etol: float = 0.0
     ctol: float = 1e-10
+    restarts: int = 0
     seed: int = 0
     image_resolution: int = 128
     network: str = NETWORKS[0]
@@ -285,6 +292,14 @@ class ConfinementParameters:
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
         number("refinements", 0, low_open=False, integer=True)
+        number("restarts", 0, low_open=False, integer=True)
+        if self.restarts and self.protocol == "paper":
+            raise ParameterError("parameter restarts checks an equilibrium, and the paper's fixed-step protocol does "
+                                 "not end at one: leave restarts at 0 with protocol 'paper'")
+        if self.restarts and self.bead_stiffness is not None:
+            raise ParameterError("parameter restarts restarts the gel with its beads where they are, and tethered "
+                                 "beads (bead_stiffness) move with each solve: leave restarts at 0 with "
+                                 "bead_stiffness, or fix the beads")
         number("image_resolution", 8, low_open=False, integer=True)
         if self.network not in NETWORKS:
             raise ParameterError(f"parameter network must be one of {', '.join(NETWORKS)}, got {self.network!r}")

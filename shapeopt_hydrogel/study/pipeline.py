@@ -56,6 +56,14 @@ class Case:
     confined_start : ndarray (nv, 3), optional
         Vertex positions the confined solve starts from (default: the reference), e.g. a
         coarser mesh's answer carried to this one (nested iteration).
+    restarts : int
+        Restart the confined solve this many times from its answer pushed by a smooth random
+        displacement (:mod:`~.restarts`), and keep the lowest equilibrium found (0: none).
+    restart_amplitude : float
+        The largest displacement of a push (a length; :data:`~.restarts.RESTART_AMPLITUDE`
+        edge lengths for the study).
+    restart_seed : int
+        Seed of the pushes.
     image_resolution : int
         Voxels across the simulated image.
     label : str, optional
@@ -78,6 +86,9 @@ class Case:
     free_state: tuple | None = None
     free_geometry: object | None = None
     confined_start: object | None = None
+    restarts: int = 0
+    restart_amplitude: float = 0.0
+    restart_seed: int = 0
     image_resolution: int = 128
     label: str | None = None
     note: str | None = None
@@ -88,7 +99,8 @@ class CaseRun:
     """What the pipeline computed for a :class:`Case` (the states that were not asked for
     are ``None``): ``geometry`` holds the passing
     :class:`~shapeopt_hydrogel.analysis.GeometryReport` of each solved state, ``untouched``
-    the obstacles the confined gel never touches."""
+    the obstacles the confined gel never touches, ``restarts`` the
+    :class:`~.restarts.RestartCheck` of the confined answer (None without restarts)."""
 
     case: Case
     free: object
@@ -104,6 +116,7 @@ class CaseRun:
     untouched: list = field(default_factory=list)
     bead_centers: object | None = None
     beads: dict = field(default_factory=dict)
+    restarts: object | None = None
 
 
 def solved_obstacles(obstacles):
@@ -133,6 +146,21 @@ def check_stage(mesh, case, obstacles):
     beads = dict(bead_centers=solved_bead_centers(case), bead_radius=case.bead_radius) if obstacles else {}
     obstacles = solved_obstacles(obstacles)
     return check_geometry(mesh, list(obstacles), reference=case.reference, **beads).raise_if_failed()
+
+
+def _restarted(case, confined, stage, report, solver, progress):
+    """The confined answer checked by restarts (:func:`~.restarts.restart_confined`): the
+    lowest equilibrium found, its stage and geometric report, and the record."""
+    from .restarts import restart_confined
+
+    def solve(start, index):
+        return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
+                       extra_energies=case.energies, start=start, **solver)
+
+    mesh, st, lower_report, record = restart_confined(
+        confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
+        check=lambda m: check_stage(m, case, case.obstacles))
+    return mesh, st, report if lower_report is None else lower_report, record
 
 
 def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None):
@@ -179,7 +207,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
                                        extra_energies=case.energies, **solver)
     if "free" in stages:
         timings["free"] = stages["free"].seconds
-    geometry, untouched = {}, []
+    geometry, untouched, restarts = {}, [], None
     if free is not None and case.free_state is None:
         geometry["free"] = check_stage(free, case, ())
     elif case.free_geometry is not None:
@@ -191,6 +219,10 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
                                                extra_energies=case.energies, start=case.confined_start, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
+        if case.restarts:
+            confined, stages["confined"], geometry["confined"], restarts = _restarted(
+                case, confined, stages["confined"], geometry["confined"], solver, progress)
+            timings["restarts"] = sum(r.seconds for r in restarts.restarts)
         obstacles = solved_obstacles(case.obstacles)
         bead_centers = solved_bead_centers(case)
         beads = next((o.report(confined) for o in case.obstacles if hasattr(o, "report")), {})
@@ -203,7 +235,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
-                  untouched=untouched, bead_centers=bead_centers, beads=beads)
+                  untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is None:

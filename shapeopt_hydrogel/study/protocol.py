@@ -15,6 +15,7 @@ from .model import gel_functional, network_energies, reference_ball
 from .outputs import OUTPUTS
 from .parameters import DEFAULT_BEAD_COUNTS, ConfinementParameters
 from .pipeline import Case, run_case
+from .restarts import RESTART_AMPLITUDE
 from .results import ConfinementResult, FreeResult, finite_or_none, mesh_statistics
 from .solver import SolverSettings
 
@@ -82,6 +83,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         bead_centers=centers if params.beads else None, bead_radius=params.bead_radius,
         solver=SolverSettings.of(params), outputs=tuple(outputs),
         free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
+        restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
         label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
         note=params.protocol_note)
     return case, centers
@@ -142,7 +144,7 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
             c=swelling_suppression(run.V_i, run.V_free, run.V_conf), stages=run.stages, timings=run.timings,
             analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.edge_length),
             geometry=run.geometry, untouched=run.untouched,
-            moved_beads={"placed": centers.tolist(), **run.beads} if run.beads else {})
+            moved_beads={"placed": centers.tolist(), **run.beads} if run.beads else {}, restarts=run.restarts)
 
     out = run_case(case, result, out_dir, progress, timings, started)
     if key is not None and key not in _FREE_STATES and out.free is not None:

@@ -182,6 +182,9 @@ class ConfinementResult(StagedRun):
         For tethered beads (``bead_stiffness``): where they were placed, their displacements,
         the gel's force on each, contact areas and pressures (empty for fixed beads);
         ``bead_centers`` are then the solved centres.
+    restarts : RestartCheck, optional
+        The restarts that checked the confined answer (``parameters.restarts``; None
+        without): their verdict, and whether a lower equilibrium became the answer.
     """
 
     parameters: ConfinementParameters
@@ -201,6 +204,12 @@ class ConfinementResult(StagedRun):
     geometry: dict = field(default_factory=dict)
     untouched: list = field(default_factory=list)
     moved_beads: dict = field(default_factory=dict)
+    restarts: object | None = None
+
+    def _c_of(self, volume):
+        from .analyze import swelling_suppression
+
+        return swelling_suppression(self.V_i, self.V_free, volume)
 
     @property
     def closest_bead_distance(self):
@@ -230,6 +239,8 @@ class ConfinementResult(StagedRun):
             "seed": p.seed,
             "versions": package_versions(),
         }
+        if self.restarts is not None:
+            out["restarts"] = self.restarts.summary(self._c_of)
         if a.I1 is not None:
             out["strain"] = {"I1_mean": float(np.mean(a.I1)), "I3_mean": float(np.mean(a.I3)),
                              "I1_max": float(np.max(a.I1)), "I3_min": float(np.min(a.I3))}
@@ -252,6 +263,8 @@ class ConfinementResult(StagedRun):
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         rows += trust_rows(self.geometry, self.untouched)
+        if self.restarts is not None:
+            rows.append(self.restarts.row(self._c_of))
         rows += moved_bead_rows(self.moved_beads)
         if self.parameters.protocol == "paper":
             pr = protocol_summary(self.parameters, self.V_i, self.V_conf)

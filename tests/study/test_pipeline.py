@@ -138,8 +138,10 @@ def test_the_obstacle_table_builds_every_kind_in_its_order():
 def test_cli_defaults_are_the_parameter_defaults():
     defaults = ConfinementParameters.defaults()
     parser = build_parser()
-    for command, absent in (("confine", set()), ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution"}),
-                            ("sweep", {"beads"}), ("converge", set())):
+    # (restarts check one confined answer: an option of confine alone)
+    for command, absent in (("confine", set()),
+                            ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "restarts"}),
+                            ("sweep", {"beads", "restarts"}), ("converge", {"restarts"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
         assert set(defaults) - set(args) == absent
