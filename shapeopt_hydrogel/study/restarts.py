@@ -16,7 +16,7 @@ out of the energy's domain against a bead) is halved, up to :data:`HALVINGS` tim
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -74,9 +74,7 @@ class Restart:
     message: str = ""
 
     def as_dict(self):
-        return {"index": self.index, "amplitude": self.amplitude, "outcome": self.outcome, "energy": self.energy,
-                "volume": self.volume, "converged": self.converged, "iterations": self.iterations,
-                "seconds": self.seconds, "message": self.message}
+        return asdict(self)
 
 
 @dataclass

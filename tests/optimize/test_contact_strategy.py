@@ -37,20 +37,30 @@ def test_the_active_set_alone_is_a_plain_newton_run():
     assert result.method == "newton"
 
 
+def swelling_gel(surface_h):
+    """A coarse unit ball of gel that swells by r_sw = 3 (free radius 1.44), with its
+    network's shear stiffness: ``(mesh, problem)``, no constraints yet."""
+    import shapeopt as so
+    from shapeopt_hydrogel import Hydrogel, NetworkShear, phi0_for_swelling_ratio
+
+    ref = so.meshgen.ball(1.0, h=0.6, surface_h=surface_h)
+    gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
+    mesh = ref.copy()
+    prob = so.OptimizationProblem(mesh)
+    prob.add_energy(gel)
+    prob.add_energy(NetworkShear.for_gel(gel))
+    return mesh, prob
+
+
 def _gel_beside_a_wall(both_sides=False):
     """A gel swelling by r_sw = 3 (free radius 1.44) beside the plane x = -1, and with
     ``both_sides`` between the planes x = -1 and x = 1 (a coarse ball): ``(mesh, optimizer)``.
     Beside one wall it may float clear of it (the energy ignores translations); between two it
     must press on both."""
     import shapeopt as so
-    from shapeopt_hydrogel import Hydrogel, NetworkShear, Plane, phi0_for_swelling_ratio
+    from shapeopt_hydrogel import Plane
 
-    ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.6)
-    gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
-    mesh = ref.copy()
-    prob = so.OptimizationProblem(mesh)
-    prob.add_energy(gel)
-    prob.add_energy(NetworkShear.for_gel(gel))
+    mesh, prob = swelling_gel(surface_h=0.6)
     walls = [Plane((1, 0, 0), -1.0)] + ([Plane((-1, 0, 0), -1.0)] if both_sides else [])
     for wall in walls:
         prob.add_constraint(wall.constraint(so.Selection(mesh, boundary=True)))

@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from shapeopt.optimize.tangent import VertexRows
-from test_contact_strategy import _gel_beside_a_wall
+from test_contact_strategy import _gel_beside_a_wall, swelling_gel
 
 DIM = 3
 
@@ -133,7 +133,7 @@ def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
     here to the force test alone, etol = 0.)"""
     import shapeopt as so
     from shapeopt.optimize import tangent
-    from shapeopt_hydrogel import Beads, Hydrogel, NetworkShear, phi0_for_swelling_ratio, place_beads
+    from shapeopt_hydrogel import Beads, place_beads
 
     projected = []
     original = tangent.VertexRows.__init__
@@ -145,12 +145,7 @@ def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
     monkeypatch.setattr(tangent.VertexRows, "__init__", recording)
     ends = {}
     for mode in ("project", "penalty"):
-        ref = so.meshgen.ball(1.0, h=0.6, surface_h=0.3)
-        gel = Hydrogel(ref, phi0=phi0_for_swelling_ratio(3.0), a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
-        mesh = ref.copy()
-        prob = so.OptimizationProblem(mesh)
-        prob.add_energy(gel)
-        prob.add_energy(NetworkShear.for_gel(gel))
+        mesh, prob = swelling_gel(surface_h=0.3)
         beads = Beads(place_beads(12, 0.5, seed=0), 0.5)
         prob.add_constraint(beads.constraint(so.Selection(mesh, boundary=True)))
         opt = so.ShapeOptimizer(prob, mesh)

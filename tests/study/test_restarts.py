@@ -13,6 +13,12 @@ from shapeopt_hydrogel.cli import build_parser, parameters_from_args
 from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 from shapeopt_hydrogel.study.restarts import HALVINGS, restart_confined, smooth_displacement
 
+def summary_c(result, volume):
+    from shapeopt_hydrogel.study.analyze import swelling_suppression
+
+    return swelling_suppression(result.V_i, result.V_free, volume)
+
+
 DRAFT = dict(mesh_size=0.4, surface_mesh_size=0.24, image_resolution=16)
 
 
@@ -23,12 +29,17 @@ def test_the_push_is_smooth_bounded_and_seeded():
     assert np.max(np.linalg.norm(u, axis=1)) == pytest.approx(1.0)
     assert np.array_equal(u, smooth_displacement(x, np.random.default_rng(3)))
     assert not np.allclose(u, smooth_displacement(x, np.random.default_rng(4)))
-    # long waves: along an edge the push changes by a fraction of its length, so no
-    # element is sheared by it (vertex noise of the same size would be ~1 per edge length)
-    edges = ball.cells(1)
-    change = np.linalg.norm(u[edges[:, 0]] - u[edges[:, 1]], axis=1)
-    length = np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1)
-    assert np.max(change / length) < 4 * 2 * np.pi  # four modes of at most a wavelength across the ball
+    # long waves: the push changes along an edge by at most ~3.8 times its length on this
+    # unit ball (measured over five seeds; its gradient is set by the ball, not the mesh),
+    # where vertex noise of the same largest size changes by 8.9 times (and grows as h shrinks)
+    def steepest(field):
+        edges = ball.cells(1)
+        change = np.linalg.norm(field[edges[:, 0]] - field[edges[:, 1]], axis=1)
+        return np.max(change / np.linalg.norm(x[edges[:, 0]] - x[edges[:, 1]], axis=1))
+
+    noise = np.random.default_rng(3).standard_normal(x.shape)
+    noise /= np.max(np.linalg.norm(noise, axis=1))
+    assert steepest(u) < 5.0 < steepest(noise)
 
 
 def _tet(scale=1.0):
@@ -111,7 +122,10 @@ def test_a_lower_equilibrium_next_to_the_answer_is_found_and_adopted():
     record = res.restarts
     assert record.verdict == "lower equilibrium found" and record.adopted == 0
     lower = record.restarts[0]
-    assert lower.converged and record.energy - lower.energy > 1e-6
+    assert record.energy == pytest.approx(-0.9971134537, abs=1e-8)  # measured, as the c below
+    assert lower.converged and lower.energy == pytest.approx(-0.9971188693, abs=1e-8)
+    assert summary_c(res, record.volume) == pytest.approx(76.164, abs=0.005)
+    assert res.c == pytest.approx(76.153, abs=0.005)
     st = res.stages["confined"]
     assert st.energy == lower.energy and st.converged and res.geometry["confined"].ok
     assert res.V_conf == pytest.approx(lower.volume, rel=1e-12)  # the answer is the lower equilibrium's
