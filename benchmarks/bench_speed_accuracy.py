@@ -6,9 +6,10 @@ Runs, each in its own process (so its peak memory is its own):
 
 * a nested family: ``ball(h = 0.4, surface_h = 0.24)`` refined 0 .. levels-1 times (each
   level x8 tetrahedra, 1,390 -> 88,960), solved by Newton to the default force test; its
-  finest level is the reference ``c_ref``;
+  finest level is the reference ``c_ref``; and the same family with the gel's rotation left
+  free (``hold_rotation=False``: the mesh's own minimum);
 * the quality presets (``--quality draft|default|publication``) and single meshes of
-  h = 0.4, 0.3, 0.25, 0.15, 0.1;
+  h = 0.4, 0.3, 0.25, 0.15, 0.1 and 0.07 (10^5 tetrahedra);
 * the default mesh at a looser force test (``gtol`` 1e-6), and L-BFGS on the draft mesh.
 
 Writes ``speed_accuracy.csv`` (one row per run: mesh, method, gtol, tetrahedra, confined
@@ -21,6 +22,7 @@ the family at two levels and skips the publication preset.
 import argparse
 import csv
 import json
+import math
 import os
 import sys
 import time
@@ -60,9 +62,12 @@ def specs(levels, quick):
     out = [dict(label=f"nested level {level}" + (" (--quality draft)" if level == 0 else ""), group="nested",
                 parameters=dict(family, refinements=level))
            for level in range(levels if not quick else min(levels, 2))]
+    out += [dict(label=f"nested level {level}, rotation free", group="rotation free",
+                 parameters=dict(family, refinements=level, hold_rotation=False))
+            for level in range(levels if not quick else min(levels, 2))]
     for quality in ("default",) + (() if quick else ("publication",)):
         out.append(dict(label=f"--quality {quality}", group="preset", quality=quality))
-    for h in (0.4, 0.3, 0.25, 0.15, 0.1):
+    for h in (0.4, 0.3, 0.25, 0.15, 0.1) + (() if quick else (0.07,)):
         out.append(dict(label=f"h {h:g}", group="mesh", parameters=dict(mesh_size=h)))
     out.append(dict(label="default, gtol 1e-6", group="tolerance", quality="default", overrides=dict(gtol=1e-6)))
     out.append(dict(label="draft, lbfgs", group="method", quality="draft",
@@ -92,7 +97,8 @@ def plot(rows, reference, path, spread=None):
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     floor = 1e-3
-    for group, marker in (("nested", "o"), ("preset", "s"), ("mesh", "D"), ("tolerance", "v"), ("method", "^")):
+    for group, marker in (("nested", "o"), ("rotation free", "x"), ("preset", "s"), ("mesh", "D"), ("tolerance", "v"),
+                          ("method", "^")):
         mine = [r for r in rows if r["group"] == group]
         ax.scatter([r["total_s"] for r in mine], [max(abs(r["c"] - reference), floor) for r in mine],
                    marker=marker, label=group, zorder=3)
@@ -116,6 +122,24 @@ def plot(rows, reference, path, spread=None):
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def cost_exponents(rows):
+    """``(label, exponent of the confined solve, exponent per Newton iteration)`` between
+    consecutive runs of each sequence: the nested families and the meshes of 10^4 tetrahedra
+    and more."""
+    sequences = {group: sorted((r for r in rows if r["group"] == group), key=lambda r: r["tetrahedra"])
+                 for group in ("nested", "rotation free")}
+    sequences["mesh"] = sorted((r for r in rows if r["group"] == "mesh" and r["tetrahedra"] >= 10_000),
+                               key=lambda r: r["tetrahedra"])
+    out = []
+    for group, seq in sequences.items():
+        for a, b in zip(seq, seq[1:]):
+            n = math.log(b["tetrahedra"] / a["tetrahedra"])
+            per = math.log((b["confined_s"] / b["iterations"]) / (a["confined_s"] / a["iterations"])) / n
+            out.append((f"{group}: {a['tetrahedra']:,} -> {b['tetrahedra']:,}",
+                        math.log(b["confined_s"] / a["confined_s"]) / n, per))
+    return out
 
 
 def main(argv=None):
@@ -148,6 +172,8 @@ def main(argv=None):
               else f"no limit (the last differences do not shrink: {e.error:.4f})")
     for r in nested:
         print(f"level {r['refinements']}: |c - c_ref| = {abs(r['c'] - reference):.4f}")
+    for label, total, per in cost_exponents(rows):
+        print(f"cost exponent, {label}: confined solve {total:.2f}, per Newton iteration {per:.2f}")
     with open(os.path.join(args.out, "speed_accuracy.csv"), "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()

@@ -65,6 +65,7 @@ _LAZY = {
     "Term": "shapeopt.terms",
     "Tether": "shapeopt.terms",
     "Constraint": "shapeopt.constraints",
+    "MeanRotation": "shapeopt.constraints",
     "Unknowns": "shapeopt.dofs",
     "DofLayout": "shapeopt.dofs",
     "Optimizer": "shapeopt.optimize",

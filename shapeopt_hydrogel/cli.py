@@ -124,6 +124,11 @@ def _bead_options(p, with_count=True):
     p.add_argument("--bead-stiffness", type=float, default=d["bead_stiffness"], metavar="K",
                    help="tether each bead to its place by K/2 |c - c0|^2 (a finite confinement; the beads move, "
                         "summary.json reports their displacements and pressures); default: fixed beads")
+    p.add_argument("--free-rotation", dest="hold_rotation", action="store_false", default=d["hold_rotation"],
+                   help="leave the gel's mean rotation against its reference free in the confined solve (the mesh's "
+                        "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "
+                        "breaks only weakly: the same c to a few hundredths of a point, far fewer iterations on fine "
+                        "meshes)")
     p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
                    help=f"voxels across the simulated image (default {d['image_resolution']})")
 

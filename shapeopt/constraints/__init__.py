@@ -12,9 +12,11 @@ from .projection import (
     project_with_active_set,
     reproject,
 )
+from .rotation import MeanRotation
 from .rows import ConstraintRows
 
 __all__ = [
-    "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows", "RowBarrier",
+    "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows", "MeanRotation",
+    "RowBarrier",
     "active_rows", "constraint_violation", "gram_solve", "project", "project_with_active_set", "reproject",
 ]

@@ -8,7 +8,7 @@ Everything here works on meshes and arrays (and, for contact forces, any functio
 - profiles (:mod:`.profiles`): :func:`element_centroids`, :func:`radial_profile` (angular
   averages vs normalized radius), :func:`slice_elements` (planar cross-sections);
 - contact (:mod:`.contact`): :func:`vertex_areas`, :func:`vertex_normals`,
-  :func:`total_gradient`, :func:`contact_vertices`, :func:`contact_forces`,
+  :func:`total_gradient`, :func:`contact_vertices`, :func:`contact_forces`, :func:`held_reaction`,
   :func:`contact_pressure`, :func:`contact_profile`,
   :func:`hertz_pressure`, :func:`fit_hertz`;
 - geometry (:mod:`.geometry`): :func:`check_geometry` (boundary faces, not only vertices,
@@ -34,6 +34,7 @@ from .contact import (
     contact_vertices,
     fit_hertz,
     gel_centroid,
+    held_reaction,
     hertz_pressure,
     obstacle_normals,
     tangential_fraction,
@@ -66,7 +67,7 @@ __all__ = [
     "CenterInside", "ContactPressure", "ContactProfile", "GeometryError", "GeometryReport",
     "HertzFit", "MeshSlice", "ObstacleCheck", "ProjectionImage", "RadialProfile",
     "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets", "cauchy_green",
-    "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces",
+    "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces", "held_reaction",
     "contact_pressure", "contact_profile", "contact_vertices", "element_centroids", "fit_hertz",
     "gel_centroid", "gram_matrices", "hertz_pressure", "invariants", "obstacle_normals",
     "projection_image", "radial_profile", "slice_elements", "strain_invariants",

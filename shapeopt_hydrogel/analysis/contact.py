@@ -19,7 +19,7 @@ from shapeopt.errors import MeshError, ParameterError
 __all__ = [
     "boundary_facets", "vertex_areas", "vertex_normals", "contact_forces", "contact_pressure",
     "ContactPressure", "contact_profile", "ContactProfile", "hertz_pressure", "fit_hertz",
-    "HertzFit", "gel_centroid",
+    "HertzFit", "gel_centroid", "held_reaction",
 ]
 
 
@@ -106,6 +106,31 @@ def total_gradient(energies, mesh):
         functional, prefactor = item if isinstance(item, tuple) else (item, 1.0)
         grad += prefactor * np.asarray(functional.gradient(mesh), dtype=float)
     return grad
+
+
+def held_reaction(gradient, jacobian, contacts):
+    """The force that equality rows besides the obstacles exert at an equilibrium (a held
+    rotation, :class:`shapeopt.constraints.MeanRotation`): ``J^T lambda`` with the
+    multipliers ``lambda`` fitted by least squares to the whole energy's ``gradient`` on the
+    vertices that touch nothing (``~contacts``), where that gradient is theirs alone.
+
+    Parameters
+    ----------
+    gradient : array_like (nv, dim)
+    jacobian : sparse or array (m, nv * dim)
+        The rows' Jacobian over the vertex coordinates (vertex-major).
+    contacts : array_like of bool (nv,)
+
+    Returns
+    -------
+    (reaction (nv, dim), multipliers (m,))
+        Subtract ``reaction`` from ``gradient`` to get what the obstacles balance.
+    """
+    grad = np.asarray(gradient, dtype=float)
+    J = jacobian.toarray() if hasattr(jacobian, "toarray") else np.asarray(jacobian, dtype=float)
+    free = np.repeat(~np.asarray(contacts, dtype=bool), grad.shape[1])
+    multipliers = np.linalg.lstsq(J[:, free].T, grad.ravel()[free], rcond=None)[0]
+    return (J.T @ multipliers).reshape(grad.shape), multipliers
 
 
 def untouched_obstacles(mesh, obstacles, tolerance=1e-7):

@@ -56,12 +56,17 @@ def build_case(scene, progress=True):
                             max_iterations=int(s.get("max_iterations", _DEFAULTS["max_iterations"])),
                             gtol=float(s.get("gtol", _DEFAULTS["gtol"])), etol=float(s.get("etol", _DEFAULTS["etol"])),
                             ctol=float(s.get("ctol", _DEFAULTS["ctol"])))
+    # the gel's rotation against its reference is a symmetry of the problem when the reference
+    # is a ball (MeanRotation): held for the generated ball, not for a mesh file of any shape
+    hold_rotation = bool(s.get("hold_rotation", "mesh" not in scene.data["gel"])) and bool(obstacles)
+    if hold_rotation:
+        built["constraints"].append("MeanRotation (the gel's rotation against its reference held)")
     outputs = scene_outputs(scene)
     # the free state: when asked for, and for the outputs that compare the confined state with it
     need_free = bool(scene.get("output", "free_reference", default=False)) or bool({"slice", "profiles"} & set(outputs))
     case = Case(reference=reference, gel=gel, energies=energies, obstacles=obstacles,
                 bead_centers=beads[0].centers if beads else None, bead_radius=beads[0].radius if beads else None,
-                solver=solver, outputs=outputs, free=need_free,
+                solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
     return case, built

@@ -21,7 +21,7 @@ SCENE_KEYS = {
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
-    "solver": {"method", "max_iterations", "gtol", "etol", "ctol"},
+    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation"},
     "output": {"dir", "write", "free_reference", "image_resolution"},
 }
 
@@ -179,6 +179,8 @@ def _validate_solver(scene):
             check_number(scene, ("solver", k), s[k], low=0.0)
     if "etol" in s:
         check_number(scene, ("solver", "etol"), s["etol"], low=0.0, low_open=False)
+    if "hold_rotation" in s and not isinstance(s["hold_rotation"], bool):
+        raise scene.error(("solver", "hold_rotation"), f"must be true or false, got {s['hold_rotation']!r}")
 
 
 def _validate_output(scene):

@@ -21,7 +21,7 @@ def swelling_suppression(V_i, V_free, V_conf):
 
 
 def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128,
-            energies=(), obstacles=()):
+            energies=(), obstacles=(), held=()):
     """Compute the analyses that ``outputs`` need (all by default) and return an
     :class:`~.results.Analysis`.
 
@@ -29,7 +29,10 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
     profile and Hertz fit need beads.  The contact forces are minus the gradient of the whole
     energy (``gel`` and ``energies``, ``(functional, prefactor)`` pairs) at the vertices that
     touch one of ``obstacles``; elsewhere on the surface that gradient is the solve's residual
-    (``Analysis.free_surface_force``).
+    (``Analysis.free_surface_force``).  ``held``: Jacobians ``(m, nv * 3)`` of equality rows
+    the answer also balances (a held rotation); their reaction, fitted where nothing touches
+    (:func:`~shapeopt_hydrogel.analysis.held_reaction`), is taken out of that gradient first
+    and its largest per-vertex force kept (``Analysis.held_force``).
     """
     from .. import analysis as an
     from .results import Analysis
@@ -50,8 +53,16 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
             out.strain_slice = an.slice_elements(confined, inv.I1, axis="z", offset=0.0)
     if want & {"meshes", "forces", "contact", "summary"}:
         everything = [(gel, 1.0)] + list(energies)
-        surface = an.contact_forces(everything, confined)
-        out.contacts = an.contact_vertices(confined, obstacles) & np.any(surface != 0, axis=1)
+        gradient = an.total_gradient(everything, confined)
+        touching = an.contact_vertices(confined, obstacles)
+        if len(held):
+            from scipy import sparse
+
+            reaction, _ = an.held_reaction(gradient, sparse.vstack(list(held)), touching)
+            gradient = gradient - reaction
+            out.held_force = float(np.linalg.norm(reaction, axis=1).max())
+        surface = an.contact_forces(gradient, confined)
+        out.contacts = touching & np.any(surface != 0, axis=1)
         out.forces = np.where(out.contacts[:, None], surface, 0.0)
         free_surface = np.linalg.norm(surface[~out.contacts], axis=1)
         out.free_surface_force = float(free_surface.max()) if free_surface.size else 0.0

@@ -36,10 +36,10 @@ def bead_surface_bound(params):
 
 # measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine by
 # benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
-DRAFT_SUMMARY = "1,390 tetrahedra, ~3 s, c 75.24 %"
-DEFAULT_SUMMARY = "4,833 tetrahedra, ~5 s, c 75.65 %"
-PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~35 s, 1 GB, c 75.41 % "
-                       "(0.24 from the default); the meshes' c scatter by +-0.4 points")
+DRAFT_SUMMARY = "1,390 tetrahedra, ~2 s, c 75.21 %"
+DEFAULT_SUMMARY = "4,833 tetrahedra, ~3 s, c 75.77 %"
+PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~15 s, 0.9 GB, c 75.47 % "
+                       "(0.30 from the default); the meshes' c scatter by +-0.4 points")
 
 
 @dataclass(frozen=True)
@@ -173,6 +173,18 @@ class ConfinementParameters:
         (0, the default: never; such a stop is not convergence).
     ctol : float
         Constraint residual.
+    hold_rotation : bool
+        Hold the gel's mean rotation against its reference ball at zero in the confined solve
+        (:class:`shapeopt.constraints.MeanRotation`; True, the default).  The continuum
+        problem does not see the material relabelled by a rotation (the reference is a ball,
+        the energy isotropic, the beads act on the deformed gel), so its answer is a family
+        of equal states; a mesh turns that family into a valley whose floor its facets set,
+        along which Newton crawls (3-4 times the iterations at 10^5 tetrahedra) and ends at
+        a rotation its path chose.  Holding the rotation picks one member of the family: the
+        deformed gel the continuum predicts, the same c to within a few hundredths of a
+        point on meshes of 10^4 tetrahedra and more (``docs/speed-accuracy.md``).  False:
+        the mesh's own minimum, rotation free.  Not used by the paper's protocol, which runs
+        Morpho's problem as it is.
     restarts : int
         Check the confined answer by solving again this many times from it pushed by a
         smooth random displacement of a quarter edge length (:mod:`~.restarts`): the result
@@ -224,6 +236,7 @@ class ConfinementParameters:
     gtol: float = 1e-10
     etol: float = 0.0
     ctol: float = 1e-10
+    hold_rotation: bool = True
     restarts: int = 0
     seed: int = 0
     image_resolution: int = 128
@@ -292,6 +305,8 @@ class ConfinementParameters:
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
         number("refinements", 0, low_open=False, integer=True)
+        if not isinstance(self.hold_rotation, (bool, np.bool_)):
+            raise ParameterError(f"parameter hold_rotation must be true or false, got {self.hold_rotation!r}")
         number("restarts", 0, low_open=False, integer=True)
         if self.restarts and self.protocol == "paper":
             raise ParameterError("parameter restarts checks an equilibrium, and the paper's fixed-step protocol does "

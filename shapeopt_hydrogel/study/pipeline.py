@@ -56,6 +56,10 @@ class Case:
     confined_start : ndarray (nv, 3), optional
         Vertex positions the confined solve starts from (default: the reference), e.g. a
         coarser mesh's answer carried to this one (nested iteration).
+    hold_rotation : bool
+        Hold the gel's mean rotation against ``reference`` at zero in the confined solve and
+        its restarts (:class:`shapeopt.constraints.MeanRotation`: for a reference whose
+        rotations the energy does not see, a ball).  Default False.
     restarts : int
         Restart the confined solve this many times from its answer pushed by a smooth random
         displacement (:mod:`~.restarts`), and keep the lowest equilibrium found (0: none).
@@ -86,6 +90,7 @@ class Case:
     free_state: tuple | None = None
     free_geometry: object | None = None
     confined_start: object | None = None
+    hold_rotation: bool = False
     restarts: int = 0
     restart_amplitude: float = 0.0
     restart_seed: int = 0
@@ -148,6 +153,18 @@ def check_stage(mesh, case, obstacles):
     return check_geometry(mesh, list(obstacles), reference=case.reference, **beads).raise_if_failed()
 
 
+def _held_rows(case):
+    """The Jacobians of the equality rows the confined answer balances besides its obstacles:
+    the held rotation's, when the case holds it."""
+    if not (case.hold_rotation and case.obstacles):
+        return []
+    import shapeopt as so
+
+    hold = so.constraints.MeanRotation(case.reference.vertices)
+    hold.freeze(case.reference)
+    return [hold.jacobian]
+
+
 def _restarted(case, confined, stage, report, solver, progress):
     """The confined answer checked by restarts (:func:`~.restarts.restart_confined`): the
     lowest equilibrium found, its stage and geometric report, and the record."""
@@ -155,7 +172,7 @@ def _restarted(case, confined, stage, report, solver, progress):
 
     def solve(start, index):
         return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
-                       extra_energies=case.energies, start=start, **solver)
+                       extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation, **solver)
 
     mesh, st, lower_report, record = restart_confined(
         confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
@@ -216,7 +233,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     bead_centers, beads = case.bead_centers, {}
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
-                                               extra_energies=case.energies, start=case.confined_start, **solver)
+                                               extra_energies=case.energies, start=case.confined_start,
+                                               hold_rotation=case.hold_rotation, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
         if case.restarts:
@@ -230,7 +248,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         with StageProgress("analysis", None, progress) as bar:
             analysis = analyze(free, confined, case.gel, bead_centers, case.bead_radius, outputs=case.outputs,
                                image_resolution=case.image_resolution, energies=case.energies,
-                               obstacles=obstacles)
+                               obstacles=obstacles, held=_held_rows(case))
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))

@@ -116,6 +116,11 @@ class Analysis:
     free_surface_force : float
         The largest ``|dE/dx|`` on the rest of the surface: the solve's residual there (zero
         at an exact equilibrium).
+    held_force : float
+        With the gel's rotation held (``ConfinementParameters.hold_rotation``): the largest
+        per-vertex force of the hold's reaction, taken out of the contact forces (the torque
+        the mesh's facets exert along the rotations the continuum does not see; None when
+        nothing is held).
     tangential_fraction : float
         The share of the contact forces along the obstacles' surfaces (sum of tangential
         magnitudes over the sum of magnitudes): frictionless contacts push along the normal
@@ -133,6 +138,7 @@ class Analysis:
     forces: np.ndarray | None = None
     contacts: np.ndarray | None = None
     free_surface_force: float | None = None
+    held_force: float | None = None
     tangential_fraction: float | None = None
     pressure: object | None = None
     contact_profile: object | None = None
@@ -249,6 +255,7 @@ class ConfinementResult(StagedRun):
                               "max_pressure": float(np.max(a.pressure.magnitude)),
                               "contact_vertices": int(np.count_nonzero(a.contacts)),
                               "free_surface_force_max": a.free_surface_force,
+                              "held_rotation_force_max": a.held_force,
                               "tangential_fraction": a.tangential_fraction}
         if a.hertz is not None:
             out["hertz"] = a.hertz_summary()
@@ -262,6 +269,10 @@ class ConfinementResult(StagedRun):
                 ("c", f"{self.c:.2f} %"),
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
+        if self.analysis.held_force is not None:
+            most = float(np.linalg.norm(self.analysis.forces, axis=1).max()) if self.analysis.forces is not None else 0.0
+            rows.append(("rotation", f"held against the reference (--free-rotation leaves it free); its reaction "
+                                     f"{self.analysis.held_force:.1e} at most, contact forces up to {most:.1e}"))
         rows += trust_rows(self.geometry, self.untouched)
         if self.restarts is not None:
             rows.append(self.restarts.row(self._c_of))

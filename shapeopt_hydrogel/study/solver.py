@@ -110,12 +110,14 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            **solver):
+            hold_rotation=False, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
-    a neighbouring case); without obstacles, the free equilibrium.  ``solver``: the keyword
-    arguments of :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration.
+    a neighbouring case); without obstacles, the free equilibrium.  ``hold_rotation``: with
+    obstacles, the gel's mean rotation against ``reference`` is held at zero
+    (:class:`shapeopt.constraints.MeanRotation`).  ``solver``: the keyword arguments of
+    :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration.
     Returns ``(mesh, StageResult)``."""
     import shapeopt as so
 
@@ -131,4 +133,6 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
                 obstacle.add_to(problem, boundary)
             else:
                 problem.add_constraint(obstacle.constraint(boundary))
+        if hold_rotation:
+            problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
     return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback, **solver)

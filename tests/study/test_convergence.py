@@ -117,9 +117,9 @@ def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
 def test_the_default_mesh_refined_once_keeps_c():
     """The independent check behind the publication preset: on its own nested family the
     default mesh's c moves by less than the +-0.4 points the separately generated meshes
-    scatter by when every edge is halved (measured 75.65 -> 75.41 %, 38,664 tetrahedra,
-    ~50 s; 75.4659 -> 75.4610 % with the beads in the orientation they had before they
-    were turned to their start), both solves converged and geometrically checked."""
+    scatter by when every edge is halved (measured 75.77 -> 75.47 %, 38,664 tetrahedra,
+    ~15 s, the gel's rotation held; 75.65 -> 75.41 % with it free), both solves converged
+    and geometrically checked."""
     from shapeopt_hydrogel.study import run_confinement
 
     default = run_confinement(ConfinementParameters.preset("default", image_resolution=16), progress=False,

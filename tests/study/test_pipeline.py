@@ -129,7 +129,8 @@ def test_the_obstacle_table_builds_every_kind_in_its_order():
     assert [type(o) for o in case.obstacles] == [Beads, Plane, Sphere, Ellipsoid, Superellipsoid]
     assert list(OBSTACLE_KINDS) == ["beads", "wall", "sphere", "ellipsoid", "superellipsoid"]
     assert built["constraints"][0] == "Beads(2, radius=0.5)"
-    assert built["constraints"][1:] == [repr(o) for o in case.obstacles[1:]]
+    assert built["constraints"][1:-1] == [repr(o) for o in case.obstacles[1:]]
+    assert built["constraints"][-1].startswith("MeanRotation") and case.hold_rotation  # a generated ball
     assert np.array_equal(case.bead_centers, [[0.0, 0.0, 3.0], [0.0, 3.0, 0.0]]) and case.bead_radius == 0.5
     assert np.array_equal(case.obstacles[4].radii, [0.5, 0.5, 0.5]) and case.obstacles[4].n == 4
 
@@ -140,7 +141,7 @@ def test_cli_defaults_are_the_parameter_defaults():
     parser = build_parser()
     # (restarts check one confined answer: an option of confine alone)
     for command, absent in (("confine", set()),
-                            ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "restarts"}),
+                            ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "restarts"}),
                             ("sweep", {"beads", "restarts"}), ("converge", {"restarts"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)

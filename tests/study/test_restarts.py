@@ -115,9 +115,10 @@ def test_the_draft_answer_comes_back_to_itself():
 
 
 def test_a_lower_equilibrium_next_to_the_answer_is_found_and_adopted():
-    # h = 0.3: the first solve stops at E = -0.9971135 (c 76.16 %); a push of a quarter edge
-    # finds the equilibrium 5.4e-6 lower (c 76.15 %), which passes every check
-    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16)
+    # h = 0.3 with the rotation free: the first solve stops at E = -0.9971135 (c 76.16 %); a
+    # push of a quarter edge finds the equilibrium 5.4e-6 lower (c 76.15 %), which passes every
+    # check (with the rotation held, the default, this mesh's answer comes back to itself)
+    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16, hold_rotation=False)
     res = run_confinement(params, progress=False, outputs=("summary",))
     record = res.restarts
     assert record.verdict == "lower equilibrium found" and record.adopted == 0

@@ -136,13 +136,13 @@ def test_contact_forces_come_from_the_whole_energy():
 
 
 @pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
-    (20, 0.7, 3.0, 75.65), (20, 0.5, 2.4, 64.32), (40, 0.3, 3.0, 78.85), (30, 0.7, 2.4, 79.81)],
+    (20, 0.7, 3.0, 75.77), (20, 0.5, 2.4, 64.73), (40, 0.3, 3.0, 78.93), (30, 0.7, 2.4, 79.99)],
     ids=["default", "20x0.5", "40x0.3", "30x0.7"])
 def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
     """The default case and the paper's three Fig. 4 cases at the default resolution:
     converged by the force test, every geometric check passed (faces within the chord error,
     no bead centre inside, no inverted element), forces normal, and a Hertzian pressure at
-    the contacts (R^2 measured 0.989, 0.973, 0.992, 0.980)."""
+    the contacts (R^2 measured 0.979, 0.982, 0.990, 0.984; the gel's rotation held, the default)."""
     res = run_confinement(ConfinementParameters(beads=beads, bead_radius=bead_radius, swelling_ratio=swelling_ratio,
                                                 image_resolution=16), progress=False, outputs=("summary",))
     st = res.stages["confined"]

@@ -61,7 +61,7 @@ def test_a_run_interrupted_and_resumed_ends_where_the_uninterrupted_run_ends(tmp
     params = ConfinementParameters(**TINY)
     total = uninterrupted.stages["confined"].iterations
     # the barrier phases find the contacts; the last iterations are the active set's
-    stop = 20 if phase == "barrier" else total - 1
+    stop = 10 if phase == "barrier" else total - 1
     out = tmp_path / "run"
     _interrupt_at(monkeypatch, stop)
     with pytest.raises(Interrupted):
@@ -114,9 +114,10 @@ def test_hydrogel_confine_killed_outright_resumes_to_the_uninterrupted_answer(tm
                     stage = load_checkpoint(path, ConfinementParameters(**TINY).as_dict())
                 except CheckpointError:  # np.load of a file replaced while it reads
                     stage = None
-                # (past the barrier phase's first ten iterations: a resume from those can
-                # end in another equilibrium, see shapeopt_hydrogel.study.checkpoint)
-                if stage is not None and stage.stage == "confined" and stage.iteration >= 20:
+                # (past the barrier phase's first ten iterations, a resume from which could
+                # end in another equilibrium, see shapeopt_hydrogel.study.checkpoint, and
+                # before the run's end at 21)
+                if stage is not None and stage.stage == "confined" and stage.iteration >= 12:
                     break
             time.sleep(0.02)
     finally:

@@ -34,7 +34,7 @@ def test_small_beads_hold_on_the_default_surface():
     assert st.converged and st.relative_force < 1e-10 and st.active_contacts > 0
     report = res.geometry["confined"]
     assert report.ok and not report.centers_inside and report.faces_beyond == 0
-    assert res.c == pytest.approx(25.146, abs=0.01)  # 6310 tetrahedra
+    assert res.c == pytest.approx(25.341, abs=0.01)  # 6310 tetrahedra (rotation free: 25.146)
     summary = res.summary()
     assert summary["converged"] is True and summary["geometry"]["confined"]["ok"]
     assert summary["solver"]["confined"]["relative_force"] < 1e-10
