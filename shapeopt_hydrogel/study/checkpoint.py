@@ -22,7 +22,10 @@ than the interrupted solve would have.  Late in the solve that changes little (a
 c to 4e-12, from 29-32 to 8e-9: the equilibrium again, to the force test's precision);
 from the barrier phase's first ten iterations the same case ended in other equilibria of
 the contact problem (c -0.32 to +0.40 percentage points away, each converged and
-geometrically checked): the path there decides which contacts the gel settles on.
+geometrically checked): the path there decides which contacts the gel settles on.  (Those
+figures were measured with the gel's rotation free; held, the default, the same case resumed
+from iterations 5, 10 and 20 of its 21 ends at the uninterrupted c to 1e-10, which the tests
+check.)
 """
 
 import json

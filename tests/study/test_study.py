@@ -106,7 +106,9 @@ def test_a_solve_restarted_at_its_answer_keeps_it():
     near, resumed = confine(case.reference, case.gel, case.obstacles, start=nudged, **solve)
     # (a few iterations: Newton's first steps are damped, by 1e-3 of the Hessian's scale)
     assert resumed.converged and resumed.iterations <= 6 and resumed.method == "newton"
-    assert np.abs(near.vertices - first.vertices).max() < 1e-10
+    # the first answer met the force test at 5.8e-11, the resumed one at 1e-13: they differ
+    # by what the first one's residual allows (1.8e-10 here), not by another equilibrium
+    assert np.abs(near.vertices - first.vertices).max() < 1e-9
 
 
 def test_contact_forces_come_from_the_whole_energy():
