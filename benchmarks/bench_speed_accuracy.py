@@ -142,6 +142,25 @@ def cost_exponents(rows):
     return out
 
 
+def cost_fit(rows, low=10_000, high=200_000):
+    """The confined solve's cost exponent fitted by least squares to every converged run with
+    the rotation held of ``low`` to ``high`` tetrahedra (the nested levels, the generated
+    meshes and the presets together): ``(exponent, its standard error, runs)``, or None
+    with fewer than three runs.  One pair of runs gives an exponent only to the timing noise
+    of its smaller run (10 % there moves it by 0.05 over a factor of 8); the fit averages it."""
+    sample = [r for r in rows if r["group"] in ("nested", "mesh", "preset") and r["converged"]
+              and low <= r["tetrahedra"] <= high]
+    if len(sample) < 3:
+        return None
+    x = [math.log(r["tetrahedra"]) for r in sample]
+    y = [math.log(r["confined_s"]) for r in sample]
+    mx, my = sum(x) / len(x), sum(y) / len(y)
+    sxx = sum((a - mx) ** 2 for a in x)
+    slope = sum((a - mx) * (b - my) for a, b in zip(x, y)) / sxx
+    residual = sum((b - my - slope * (a - mx)) ** 2 for a, b in zip(x, y))
+    return slope, math.sqrt(residual / (len(x) - 2) / sxx), len(x)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=os.path.join(HERE, "results"))
@@ -174,6 +193,9 @@ def main(argv=None):
         print(f"level {r['refinements']}: |c - c_ref| = {abs(r['c'] - reference):.4f}")
     for label, total, per in cost_exponents(rows):
         print(f"cost exponent, {label}: confined solve {total:.2f}, per Newton iteration {per:.2f}")
+    fit = cost_fit(rows)
+    if fit is not None:
+        print(f"cost exponent, 10^4 to 2*10^5 tetrahedra, fitted to {fit[2]} runs: {fit[0]:.2f} +- {fit[1]:.2f}")
     with open(os.path.join(args.out, "speed_accuracy.csv"), "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
