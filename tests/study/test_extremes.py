@@ -2,8 +2,9 @@
 that names its cause; none returns NaN or an inverted element.
 
 The cases are the corners of chi in {0, 0.45, 0.499, 0.5, 0.55} x r_sw in {1.1, 2, 6, 9.9}
-(free swelling, where the answer is known: V_free = r_sw V_i) and confined runs at the
-extremes of N_b and R_b on the ``draft`` mesh.  Slow ones are benchmarks
+(free swelling, where the answer is known: V_free = r_sw V_i) on the coarsest mesh and its
+hardest corner on fine meshes, confined runs at the extremes of N_b and R_b on the ``draft``
+mesh, and the default confined case from h = 0.5 to the finest mesh that runs in minutes.  Slow ones are benchmarks
 (``pytest -m benchmark tests/study/test_extremes.py``).  Each case adds a row to the table of
 docs/speed-accuracy.md ("Stability at the extremes"); with ``SHAPEOPT_EXTREMES_TABLE=FILE``
 the last test writes it there.
@@ -42,12 +43,18 @@ def _mesh_is_sound(result_mesh, reference):
     assert not result_mesh.inverted(reference).any()
 
 
-@pytest.mark.parametrize("chi", CHI)
-@pytest.mark.parametrize("swelling_ratio", SWELLING)
-def test_free_swelling_reaches_its_ratio_or_says_why_not(chi, swelling_ratio):
-    case = f"free, chi {chi:g}, r_sw {swelling_ratio:g}, h 0.5"
+# the corners on the coarsest mesh, and the hardest converging corner (the largest swelling
+# at the theta point) on the finest meshes that run in under a minute (h = 0.1: 11 s, 0.07: 37 s)
+FREE = [pytest.param(chi, swelling_ratio, 0.5, id=f"chi {chi:g}, r_sw {swelling_ratio:g}, h 0.5")
+        for swelling_ratio in SWELLING for chi in CHI]
+FREE += [pytest.param(0.5, 9.9, h, id=f"chi 0.5, r_sw 9.9, h {h:g}", marks=pytest.mark.benchmark) for h in (0.1, 0.07)]
+
+
+@pytest.mark.parametrize(("chi", "swelling_ratio", "mesh_size"), FREE)
+def test_free_swelling_reaches_its_ratio_or_says_why_not(chi, swelling_ratio, mesh_size):
+    case = f"free, chi {chi:g}, r_sw {swelling_ratio:g}, h {mesh_size:g}"
     try:
-        params = ConfinementParameters(beads=0, chi=chi, swelling_ratio=swelling_ratio, mesh_size=0.5)
+        params = ConfinementParameters(beads=0, chi=chi, swelling_ratio=swelling_ratio, mesh_size=mesh_size)
         result = run_free(params, progress=False)
     except ShapeOptError as err:
         # only one cause is expected here: no phi0 swells this gel that far
@@ -69,13 +76,22 @@ CONFINED = [
     pytest.param(dict(beads=20, bead_radius=0.7, swelling_ratio=9.9), id="r_sw 9.9", marks=pytest.mark.benchmark),
     pytest.param(dict(beads=60, bead_radius=0.3), id="60 beads", marks=pytest.mark.benchmark),
     pytest.param(dict(beads=20, bead_radius=0.2), id="R_b 0.2", marks=pytest.mark.benchmark),
+    # the default case from the coarsest mesh to the finest that runs in minutes (not the draft
+    # mesh: these set h, and the surface follows the beads' rule)
+    pytest.param(dict(beads=20, bead_radius=0.7, mesh_size=0.5), id="h 0.5"),
+    pytest.param(dict(beads=20, bead_radius=0.7, mesh_size=0.1), id="h 0.1", marks=pytest.mark.benchmark),
+    pytest.param(dict(beads=20, bead_radius=0.7, mesh_size=0.07), id="h 0.07", marks=pytest.mark.benchmark),
 ]
 
 
 @pytest.mark.parametrize("setting", CONFINED)
 def test_a_confined_extreme_converges_or_says_why_not(setting):
-    params = ConfinementParameters.preset("draft", image_resolution=16, **setting)
-    case = "confined, " + ", ".join(f"{k} {v:g}" for k, v in setting.items()) + f", draft ({params.mesh_size:g})"
+    if "mesh_size" in setting:
+        params = ConfinementParameters(image_resolution=16, **setting)
+        case = "confined, " + ", ".join(f"{k} {v:g}" for k, v in setting.items())
+    else:
+        params = ConfinementParameters.preset("draft", image_resolution=16, **setting)
+        case = "confined, " + ", ".join(f"{k} {v:g}" for k, v in setting.items()) + f", draft ({params.mesh_size:g})"
     try:
         result = run_confinement(params, progress=False, outputs=("summary",))
     except ShapeOptError as err:
