@@ -57,8 +57,10 @@ def build_case(scene, progress=True):
                             gtol=float(s.get("gtol", _DEFAULTS["gtol"])), etol=float(s.get("etol", _DEFAULTS["etol"])),
                             ctol=float(s.get("ctol", _DEFAULTS["ctol"])))
     # the gel's rotation against its reference is a symmetry of the problem when the reference
-    # is a ball (MeanRotation): held for the generated ball, not for a mesh file of any shape
-    hold_rotation = bool(s.get("hold_rotation", "mesh" not in scene.data["gel"])) and bool(obstacles)
+    # is a ball (MeanRotation): held for the generated ball and for a mesh file whose surface
+    # is a sphere; for any other shape the rotation is a real degree of freedom
+    hold_rotation = bool(s.get("hold_rotation", "mesh" not in scene.data["gel"] or is_ball(reference))) \
+        and bool(obstacles)
     if hold_rotation:
         built["constraints"].append("MeanRotation (the gel's rotation against its reference held)")
     outputs = scene_outputs(scene)
@@ -70,6 +72,21 @@ def build_case(scene, progress=True):
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
     return case, built
+
+
+BALL_TOLERANCE = 0.02
+"""The largest spread of a surface's vertex distances from their centroid, relative to their
+mean, that :func:`is_ball` calls a sphere (the paper's ``sphereweighted.mesh``: 0.012)."""
+
+
+def is_ball(mesh, tolerance=BALL_TOLERANCE):
+    """Whether ``mesh``'s boundary vertices lie on one sphere to ``tolerance`` (the spread of
+    their distances from their centroid over the mean distance)."""
+    points = mesh.vertices[mesh.boundary(0)]
+    if len(points) < 4:
+        return False
+    distance = np.linalg.norm(points - points.mean(axis=0), axis=1)
+    return bool(np.ptp(distance) <= tolerance * distance.mean())
 
 
 def _reference_mesh(scene):

@@ -192,6 +192,32 @@ def test_a_scene_uses_the_study_defaults():
     assert case.image_resolution == params.image_resolution
 
 
+def test_a_mesh_file_holds_the_rotation_when_its_surface_is_a_sphere(tmp_path):
+    """The rotation is a symmetry only when the reference is a ball: the paper's mesh (its
+    surface within 1.2 % of a sphere) has it held; the same mesh stretched into an ellipsoid
+    leaves it free (a real degree of freedom there); the scene's own setting wins."""
+    from pathlib import Path
+
+    import shapeopt as so
+    from shapeopt_hydrogel.scene.build import is_ball
+
+    paper = Path(__file__).resolve().parents[2] / "examples" / "data" / "sphereweighted.mesh"
+    ball = so.read(paper)
+    ellipsoid = ball.with_vertices(ball.vertices * [1.0, 1.0, 1.3])
+    so.write(tmp_path / "ellipsoid.vtu", ellipsoid)
+    assert is_ball(ball) and not is_ball(ellipsoid)
+    beads = "[beads]\ncenters = [[0.0, 0.0, 2.1]]\nradius = 0.7\n"
+    for mesh, held in ((paper, True), (tmp_path / "ellipsoid.vtu", False)):
+        case, built = build_case(parse_scene(f"[gel]\nmesh = '{mesh}'\n{beads}"), progress=False)
+        assert case.hold_rotation is held
+        assert any(c.startswith("MeanRotation") for c in built["constraints"]) is held
+    case, _ = build_case(parse_scene(f"[gel]\nmesh = '{paper}'\n{beads}[solver]\nhold_rotation = false\n"),
+                         progress=False)
+    assert not case.hold_rotation
+    case, _ = build_case(parse_scene(f"[gel]\nmesh = '{paper}'\n"), progress=False)
+    assert not case.hold_rotation  # nothing to hold it against: no obstacles
+
+
 def test_a_scene_quality_preset_gives_the_study_preset_mesh():
     scene = parse_scene("[gel]\nquality = 'draft'\n[beads]\ncenters = [[0.0, 0.0, 1.7]]\nradius = 0.7\n")
     case, _ = build_case(scene, progress=False)
