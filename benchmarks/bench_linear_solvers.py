@@ -6,7 +6,8 @@
 For each size, a generated ball (``so.meshgen.ball``) is swollen with a small random
 perturbation, and the matrix Newton factors there is assembled: the convex model (element blocks projected onto
 the PSD cone) of the gel and its network plus the Levenberg-Marquardt shift.  Each backend
-factors it (in a fresh process, so the peak memory is its own) and solves one right-hand side;
+factors it (in a fresh process, so the peak memory is its own) and solves one right-hand side
+(multigrid, which only preconditions: by CG to 1e-8, its iterations reported);
 the table gives seconds, the residual and the peak resident memory.  Ratios are measured in one
 run on one machine (CPU and package versions are printed).
 """
@@ -59,11 +60,18 @@ def measure(n_tets, backend):
     f = solver.setup(A)
     factor = time.perf_counter() - t
     t = time.perf_counter()
-    x = f(b)
+    if f.positive_definite is None:
+        # a preconditioner that does not solve (multigrid's V-cycle): CG with it to 1e-8
+        from shapeopt.optimize.newton import pcg
+
+        x, iterations, _ = pcg(lambda v: A @ v, b, f, 1e-8, 500)
+    else:
+        x, iterations = f(b), 0
     solve = time.perf_counter() - t
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return dict(backend=backend, tetrahedra=int(tets), unknowns=int(A.shape[0]), nonzeros=int(A.nnz),
-                factor_s=factor, solve_s=solve, residual=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
+                factor_s=factor, solve_s=solve, cg_iterations=int(iterations),
+                residual=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
                 positive_definite=f.positive_definite, peak_rss_gb=peak / 2**20, matrix_rss_gb=before / 2**20)
 
 
@@ -81,7 +89,7 @@ def main(argv=None):
 
     from _machine import machine_report
 
-    backends = args.backends or [b for b in ("superlu", "pardiso") if b in LINEAR_SOLVERS]
+    backends = args.backends or [b for b in ("superlu", "pardiso", "amg") if b in LINEAR_SOLVERS]
     print(machine_report())
     rows = []
     print(f"{'tetrahedra':>10} {'unknowns':>9} {'backend':>8} {'factor s':>9} {'solve s':>8} {'peak GB':>8} {'residual':>9}")
@@ -94,7 +102,8 @@ def main(argv=None):
             row = json.loads(out.stdout.strip().splitlines()[-1])
             rows.append(row)
             print(f"{row['tetrahedra']:>10} {row['unknowns']:>9} {backend:>8} {row['factor_s']:9.3f} {row['solve_s']:8.4f} "
-                  f"{row['peak_rss_gb']:8.2f} {row['residual']:9.1e}", flush=True)
+                  f"{row['peak_rss_gb']:8.2f} {row['residual']:9.1e}"
+                  + (f"  ({row['cg_iterations']} CG iterations)" if row["cg_iterations"] else ""), flush=True)
     for backend in backends:
         mine = [r for r in rows if r["backend"] == backend]
         if len(mine) >= 2:

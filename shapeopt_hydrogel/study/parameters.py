@@ -38,8 +38,9 @@ def bead_surface_bound(params):
 # benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
 DRAFT_SUMMARY = "1,390 tetrahedra, ~2 s, c 75.21 %"
 DEFAULT_SUMMARY = "4,833 tetrahedra, ~3 s, c 75.77 %"
-PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~15 s, 0.9 GB, c 75.47 % "
-                       "(0.30 from the default); the meshes' c scatter by +-0.4 points")
+PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~17 s, 0.9 GB, c 75.47 % "
+                       "(0.30 from the default); the meshes' c scatter by +-0.4 points around a fall "
+                       "to c_inf 74.0 +- 0.8 % (docs/speed-accuracy.md)")
 
 
 @dataclass(frozen=True)

@@ -195,3 +195,35 @@ def test_one_barrier_phase_reaches_the_equilibrium_of_two():
     # (the vertices may differ: the gel slides freely along the walls)
     assert ends[0.1][0] == pytest.approx(ends[0.01][0], rel=1e-11)
     assert ends[0.1][1] == pytest.approx(ends[0.01][1], rel=1e-8)
+
+
+def test_multigrid_preconditioned_newton_reaches_an_equilibrium():
+    """Algebraic multigrid in place of a factorization (``linear_solver="amg"``, what ``auto``
+    uses on the largest meshes), with a coarse grid small enough that this mesh gets a
+    hierarchy of its own.  Free swelling has one minimum: multigrid's Newton ends at
+    SuperLU's energy.  Pressed between two walls the gel has several equilibria, and the
+    path decides which (as for the contact strategies above): multigrid's is converged by the
+    force test, pressed on both walls and past neither.  (On the study's meshes, 10^4 to
+    1.1*10^5 tetrahedra, it gave PARDISO's c to 1e-10: docs/speed-accuracy.md.)"""
+    import shapeopt as so
+    from shapeopt.optimize.linalg import AMG
+
+    if "amg" not in so.optimize.LINEAR_SOLVERS:
+        pytest.skip("pyamg is not installed here")
+    multigrid = AMG(max_coarse=40)
+    energies = {}
+    for name, backend in (("superlu", "superlu"), ("amg", multigrid)):
+        mesh, prob = swelling_gel(surface_h=0.6)
+        opt = so.ShapeOptimizer(prob, mesh)
+        opt.quiet = True
+        result = opt.newton(100, gtol=1e-10, linear_solver=backend)
+        assert result.converged and result.relative_force <= 1e-10, name
+        energies[name] = result.energy, so.Volume().total(mesh)
+    assert energies["amg"][0] == pytest.approx(energies["superlu"][0], rel=1e-12)
+    assert energies["amg"][1] == pytest.approx(energies["superlu"][1], rel=1e-9)
+    mesh, opt = _gel_beside_a_wall(both_sides=True)
+    result = opt.newton(300, gtol=1e-10, linear_solver=multigrid)
+    assert result.converged and result.relative_force <= 1e-10 and result.min_multiplier >= 0
+    x = mesh.vertices[:, 0]
+    assert np.abs(x).max() <= 1.0 + 1e-10
+    assert np.count_nonzero(x < -1.0 + 1e-8) >= 3 and np.count_nonzero(x > 1.0 - 1e-8) >= 3

@@ -150,12 +150,70 @@ def test_single_precision_pardiso_is_a_preconditioner_with_the_same_inertia():
     assert np.linalg.norm(H @ sol - b) <= 1e-11 * np.linalg.norm(b)
 
 
-def test_auto_uses_superlu_below_its_threshold_and_pardiso_above_where_installed():
+needs_amg = pytest.mark.skipif("amg" not in LINEAR_SOLVERS, reason="pyamg is not installed here")
+
+
+def swollen_gel_matrix(h, seed=0):
+    """The convex model of the default gel's Hessian, swollen by 1.3 and perturbed, plus a
+    small shift: the matrix Newton preconditions with, on a ball of edge ``h``."""
+    from shapeopt_hydrogel.study import ConfinementParameters, gel_functional, network_energies
+
+    params = ConfinementParameters()
+    reference = so.meshgen.ball(1.0, h=h)
+    gel = gel_functional(reference, params)
+    rng = np.random.default_rng(seed)
+    state = reference.with_vertices(reference.vertices * 1.3 + 1e-3 * h * rng.normal(size=reference.vertices.shape))
+    H = gel.hessian(state, psd=True)
+    for functional, prefactor in network_energies(gel, params):
+        H = H + prefactor * functional.hessian(state, psd=True)
+    return (H + 1e-3 * float(np.abs(H.diagonal()).mean()) * sp.identity(H.shape[0])).tocsr(), rng
+
+
+@needs_amg
+def test_amg_preconditions_a_gel_matrix_in_as_many_iterations_on_every_mesh():
+    """Multigrid's point: CG's iteration count does not grow with the mesh.  With the
+    vertices' coordinates aggregated together (found from the pattern) it is 17 and 20 here
+    on 2,046 and 3,096 unknowns; scalar aggregation takes 42-48."""
+    from shapeopt.optimize.linalg import AMG
+    from shapeopt.optimize.newton import pcg
+
+    amg = LINEAR_SOLVERS["amg"]
+    iterations = {}
+    for h in (0.4, 0.2):
+        A, rng = swollen_gel_matrix(h)
+        n = A.shape[0]
+        assert AMG.blocked(A).blocksize == (3, 3)
+        U, rho = rng.normal(size=(3, n)) / np.sqrt(n), 1e2 * float(A.diagonal().mean())  # three dense rows
+        f = amg.setup(A, low_rank=(U, rho))
+        assert f.ok and f.positive_definite is None  # a V-cycle says nothing of the inertia
+        b = rng.normal(size=n)
+        x, its, status = pcg(lambda v: A @ v + rho * (U.T @ (U @ v)), b, f, 1e-8, 300)
+        assert status == "converged"
+        assert np.linalg.norm(A @ x + rho * U.T @ (U @ x) - b) <= 1e-7 * np.linalg.norm(b)
+        iterations[h] = its
+    assert max(iterations.values()) <= 30 and max(iterations.values()) <= 1.5 * min(iterations.values()), iterations
+    scalar = AMG(block_size=1).setup(A)
+    _, scalar_its, _ = pcg(lambda v: A @ v, b, scalar, 1e-8, 300)
+    _, block_its, _ = pcg(lambda v: A @ v, b, amg.setup(A), 1e-8, 300)
+    assert scalar_its > 2 * block_its
+
+
+@needs_amg
+def test_amg_refuses_a_matrix_with_non_finite_entries():
+    A, _ = spd()
+    A.data[0] = np.nan
+    assert not LINEAR_SOLVERS["amg"].setup(A).ok
+
+
+def test_auto_uses_superlu_below_its_threshold_pardiso_above_and_multigrid_on_the_largest():
     auto = LINEAR_SOLVERS["auto"]
     assert isinstance(auto, Auto)
     assert auto.choose(10) is LINEAR_SOLVERS["superlu"]
     big = LINEAR_SOLVERS["pardiso"] if HAVE_PARDISO else LINEAR_SOLVERS["superlu"]
     assert auto.choose(auto.threshold) is big
+    assert auto.choose(auto.multigrid_threshold - 1) is big
+    largest = LINEAR_SOLVERS.get("amg", big)
+    assert auto.choose(auto.multigrid_threshold) is largest
     assert so.optimize.methods.NewtonOptions().linear_solver == "auto"
 
 
@@ -199,6 +257,8 @@ def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
     backends = [("superlu", "superlu"), ("dense", "dense"), ("counting", counting)]
     if HAVE_PARDISO:
         backends.append(("pardiso", "pardiso"))
+    if "amg" in LINEAR_SOLVERS:
+        backends.append(("amg", "amg"))
     for name, solver in backends:
         mesh, opt = ellipse()
         res = opt.newton(60, linear_solver=solver, etol=0.0, gtol=1e-10)
