@@ -257,7 +257,8 @@ class AMG(LinearSolver):
     shapeopt's vertex-major layout.  ``None`` (the default) finds it from the matrix: 3 or 2
     when nearly every stored entry lies in full blocks of that size (each vertex's coordinates
     couple with each other's), else 1.  On a swollen gel's matrix CG then converges to 1e-8 in
-    18-21 iterations from 10^4 to 10^5 tetrahedra, against 77 with scalar aggregation.  A V-cycle is symmetric and positive definite for a positive
+    18-21 iterations from 10^4 to 10^5 tetrahedra, against 77 with scalar aggregation.  With
+    its symmetric smoothing a V-cycle is a symmetric positive definite operator for a positive
     definite matrix, so CG may use it; it says nothing of the inertia (``positive_definite`` is
     None: Newton's CG finds negative curvature itself).  Low-rank rows by Woodbury, as for
     :class:`SuperLU`.  Registered where ``pyamg`` imports (a dependency of shapeopt)."""
