@@ -25,16 +25,18 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def newton_matrix(n_tets, seed=0):
+def newton_matrix(n_tets=None, seed=0, h=None):
     """The convex-model Newton matrix of the default gel on a generated ball of about
-    ``n_tets`` tetrahedra (h = 0.1 gives 36,447), swollen and perturbed."""
+    ``n_tets`` tetrahedra (h = 0.1 gives 36,447) or of edge ``h``, swollen and perturbed:
+    ``(matrix, tetrahedra)``."""
     import scipy.sparse as sp
 
     import shapeopt as so
     from shapeopt_hydrogel.study import ConfinementParameters, gel_functional, network_energies
 
     params = ConfinementParameters()
-    h = 0.1 * (36447.0 / n_tets) ** (1.0 / 3.0)
+    if h is None:
+        h = 0.1 * (36447.0 / n_tets) ** (1.0 / 3.0)
     reference = so.meshgen.ball(1.0, h=h)
     gel = gel_functional(reference, params)
     rng = np.random.default_rng(seed)

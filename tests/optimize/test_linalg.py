@@ -154,26 +154,24 @@ needs_amg = pytest.mark.skipif("amg" not in LINEAR_SOLVERS, reason="pyamg is not
 
 
 def swollen_gel_matrix(h, seed=0):
-    """The convex model of the default gel's Hessian, swollen by 1.3 and perturbed, plus a
-    small shift: the matrix Newton preconditions with, on a ball of edge ``h``."""
-    from shapeopt_hydrogel.study import ConfinementParameters, gel_functional, network_energies
+    """The matrix Newton preconditions with (the convex model of the default gel's Hessian,
+    swollen by 1.3 and perturbed, plus a small shift) on a ball of edge ``h``: the one
+    ``benchmarks/bench_linear_solvers.py`` measures the backends on."""
+    import importlib.util
+    from pathlib import Path
 
-    params = ConfinementParameters()
-    reference = so.meshgen.ball(1.0, h=h)
-    gel = gel_functional(reference, params)
-    rng = np.random.default_rng(seed)
-    state = reference.with_vertices(reference.vertices * 1.3 + 1e-3 * h * rng.normal(size=reference.vertices.shape))
-    H = gel.hessian(state, psd=True)
-    for functional, prefactor in network_energies(gel, params):
-        H = H + prefactor * functional.hessian(state, psd=True)
-    return (H + 1e-3 * float(np.abs(H.diagonal()).mean()) * sp.identity(H.shape[0])).tocsr(), rng
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_linear_solvers.py"
+    spec = importlib.util.spec_from_file_location("bench_linear_solvers", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench.newton_matrix(seed=seed, h=h)[0], np.random.default_rng(seed)
 
 
 @needs_amg
 def test_amg_preconditions_a_gel_matrix_in_as_many_iterations_on_every_mesh():
     """Multigrid's point: CG's iteration count does not grow with the mesh.  With the
-    vertices' coordinates aggregated together (found from the pattern) it is 17 and 20 here
-    on 2,046 and 3,096 unknowns; scalar aggregation takes 42-48."""
+    vertices' coordinates aggregated together (found from the pattern) it is 18 and 20 here
+    on 2,046 and 3,096 unknowns; scalar aggregation takes 43-47."""
     from shapeopt.optimize.linalg import AMG
     from shapeopt.optimize.newton import pcg
 
