@@ -208,8 +208,6 @@ def test_multigrid_preconditioned_newton_reaches_an_equilibrium():
     import shapeopt as so
     from shapeopt.optimize.linalg import AMG
 
-    if "amg" not in so.optimize.LINEAR_SOLVERS:
-        pytest.skip("pyamg is not installed here")
     multigrid = AMG(max_coarse=40)
     energies = {}
     for name, backend in (("superlu", "superlu"), ("amg", multigrid)):

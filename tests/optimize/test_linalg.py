@@ -150,9 +150,6 @@ def test_single_precision_pardiso_is_a_preconditioner_with_the_same_inertia():
     assert np.linalg.norm(H @ sol - b) <= 1e-11 * np.linalg.norm(b)
 
 
-needs_amg = pytest.mark.skipif("amg" not in LINEAR_SOLVERS, reason="pyamg is not installed here")
-
-
 def swollen_gel_matrix(h, seed=0):
     """The matrix Newton preconditions with (the convex model of the default gel's Hessian,
     swollen by 1.3 and perturbed, plus a small shift) on a ball of edge ``h``: the one
@@ -167,7 +164,6 @@ def swollen_gel_matrix(h, seed=0):
     return bench.newton_matrix(seed=seed, h=h)[0], np.random.default_rng(seed)
 
 
-@needs_amg
 def test_amg_preconditions_a_gel_matrix_in_as_many_iterations_on_every_mesh():
     """Multigrid's point: CG's iteration count does not grow with the mesh.  With the
     vertices' coordinates aggregated together (found from the pattern) it is 18 and 20 here
@@ -196,7 +192,6 @@ def test_amg_preconditions_a_gel_matrix_in_as_many_iterations_on_every_mesh():
     assert scalar_its > 2 * block_its
 
 
-@needs_amg
 def test_amg_refuses_a_matrix_with_non_finite_entries():
     A, _ = spd()
     A.data[0] = np.nan
@@ -210,8 +205,8 @@ def test_auto_uses_superlu_below_its_threshold_pardiso_above_and_multigrid_on_th
     big = LINEAR_SOLVERS["pardiso"] if HAVE_PARDISO else LINEAR_SOLVERS["superlu"]
     assert auto.choose(auto.threshold) is big
     assert auto.choose(auto.multigrid_threshold - 1) is big
-    largest = LINEAR_SOLVERS.get("amg", big)
-    assert auto.choose(auto.multigrid_threshold) is largest
+    # pyamg is a dependency: multigrid is always registered
+    assert auto.choose(auto.multigrid_threshold) is LINEAR_SOLVERS["amg"]
     assert so.optimize.methods.NewtonOptions().linear_solver == "auto"
 
 
@@ -255,8 +250,7 @@ def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
     backends = [("superlu", "superlu"), ("dense", "dense"), ("counting", counting)]
     if HAVE_PARDISO:
         backends.append(("pardiso", "pardiso"))
-    if "amg" in LINEAR_SOLVERS:
-        backends.append(("amg", "amg"))
+    backends.append(("amg", "amg"))
     for name, solver in backends:
         mesh, opt = ellipse()
         res = opt.newton(60, linear_solver=solver, etol=0.0, gtol=1e-10)
