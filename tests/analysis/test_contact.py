@@ -8,6 +8,7 @@ from shapeopt_hydrogel.analysis import (
     contact_pressure,
     contact_profile,
     fit_hertz,
+    held_reaction,
     hertz_pressure,
     vertex_areas,
     vertex_normals,
@@ -166,3 +167,21 @@ def test_hydrogel_held_below_equilibrium_presses_with_its_osmotic_pressure(cube)
     assert expected > 0  # the gel wants to grow
     np.testing.assert_allclose(pressure.normal[face_interior], expected, rtol=1e-10)
     np.testing.assert_allclose(pressure.magnitude[face_interior], expected, rtol=1e-10)
+
+
+def test_held_reaction_recovers_the_multipliers_of_rows_balanced_beside_contacts(ball):
+    """A gradient made of a held rotation's reaction ``J^T lambda`` plus forces on a few
+    contact vertices: the fit on the other vertices returns ``lambda`` and that reaction, and
+    what is left is the contact forces alone."""
+    hold = so.constraints.MeanRotation()
+    hold.freeze(ball)
+    J = hold.jacobian
+    rng = np.random.default_rng(3)
+    multipliers = rng.normal(size=3)
+    contacts = np.zeros(ball.nv, dtype=bool)
+    contacts[rng.choice(ball.boundary(0), size=8, replace=False)] = True
+    pushes = np.where(contacts[:, None], rng.normal(size=(ball.nv, 3)), 0.0)
+    gradient = (J.T @ multipliers).reshape(-1, 3) + pushes
+    reaction, fitted = held_reaction(gradient, J, contacts)
+    np.testing.assert_allclose(fitted, multipliers, rtol=1e-10)
+    np.testing.assert_allclose(gradient - reaction, pushes, atol=1e-12 * np.abs(gradient).max())

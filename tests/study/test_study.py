@@ -122,6 +122,9 @@ def test_contact_forces_come_from_the_whole_energy():
     a = res.analysis
     assert res.stages["confined"].converged and a.contacts.sum() > 10
     peak = np.linalg.norm(a.forces, axis=1).max()
+    # the held rotation's reaction (the facets' torque) is taken out first: without that the
+    # free surface would carry it, a few thousandths of the peak
+    assert res.parameters.hold_rotation and 0 < a.held_force < 1e-2 * peak
     assert a.free_surface_force < 1e-9 * peak
     assert a.tangential_fraction < 1e-6
     assert np.all(np.linalg.norm(a.forces[~a.contacts], axis=1) == 0)
