@@ -15,11 +15,11 @@ import time
 import numpy as np
 
 import shapeopt as so
-from shapeopt.mesh.generate import _orient_positive
+from shapeopt.meshgen.tetrahedralize import orient_positive
 
 
 def report(label, V, T, seconds):
-    mesh = so.Mesh(V, _orient_positive(np.asarray(V, float), np.asarray(T, dtype=np.int64)))
+    mesh = so.Mesh(V, orient_positive(np.asarray(V, float), np.asarray(T, dtype=np.int64)))
     q = so.meshgen.quality(mesh)
     err = so.Volume().total(mesh) / (4 / 3 * np.pi) - 1
     print(f"{label:>22} {mesh.count(3):>8} {seconds:8.2f} {q.min_angle:9.1f} {q.min_radius_ratio:8.3f} "

@@ -41,7 +41,7 @@ except _metadata.PackageNotFoundError:  # imported from a source tree that was n
 # modules reachable as attributes, imported on first access
 _LAZY_MODULES = {
     "functionals": "shapeopt.functionals",
-    "meshgen": "shapeopt.mesh.generate",
+    "meshgen": "shapeopt.meshgen",
     "io": "shapeopt.io",
     "optimize": "shapeopt.optimize",
     "constraints": "shapeopt.constraints",

@@ -22,7 +22,7 @@ from .._typing import FloatArray
 if TYPE_CHECKING:
     from .mesh import Mesh
 
-__all__ = ["MeshQuality", "quality", "radius_ratios", "min_angles"]
+__all__ = ["MeshQuality", "quality", "radius_ratios", "simplex_radius_ratios", "min_angles"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,18 @@ def _tetra_radius_ratio(X):
     return np.clip(ratio, 0.0, 1.0)
 
 
+def simplex_radius_ratios(X: FloatArray) -> FloatArray:
+    """Normalized radius ratio ``k * r_in / r_circ`` of simplices given by their stacked
+    coordinates ``X`` of shape ``(n, k+1, dim)``, ``k`` in 1..3: the kernel of
+    :func:`radius_ratios`, for callers that hold coordinates rather than a :class:`Mesh`."""
+    k = X.shape[1] - 1
+    if k == 1:
+        return (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) > 0).astype(float)
+    if k == 2:
+        return _triangle_radius_ratio(X)
+    return _tetra_radius_ratio(X)
+
+
 def radius_ratios(mesh: Mesh) -> FloatArray:
     """Normalized radius ratio ``k * r_in / r_circ`` of every top-grade element.
 
@@ -109,12 +121,8 @@ def radius_ratios(mesh: Mesh) -> FloatArray:
     -------
     numpy.ndarray, shape (n_elements,)
     """
-    k, X = _top_coordinates(mesh)
-    if k == 1:
-        return (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) > 0).astype(float)
-    if k == 2:
-        return _triangle_radius_ratio(X)
-    return _tetra_radius_ratio(X)
+    _, X = _top_coordinates(mesh)
+    return simplex_radius_ratios(X)
 
 
 def _triangle_angles(X):

@@ -27,9 +27,23 @@ def faces_of(cells: ArrayLike, k: int) -> tuple[IntArray, IntArray]:
     n, kp1 = cells.shape
     combos = list(combinations(range(kp1), k + 1))
     local = cells[:, combos]  # (n, C, k+1)
-    local = np.sort(local, axis=-1).reshape(-1, k + 1)
-    faces, inverse = np.unique(local, axis=0, return_inverse=True)
-    return faces.astype(np.int64), inverse.reshape(n, len(combos))
+    local = np.sort(local, axis=-1).reshape(-1, k + 1).astype(np.int64, copy=False)
+    # one integer per sorted row, ordered as the rows are lexicographically: np.unique then
+    # sorts integers instead of comparing rows (axis=0), which is much slower and is left to
+    # ids too large to pack into one int64
+    base = int(local.max()) + 1 if local.size else 1
+    if base ** (k + 1) > np.iinfo(np.int64).max:
+        faces, inverse = np.unique(local, axis=0, return_inverse=True)
+        return faces.astype(np.int64), inverse.reshape(n, len(combos))
+    keys = local[:, 0].copy()
+    for j in range(1, k + 1):
+        keys *= base
+        keys += local[:, j]
+    unique_keys, inverse = np.unique(keys, return_inverse=True)
+    faces = np.empty((unique_keys.size, k + 1), dtype=np.int64)
+    for j in range(k, -1, -1):
+        unique_keys, faces[:, j] = np.divmod(unique_keys, base)
+    return faces, inverse.reshape(n, len(combos))
 
 
 def vertex_incidence(cells: ArrayLike, nv: int) -> sp.csr_matrix:

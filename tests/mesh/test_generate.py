@@ -1,6 +1,8 @@
 """so.meshgen: analytic measures, element quality, orientation, determinism."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -289,3 +291,15 @@ def test_generated_balls_are_reproduced_exactly(kwargs, nv, tets, volume):
     assert (mesh.nv, mesh.count(3)) == (nv, tets)
     assert float(mesh.measures(3).sum()) == pytest.approx(volume, rel=1e-12)
     assert abs(volume - 4.0 * np.pi / 3.0) < 0.1  # and it is a unit ball
+
+
+def test_meshgen_is_loaded_on_first_use_with_its_public_names():
+    code = ("import sys, shapeopt as so; before = 'shapeopt.meshgen' in sys.modules or 'scipy.spatial' in sys.modules; "
+            "so.meshgen.ball; print(before, 'shapeopt.meshgen' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]
+    public = {"ball", "nested_balls", "onto_sphere", "point_sizing", "sphere", "box", "line", "circle",
+              "from_levelset", "refine", "Refinement", "quality", "radius_ratios", "min_angles", "MeshQuality"}
+    assert set(so.meshgen.__all__) == public
+    assert all(callable(getattr(so.meshgen, name)) for name in public)
+    assert so.meshgen.radius_ratios is radius_ratios  # the quality and refinement functions of shapeopt.mesh

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import shapeopt as so
-from shapeopt.mesh.quality import MeshQuality, min_angles, quality, radius_ratios
+from shapeopt.mesh.quality import MeshQuality, min_angles, quality, radius_ratios, simplex_radius_ratios
 
 REGULAR_TET = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float)
 
@@ -43,6 +43,17 @@ def test_orientation_does_not_matter_and_slivers_score_low():
     assert radius_ratios(sliver)[0] < 1e-2
     flat = so.Mesh([[0, 0], [1, 0], [2, 0]], [[0, 1, 2]])
     assert radius_ratios(flat) == pytest.approx([0.0])
+
+
+def test_simplex_radius_ratios_need_no_mesh():
+    ball = so.meshgen.ball(1.0, h=0.5)
+    assert np.array_equal(simplex_radius_ratios(ball.element_coordinates(3)), radius_ratios(ball))
+    X = np.array([REGULAR_TET, [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1e-3]]])
+    assert simplex_radius_ratios(X)[0] == pytest.approx(1.0) and simplex_radius_ratios(X)[1] < 1e-2
+    assert simplex_radius_ratios(np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])) == pytest.approx(
+        [2 * (math.sqrt(2) - 1)])
+    assert simplex_radius_ratios(np.array([[[0.0], [2.0]], [[1.0], [1.0]]])).tolist() == [1.0, 0.0]
+    assert simplex_radius_ratios(np.zeros((0, 4, 3))).shape == (0,)
 
 
 def test_quality_summary():
