@@ -17,7 +17,7 @@ import numpy as np
 
 import shapeopt as so
 from shapeopt_hydrogel import Hydrogel
-from shapeopt_hydrogel.hydrogel import swelling_ratio
+from shapeopt_hydrogel.thermodynamics import swelling_ratio
 
 PAPER = dict(a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465)
 

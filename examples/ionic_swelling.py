@@ -17,7 +17,7 @@ import numpy as np
 
 import shapeopt as so
 from shapeopt_hydrogel import Hydrogel
-from shapeopt_hydrogel.hydrogel import swelling_ratio
+from shapeopt_hydrogel.thermodynamics import swelling_ratio
 
 CHI, PHI_REF, PHI_INITIAL = 0.499, 0.0359465, 0.3
 

@@ -8,12 +8,10 @@ anything numpy can convert are annotated ``ArrayLike``.  Sparse matrices are ``s
 
 from __future__ import annotations
 
-from typing import Union
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["ArrayLike", "BoolArray", "FloatArray", "IntArray", "Scalar"]
+__all__ = ["ArrayLike", "BoolArray", "FloatArray", "IntArray"]
 
 FloatArray = NDArray[np.float64]
 """A float64 array."""
@@ -21,5 +19,3 @@ IntArray = NDArray[np.int64]
 """An int64 array (vertex or element ids)."""
 BoolArray = NDArray[np.bool_]
 """A boolean mask."""
-Scalar = Union[float, int, np.floating, np.integer]
-"""A real number, Python or numpy."""

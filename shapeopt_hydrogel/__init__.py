@@ -12,9 +12,9 @@ physics: :func:`equilibrium_phi`, :func:`phi0_for_swelling_ratio`, :func:`swelli
 import importlib
 from importlib import metadata as _metadata
 
-from .hydrogel import (
+from .hydrogel import Hydrogel
+from .thermodynamics import (
     PAPER_PARAMETERS,
-    Hydrogel,
     NoEquilibriumError,
     element_pressure_of_phi,
     energy_per_reference_measure,

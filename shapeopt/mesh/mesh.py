@@ -303,9 +303,6 @@ class Mesh:
         """Grades currently stored (given or derived), ascending."""
         return sorted(self._cells)
 
-    def has_grade(self, k: int) -> bool:
-        return k in self._cells
-
     def cells(self, k: int) -> IntArray:
         """Grade-k elements ``(n_k, k+1)``; derived from a higher grade if not yet present."""
         k = int(k)

@@ -153,7 +153,8 @@ def _gel(scene, reference):
     """The Flory–Rehner gel of ``[gel]`` and its ``[[gel.region]]``s; returns ``(gel, phi0)``
     (``phi0`` a number, or ``"field"`` when it varies)."""
     from ..analysis import element_centroids
-    from ..hydrogel import Hydrogel, phi0_for_swelling_ratio
+    from ..hydrogel import Hydrogel
+    from ..thermodynamics import phi0_for_swelling_ratio
 
     gel = scene.data["gel"]
     chi = float(gel.get("chi", _DEFAULTS["chi"]))

@@ -8,7 +8,7 @@ __all__ = ["initial_phi", "surface_mesh_size", "contact_patch_radius", "contact_
 def initial_phi(params):
     """``phi0`` of ``params``: the initial polymer fraction that free swelling turns into
     ``params.swelling_ratio``."""
-    from ..hydrogel import phi0_for_swelling_ratio
+    from ..thermodynamics import phi0_for_swelling_ratio
 
     return phi0_for_swelling_ratio(params.swelling_ratio, chi=params.chi, phi_ref=params.phi_ref,
                                    elastic=params.elastic, charge_fraction=params.charge_fraction,

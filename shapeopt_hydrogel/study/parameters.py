@@ -1,6 +1,6 @@
 """The parameters of one confined-bead run, and the one place their defaults live.
 
-The Flory–Rehner defaults are the paper's (``shapeopt_hydrogel.hydrogel.PAPER_PARAMETERS``);
+The Flory–Rehner defaults are the paper's (``shapeopt_hydrogel.thermodynamics.PAPER_PARAMETERS``);
 the rest are its Fig. 3 case and the study's solver settings.  The command line
 (``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
 """
@@ -11,7 +11,7 @@ import numpy as np
 
 from shapeopt.errors import ParameterError
 
-from ..hydrogel import PAPER_PARAMETERS
+from ..thermodynamics import PAPER_PARAMETERS
 
 __all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "bead_surface_bound", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
            "QualityPreset", "QUALITY_PRESETS", "ConfinementParameters", "method_names", "check_method"]

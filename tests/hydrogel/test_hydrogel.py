@@ -1,21 +1,22 @@
-"""Hydrogel: values against hand-derived numbers, exact derivatives on every grade, the scalar
-swelling physics, and behaviour at the edges of the energy's domain."""
+"""Hydrogel: values against hand-derived numbers, exact derivatives on every grade, free
+swelling of meshes, and behaviour at the edges of the energy's domain (the scalar physics
+alone: test_thermodynamics.py)."""
 
 import math
 import warnings
 
 import numpy as np
 import pytest
-from conftest import cube_mesh, interval_mesh, mixed_orientation, one_tetrahedron, square_mesh
+from conftest import cube_mesh, mixed_orientation, one_tetrahedron, square_mesh
+from test_thermodynamics import pressure_by_hand
 
 import shapeopt as so
 from shapeopt.testing import random_perturbation
 from shapeopt_hydrogel import Hydrogel
-from shapeopt_hydrogel.hydrogel import (
+from shapeopt_hydrogel.thermodynamics import (
     NoEquilibriumError,
     element_pressure_of_phi,
     equilibrium_phi,
-    free_swelling_phi,
     osmotic_pressure,
     phi0_for_swelling_ratio,
     swelling_ratio,
@@ -29,12 +30,6 @@ def energy_by_hand(V, V0, phi0, a, b, c, d, phiref):
     phi = phi0 * V0 / V
     mix = a * phi * math.log(phi) + b * (1 - phi) * math.log(1 - phi) + c * phi * (1 - phi)
     return mix * V + d * (math.log(phiref / phi) / 3 - (phiref / phi) ** (2 / 3) + 1) * V0
-
-
-def pressure_by_hand(phi, phi0, a, b, c, d, phiref):
-    """MORPHO.md's dE/dV (the formula of Morpho's C code)."""
-    return (-a * phi + b * (phi + math.log(1 - phi)) + c * phi ** 2
-            + d * (phiref / phi0) * ((phi / phiref) / 3 - (2 / 3) * (phi / phiref) ** (1 / 3)))
 
 
 # -- Morpho parity: values and gradients derived by hand ------------------------------------
@@ -223,29 +218,6 @@ def _read_morpho_tets(path):
 
 
 # -- free swelling physics -----------------------------------------------------------------
-def test_the_papers_free_swelling_ratio_is_the_true_root():
-    # shared/data/README.md: V_f/V_i = 5.961254451, phi_eq = 0.1006499563 for phi0 = 0.6
-    phi = equilibrium_phi(0.6, chi=0.499, phi_ref=0.0359465, elastic=1.0)
-    assert phi == pytest.approx(0.1006499563, abs=1e-10)
-    assert swelling_ratio(0.6) == pytest.approx(5.961254451, abs=1e-9)
-    assert pressure_by_hand(phi, 0.6, **PAPER) == pytest.approx(0.0, abs=1e-15)
-    # the paper's script prints 6.000: its helper drops the 1/phi0 factor of the elastic
-    # pressure, i.e. it solves the equation of a gel with phi0 = 1
-    from scipy.optimize import brentq
-
-    dropped = brentq(lambda p: pressure_by_hand(p, 1.0, **PAPER), 0.05, 0.3)
-    assert 0.6 / dropped == pytest.approx(6.000, abs=5e-4)
-
-
-@pytest.mark.parametrize("r_sw", [2, 3, 6])
-def test_phi0_for_swelling_ratio_inverts_the_swelling_ratio(r_sw):
-    phi0 = phi0_for_swelling_ratio(r_sw)
-    assert 0 < phi0 < 1
-    assert swelling_ratio(phi0) == pytest.approx(r_sw, rel=1e-10)
-    if r_sw == 3:
-        assert phi0 == pytest.approx(0.303443, abs=1e-6)  # the confined case of shared/data/README.md
-
-
 def test_a_uniformly_swollen_mesh_at_r_sw_is_stationary_and_stable(any_dim_mesh):
     ref, _ = any_dim_mesh
     ref = random_perturbation(ref, 0.1, seed=7)
@@ -301,16 +273,6 @@ def test_chi_near_and_past_one_half(chi):
     gel = Hydrogel.flory_rehner(ref, chi=chi, phi_initial=0.6, phi_ref=0.0359465)
     swollen = ref.with_vertices(ref.vertices * (0.6 / phi) ** (1 / 3))
     assert abs(gel.gradient(swollen)).max() < 1e-9 * abs(gel.gradient(ref)).max()
-
-
-def test_no_equilibrium_is_a_clear_error():
-    # no network (d = 0) in a good solvent: dE/dV = phi + ln(1-phi) + c phi^2 < 0 for all phi,
-    # the gel dissolves (swells without bound)
-    with pytest.raises(NoEquilibriumError, match="no stable"):
-        free_swelling_phi(0, 1, 0.3, 0.0, 0.0359465, 0.6)
-    # a weak network and a poor solvent: the lowest stable state is denser than the gel
-    with pytest.raises(NoEquilibriumError, match="collapse"):
-        equilibrium_phi(0.05, chi=0.9, elastic=0.01, swollen=True)
 
 
 def test_compressed_or_inverted_elements_give_inf_and_a_warning_naming_them():
@@ -386,11 +348,3 @@ def test_a_mesh_with_another_topology_is_refused():
 
 def test_registered_as_a_plugin():
     assert so.functionals.get("Hydrogel") is Hydrogel
-
-
-def test_helpers_validate_their_parameters():
-    with pytest.raises(so.ParameterError, match="phi_initial"):
-        equilibrium_phi(1.5)
-    with pytest.raises(so.ParameterError, match="r_sw"):
-        phi0_for_swelling_ratio(0.5)
-    assert np.isnan(element_pressure_of_phi(np.nan, 0, 1, 0.5, -1, 0.03, 0.5))

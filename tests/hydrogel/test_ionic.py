@@ -13,7 +13,7 @@ import shapeopt as so
 from shapeopt.errors import ParameterError
 from shapeopt.testing import random_perturbation
 from shapeopt_hydrogel import Hydrogel
-from shapeopt_hydrogel.hydrogel import (
+from shapeopt_hydrogel.thermodynamics import (
     element_pressure_of_phi,
     energy_per_reference_measure,
     equilibrium_phi,

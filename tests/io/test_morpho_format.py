@@ -18,7 +18,7 @@ def test_paper_mesh_counts_and_volume():
     assert m.dim == 3
     assert m.nv == 2103
     assert m.count(3) == 10298
-    assert m.has_grade(1)  # the file lists edges too
+    assert 1 in m.grades  # the file lists edges too
     assert so.Volume().total(m) == pytest.approx(4.1591, abs=5e-5)
     # orientations as written: the file mixes them, so reading must not reorder vertices
     signs = m.orientation()

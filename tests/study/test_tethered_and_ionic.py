@@ -48,7 +48,7 @@ def test_an_ionic_gel_swells_freely_to_its_ratio():
     params = ConfinementParameters.preset("draft", beads=0, charge_fraction=0.05, salt=1e-3)
     result = run_confinement(params, progress=False, outputs=("summary",))
     assert result.V_free / result.V_i == pytest.approx(3.0, rel=1e-8)
-    from shapeopt_hydrogel.hydrogel import swelling_ratio
+    from shapeopt_hydrogel.thermodynamics import swelling_ratio
     from shapeopt_hydrogel.study.model import initial_phi
 
     neutral_phi0 = initial_phi(ConfinementParameters.preset("draft", beads=0))
