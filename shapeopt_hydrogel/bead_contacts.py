@@ -136,9 +136,6 @@ class BeadContacts(Constraint):
             parts.append((self.unknowns, self._bead_jacobian(u)))
         return ConstraintRows.of(self, residual, layout.place_columns(parts, residual.shape[0]), onesided=True)
 
-    def has_curvature(self, layout: DofLayout) -> bool:
-        return layout.vertex_block is not None or self._moves_beads(layout)
-
     def curvature(self, state: State, layout: DofLayout, weights: NDArray[np.float64]) -> sp.spmatrix | None:
         """Row ``(v, b)``'s Hessian is ``(2 / R^2) [[I, -I], [-I, I]]`` on ``(x_v, c_b)``: the
         weighted sum is diagonal in the vertices, diagonal in the beads, and couples each
@@ -320,6 +317,7 @@ class BeadSpacing(Constraint):
         return ConstraintRows.of(self, residual, layout.place_columns(parts, residual.shape[0]), onesided=True)
 
     def has_curvature(self, layout: DofLayout) -> bool:
+        # the curvature is placed on the beads' block: a layout without it has none
         return self.unknowns in layout
 
     def curvature(self, state: State, layout: DofLayout, weights: NDArray[np.float64]) -> sp.spmatrix | None:

@@ -24,9 +24,6 @@ class CentroidAt(Constraint):
         J = sp.kron(sp.csr_matrix(np.full((1, nv), 1.0 / nv)), sp.identity(dim), format="csr")
         return ConstraintRows.of(self, V.mean(axis=0) - self.point, layout.place_columns([(layout.vertex_block, J)], dim))
 
-    def has_curvature(self, layout):
-        return True
-
     def curvature(self, state, layout, weights):
         return sp.csr_matrix((layout.n, layout.n))  # linear rows
 
@@ -102,3 +99,24 @@ def test_equality_constraints_have_no_barrier():
     lc = so.OptimizationProblem(ellipse()).add_local_constraint(so.Length(), target=0.2)
     with pytest.raises(so.ParameterError, match="only one-sided"):
         lc.barrier(0.1, 1.0)
+
+
+def test_has_curvature_follows_from_what_a_constraint_implements():
+    from shapeopt_hydrogel.bead_contacts import BeadContacts, BeadSpacing
+
+    mesh = so.meshgen.ball(1.0, h=0.6)
+    centres = so.Unknowns([[0.0, 0.0, 2.5], [0.0, 2.5, 0.0]], name="beads")
+    prob = so.OptimizationProblem(mesh)
+    prob.add_unknowns(centres)
+    with_beads = so.ShapeOptimizer(prob, mesh).layout
+    vertices_only = so.ShapeOptimizer(so.OptimizationProblem(mesh), mesh).layout
+    # written curvature: derived, on every layout
+    assert CentroidAt([0, 0, 0]).has_curvature(vertices_only)
+    assert so.constraints.MeanRotation().has_curvature(vertices_only)
+    assert BeadContacts(centres, 1.0).has_curvature(with_beads)
+    assert BeadContacts([[0, 0, 2.5]], 1.0).has_curvature(vertices_only)
+    # the answers that depend on the layout are the constraints' own
+    spacing = BeadSpacing(centres, 0.5)
+    assert spacing.has_curvature(with_beads) and not spacing.has_curvature(vertices_only)
+    assert LocalConstraint(Sphere((0, 0, 3), 1.0), onesided=True).has_curvature(vertices_only)
+    assert not LocalConstraint(so.EquiElement()).has_curvature(vertices_only)  # its functional has no Hessian

@@ -62,8 +62,11 @@ class Constraint(ABC):
         return None
 
     def has_curvature(self, layout: DofLayout) -> bool:
-        """Whether :meth:`curvature` is available (Newton needs it for equality rows)."""
-        return False
+        """Whether :meth:`curvature` gives the rows' second derivatives on ``layout``'s
+        unknowns (Newton needs them for every row it holds): whether the subclass implements
+        :meth:`curvature`.  A subclass whose curvature exists only on some layouts (a
+        functional without a Hessian, blocks it cannot differentiate) says so here."""
+        return type(self).curvature is not Constraint.curvature
 
     def freeze(self, mesh: Mesh) -> None:
         """Fix any target left open (a global constraint's default: its value now)."""

@@ -74,6 +74,8 @@ class GlobalConstraint(Constraint):
 
     def has_curvature(self, layout: DofLayout) -> bool:
         f = self.functional
+        """Whether the functional has second derivatives in the unknowns of ``layout`` (its
+        Hessian, its field Hessian; none across vertices and a field together)."""
         fields = _field_blocks(f, layout)
         if layout.vertex_block is not None and not f.has_hessian:
             return False
@@ -174,6 +176,7 @@ class LocalConstraint(Constraint):
     # -- curvature --------------------------------------------------------------------------
     def has_curvature(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None and self.functional.has_hessian
+        """Whether the functional has a Hessian (the rows' curvature is over the vertices)."""
 
     def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         """``sum_e weights_e * Hessian(integrand_e)`` (vertex unknowns), or None."""

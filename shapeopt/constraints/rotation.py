@@ -130,9 +130,6 @@ class MeanRotation(Constraint):
         residual = J @ state.mesh.vertices.ravel() - self._target
         return ConstraintRows.of(self, residual, layout.place_columns([(layout.vertex_block, J)], J.shape[0]))
 
-    def has_curvature(self, layout: Any) -> bool:
-        return True
-
     def curvature(self, state: Any, layout: Any, weights: FloatArray) -> sp.spmatrix:
         return sp.csr_matrix((layout.n, layout.n))  # the rows are linear in the positions
 

@@ -69,7 +69,6 @@ class Barrier(Functional):
     """
 
     def __init__(self, functional: Functional, gap: float = 1e-3, stiffness: float = 1.0, target: float = 0.0) -> None:
-        super().__init__()
         if not isinstance(functional, Functional):
             raise ParameterError(f"Barrier needs a shapeopt Functional, got {type(functional).__name__}")
         for name, value in (("gap", gap), ("stiffness", stiffness)):

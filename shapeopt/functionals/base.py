@@ -244,7 +244,9 @@ class Functional:
     ``grade``
         the grade it integrates over; ``None`` means the mesh's top grade.
     ``fields``
-        (instance attribute) the :class:`~shapeopt.Field` objects the integrand depends on.
+        the :class:`~shapeopt.Field` objects the integrand depends on: a tuple, empty by
+        default (a class attribute, so a subclass's ``__init__`` need not call the base's); a
+        functional of fields sets ``self.fields = (field,)`` in its own.
     ``elementwise``
         True when ``element_values`` computes every element from that element's own rows of
         the batch alone (coordinates, vertex ids, fields, ``data``; not ``prepared`` data
@@ -256,9 +258,7 @@ class Functional:
 
     grade: int | None = None
     elementwise: bool = False
-
-    def __init__(self) -> None:
-        self.fields: tuple[Field, ...] = ()
+    fields: tuple[Field, ...] = ()
 
     # -- what a subclass provides -------------------------------------------------------
     def element_values(self, el: Elements) -> FloatArray:

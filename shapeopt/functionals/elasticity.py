@@ -125,7 +125,6 @@ class LinearElasticity(Functional):
     reference: Mesh
 
     def __init__(self, reference: Mesh, poisson_ratio: float = 0.3, grade: int | None = None) -> None:
-        super().__init__()
         if not hasattr(reference, "cells") or not hasattr(reference, "vertices"):
             raise ParameterError(f"reference must be a shapeopt.Mesh, got {type(reference).__name__}")
         if grade is None:

@@ -62,7 +62,6 @@ class GradSq(Functional):
     """
 
     def __init__(self, field: Field, grade: int | None = None) -> None:
-        super().__init__()
         _check_field(field, "GradSq")
         if field.grade != 0:
             raise FieldError(f"GradSq needs a vertex field (grade 0) to form a gradient, got a grade-{field.grade} field")
@@ -143,7 +142,6 @@ class NormSq(Functional):
     """
 
     def __init__(self, field: Field) -> None:
-        super().__init__()
         _check_field(field, "NormSq")
         self.field = field
         self.fields = (field,)

@@ -17,7 +17,6 @@ class Measure(Functional):
     elementwise = True
 
     def __init__(self, grade: int | None = None) -> None:
-        super().__init__()
         self.grade = grade
 
     def element_values(self, el):

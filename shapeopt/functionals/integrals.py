@@ -341,7 +341,6 @@ class _QuadratureIntegral(Functional):
         hessian: Callable[..., ArrayLike] | None = None,
         field_gradient: Callable[..., Sequence[ArrayLike]] | None = None,
     ) -> None:
-        super().__init__()
         if order is not None:
             if isinstance(order, bool) or not isinstance(order, (int, np.integer, float)) or int(order) != order or order < 0:
                 raise ParameterError(f"order must be a non-negative integer (the polynomial degree integrated exactly), got {order!r}")

@@ -35,7 +35,6 @@ class SurfaceTension(Functional):
     """
 
     def __init__(self, sigma: float = 1.0) -> None:
-        super().__init__()
         self.sigma: float = _finite("sigma", sigma)
 
     def element_grade(self, mesh):
@@ -75,7 +74,6 @@ class Gravity(Functional):
     """
 
     def __init__(self, density: float = 1.0, g: float | ArrayLike = 9.81) -> None:
-        super().__init__()
         self.g: float | FloatArray
         self._up: FloatArray | None
         self.density: float = _finite("density", density)

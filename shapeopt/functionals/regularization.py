@@ -60,7 +60,6 @@ class EquiElement(Functional):
     grade = 0  # the integrand lives on vertices
 
     def __init__(self, grade: int | None = None, weight: Field | ArrayLike | None = None) -> None:
-        super().__init__()
         integer = isinstance(grade, (int, np.integer)) and not isinstance(grade, bool)
         if grade is not None and (not integer or not 1 <= int(grade) <= 3):
             raise ParameterError(f"EquiElement grade must be 1, 2 or 3 (or None for the top grade), got {grade!r}")

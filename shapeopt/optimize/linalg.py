@@ -24,6 +24,7 @@ sparse Cholesky, without touching Newton::
 from __future__ import annotations
 
 import contextlib
+import platform
 import threading
 import warnings
 from typing import TYPE_CHECKING, Callable, ContextManager
@@ -230,11 +231,17 @@ class Auto(LinearSolver):
     multigrid = "amg"  # the backend from multigrid_threshold up, where it is registered
 
     def choose(self, size):
-        """The backend used for a matrix of order ``size``."""
-        if size >= self.multigrid_threshold and self.multigrid in LINEAR_SOLVERS:
-            return LINEAR_SOLVERS[self.multigrid]
-        if size >= self.threshold and self.large in LINEAR_SOLVERS:
-            return LINEAR_SOLVERS[self.large]
+        """The backend used for a matrix of order ``size``.  Where the one this size calls
+        for is missing though shapeopt depends on it here (pyamg; the mkl wheel on x86-64),
+        the next one down is used and a :class:`~shapeopt.ShapeOptWarning` says so, once."""
+        if size >= self.multigrid_threshold:
+            if self.multigrid in LINEAR_SOLVERS:
+                return LINEAR_SOLVERS[self.multigrid]
+            _missing_backend(self.multigrid, size)
+        if size >= self.threshold:
+            if self.large in LINEAR_SOLVERS:
+                return LINEAR_SOLVERS[self.large]
+            _missing_backend(self.large, size)
         return LINEAR_SOLVERS["superlu"]
 
     def setup(self, A, low_rank=None):
@@ -245,6 +252,31 @@ class Auto(LinearSolver):
         its threshold)."""
         pardiso = LINEAR_SOLVERS.get("pardiso")
         return pardiso.threads() if pardiso is not None else contextlib.nullcontext()
+
+#: backend name -> (the package that provides it, whether shapeopt depends on it on this machine)
+_BACKEND_PACKAGES = {
+    "amg": ("pyamg", True),
+    "pardiso": ("the mkl wheel", platform.machine().lower() in ("x86_64", "amd64")),
+}
+_announced_missing: set[str] = set()
+
+
+def _missing_backend(name, size):
+    """Warn, once per backend, that ``"auto"`` could not use ``name`` for ``size`` unknowns
+    because its package is missing where it should be installed (elsewhere it is no fault:
+    ``"auto"`` documents that it uses what is installed)."""
+    package, expected = _BACKEND_PACKAGES.get(name, (None, True))
+    if not expected or name in _announced_missing:
+        return
+    _announced_missing.add(name)
+    from .methods import warn_fallback
+
+    where = f"install {package}" if package else f"register a backend named {name!r}"
+    registered = ", ".join(repr(n) for n in LINEAR_SOLVERS if n != "auto")
+    warn_fallback(f"linear_solver='auto' would factor systems of {size} unknowns with {name!r}, which is not "
+                  f"available here, and uses a slower backend instead. To avoid this, {where}, or choose a "
+                  f"backend yourself (linear_solver= one of {registered})")
+
 
 
 class AMG(LinearSolver):

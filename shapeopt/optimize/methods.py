@@ -15,15 +15,19 @@ changes another (or another optimizer).
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, fields
+import sys
+import warnings
+from dataclasses import dataclass, fields, replace
 from functools import partial
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, ShapeOptWarning
 
 if TYPE_CHECKING:
+    from types import FrameType
+
     from .result import OptimizeResult
 
 logger = logging.getLogger("shapeopt.optimize")
@@ -32,6 +36,30 @@ __all__ = [
     "Method", "METHODS", "register_method", "get_method", "solve_newton",
     "RelaxOptions", "LineSearchOptions", "ConjugateGradientOptions", "LBFGSOptions", "NewtonOptions",
 ]
+
+
+class _Unchosen(str):
+    """An option's default that the user did not choose: equal to (and printed as) the plain
+    string, but recognisable, so that a fallback taken on it is announced, while one the
+    user named (even the same one) runs silently."""
+
+    __slots__ = ()
+
+
+def fallback_chosen(options: Any) -> bool:
+    """Whether the user named Newton's ``fallback`` (then taking it needs no warning)."""
+    return not isinstance(options.fallback, _Unchosen)
+
+
+def warn_fallback(message: str) -> None:
+    """``message`` as a :class:`~shapeopt.ShapeOptWarning` attributed to the first caller
+    outside shapeopt (the line of the script that started the run), however deep in the
+    library the fallback was taken."""
+    frame: FrameType | None = sys._getframe(1)
+    level = 2
+    while frame is not None and frame.f_globals.get("__name__", "").partition(".")[0] == "shapeopt":
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, ShapeOptWarning, stacklevel=level)
 
 
 def _check_number(owner, name, value, low=0.0, integer=False, strict=False):
@@ -142,7 +170,7 @@ class NewtonOptions:
     contact_gap : float
         Range of the last barrier, in the units of the constraint's residual (0.1: one barrier
         phase; a smaller gap adds phases of tenfold narrower ranges from 0.1 down to it, which
-        on the study's meshes found the same equilibria in 1.3-2x the iterations).
+        docs/optimization.md compares with one).
     contact_rounds : int or None
         Linear solves per step for the direction's contacts: after each, the one-sided rows the
         step would push past their bound are held too and the direction is solved again, up to
@@ -159,7 +187,9 @@ class NewtonOptions:
         factored preconditioner does not depend on which contacts are held; ``"penalty"``
         adds ``penalty`` times their ``J^T J``, as every other row gets.
     fallback : str
-        Method run instead when a term has no exact Hessian (``"lbfgs"``).
+        Method run instead when a term has no exact Hessian or a constraint no curvature
+        (``"lbfgs"``).  Taking it gives a :class:`~shapeopt.ShapeOptWarning` naming what
+        has none, unless ``fallback`` was given (even as ``"lbfgs"``): then the user chose it.
     """
 
     cg_maxiter: int = 10
@@ -171,7 +201,7 @@ class NewtonOptions:
     contact_gap: float = 0.1
     contact_rounds: int | None = None
     vertex_rows: str = "project"
-    fallback: str = "lbfgs"
+    fallback: str = _Unchosen("lbfgs")
 
     def __post_init__(self):
         self.cg_maxiter = _check_number("newton", "cg_maxiter", self.cg_maxiter, low=1, integer=True)
@@ -248,23 +278,70 @@ def get_method(name: str) -> Method:
 def solve_newton(optimizer, n, callback, settings, options):
     """Newton's ``solve``: its fallback method when a Hessian is missing, the
     barrier-then-active-set strategy (:class:`~shapeopt.optimize.contact.BarrierContact`)
-    when the problem has one-sided constraints on vertex positions, else one engine run."""
+    when the problem has one-sided constraints on vertex positions, else one engine run.
+
+    A fallback the user did not choose (``NewtonOptions.fallback`` left at its default) is
+    announced once per run by a :class:`~shapeopt.ShapeOptWarning`."""
     from .contact import BarrierContact
     from .newton import NewtonStepper, newton_available
 
+    target = optimizer.target
     fallback = get_method(options.fallback)
     fallback_options = optimizer.method_options(fallback.name)
-    ok, reason = newton_available(optimizer.target)
+    ok, reason = newton_available(target)
     if not ok:
         logger.info("newton: %s; using %s instead", reason, fallback.name)
+        if not fallback_chosen(options):
+            warn_fallback(_no_newton_message(target, reason, fallback.name))
         return optimizer.run(fallback.stepper, n, callback, settings, fallback_options,
                              method=f"newton->{fallback.name}")
     onesided = [c for c in optimizer.problem.constraints if c.onesided]
-    if onesided and options.contact == "barrier" and optimizer.layout.vertex_block is not None:
+    barrier = bool(onesided) and options.contact == "barrier" and optimizer.layout.vertex_block is not None
+    flat = target.constraints_without_curvature(onesided=True)
+    if flat and not fallback_chosen(options):
+        warn_fallback(_flat_contacts_message(flat, fallback.name, barrier))
+        # announced for the whole run: its phases and steps take the fallback silently
+        options = replace(options, fallback=str(options.fallback))
+    if barrier:
         return BarrierContact().solve(optimizer, n, callback, settings, options)
     stepper = partial(NewtonStepper, fallback=lambda engine: fallback.stepper(engine, fallback_options),
                       carry=optimizer.carry.setdefault("newton", {}))
     return optimizer.run(stepper, n, callback, settings, options, method="newton")
+
+
+def choose_method_hint(fallback):
+    """The end of every fallback warning: how to choose the method and silence it."""
+    return (f"or choose the method yourself: opt.{fallback}(n), or newton(n, fallback={fallback!r}) to take this "
+            "fallback without a warning")
+
+
+def _no_newton_message(target, reason, fallback):
+    """What a run that Newton cannot start tells the user (``reason``: what has no second
+    derivatives)."""
+    fixes = []
+    if target.terms_without_hessian():
+        fixes.append("give the functional an exact Hessian (an element_hessians kernel)")
+    if target.constraints_without_curvature(onesided=False):
+        fixes.append("give the constraint a curvature (one made from a functional takes it from the functional's "
+                     "Hessian)")
+    return (f"newton: {reason}, so Newton cannot run: running {fallback} instead (res.method == "
+            f"'newton->{fallback}'). To run Newton, {' and '.join(fixes)}; {choose_method_hint(fallback)}")
+
+
+def _flat_contacts_message(flat, fallback, barrier):
+    """What a run with one-sided constraints ``flat`` that have no curvature tells the user:
+    what Newton does with them (``barrier``: the contact strategy runs)."""
+    from .target import describe_constraint
+
+    plural = len(flat) > 1
+    held = f"switches to {fallback} once one of {'their' if plural else 'its'} rows is held (a contact)"
+    what = (f"the barrier phase runs {fallback} (the barrier has no Hessian either) and the active-set phase {held}"
+            if barrier else f"Newton {held}")
+    names = "; ".join(describe_constraint(c) for c in flat)
+    return (f"newton: one-sided constraint{'s' if plural else ''} without curvature ({names}): Newton has no "
+            f"second-order model of {'them' if plural else 'it'}, so {what}. To avoid this, give "
+            f"{'their functionals' if plural else 'its functional'} an exact Hessian (an element_hessians kernel) "
+            f"or the constraint a curvature; {choose_method_hint(fallback)}")
 
 
 def _register_builtins():

@@ -47,11 +47,18 @@ logger = logging.getLogger("shapeopt.optimize")
 
 def newton_available(target):
     """``(ok, reason)``: whether every term and equality constraint has exact second
-    derivatives on the target's unknowns."""
-    missing = target.missing_hessians()
-    if missing:
-        return False, f"no exact Hessian for {', '.join(missing)}"
-    return True, ""
+    derivatives on the target's unknowns (``reason`` names those without)."""
+    from .target import describe_constraint
+
+    reasons = []
+    terms = target.terms_without_hessian()
+    if terms:
+        reasons.append(f"no exact Hessian for {', '.join(terms)}")
+    constraints = target.constraints_without_curvature(onesided=False)
+    if constraints:
+        names = "; ".join(describe_constraint(c) for c in constraints)
+        reasons.append(f"no curvature for the equality constraint{'s' if len(constraints) > 1 else ''} ({names})")
+    return not reasons, " and ".join(reasons)
 
 
 def pcg(matvec, b, precondition, rtol, maxiter):
@@ -148,6 +155,8 @@ class NewtonStepper(Stepper):
         self.contact_rounds = self.CONTACT_ROUNDS if options.contact_rounds is None else options.contact_rounds
         self.solver = get_linear_solver(options.linear_solver)
         self.fallback = None
+        self.failure = None  # why the last Newton direction could not be computed (the solver failed)
+        self.warned_failure = False  # a run says once that it took a gradient step for it
         self.preconditioner = None
         self.rhs0 = None
         self.cg_iterations = 0
@@ -326,6 +335,7 @@ class NewtonStepper(Stepper):
                     self.factorizations += 1
                 if not self.preconditioner.ok:
                     self.preconditioner = None
+                    self.failure = f"the linear solver {self.solver.name!r} could not factor the Newton matrix"
                     return None
             best = None
             for system_name in ("exact", "convex"):
@@ -449,17 +459,21 @@ class NewtonStepper(Stepper):
         if self.fallback is not None:
             return self.fallback.step(point)
         free = engine.target.free
+        self.failure = None
         for _ in range(4):
             try:
                 dxf = self._direction_with_contacts(point)
-            except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError):
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError, RuntimeError) as exc:
                 dxf = None
+                self.failure = f"the Newton direction could not be computed ({type(exc).__name__}: {exc})"
             if isinstance(dxf, str) and self.make_fallback is not None:
                 self.fallback = self.make_fallback(engine)
                 logger.info("newton: a constraint has no curvature here; continuing with %s", self.fallback.name)
+                self._announce_fallback(point)
                 return self.fallback.step(point)
             if isinstance(dxf, str):
                 dxf = None
+                self.failure = "a constraint has no curvature where its rows are held, and no fallback method was given"
             if dxf is None:
                 break
             d = np.zeros_like(point.x)
@@ -492,7 +506,33 @@ class NewtonStepper(Stepper):
                     self.rel_shift = min(max(self.rel_shift * 4.0, 1e-6), 1e2)
                 return t
             self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
+        if self.failure is not None and not self.warned_failure:
+            from .methods import warn_fallback
+
+            self.warned_failure = True
+            warn_fallback(f"newton: {self.failure}; took a gradient step instead (said once per run: Newton "
+                          "steps again where it can). If this repeats, choose another backend, e.g. "
+                          "linear_solver='superlu' or 'dense' (small systems), or check the energy's Hessian "
+                          "with shapeopt.testing.check_functional")
         return backtrack(engine, point, -point.projected, engine.settings.stepsize)
+
+    def _announce_fallback(self, point):
+        """Warn that a constraint gave no curvature where it is held, though its
+        ``has_curvature`` promised one (a fallback announced before the run, or chosen by
+        the user, is not repeated)."""
+        from .methods import choose_method_hint, fallback_chosen, warn_fallback
+        from .target import describe_constraint
+
+        if fallback_chosen(self.options):
+            return
+        target = self.engine.target
+        missing = target.curvature_missing(point.x, point.rows, point.weights())
+        names = "; ".join(describe_constraint(c) for c in missing) or "unnamed"
+        warn_fallback(f"newton: a constraint ({names}) gave no curvature where its rows are held, although its "
+                      f"has_curvature said it has one; continuing with {self.fallback.name} for the rest of the run. "
+                      "To avoid this, give it a curvature there, or make has_curvature(layout) False where curvature "
+                      "returns None (shapeopt.testing.check_constraint checks that they agree); "
+                      + choose_method_hint(self.fallback.name))
 
     def accepted(self, old, new):
         if self.fallback is not None:

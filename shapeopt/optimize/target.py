@@ -99,10 +99,20 @@ class ProblemTarget:
 
     def missing_hessians(self):
         """Names of the terms and equality constraints without second derivatives here."""
-        missing = [t.name for t in self.terms if not t.has_hessian(self.layout)]
+        missing = self.terms_without_hessian()
         missing += [getattr(c, "name", type(getattr(c, "functional", c)).__name__)
-                    for c in self.problem.constraints if not c.onesided and not c.has_curvature(self.layout)]
+                    for c in self.constraints_without_curvature(onesided=False)]
         return sorted(set(missing))
+
+    def terms_without_hessian(self):
+        """Names of the energy terms without an exact Hessian on these unknowns."""
+        return sorted({t.name for t in self.terms if not t.has_hessian(self.layout)})
+
+    def constraints_without_curvature(self, onesided):
+        """The equality (``onesided=False``) or one-sided constraints whose rows have no
+        second derivatives on these unknowns (``has_curvature`` is False)."""
+        return [c for c in self.problem.constraints
+                if bool(c.onesided) == onesided and not c.has_curvature(self.layout)]
 
     def hessian(self, x, psd=False):
         """Sparse ``(n, n)`` Hessian of the energy; ``psd=True``: the terms' convex models.
@@ -147,14 +157,18 @@ class ProblemTarget:
         rows that do not count), or None if a constraint with a nonzero weight has none."""
         state = self.state(x)
         H = sp.csr_matrix((self.n, self.n))
-        for owner, lo, hi in rows.owners:
-            w = weights[lo:hi]
-            if np.any(w != 0.0):
-                Hc = owner.curvature(state, self.layout, w)
-                if Hc is None:
-                    return None
-                H = H + Hc
+        for owner, w in _weighted_owners(rows, weights):
+            Hc = owner.curvature(state, self.layout, w)
+            if Hc is None:
+                return None
+            H = H + Hc
         return H.tocsr()
+
+    def curvature_missing(self, x, rows, weights):
+        """The constraints with a nonzero weight whose ``curvature`` gives None at ``x``: why
+        :meth:`constraint_curvature` had no answer."""
+        state = self.state(x)
+        return [owner for owner, w in _weighted_owners(rows, weights) if owner.curvature(state, self.layout, w) is None]
 
     # -- safety -------------------------------------------------------------------------
     def start(self, x):
@@ -177,3 +191,18 @@ class ProblemTarget:
             if reason is not None:
                 return reason
         return None
+
+
+def _weighted_owners(rows, weights):
+    """``(constraint, its rows' weights)`` for every constraint with a nonzero weight."""
+    for owner, lo, hi in rows.owners:
+        w = weights[lo:hi]
+        if np.any(w != 0.0):
+            yield owner, w
+
+
+def describe_constraint(constraint):
+    """How a message names ``constraint``: its own description where it writes one, else its
+    class name."""
+    own = type(constraint).__str__ is not object.__str__
+    return str(constraint) if own else type(constraint).__name__

@@ -1,18 +1,23 @@
 """The contract every registered functional keeps (built-ins and the hydrogel plugin).
 
-For each name in ``so.functionals.available()`` a factory builds an instance on a small
-random, non-symmetric mesh; every functional must then have an integrand that sums to its
-total, a gradient that matches central differences, an exact Hessian where it claims one,
-values invariant under rigid motions (all of these are), a selection that restricts it, and
-leave its input mesh untouched.  A newly registered functional without a factory fails
-``test_every_registered_functional_has_a_contract_case``.
+For each name in ``so.functionals.available()`` a case builds an instance on a small random,
+non-symmetric mesh, and ``shapeopt.testing.check_functional`` (the suite plugins run in their
+own tests) checks it: an integrand of one value per element that sums to the total, a
+gradient and, where claimed, a symmetric Hessian that match central differences, a positive
+semidefinite convex model, a selection that restricts it, its fields' derivatives, rigid-motion
+invariance where physical, a pickle round trip, and the input mesh untouched.  A functional
+this distribution registers without a case fails
+``test_every_functional_this_distribution_registers_has_a_contract_case``; one another
+installed distribution registers is reported as a skip.
 """
+
+from typing import Callable, NamedTuple
 
 import numpy as np
 import pytest
 
 import shapeopt as so
-from shapeopt.testing import random_perturbation
+from shapeopt.testing import check_functional, random_perturbation
 
 _CUBE_TETS = np.array([[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7], [0, 4, 6, 7]])
 
@@ -53,9 +58,24 @@ def _field(m, seed=3):
     return so.Field(m, rng.normal(size=m.nv))
 
 
+def _saddle(x, y, z):
+    return x * x + y * z
+
+
+def _coulomb(r):
+    return 1.0 / r
+
+
+class Case(NamedTuple):
+    factory: Callable  # mesh -> functional
+    mesh: Callable  # () -> mesh
+    invariant: bool  # under rigid motions (potentials, gravity, enclosed measures depend on position)
+    picklable: bool = True
+
+
 def _cases():
-    """name -> (factory(mesh) -> functional, mesh builder, translation/rotation invariant)"""
-    from shapeopt_hydrogel import PairwisePotential, ScalarPotential
+    """name -> Case"""
+    from shapeopt_hydrogel import NetworkShear, PairwisePotential, ScalarPotential
 
     def integral(cls):
         import sympy
@@ -64,100 +84,93 @@ def _cases():
         return lambda m: cls(x * y + z**2 + 1)
 
     return {
-        "Length": (lambda m: so.Length(), loop_mesh, True),
-        "Area": (lambda m: so.Area(), surface_mesh, True),
-        "Volume": (lambda m: so.Volume(), cube_mesh, True),
-        "AreaEnclosed": (lambda m: so.AreaEnclosed(), loop_mesh, False),
-        "VolumeEnclosed": (lambda m: so.VolumeEnclosed(), surface_mesh, False),
-        "SurfaceTension": (lambda m: so.SurfaceTension(0.3), cube_mesh, True),
-        "Gravity": (lambda m: so.Gravity(2.0, 9.81), cube_mesh, False),
-        "LineIntegral": (integral(so.LineIntegral), loop_mesh, False),
-        "AreaIntegral": (integral(so.AreaIntegral), surface_mesh, False),
-        "VolumeIntegral": (integral(so.VolumeIntegral), cube_mesh, False),
-        "EquiElement": (lambda m: so.EquiElement(), surface_mesh, True),
-        "LinearElasticity": (lambda m: so.LinearElasticity(_deformed(m)), cube_mesh, True),
-        "GradSq": (lambda m: so.GradSq(_field(m)), cube_mesh, True),
-        "NormSq": (lambda m: so.NormSq(_field(m)), cube_mesh, True),
-        "LineCurvatureSq": (lambda m: so.LineCurvatureSq(), loop_mesh, True),
-        "MeanCurvatureSq": (lambda m: so.MeanCurvatureSq(), surface_mesh, True),
-        "Hydrogel": (_hydrogel, cube_mesh, True),
-        "ScalarPotential": (lambda m: ScalarPotential(lambda x, y, z: x * x + y * z), cube_mesh, False),
-        "PairwisePotential": (lambda m: PairwisePotential(lambda r: 1.0 / r), cube_mesh, True),
-        "NetworkShear": (lambda m: __import__("shapeopt_hydrogel").NetworkShear(_deformed(m), 1.3), cube_mesh, True),
+        "Length": Case(lambda m: so.Length(), loop_mesh, True),
+        "Area": Case(lambda m: so.Area(), surface_mesh, True),
+        "Volume": Case(lambda m: so.Volume(), cube_mesh, True),
+        "AreaEnclosed": Case(lambda m: so.AreaEnclosed(), loop_mesh, False),
+        "VolumeEnclosed": Case(lambda m: so.VolumeEnclosed(), surface_mesh, False),
+        "SurfaceTension": Case(lambda m: so.SurfaceTension(0.3), cube_mesh, True),
+        "Gravity": Case(lambda m: so.Gravity(2.0, 9.81), cube_mesh, False),
+        "LineIntegral": Case(integral(so.LineIntegral), loop_mesh, False),
+        "AreaIntegral": Case(integral(so.AreaIntegral), surface_mesh, False),
+        "VolumeIntegral": Case(integral(so.VolumeIntegral), cube_mesh, False),
+        "EquiElement": Case(lambda m: so.EquiElement(), surface_mesh, True),
+        "LinearElasticity": Case(lambda m: so.LinearElasticity(_deformed(m)), cube_mesh, True),
+        "GradSq": Case(lambda m: so.GradSq(_field(m)), cube_mesh, True),
+        "NormSq": Case(lambda m: so.NormSq(_field(m)), cube_mesh, True),
+        "LineCurvatureSq": Case(lambda m: so.LineCurvatureSq(), loop_mesh, True),
+        "MeanCurvatureSq": Case(lambda m: so.MeanCurvatureSq(), surface_mesh, True),
+        "Hydrogel": Case(_hydrogel, cube_mesh, True),
+        "ScalarPotential": Case(lambda m: ScalarPotential(_saddle), cube_mesh, False),
+        # its radial function keeps a local lambda, which pickle cannot send to a worker process
+        "PairwisePotential": Case(lambda m: PairwisePotential(_coulomb), cube_mesh, True, picklable=False),
+        "NetworkShear": Case(lambda m: NetworkShear(_deformed(m), 1.3), cube_mesh, True),
     }
 
 
 CASES = _cases()
 
+#: the distribution whose functionals (built-ins and the hydrogel plugin) must each have a case
+THIS_DISTRIBUTION = "shapeopt"
 
-def test_every_registered_functional_has_a_contract_case():
-    missing = sorted(set(so.functionals.available()) - set(CASES))
-    assert not missing, f"add contract cases for {missing}"
+
+def _registered_by():
+    """name -> the distribution that registers it."""
+    from importlib.metadata import entry_points
+
+    found = {}
+    for ep in entry_points(group=so.functionals.registry.GROUP):
+        found.setdefault(ep.name, ep.dist.name if ep.dist is not None else "an unnamed distribution")
+    return found
+
+
+def test_every_functional_this_distribution_registers_has_a_contract_case():
+    registered_by = _registered_by()
+    missing = sorted(n for n in so.functionals.available() if n not in CASES
+                     and registered_by.get(n) == THIS_DISTRIBUTION)
+    assert not missing, f"add contract cases for {missing} to CASES in {__file__}"
+
+
+def test_functionals_other_distributions_register_are_reported():
+    """A plugin installed here (shapeopt-magnetic from examples/plugin, say) is checked by its
+    own tests (``shapeopt.testing.check_functional``); without a case here it is reported."""
+    registered_by = _registered_by()
+    others = sorted(n for n in so.functionals.available() if n not in CASES)
+    if others:
+        pytest.skip("no contract case for " + ", ".join(f"{n} (from {registered_by.get(n, '?')})" for n in others)
+                    + f": its package's tests should call shapeopt.testing.check_functional, or add a Case to CASES "
+                      f"in {__file__}")
 
 
 @pytest.fixture(params=sorted(CASES))
 def case(request):
     name = request.param
-    factory, mesh_builder, invariant = CASES[name]
-    mesh = mesh_builder()
-    assert so.functionals.get(name) is type(factory(mesh)) or isinstance(factory(mesh), so.functionals.get(name))
-    return name, factory(mesh), mesh, invariant
+    case = CASES[name]
+    mesh = case.mesh()
+    functional = case.factory(mesh)
+    assert isinstance(functional, so.functionals.get(name))
+    return name, functional, mesh, case
 
 
-def test_integrand_sums_to_total(case):
-    _, f, m, _ = case
-    assert np.sum(f.integrand(m)) == pytest.approx(f.total(m), rel=1e-12, abs=1e-14)
+def test_the_contract(case):
+    """Derivatives against central differences, shapes, symmetry, the convex model, selections,
+    fields, rigid motions where physical, pickling and the input left untouched
+    (shapeopt.testing.check_functional)."""
+    _, f, m, spec = case
+    check_functional(f, m, invariant=spec.invariant, picklable=spec.picklable, n_coords=40)
 
 
-def test_gradient_matches_central_differences(case):
-    _, f, m, _ = case
-    assert so.check_gradient(f, m, n_coords=40) < 1e-6
-
-
-def test_hessian_where_claimed(case):
-    name, f, m, _ = case
+def test_a_hessian_wherever_one_is_known(case):
+    name, f, _, _ = case
     if not f.has_hessian:
         assert name in {"EquiElement", "LineCurvatureSq", "MeanCurvatureSq"}
-        return
-    assert so.check_hessian(f, m, n_coords=12) < 1e-5
 
 
-def test_rigid_motion_invariance(case):
-    _, f, m, invariant = case
-    q, _ = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))
-    moved = m.with_vertices(m.vertices @ q.T + [0.3, -0.2, 0.1])
-    if invariant:
-        assert f.total(moved) == pytest.approx(f.total(m), rel=1e-10, abs=1e-12)
-    else:  # depends on position by design (potentials, gravity, enclosed measures from the origin)
-        assert np.isfinite(f.total(moved))
-
-
-def test_selection_restricts_and_input_is_untouched(case):
-    _, f, m, _ = case
-    before = m.vertices.copy()
-    sel = so.Selection(m, lambda x: x[:, 0] < 0.1)
-    g_all = f.gradient(m)
-    g_sel = f.gradient(m, sel)
-    assert np.all(np.isfinite(g_sel))
-    # a selection never adds anything outside it: vertices far from it feel nothing
-    outside = m.vertices[:, 0] > 0.6
-    far = outside & ~np.isin(np.arange(m.nv), m.cells(m.max_grade)[
-        np.any(sel.mask(0)[m.cells(m.max_grade)], axis=1)].ravel())
-    if far.any():
-        assert np.allclose(g_sel[far], 0.0)
-    assert g_all.shape == m.vertices.shape
-    assert np.array_equal(before, m.vertices)
-
-
-def test_convex_model_is_positive_semidefinite(case):
-    """``hessian(psd=True)`` is what Newton falls back on where the exact one is indefinite."""
-    _, f, m, _ = case
-    if not f.has_hessian:
-        return
-    H = f.hessian(m, psd=True).toarray()
-    assert np.allclose(H, H.T, atol=1e-10 * max(1.0, np.abs(H).max()))
-    w = np.linalg.eigvalsh(0.5 * (H + H.T))
-    assert w.min() >= -1e-9 * max(1.0, np.abs(w).max())
+def test_rigid_motion_leaves_position_dependent_energies_finite(case):
+    _, f, m, spec = case
+    if not spec.invariant:  # depends on position by design (potentials, gravity, enclosed measures from the origin)
+        q, _ = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))
+        assert np.isfinite(f.total(m.with_vertices(m.vertices @ q.T + [0.3, -0.2, 0.1])))
 
 
 def test_convex_model_of_convex_blocks_is_exact():

@@ -146,7 +146,8 @@ def test_newton_falls_back_to_lbfgs_without_hessians():
     prob = so.OptimizationProblem(m)
     prob.add_energy(NoHessianLength())
     prob.add_constraint(so.AreaEnclosed())
-    res = optimizer(m, prob).newton(200, etol=0.0, gtol=1e-8)
+    with pytest.warns(so.ShapeOptWarning, match="no exact Hessian for NoHessianLength"):
+        res = optimizer(m, prob).newton(200, etol=0.0, gtol=1e-8)
     assert res.method == "newton->lbfgs" and res.n_hessian == 0 and res.converged
 
 

@@ -1,4 +1,5 @@
-"""MagneticEnergy: closed-form values, exact derivatives, and its registration."""
+"""MagneticEnergy: closed-form values, exact derivatives, shapeopt's functional contract, and
+its registration."""
 
 import importlib.metadata
 
@@ -8,6 +9,7 @@ import pytest
 import shapeopt as so
 from shapeopt.errors import FunctionalError, ParameterError
 from shapeopt.mesh import measure
+from shapeopt.testing import check_functional
 from shapeopt_magnetic import MU0, MagneticEnergy
 
 
@@ -114,6 +116,25 @@ def test_a_selection_restricts_the_integral():
     upper_half = so.Selection(mesh, lambda x: x[:, 2] > 0.5)
     assert 0 < abs(energy.total(mesh, upper_half)) < abs(energy.total(mesh))
     assert so.check_gradient(energy, mesh, upper_half, n_coords=60) < 1e-7
+
+
+# -- the contract every shapeopt functional keeps ---------------------------------------------
+@pytest.mark.parametrize("dim", [2, 3])
+def test_keeps_the_functional_contract(dim):
+    # derivatives against central differences, shapes, symmetry, the convex model, selections,
+    # pickling (sweeps send functionals to worker processes) and the input left untouched
+    rng = np.random.default_rng(20 + dim)
+    mesh = jittered(so.meshgen.box([0.1] * dim, [1.0] * dim, h=0.3), rng, 0.02)
+    energy = MagneticEnergy(-0.8, rng.normal(size=dim), random_field_gradient(rng, dim), origin=rng.normal(size=dim),
+                            mu0=1.0)
+    report = check_functional(energy, mesh)  # raises AssertionError naming every check that fails
+    assert report.checks["hessian vs central differences"] < 1e-6
+
+
+def test_a_uniform_field_is_blind_to_rigid_motions():
+    # |B|^2 is the same everywhere, so only the body's volume counts
+    mesh = jittered(so.meshgen.box([0, 0, 0], [1, 1, 1], h=0.5), np.random.default_rng(8), 0.03)
+    check_functional(MagneticEnergy(0.4, [0.3, -0.1, 0.9], mu0=1.0), mesh, invariant=True)
 
 
 # -- what is not a magnetic field -------------------------------------------------------------

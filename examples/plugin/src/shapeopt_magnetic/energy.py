@@ -71,7 +71,6 @@ class MagneticEnergy(Functional):
     """
 
     def __init__(self, susceptibility, field, field_gradient=None, origin=None, mu0=MU0):
-        super().__init__()
         self.susceptibility = _finite_number("susceptibility", susceptibility)
         self.mu0 = _finite_number("mu0", mu0)
         if self.mu0 <= 0.0:
