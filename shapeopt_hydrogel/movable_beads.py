@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 import shapeopt as so
 from shapeopt.errors import ParameterError
+from shapeopt.geometry import Obstacle
 
 from .bead_contacts import BeadContacts, BeadSpacing
 from .obstacles import Beads
@@ -34,14 +35,19 @@ if TYPE_CHECKING:
 __all__ = ["TetheredBeads"]
 
 
-class TetheredBeads:
+class TetheredBeads(Obstacle):
     """Equal hard beads of radius ``radius`` whose centres are tethered to ``centers`` with
     stiffness ``stiffness`` (energy per length squared, in the gel's units).
 
     :meth:`add_to` puts them into a problem (unknowns, contacts, spacing, tether); after a
     solve, :attr:`centers` are the solved centres and :meth:`displacements`,
-    :meth:`tether_forces`, :meth:`contact_areas` and :meth:`pressures` report them.
+    :meth:`tether_forces`, :meth:`contact_areas` and :meth:`pressures` report them.  As an
+    obstacle (:class:`shapeopt.geometry.Obstacle`) its geometry is that of the beads where
+    they are now, so the checks and analyses of a solved state see the moved beads.
     """
+
+    kind = "bead"
+    exact = True
 
     def __init__(self, centers: ArrayLike, radius: float, stiffness: float) -> None:
         C = np.array(centers, dtype=float)
@@ -64,10 +70,9 @@ class TetheredBeads:
         """The current (after a solve: the solved) centres."""
         return self.unknowns.values
 
-    def add_to(self, problem: OptimizationProblem, selection: Selection | None = None) -> BeadContacts:
+    def add_to(self, problem: OptimizationProblem, selection: Selection | None = None) -> None:
         """Add the beads to ``problem``: their centres as unknowns, one contact row per
-        (vertex of ``selection``, bead), the pairwise spacing and the tether.  Returns the
-        contact constraint."""
+        (vertex of ``selection``, bead), the pairwise spacing and the tether."""
         # fresh unknowns from where the beads are now: a second solve (a restart from an
         # answer) continues from the solved centres and never shares a block with the first
         self.unknowns = so.Unknowns(self.centers.copy(), name="bead centres")
@@ -77,7 +82,6 @@ class TetheredBeads:
         if self.anchors.shape[0] > 1:
             problem.add_constraint(BeadSpacing(self.unknowns, self.radius))
         problem.add_energy(so.Tether(self.unknowns, self.stiffness, anchor=self.anchors))
-        return self.contacts
 
     def report(self, mesh: Mesh, selection: Selection | None = None) -> dict:
         """What a solved state says about the beads (JSON-ready): the stiffness, each bead's
@@ -93,12 +97,56 @@ class TetheredBeads:
 
     def as_fixed(self) -> Beads:
         """The beads where they are now, as fixed :class:`~shapeopt_hydrogel.obstacles.Beads`
-        (for the geometric checks and analyses of a solved state)."""
-        return Beads(self.centers, self.radius)
+        (kept until they move)."""
+        key = self.centers.tobytes()
+        if getattr(self, "_fixed_key", None) != key:
+            self._fixed, self._fixed_key = Beads(self.centers, self.radius), key
+        return self._fixed
 
     def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """The level set of the beads where they are now (``>= 0`` outside every bead)."""
         return self.as_fixed().values_at(points)
+
+    # -- the geometry of the beads where they are now -------------------------------------------
+    @property
+    def n_parts(self) -> int:
+        return int(self.anchors.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.anchors.shape[1])
+
+    @property
+    def scale(self) -> float:
+        return self.radius
+
+    @property
+    def curvature_radius(self) -> float:
+        return self.radius
+
+    def point_proximity(self, points, part=None, hint=None):
+        return self.as_fixed().point_proximity(points, part)
+
+    def proximity(self, simplices, part=None, start=None):
+        return self.as_fixed().proximity(simplices, part, start)
+
+    def first_contact(self, start, end, part=None, gap=0.0, tolerance=None):
+        return self.as_fixed().first_contact(start, end, part, gap, tolerance)
+
+    def distance_hessian(self, points, part=None):
+        return self.as_fixed().distance_hessian(points, part)
+
+    def near(self, points, reach):
+        return self.as_fixed().near(points, reach)
+
+    def part_of(self, points):
+        return self.as_fixed().part_of(points)
+
+    def part_label(self, part):
+        return self.as_fixed().part_label(part)
+
+    def interior_points(self):
+        return self.as_fixed().interior_points()
 
     def displacements(self) -> NDArray[np.float64]:
         """``c - c0`` per bead ``(n_beads, dim)``."""

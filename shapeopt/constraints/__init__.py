@@ -4,6 +4,7 @@
 from .barrier import RowBarrier
 from .base import Constraint
 from .functional import ConstraintBarrier, GlobalConstraint, LocalConstraint
+from .obstacle import ObstacleConstraint
 from .projection import (
     active_rows,
     constraint_violation,
@@ -17,6 +18,6 @@ from .rows import ConstraintRows
 
 __all__ = [
     "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows", "MeanRotation",
-    "RowBarrier",
+    "ObstacleConstraint", "RowBarrier",
     "active_rows", "constraint_violation", "gram_solve", "project", "project_with_active_set", "reproject",
 ]

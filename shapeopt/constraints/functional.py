@@ -18,6 +18,7 @@ from ..errors import FunctionalError
 from ..functionals import assemble
 from ..functionals.barrier import Barrier
 from ..functionals.base import Functional
+from ..geometry import Obstacle
 from ..selection import Selection
 from ..terms import Energy
 from .base import Constraint
@@ -73,9 +74,9 @@ class GlobalConstraint(Constraint):
         return ConstraintRows.of(self, [value - self.target], layout.place_columns(parts, 1))  # type: ignore[operator]
 
     def has_curvature(self, layout: DofLayout) -> bool:
-        f = self.functional
         """Whether the functional has second derivatives in the unknowns of ``layout`` (its
         Hessian, its field Hessian; none across vertices and a field together)."""
+        f = self.functional
         fields = _field_blocks(f, layout)
         if layout.vertex_block is not None and not f.has_hessian:
             return False
@@ -175,8 +176,8 @@ class LocalConstraint(Constraint):
 
     # -- curvature --------------------------------------------------------------------------
     def has_curvature(self, layout: DofLayout) -> bool:
-        return layout.vertex_block is not None and self.functional.has_hessian
         """Whether the functional has a Hessian (the rows' curvature is over the vertices)."""
+        return layout.vertex_block is not None and self.functional.has_hessian
 
     def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         """``sum_e weights_e * Hessian(integrand_e)`` (vertex unknowns), or None."""
@@ -209,24 +210,27 @@ class LocalConstraint(Constraint):
         ids = self._ids(mesh)
         return mesh.vertices if ids is None else mesh.vertices[ids]
 
-    def _knows_geometry(self, mesh):
+    def _obstacle(self, mesh: Mesh) -> Obstacle | None:
+        """The functional as an obstacle that knows its geometry (a level set of the vertices
+        that implements :class:`~shapeopt.geometry.Obstacle`), or None."""
         f = self.functional
-        return f.element_grade(mesh) == 0 and hasattr(f, "depth_at") and hasattr(f, "tunnel_depth")
+        return f if f.element_grade(mesh) == 0 and isinstance(f, Obstacle) else None
 
     def penetration(self, state: State) -> FloatArray:
-        """How deep each row's vertex is inside its obstacle: a length when the level set
-        knows its geometry (``depth_at``, as the obstacles do), else the residual's units."""
-        if self._knows_geometry(state.mesh):
-            level_set: Any = self.functional  # has depth_at and tunnel_depth
-            return np.maximum(level_set.depth_at(self._points(state)), 0.0)
+        """How deep each row's vertex is inside its obstacle: a length (minus the signed
+        distance) when the functional is an obstacle, else the residual's units."""
+        obstacle = self._obstacle(state.mesh)
+        if obstacle is not None:
+            return obstacle.depth(self._points(state))
         return super().penetration(state)
 
     def through(self, state: State) -> BoolArray:
         """Vertices deeper inside their obstacle than its ``tunnel_depth``: a straight step
-        whose path dips that deep went through the obstacle, not around it."""
-        if self._knows_geometry(state.mesh):
-            level_set: Any = self.functional
-            return self.penetration(state) > level_set.tunnel_depth
+        whose path dips that deep went through the obstacle, not around it (none for an
+        obstacle whose curvature, and so its tunnel depth, is unknown)."""
+        obstacle = self._obstacle(state.mesh)
+        if obstacle is not None and obstacle.tunnel_depth is not None:
+            return self.penetration(state) > obstacle.tunnel_depth
         return super().through(state)
 
     def __str__(self) -> str:

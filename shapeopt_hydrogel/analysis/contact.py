@@ -133,45 +133,53 @@ def held_reaction(gradient, jacobian, contacts):
     return (J.T @ multipliers).reshape(grad.shape), multipliers
 
 
-def untouched_obstacles(mesh, obstacles, tolerance=1e-7):
-    """Labels of the obstacles no boundary vertex of ``mesh`` touches (each bead of a
-    :class:`~shapeopt_hydrogel.obstacles.Beads` on its own): a scene's obstacle that never
-    meets the gel confines nothing."""
-    from ..obstacles import Beads
+def _contact_length(mesh, obstacle, tolerance):
+    """How near a vertex must come to ``obstacle`` to touch it: ``tolerance`` times its scale
+    (a bead's radius), or times the gel's bounding-box diagonal for an unbounded obstacle."""
+    scale = obstacle.scale
+    if scale is None:
+        lo, hi = mesh.bounding_box()
+        scale = float(np.linalg.norm(hi - lo)) or 1.0
+    return tolerance * float(scale)
 
-    V = mesh.vertices[np.unique(boundary_facets(mesh))] if not _surface_is_whole_mesh(mesh) else mesh.vertices
+
+def _boundary_points(mesh):
+    return mesh.vertices[np.unique(boundary_facets(mesh))] if not _surface_is_whole_mesh(mesh) else mesh.vertices
+
+
+def untouched_obstacles(mesh, obstacles, tolerance=1e-7):
+    """Labels of the obstacles (each bead of a packing on its own) that no boundary vertex of
+    ``mesh`` comes within ``tolerance`` of (relative to the obstacle's scale, or to the gel's
+    size for an unbounded one): a scene's obstacle that never meets the gel confines nothing."""
+    V = _boundary_points(mesh)
     labels = []
     for obstacle in obstacles:
-        if isinstance(obstacle, Beads):
-            u = (V[:, None, :] - obstacle.centers[None]) / obstacle.radius
-            levels = np.einsum("vbi,vbi->vb", u, u).min(axis=0) - 1.0
-            labels += [f"bead {b} (radius {obstacle.radius:g})" for b in np.flatnonzero(levels > tolerance)]
-        elif np.min(obstacle.values_at(V)) > tolerance:
-            labels.append(repr(obstacle))
+        reach = _contact_length(mesh, obstacle, tolerance)
+        index, part = obstacle.near(V, reach)
+        touching = obstacle.signed_distance(V[index], part) <= reach
+        touched = np.zeros(obstacle.n_parts, dtype=bool)
+        touched[part[touching]] = True
+        for p in np.flatnonzero(~touched):
+            labels.append(obstacle.part_label(int(p)) or repr(obstacle))
     return labels
 
 
 def contact_vertices(mesh, obstacles, tolerance=1e-7):
-    """Boolean mask of the vertices that touch an obstacle: level set at most ``tolerance``
-    (an optimizer leaves its contacts on their bound to ``ctol``, 1e-10 by default)."""
+    """Boolean mask of the vertices that touch an obstacle: signed distance at most
+    ``tolerance`` times its scale (an optimizer leaves its contacts on their bound to ``ctol``,
+    1e-10 by default; see :func:`untouched_obstacles`)."""
     touching = np.zeros(mesh.nv, dtype=bool)
     for obstacle in obstacles:
-        touching |= np.asarray(obstacle.values_at(mesh.vertices)) <= tolerance
+        touching |= obstacle.signed_distance(mesh.vertices) <= _contact_length(mesh, obstacle, tolerance)
     return touching
 
 
 def obstacle_normals(mesh, obstacles):
-    """Unit normal of the obstacle nearest each vertex (the one of smallest level set: the
-    one it touches, for a contact vertex), pointing out of the obstacle, ``(nv, dim)``."""
-    levels = np.stack([np.asarray(o.values_at(mesh.vertices)) for o in obstacles])
-    nearest = np.argmin(levels, axis=0)
-    normals = np.zeros_like(mesh.vertices)
-    for k, o in enumerate(obstacles):
-        on = nearest == k
-        if on.any():
-            normals[on] = np.asarray(o.gradient_at(mesh.vertices[on]))
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    """Unit normal of the obstacle nearest each vertex (the one it touches, for a contact
+    vertex), pointing out of the obstacle, ``(nv, dim)``."""
+    near = [o.point_proximity(mesh.vertices) for o in obstacles]
+    nearest = np.argmin(np.stack([p.distance for p in near]), axis=0)
+    return np.stack([p.normal for p in near])[nearest, np.arange(mesh.nv)]
 
 
 def tangential_fraction(forces, normals):

@@ -53,35 +53,8 @@ def directions(n, seed=0):
 
 
 # ---------------------------------------------------------------------------------------
-# the exact kernels
+# chord errors (the closest-point kernels are tested in tests/geometry)
 # ---------------------------------------------------------------------------------------
-def test_closest_points_are_the_minimizers_over_each_triangle():
-    rng = np.random.default_rng(3)
-    X = rng.normal(size=(5000, 3, 3))
-    P = 1.5 * rng.normal(size=(5000, 3))
-    Q = closest_points(P, X)
-    # optimality of a convex problem: (v - Q) . (Q - P) >= 0 for every vertex v of the triangle
-    assert np.einsum("nkd,nd->nk", X - Q[:, None], Q - P).min() > -1e-12
-    # and no point of a dense barycentric grid on the triangle is closer
-    u = np.linspace(0.0, 1.0, 41)
-    U, V = np.meshgrid(u, u)
-    keep = U + V <= 1
-    B = np.c_[1 - U[keep] - V[keep], U[keep], V[keep]]
-    S = np.einsum("sk,nkd->nsd", B, X[:200])
-    grid = np.linalg.norm(S - P[:200, None], axis=2).min(axis=1)
-    assert np.all(np.linalg.norm(Q[:200] - P[:200], axis=1) <= grid + 1e-12)
-
-
-def test_closest_points_on_segments_and_degenerate_triangles():
-    P = np.array([[0.5, 1.0], [-1.0, 0.0], [3.0, 4.0]])
-    X = np.array([[[0.0, 0.0], [1.0, 0.0]]] * 3)
-    assert np.allclose(closest_points(P, X), [[0.5, 0.0], [0.0, 0.0], [1.0, 0.0]])
-    # a flat triangle (three collinear vertices) is its longest edge
-    flat = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]])
-    assert np.allclose(closest_points(np.array([[1.5, 1.0, 0.0]]), flat), [[1.5, 0.0, 0.0]])
-    assert np.isinf(circumradii(flat)[0])
-
-
 def test_no_face_with_every_vertex_outside_a_larger_sphere_dips_past_its_chord_error():
     # the tolerance is the sharp bound of what vertex constraints allow: random triangles
     # and spheres through their nearest vertex (so every vertex is on or outside the sphere)
@@ -274,24 +247,25 @@ def test_a_plane_touching_the_ball_passes_and_one_cutting_it_reports_its_vertice
     for plane in (Plane((1, 0, 0), -0.9), Plane((2, 0, 0), -1.8)):  # the normal need not be a unit vector
         report = check_geometry(ball, [plane])
         check = report.obstacles[0]
-        assert check.kind == "plane" and check.method == "vertices"
+        assert check.kind == "plane" and check.method == "exact"
         assert abs(check.depth - expected) < 1e-15
         assert check.vertices_inside == int(np.sum(ball.vertices[:, 0] < -0.9))
         assert not report.ok and "behind it" in report.problems[0]
         assert check.point[0] == ball.vertices[:, 0].min()
 
 
-def test_an_ellipsoid_over_a_face_is_measured_exactly():
-    # radii (0.2, 0.1, 0.05) centred 0.02 below the face z = 0: scaled by the radii, the
-    # centre is 0.02/0.05 = 0.4 from the face's plane, the foot (0.3, 0.3, 0) inside the face
+def test_an_ellipsoid_over_a_face_is_measured_to_convergence():
+    # radii (0.2, 0.1, 0.05) centred 0.02 below the face z = 0: the face's deepest point is
+    # the foot (0.3, 0.3, 0) of the smallest axis, 0.05 - 0.02 below the ellipsoid's top
     mesh = corner_tet()
     ellipsoid = Ellipsoid([0.3, 0.3, -0.02], [0.2, 0.1, 0.05])
     assert np.all(ellipsoid.values_at(mesh.vertices) > 0)
     check = check_geometry(mesh, [ellipsoid]).obstacles[0]
-    assert check.kind == "ellipsoid" and check.method == "exact" and check.radius == 0.05
-    assert abs(check.depth - (1 - 0.4) * 0.05) < 1e-15
-    assert np.allclose(check.point, [0.3, 0.3, 0.0], atol=1e-15)
-    assert abs(ellipsoid.depth_at(np.array([check.point]))[0] - check.depth) < 1e-15
+    # the chord error is measured with the tightest curvature, c^2 / a at the ends of the longest axis
+    assert check.kind == "ellipsoid" and check.method == "converged" and check.radius == 0.05 ** 2 / 0.2
+    assert abs(check.depth - 0.03) < 1e-12
+    assert np.allclose(check.point, [0.3, 0.3, 0.0], atol=1e-6)
+    assert abs(-ellipsoid.signed_distance(np.array([check.point]))[0] - check.depth) < 1e-15
 
 
 def test_an_ellipsoid_against_the_ball_agrees_with_dense_sampling(ball):
@@ -304,20 +278,20 @@ def test_an_ellipsoid_against_the_ball_agrees_with_dense_sampling(ball):
     keep = U + V <= 1
     B = np.c_[1 - U[keep] - V[keep], U[keep], V[keep]]
     S = np.einsum("sk,nkd->nsd", B, ball.vertices[F]).reshape(-1, 3)
-    sampled = ellipsoid.depth_at(S).max()
+    sampled = -ellipsoid.signed_distance(S).min()
     assert sampled <= check.depth + 1e-12 and check.depth - sampled < 2e-3
-    assert not report.ok and "from the chord error with its smallest radius of curvature 0.25" in report.problems[0]
+    assert not report.ok and "from the chord error with its smallest radius of curvature 0.156" in report.problems[0]
     # moved out until tangent to the unit sphere at (1, 0, 0) it passes
     assert check_geometry(ball, [Ellipsoid([1.4, 0.0, 0.0], [0.4, 0.25, 0.3])]).ok
 
 
-def test_a_superellipsoid_is_sampled():
+def test_a_superellipsoid_is_measured_to_convergence():
     mesh = corner_tet()
     box = Superellipsoid([0.3, 0.3, -0.02], [0.2, 0.1, 0.05], n=4)
     check = check_geometry(mesh, [box]).obstacles[0]
-    assert check.kind == "superellipsoid" and check.method == "sampled"
-    # a lower bound from the samples, at most the exact depth of the face's plane below the centre
-    assert 0 < check.depth <= 0.05 * (1 - 0.4) + 1e-15
+    assert check.kind == "superellipsoid" and check.method == "converged"
+    # the face's deepest point is the foot of the smallest axis, 0.05 - 0.02 below the top
+    assert abs(check.depth - 0.03) < 1e-12
 
 
 # ---------------------------------------------------------------------------------------
@@ -400,7 +374,7 @@ def test_bead_arrays_are_checked_once(ball):
 
 
 def test_bad_input_says_what_is_wrong(ball):
-    with pytest.raises(ParameterError, match="knows the geometry of"):
+    with pytest.raises(ParameterError, match="asks each obstacle for its geometry"):
         check_geometry(ball, [object()])
     with pytest.raises(ParameterError, match="2-dimensional"):
         check_geometry(ball, [Sphere([0.0, 0.0], 1.0)])
@@ -411,16 +385,14 @@ def test_bad_input_says_what_is_wrong(ball):
 
 
 def test_a_superellipsoids_tolerance_uses_its_tightest_curvature():
-    from shapeopt_hydrogel.analysis.geometry import smallest_curvature_radius
-
     # |x|^n + |y|^n = a^n: the curvature (n - 1) / (sqrt 2 t) at x = y = t = a 2^(-1/n),
     # measured here by finite differences of the curve's tangent angle
     a, n = 0.5, 4.0
-    assert smallest_curvature_radius(Superellipsoid([0, 0, 0], a, n=2)) == a
+    assert Superellipsoid([0, 0, 0], a, n=2).curvature_radius == a
     s = np.linspace(-0.02, 0.02, 5) + np.pi / 4  # parameter around the diagonal
     x = a * np.sign(np.cos(s)) * np.abs(np.cos(s)) ** (2 / n)
     y = a * np.sign(np.sin(s)) * np.abs(np.sin(s)) ** (2 / n)
     dx, dy = np.gradient(x, s), np.gradient(y, s)
     ddx, ddy = np.gradient(dx, s), np.gradient(dy, s)
     kappa = np.abs(dx * ddy - dy * ddx) / (dx * dx + dy * dy) ** 1.5
-    assert smallest_curvature_radius(Superellipsoid([0, 0, 0], a, n=n)) == pytest.approx(1 / kappa[2], rel=1e-3)
+    assert Superellipsoid([0, 0, 0], a, n=n).curvature_radius == pytest.approx(1 / kappa[2], rel=1e-3)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import shapeopt as so
+from shapeopt_hydrogel.obstacles import Beads
 from shapeopt.constraints import RowBarrier
 from shapeopt.errors import ParameterError
 from shapeopt.testing import check_problem_derivatives, random_perturbation
@@ -62,8 +63,8 @@ def gel_with_beads(stiffness=None, seed=1, mesh_surface=0.25):
         problem.add_constraint(contacts)
     else:
         tethered = TetheredBeads(centers, BEAD_RADIUS, stiffness)
-        contacts = tethered.add_to(problem, boundary)
-        beads = tethered.unknowns
+        tethered.add_to(problem, boundary)
+        contacts, beads = tethered.contacts, tethered.unknowns
         beads.tethered = tethered  # the report's way back from the unknowns (tests only)
     return ref, mesh, problem, contacts, beads
 
@@ -208,7 +209,10 @@ def test_the_tethers_balance_the_gel_and_report_pressures(confined_volumes):
     assert np.all(areas > 0)
     p = tethered.pressures(mesh)
     np.testing.assert_allclose(p * areas, np.linalg.norm(F, axis=1), rtol=1e-12)
-    assert np.all(np.isfinite(tethered.as_fixed().depth_at(mesh.vertices))) and isinstance(repr(tethered), str)
+    assert np.all(np.isfinite(tethered.signed_distance(mesh.vertices))) and isinstance(repr(tethered), str)
+    # as an obstacle it is the beads where they are now
+    assert np.array_equal(tethered.signed_distance(mesh.vertices), Beads(tethered.centers, BEAD_RADIUS).signed_distance(
+        mesh.vertices)) and tethered.kind == "bead" and tethered.n_parts == len(tethered.centers)
 
 
 @pytest.mark.benchmark
