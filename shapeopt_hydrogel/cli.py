@@ -18,8 +18,9 @@ gel, a face through an obstacle: nothing is written); 2 for bad input; 130 when 
 
 import argparse
 import sys
+from pathlib import Path
 
-from shapeopt.errors import ShapeOptError
+from shapeopt.errors import ParameterError, ShapeOptError
 
 __all__ = ["main", "build_parser", "parameters_from_args", "EXIT_CODES"]
 
@@ -252,6 +253,75 @@ def _say_resumed(checkpoint):
               f"({checkpoint.meta.get('phase', 'stage finished')})", file=sys.stderr)
 
 
+def _grid_option(items):
+    """``--grid KEY=VALUES`` options as ``{key: values text}``."""
+    grid = {}
+    for item in items or []:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise ParameterError(f"--grid takes KEY=VALUES (e.g. --grid beads.count=5,10,20), got {item!r}")
+        grid[key.strip()] = values.strip()
+    return grid
+
+
+def sweep_command(args, base_parameters, progress=True):
+    """``hydrogel sweep``: build the grid from the options, run it, print the table; returns
+    the exit status (0; 3 when a case did not converge; 4 when one failed its geometric
+    checks; 5 when one raised an error)."""
+    from .study.grid import SWEEP_AXES, grid_cases
+    from .study.parameters import DEFAULT_BEAD_COUNTS
+    from .study.records import check_sweep_directory
+    from .study.sweep import sweep
+
+    check_sweep_directory(args.out)  # before any work: a bad --out fails now
+    axes_given = {name: getattr(args, dest) for name, dest in _AXIS_DESTS.items() if getattr(args, dest) is not None}
+    if args.scene is not None:
+        from .scene import load_scene, scene_cases
+
+        if axes_given:
+            options = ", ".join(SWEEP_AXES[n][0] for n in axes_given)
+            raise ParameterError(f"--scene sweeps over the scene's keys (--grid KEY=VALUES); {options} do not apply: "
+                                 f"give them as --grid keys (e.g. --grid beads.count=5,10)")
+        cases = scene_cases(load_scene(args.scene), _grid_option(args.grid))
+        parameters, axes = None, list(_grid_option(args.grid))
+    else:
+        if args.grid:
+            raise ParameterError("--grid sets keys of a scene file: give the scene with --scene, or use the sweep "
+                                 "options (--bead-counts, --bead-radii, --swelling-ratios, --mesh-sizes, --seeds, "
+                                 "--networks, --bead-stiffnesses)")
+        axes_given.setdefault("beads", list(DEFAULT_BEAD_COUNTS))
+        axes_given = {name: axes_given[name] for name in SWEEP_AXES if name in axes_given}
+        cases = grid_cases(base_parameters, quality=getattr(args, "quality", None), **axes_given)
+        parameters, axes = base_parameters, list(axes_given)
+    result = sweep(cases, args.out, parameters=parameters, axes=axes, scheduler=args.scheduler, jobs=args.jobs,
+                   retry_failed=args.retry_failed, progress=progress)
+    print(result.table())
+    print(f"{len(result.cases)} cases: {result.ran} run now, {result.skipped} finished before; "
+          f"records in {Path(args.out) / 'records'}; wrote {len(result.files)} files to {args.out}")
+    failed = result.failed
+    for r in failed:
+        name = ", ".join(f"{k} = {r[k]}" for k in axes)
+        print(f"hydrogel sweep: {name}: failed ({r['criterion']}): {r['error']}", file=sys.stderr)
+    if failed:
+        print("hydrogel sweep: failed cases are recorded and skipped when the sweep runs again; "
+              "--retry-failed runs them again", file=sys.stderr)
+        return 4 if any(r["criterion"] == "geometry" for r in failed) else 5
+    unconverged = [r for r in result.rows if not r["converged"]]
+    for r in unconverged:
+        name = ", ".join(f"{k} = {r[k]}" for k in axes)
+        print(f"warning: {name}: the confined solve did not converge ({r['criterion']}; force "
+              f"{r['relative_force']:.1e} of its scale): raise --max-iterations, or refine the mesh", file=sys.stderr)
+    if getattr(args, "protocol", None) == "paper":
+        return 0
+    return 3 if unconverged else 0
+
+
+#: option destinations of the sweep's axes (``hydrogel sweep``)
+_AXIS_DESTS = {"beads": "bead_counts", "bead_radius": "bead_radii", "swelling_ratio": "swelling_ratios",
+               "mesh_size": "mesh_sizes", "seed": "seeds", "network": "networks",
+               "bead_stiffness": "bead_stiffnesses"}
+
+
 def main(argv=None):
     """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`)."""
     from .analysis import GeometryError
@@ -270,14 +340,9 @@ def main(argv=None):
         if args.command == "confine":
             from .study import run_confinement
 
-            if args.checkpoint_every or args.resume:
-                from .study.checkpoint import run_confinement_checkpointed
-
-                result, resumed = run_confinement_checkpointed(parameters_from_args(args), args.out,
-                                                               args.checkpoint_every, args.resume, progress)
-                _say_resumed(resumed)
-            else:
-                result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress)
+            result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress,
+                                     checkpoint_every=args.checkpoint_every, resume=args.resume)
+            _say_resumed(result.resumed)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = result.stages
@@ -289,8 +354,6 @@ def main(argv=None):
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = {"free": result.stage}
         elif args.command == "sweep":
-            from .study.sweep import sweep_command
-
             return sweep_command(args, parameters_from_args(args), progress)
         elif args.command == "converge":
             from .study.convergence import run_convergence
@@ -308,13 +371,9 @@ def main(argv=None):
 
             scene = load_scene(args.scene)
             check_output_directory(output_directory(scene, args.out), "--out" if args.out else "output.dir")
-            if args.checkpoint_every or args.resume:
-                from .study.checkpoint import run_scene_checkpointed
-
-                result, resumed = run_scene_checkpointed(scene, args.checkpoint_every, args.resume, args.out, progress)
-                _say_resumed(resumed)
-            else:
-                result = run_scene(scene, out_dir=args.out, progress=progress)
+            result = run_scene(scene, out_dir=args.out, progress=progress, checkpoint_every=args.checkpoint_every,
+                               resume=args.resume)
+            _say_resumed(result.resumed)
             print(result.table())
             print(f"wrote {len(result.files)} files to {result.out_dir}")
             stages = result.stages

@@ -14,18 +14,21 @@ through the study's one pipeline (:mod:`shapeopt_hydrogel.study.pipeline`).
 The modules: :mod:`.expression` (the restricted interpreter), :mod:`.document` (a scene file,
 its errors and their lines), :mod:`.values` (the value checks), :mod:`.obstacle_kinds` (the
 one table of obstacle kinds), :mod:`.schema` (the allowed keys and the validation),
-:mod:`.build` (a validated scene -> the pipeline's case), :mod:`.run` (:func:`run_scene`).
+:mod:`.build` (a validated scene -> the pipeline's case), :mod:`.run` (:func:`run_scene`),
+:mod:`.result` (:class:`SceneResult`), :mod:`.grid` (a sweep over a scene's keys:
+:func:`scene_cases`, run by the study's sweep).
 
 See docs/study.md for the reference of every key and a complete example.
 """
 
-from ..study.results import SceneResult
 from .build import build_case
 from .document import Scene, SceneError
 from .expression import Expression
+from .grid import scene_cases
 from .obstacle_kinds import OBSTACLE_KINDS, ObstacleKind
+from .result import SceneResult
 from .run import run_scene
 from .schema import SCENE_KEYS, load_scene, parse_scene
 
 __all__ = ["SceneError", "Scene", "SceneResult", "Expression", "load_scene", "parse_scene", "run_scene",
-           "SCENE_KEYS", "OBSTACLE_KINDS", "ObstacleKind", "build_case"]
+           "SCENE_KEYS", "OBSTACLE_KINDS", "ObstacleKind", "build_case", "scene_cases"]

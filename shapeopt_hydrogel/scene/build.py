@@ -40,16 +40,13 @@ def build_case(scene, progress=True):
     Raises :class:`~shapeopt_hydrogel.scene.SceneError` naming the key of anything that
     cannot be built.
     """
-    from ..movable_beads import TetheredBeads
-    from ..obstacles import Beads
-
     built = {"energies": ["Hydrogel"], "constraints": []}
     reference = _reference_mesh(scene)
     gel, built["phi0"] = _gel(scene, reference)
     network = scene.get("gel", "network", default=_DEFAULTS["network"])
     built["network"] = network
     obstacles = _obstacles(scene, reference, progress, built["constraints"])
-    beads = [o for o in obstacles if isinstance(o, (Beads, TetheredBeads))]
+    beads = [o for o in obstacles if o.kind == "bead"]
     energies = _energies(scene, gel, network, built["energies"])
     s = scene.get("solver", default={})
     solver = SolverSettings(method=s.get("method", _DEFAULTS["method"]),
@@ -67,7 +64,8 @@ def build_case(scene, progress=True):
     # the free state: when asked for, and for the outputs that compare the confined state with it
     need_free = bool(scene.get("output", "free_reference", default=False)) or bool({"slice", "profiles"} & set(outputs))
     case = Case(reference=reference, gel=gel, energies=energies, obstacles=obstacles,
-                bead_centers=beads[0].centers if beads else None, bead_radius=beads[0].radius if beads else None,
+                bead_centers=beads[0].interior_points()[0] if beads else None,
+                bead_radius=beads[0].scale if beads else None,
                 solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)

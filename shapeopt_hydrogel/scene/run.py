@@ -5,11 +5,11 @@ import time
 from pathlib import Path
 
 from ..progress import StageProgress
-from ..study.analyze import swelling_suppression
+from ..study.checkpoint import CheckpointOptions
 from ..study.output_dir import check_output_directory
 from ..study.pipeline import run_case
-from ..study.results import SceneResult
 from .build import build_case
+from .result import SceneResult
 
 __all__ = ["output_directory", "run_scene"]
 
@@ -29,29 +29,28 @@ def output_directory(scene, out_dir=None):
     return Path("results") / scene.name
 
 
-def run_scene(scene, out_dir=None, progress=True):
+def run_scene(scene, out_dir=None, progress=True, checkpoint_every=None, resume=False):
     """Build and run a validated :class:`~.document.Scene`; returns a
-    :class:`~shapeopt_hydrogel.study.results.SceneResult`.
+    :class:`~.result.SceneResult`.
 
     The output directory is :func:`output_directory`'s.  It is checked before the scene is
     built and written whole once the run is complete (every error in the scene comes before
     any file is written; see :mod:`~shapeopt_hydrogel.study.output_dir`).
+    ``checkpoint_every`` and ``resume``: checkpoints beside it, and a resumed run, as for
+    :func:`~shapeopt_hydrogel.study.run_confinement` (the scene's content is the run's
+    identity).
     """
     started = time.perf_counter()
     timings = {}
     out_dir = output_directory(scene, out_dir)
     check_output_directory(out_dir, "output directory")
+    checkpoint = CheckpointOptions.of(out_dir, {"scene": scene.data}, checkpoint_every, resume)
     with StageProgress("build", None, progress) as bar:
         case, built = build_case(scene, progress)
     timings["build"] = bar.seconds
 
     def result(run):
-        c = (swelling_suppression(run.V_i, run.V_free, run.V_conf)
-             if run.free is not None and run.V_free > run.V_i else None)
-        centers = case.bead_centers if run.bead_centers is None else run.bead_centers
-        moved = {"placed": case.bead_centers.tolist(), **run.beads} if run.beads else {}
-        return SceneResult(scene, out_dir, case.reference, run.free, run.confined, centers, run.V_i,
-                           run.V_free, run.V_conf, c, run.stages, run.analysis, run.timings, built=built,
-                           geometry=run.geometry, untouched=run.untouched, moved_beads=moved)
+        return SceneResult(scene, out_dir, case.reference, run.free, run.confined, run.bead_centers, run.record(),
+                           run.analysis, built=built, geometry=run.geometry, resumed=run.resumed)
 
-    return run_case(case, result, out_dir, progress, timings, started)
+    return run_case(case, result, out_dir, progress, timings, started, checkpoint)

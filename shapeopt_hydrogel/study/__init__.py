@@ -26,39 +26,43 @@ Stages, each timed and (optionally) shown as a progress bar on stderr:
    ``out_dir`` is given.
 
 :func:`run_free` runs stages 1 and 3 alone, :func:`run_sweep` the suppression curve
-``c(N_b)`` (the paper's Fig. 3G) with the free equilibrium computed once.
+``c(N_b)`` (the paper's Fig. 3G), or any grid of parameters, with the free equilibrium
+computed once per gel and mesh.  ``checkpoint_every`` and ``resume`` of
+:func:`run_confinement` save a long run as it goes and continue an interrupted one.
 
 The modules, one concept each: :mod:`.parameters` (``ConfinementParameters``, the one source
-of defaults), :mod:`.model` (the gel the parameters describe), :mod:`.solver` (one
+of defaults), :mod:`.model` (the gel the parameters describe), :mod:`.free_states` (what
+the free equilibrium depends on, and the ones kept for reuse), :mod:`.solver` (one
 equilibrium stage), :mod:`.analyze` (the measurements), :mod:`.pipeline` (the ``Case`` and
-the one pipeline), :mod:`.protocol` (the runs above), :mod:`.results` (what they return),
-:mod:`.outputs` (the files they write), :mod:`.execution` (the sweep's process pool),
+the one pipeline), :mod:`.checkpoint` (its checkpoints and resume), :mod:`.protocol` (the
+runs above), :mod:`.record` (what a run produced, as data: one record type and its JSON),
+:mod:`.results` (what the runs return), :mod:`.outputs` and :mod:`.output_dir` (the files
+they write), :mod:`.grid` (a sweep's cases), :mod:`.sweep` (running them, on dask),
+:mod:`.records` (their records), :mod:`.sweep_result` (the sweep's tables and figures),
+:mod:`.cluster` (the dask client), :mod:`.restarts` (an answer pushed and solved again),
 :mod:`.convergence` (the case on nested meshes, extrapolated).
 """
 
-from .analyze import analyze, closest_distance, swelling_suppression
+from .analyze import Analysis, analyze, closest_distance
 from .convergence import ConvergenceResult, Extrapolation, richardson, run_convergence
+from .free_states import clear_free_states
+from .grid import grid_cases
 from .model import gel_functional, network_energies, reference_ball
-from .outputs import FIGURES, OUTPUTS, plot_sweep, write_outputs
+from .outputs import FIGURES, OUTPUTS, write_outputs
 from .parameters import DEFAULT_MESH_SIZE, NETWORKS, ConfinementParameters
 from .pipeline import Case, run_case
-from .protocol import confinement_case, run_confinement, run_free, run_sweep
-from .results import (
-    Analysis,
-    ConfinementResult,
-    FreeResult,
-    StageResult,
-    SweepResult,
-    mesh_statistics,
-    package_versions,
-)
+from .protocol import confinement_case, run_confinement, run_free
+from .record import RunRecord, StageResult, swelling_suppression
+from .results import ConfinementResult, FreeResult, mesh_statistics, package_versions
 from .solver import SolverSettings, confine, solve_equilibrium
+from .sweep import run_sweep
+from .sweep_result import GridSweepResult
 
 __all__ = [
-    "DEFAULT_MESH_SIZE", "FIGURES", "ConfinementParameters", "StageResult", "ConfinementResult",
-    "FreeResult", "SweepResult", "swelling_suppression", "closest_distance", "mesh_statistics",
+    "DEFAULT_MESH_SIZE", "FIGURES", "ConfinementParameters", "StageResult", "RunRecord", "ConfinementResult",
+    "FreeResult", "GridSweepResult", "swelling_suppression", "closest_distance", "mesh_statistics",
     "reference_ball", "gel_functional", "solve_equilibrium", "confine", "analyze",
-    "write_outputs", "confinement_case", "run_confinement", "run_free", "run_sweep", "package_versions",
-    "OUTPUTS", "NETWORKS", "Analysis", "Case", "run_case", "SolverSettings", "network_energies", "plot_sweep",
-    "run_convergence", "richardson", "ConvergenceResult", "Extrapolation",
+    "write_outputs", "confinement_case", "run_confinement", "run_free", "run_sweep", "grid_cases",
+    "clear_free_states", "package_versions", "OUTPUTS", "NETWORKS", "Analysis", "Case", "run_case",
+    "SolverSettings", "network_energies", "run_convergence", "richardson", "ConvergenceResult", "Extrapolation",
 ]

@@ -1,6 +1,8 @@
-"""The measurements of a run: swelling suppression, bead spacing (``closest_distance``, from
-:mod:`shapeopt_hydrogel.beads`), and the analyses of ``shapeopt_hydrogel.analysis`` that the
-requested outputs need."""
+"""The measurements of a confined equilibrium: the analyses of ``shapeopt_hydrogel.analysis``
+that the requested outputs need (:func:`analyze`), gathered in an :class:`Analysis`; and the
+bead spacing (``closest_distance``, from :mod:`shapeopt_hydrogel.beads`)."""
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -9,21 +11,71 @@ from shapeopt.errors import ParameterError
 from ..beads import closest_distance
 from .outputs import OUTPUTS
 
-__all__ = ["swelling_suppression", "closest_distance", "analyze"]
+__all__ = ["Analysis", "closest_distance", "analyze"]
 
 
-def swelling_suppression(V_i, V_free, V_conf):
-    """The paper's ``c = (dV_free - dV_conf) / dV_free * 100`` with ``dV = V - V_i`` (percent)."""
-    dV_free = V_free - V_i
-    if not dV_free > 0:
-        raise ParameterError(f"swelling suppression needs a gel that swells freely (V_free - V_i = {dV_free:g} <= 0)")
-    return float((dV_free - (V_conf - V_i)) / dV_free * 100.0)
+@dataclass
+class Analysis:
+    """The measurements of one confined equilibrium (entries not asked for are ``None``).
+
+    Attributes
+    ----------
+    I1, I3 : ndarray (n_tets,)
+        Invariants of the Cauchy–Green tensor of the confined state relative to the free one.
+    profiles : dict
+        ``{"I1": RadialProfile, "I3": RadialProfile}`` vs normalized radius.
+    strain_slice : MeshSlice
+        ``tr CG`` on the plane ``z = 0``.
+    forces : ndarray (nv, 3)
+        Contact forces: minus the gradient of the whole energy at the vertices that touch an
+        obstacle (zero elsewhere).
+    contacts : ndarray of bool (nv,)
+        Those vertices.
+    free_surface_force : float
+        The largest ``|dE/dx|`` on the rest of the surface: the solve's residual there (zero
+        at an exact equilibrium).
+    held_force : float
+        With the gel's rotation held (``ConfinementParameters.hold_rotation``): the largest
+        per-vertex force of the hold's reaction, taken out of the contact forces (the torque
+        the mesh's facets exert along the rotations the continuum does not see; None when
+        nothing is held).
+    tangential_fraction : float
+        The share of the contact forces along the obstacles' surfaces (sum of tangential
+        magnitudes over the sum of magnitudes): frictionless contacts push along the normal
+        of what they touch, so this is 0 but where a vertex touches two beads at once.
+    pressure : ContactPressure
+    contact_profile : ContactProfile
+    hertz : HertzFit
+    image : ProjectionImage
+    """
+
+    I1: np.ndarray | None = None
+    I3: np.ndarray | None = None
+    profiles: dict | None = None
+    strain_slice: object | None = None
+    forces: np.ndarray | None = None
+    contacts: np.ndarray | None = None
+    free_surface_force: float | None = None
+    held_force: float | None = None
+    tangential_fraction: float | None = None
+    pressure: object | None = None
+    contact_profile: object | None = None
+    hertz: object | None = None
+    image: object | None = None
+
+    def hertz_summary(self):
+        """The Hertz fit's parameters as a dict (``None`` without a fit)."""
+        h = self.hertz
+        if h is None:
+            return None
+        return {"a": h.a, "d0": h.d0, "r_squared": h.r_squared, "n_points": h.n_points}
+
 
 
 def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128,
             energies=(), obstacles=(), held=()):
     """Compute the analyses that ``outputs`` need (all by default) and return an
-    :class:`~.results.Analysis`.
+    :class:`Analysis`.
 
     ``free`` may be ``None`` (no strain analysis then).  Strain needs ``free``; the contact
     profile and Hertz fit need beads.  The contact forces are minus the gradient of the whole
@@ -35,7 +87,6 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
     and its largest per-vertex force kept (``Analysis.held_force``).
     """
     from .. import analysis as an
-    from .results import Analysis
 
     want = set(outputs)
     out = Analysis()

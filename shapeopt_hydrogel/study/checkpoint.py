@@ -1,38 +1,34 @@
 """Checkpointed runs: a long solve saved every N iterations or S seconds, and resumed.
 
-While a :class:`Checkpointer` is active (:func:`checkpointing`), every stage solved by
-:func:`~.solver.solve_equilibrium` reports its accepted iterations to it, and it writes the
-checkpoint file (one ``.npz``, atomically: a temporary file in the same directory, then
-``os.replace``) when ``every`` iterations or seconds have passed since the last one: the
-current unknowns, the active contacts, the optimizer's state (method, phase, energy, force,
-step), the iteration and, once the free stage has finished, the free equilibrium and its
-report.  The file sits beside the output directory (``.NAME.checkpoint.npz``, outside it,
-since the directory is written whole at the end) and is removed when the run completes.
+A run given :class:`CheckpointOptions` (``run_case(..., checkpoint=...)``; ``checkpoint_every``
+and ``resume`` of :func:`~.protocol.run_confinement` and of a scene file's run; ``hydrogel
+confine|run --checkpoint-every N --resume``) hands a :class:`Checkpointer` to every stage it solves
+(:func:`~.solver.solve_equilibrium`), which reports its accepted iterations to it; the
+checkpointer writes the checkpoint file (one ``.npz``, atomically: a temporary file in the
+same directory, then ``os.replace``) when ``every`` iterations or seconds have passed since
+the last one: the current unknowns, the active contacts, the optimizer's state (method,
+phase, energy, force, step), the iteration and, once the free stage has finished, the free
+equilibrium and its report (a :class:`~.record.RunRecord` of the finished stages, with
+their histories).  The file sits beside the output directory (``.NAME.checkpoint.npz``,
+outside it, since the directory is written whole at the end) and is removed when the run
+completes.
 
-A resumed run (:func:`run_confinement_checkpointed`, :func:`run_scene_checkpointed`, or
-``hydrogel confine|run --resume``) takes the finished free stage from the checkpoint and
-starts the confined solve from the checkpointed vertices.  Warm starts are idempotent (a
-start at an answer stays there), and the solve from the checkpoint converges to the same
-equilibrium as the uninterrupted run: a checkpoint of the active-set phase (contacts on
-their bounds) continues with the active set (``BarrierContact.resumes``), one of a barrier
-phase finds its contacts again from the checkpointed state.  The Newton preconditioner is
-not saved: the resumed solve factorizes again at its first step, so it takes other steps
-than the interrupted solve would have.  Late in the solve that changes little (a 5-bead,
-739-tetrahedron case resumed from each of its iterations 11-35 ended at the uninterrupted
-c to 4e-12, from 29-32 to 8e-9: the equilibrium again, to the force test's precision);
-from the barrier phase's first ten iterations the same case ended in other equilibria of
-the contact problem (c -0.32 to +0.40 percentage points away, each converged and
-geometrically checked): the path there decides which contacts the gel settles on.  (Those
-figures were measured with the gel's rotation free; held, the default, the same case resumed
-from iterations 5, 10 and 20 of its 21 ends at the uninterrupted c to 1e-10, which the tests
-check.)
+A resumed run (:meth:`CheckpointOptions.start`, for any case) takes the finished free stage
+from the checkpoint and starts the confined solve from the checkpointed vertices.  Warm
+starts are idempotent (a start at an answer stays there), and the solve from the checkpoint
+converges to the same equilibrium as the uninterrupted run: a checkpoint of the active-set
+phase (contacts on their bounds) continues with the active set (``BarrierContact.resumes``)
+and the saved Newton state, one of a barrier phase finds its contacts again from the
+checkpointed state.  The Newton preconditioner is not saved: the resumed solve factorizes
+again at its first step, so it takes other steps than the interrupted solve would have.
+Late in the solve that changes little; from the barrier phase's first iterations a resumed
+run may end in another equilibrium of the contact problem (converged and geometrically
+checked): the path there decides which contacts the gel settles on.
 """
 
 import json
 import time
-from contextlib import contextmanager
-from contextvars import ContextVar
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -41,14 +37,14 @@ import numpy as np
 from shapeopt.errors import ParameterError
 
 from .output_dir import write_atomically
+from .record import RunRecord
 from .records import parameter_hash
 
-__all__ = ["CheckpointError", "CheckpointPolicy", "Checkpointer", "Checkpoint", "checkpointing", "active_checkpointer",
-           "checkpoint_path", "load_checkpoint", "run_confinement_checkpointed", "run_scene_checkpointed"]
+__all__ = ["CheckpointError", "CheckpointPolicy", "CheckpointOptions", "Checkpointer", "Checkpoint", "checkpoint_path",
+           "load_checkpoint"]
 
-_ACTIVE = ContextVar("shapeopt_hydrogel_checkpointer", default=None)
-
-_HISTORIES = ("history", "force_history", "violation_history", "active_history")
+# the layout of the checkpoint file; another one is refused
+_FORMAT = 2
 
 
 class CheckpointError(ParameterError):
@@ -60,8 +56,8 @@ class CheckpointPolicy:
     """When to write a checkpoint: every ``iterations`` accepted iterations and/or every
     ``seconds`` of wall time (whichever comes first)."""
 
-    iterations: int = None
-    seconds: float = None
+    iterations: int | None = None
+    seconds: float | None = None
 
     @classmethod
     def parse(cls, text, option="--checkpoint-every"):
@@ -89,19 +85,56 @@ def checkpoint_path(out_dir):
     return out.parent / f".{out.name}.checkpoint.npz"
 
 
-def active_checkpointer():
-    """The :class:`Checkpointer` of the run in this context, or None."""
-    return _ACTIVE.get()
+@dataclass(frozen=True)
+class CheckpointOptions:
+    """How a run is checkpointed: where (``path``), for which run (``identity``: its
+    resolved parameters or its scene; a checkpoint is resumed only by the run with the same
+    identity), when (``policy``), and whether it resumes from the checkpoint an interrupted
+    run left there (``resume``; a run without one starts afresh)."""
 
+    path: Path
+    identity: dict
+    policy: CheckpointPolicy
+    resume: bool = False
 
-@contextmanager
-def checkpointing(checkpointer):
-    """Make ``checkpointer`` see every stage solved inside the block."""
-    token = _ACTIVE.set(checkpointer)
-    try:
-        yield checkpointer
-    finally:
-        _ACTIVE.reset(token)
+    @classmethod
+    def of(cls, out_dir, identity, every=None, resume=False):
+        """The options of a run writing ``out_dir`` that checkpoints ``every`` (a
+        :class:`CheckpointPolicy` or its text: ``"10"`` iterations, ``"30s"``; default 10
+        iterations when only ``resume`` is asked), or None when neither is asked."""
+        if every is None and not resume:
+            return None
+        if out_dir is None:
+            raise CheckpointError("a checkpoint is written beside the output directory: give the run an out_dir, "
+                                  "or leave checkpoint_every and resume out")
+        policy = every if isinstance(every, CheckpointPolicy) else CheckpointPolicy.parse(every or "10")
+        return cls(checkpoint_path(out_dir), identity, policy, bool(resume))
+
+    def start(self, case):
+        """Begin the run of ``case``: with ``resume`` and a checkpoint of this run, the case
+        takes its finished free stage (``free_state``) and starts the confined solve from
+        its vertices (``confined_start``).  Returns ``(case, Checkpointer, Checkpoint or
+        None)``: the case to run, what checkpoints it, and the checkpoint resumed from."""
+        checkpoint = load_checkpoint(self.path, self.identity) if self.resume else None
+        offset = 0
+        if checkpoint is not None:
+            changes = {}
+            if "free" in checkpoint.finished and case.free:
+                vertices, stage = checkpoint.finished["free"]
+                if vertices.shape != case.reference.vertices.shape:
+                    raise CheckpointError(f"the checkpoint {self.path} does not fit this mesh: delete it and run "
+                                          f"without --resume")
+                # checked again by the run: a state is reported only with its geometric check
+                changes.update(free_state=(case.reference.with_vertices(vertices), stage), free_geometry=None)
+            start = _confined_start(checkpoint, case.reference.vertices.shape)
+            if start is not None:
+                changes["confined_start"] = start
+                offset = checkpoint.iteration
+            case = replace(case, **changes)
+        finished = {} if checkpoint is None else dict(checkpoint.finished)
+        checkpointer = Checkpointer(self.path, self.identity, self.policy, finished, offset,
+                                    resumed=checkpoint if offset else None)
+        return case, checkpointer, checkpoint
 
 
 def _save_npz(path, arrays):
@@ -181,6 +214,11 @@ class Checkpointer:
             self._last_iteration, self._last_time = self._count, now
             self.save(stage, state)
 
+    def keep(self, stage, mesh, result):
+        """A stage this run did not solve (a free equilibrium this process kept, or a sweep's
+        shared one): saved with the finished stages, so a resumed run need not solve it."""
+        self.finished.setdefault(stage, (mesh.vertices.copy(), result))
+
     def stage_finished(self, stage, mesh, result):
         """A finished stage: kept (the free equilibrium a resumed run reuses) and saved."""
         self.finished[stage] = (mesh.vertices.copy(), result)
@@ -192,8 +230,8 @@ class Checkpointer:
 
     def save(self, stage, state):
         """Write the checkpoint now."""
-        meta = {"format": 1, "hash": self.hash, "stage": stage,
-                "saved": datetime.now(timezone.utc).isoformat(timespec="seconds"), "finished": {}}
+        meta = {"format": _FORMAT, "hash": self.hash, "stage": stage,
+                "saved": datetime.now(timezone.utc).isoformat(timespec="seconds")}
         arrays = {}
         if state is not None:
             meta.update(iteration=self.offset + self._count, method=state.method, energy=float(state.energy),
@@ -203,12 +241,10 @@ class Checkpointer:
                         constraint_violation=float(state.constraint_violation), elapsed=float(state.time),
                         newton=self._carry)
             arrays["x"] = np.asarray(state.x, dtype=float).copy()
-        for name, (vertices, result) in self.finished.items():
-            scalars = {f.name: getattr(result, f.name) for f in fields(result) if f.name not in _HISTORIES}
-            meta["finished"][name] = _plain(scalars)
+        stages = {name: result for name, (_, result) in self.finished.items()}
+        meta["record"] = RunRecord(status="running", stages=stages).to_json(histories=True)
+        for name, (vertices, _) in self.finished.items():
             arrays[f"{name}.vertices"] = vertices
-            for h in _HISTORIES:
-                arrays[f"{name}.{h}"] = np.asarray(getattr(result, h))
         arrays["meta"] = np.array(json.dumps(meta))
         _save_npz(self.path, arrays)
         self.written += 1
@@ -216,10 +252,6 @@ class Checkpointer:
     def remove(self):
         """The run is complete: its checkpoint goes."""
         self.path.unlink(missing_ok=True)
-
-
-def _plain(d):
-    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()}
 
 
 @dataclass
@@ -233,7 +265,7 @@ class Checkpoint:
 
     stage: str
     iteration: int
-    x: np.ndarray
+    x: np.ndarray | None
     finished: dict
     meta: dict
 
@@ -242,8 +274,6 @@ def load_checkpoint(path, identity):
     """Read the checkpoint at ``path`` for the run ``identity`` (see :class:`Checkpointer`).
     Returns None if there is none; raises :class:`CheckpointError` for another run's or an
     unreadable one."""
-    from .results import StageResult
-
     path = Path(path)
     if not path.is_file():
         return None
@@ -254,13 +284,14 @@ def load_checkpoint(path, identity):
     except (OSError, ValueError, KeyError) as err:
         raise CheckpointError(f"the checkpoint {path} cannot be read ({err}): delete it and run without "
                               f"--resume") from None
+    if meta.get("format") != _FORMAT:
+        raise CheckpointError(f"the checkpoint {path} was written by another version of the program: delete it and "
+                              f"run without --resume")
     if meta.get("hash") != parameter_hash(identity):
         raise CheckpointError(f"the checkpoint {path} is of a run with other parameters (or another version): "
                               f"resume with that run's options, or delete it to start afresh")
-    finished = {}
-    for name, scalars in meta["finished"].items():
-        histories = {h: arrays[f"{name}.{h}"] for h in _HISTORIES}
-        finished[name] = (arrays[f"{name}.vertices"], StageResult(**scalars, **histories))
+    stages = RunRecord.from_json(meta["record"]).stages
+    finished = {name: (arrays[f"{name}.vertices"], stage) for name, stage in stages.items()}
     return Checkpoint(meta["stage"], int(meta.get("iteration", 0)), arrays.get("x"), finished, meta)
 
 
@@ -272,85 +303,3 @@ def _confined_start(checkpoint, shape, stage="confined"):
         raise CheckpointError("the checkpoint holds unknowns besides the gel's vertices (movable beads?), which "
                               "a resumed run cannot restore yet: run without --resume")
     return checkpoint.x.reshape(shape)
-
-
-def run_confinement_checkpointed(params, out_dir, every, resume=False, progress=True, **options):
-    """:func:`~.protocol.run_confinement` with a checkpoint every ``every`` (a
-    :class:`CheckpointPolicy` or its text: ``"10"`` iterations, ``"30s"``), resumed from the
-    checkpoint of an interrupted run of the same ``params`` when ``resume`` is true (a run
-    without one starts afresh).  Returns ``(result, checkpoint or None)``: the checkpoint it
-    resumed from."""
-    from .model import reference_ball
-    from .protocol import run_confinement
-
-    policy = every if isinstance(every, CheckpointPolicy) else CheckpointPolicy.parse(every or "10")
-    path = checkpoint_path(out_dir)
-    identity = params.as_dict()
-    checkpoint = load_checkpoint(path, identity) if resume else None
-    kwargs = {}
-    if checkpoint is not None and "free" in checkpoint.finished:
-        # the seeded generator gives the reference again; the free equilibrium comes from the checkpoint
-        reference = reference_ball(params)
-        vertices, stage = checkpoint.finished["free"]
-        if vertices.shape != reference.vertices.shape:
-            raise CheckpointError(f"the checkpoint {path} does not fit this mesh: delete it and run without --resume")
-        kwargs["free"] = (reference, reference.with_vertices(vertices), stage)
-        start = _confined_start(checkpoint, reference.vertices.shape)
-        if start is not None:
-            kwargs["start"] = start
-    finished = {} if checkpoint is None else {k: v for k, v in checkpoint.finished.items()}
-    offset = checkpoint.iteration if "start" in kwargs else 0
-    checkpointer = Checkpointer(path, identity, policy, finished, offset, resumed=checkpoint if offset else None)
-    with checkpointing(checkpointer):
-        result = run_confinement(params, out_dir=out_dir, progress=progress, reuse_free=False, **kwargs, **options)
-    checkpointer.remove()
-    return result, checkpoint
-
-
-def run_scene_checkpointed(scene, every, resume=False, out_dir=None, progress=True):
-    """:func:`~shapeopt_hydrogel.scene.run_scene` with checkpoints (see
-    :func:`run_confinement_checkpointed`).  Returns ``(result, checkpoint or None)``."""
-    from dataclasses import replace
-
-    from ..progress import StageProgress
-    from ..scene.build import build_case
-    from ..scene.run import output_directory
-    from ..study.output_dir import check_output_directory
-    from .analyze import swelling_suppression
-    from .pipeline import run_case
-    from .results import SceneResult
-
-    started = time.perf_counter()
-    policy = every if isinstance(every, CheckpointPolicy) else CheckpointPolicy.parse(every or "10")
-    out = output_directory(scene, out_dir)
-    check_output_directory(out, "output directory")
-    path = checkpoint_path(out)
-    identity = {"scene": scene.data}
-    checkpoint = load_checkpoint(path, identity) if resume else None
-    timings = {}
-    with StageProgress("build", None, progress) as bar:
-        case, built = build_case(scene, progress)
-    timings["build"] = bar.seconds
-    offset = 0
-    if checkpoint is not None:
-        if "free" in checkpoint.finished and case.free:
-            vertices, stage = checkpoint.finished["free"]
-            case = replace(case, free_state=(case.reference.with_vertices(vertices), stage))
-        start = _confined_start(checkpoint, case.reference.vertices.shape)
-        if start is not None:
-            case = replace(case, confined_start=start)
-            offset = checkpoint.iteration
-
-    def result(run):
-        c = (swelling_suppression(run.V_i, run.V_free, run.V_conf)
-             if run.free is not None and run.V_free > run.V_i else None)
-        return SceneResult(scene, out, case.reference, run.free, run.confined, case.bead_centers, run.V_i,
-                           run.V_free, run.V_conf, c, run.stages, run.analysis, run.timings, built=built,
-                           geometry=run.geometry, untouched=run.untouched)
-
-    finished = {} if checkpoint is None else dict(checkpoint.finished)
-    checkpointer = Checkpointer(path, identity, policy, finished, offset, resumed=checkpoint if offset else None)
-    with checkpointing(checkpointer):
-        res = run_case(case, result, out, progress, timings, started)
-    checkpointer.remove()
-    return res, checkpoint

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FIGURES", "OUTPUTS", "SWEEP_COLUMNS", "write_outputs", "write_summary", "write_sweep", "plot_sweep",
-           "write_csv", "write_json", "write_mesh", "write_volume", "write_surface", "write_beads",
-           "write_bead_surfaces", "gel_cell_data", "mark_not_converged"]
+__all__ = ["FIGURES", "OUTPUTS", "write_outputs", "write_summary", "write_csv", "write_json", "write_mesh",
+           "write_volume", "write_surface", "write_beads", "write_bead_surfaces", "gel_cell_data", "mark_not_converged"]
 
 #: output name -> file written by :func:`write_outputs`
 FIGURES = {
@@ -35,11 +34,6 @@ FORCE_UNIT = "k_B T L^2 / nu_s"
 
 #: every output :func:`write_outputs` knows
 OUTPUTS = ("summary", "meshes", "beads", "history", *FIGURES)
-
-#: the keys of a sweep's rows, the columns of ``sweep.csv``
-SWEEP_COLUMNS = ("beads", "c", "V_conf", "converged", "criterion", "relative_force", "iterations", "seconds",
-                 "closest_distance")
-
 
 def write_csv(path, header, columns):
     """A CSV file with ``header`` and one column per entry of ``columns`` (floats written
@@ -290,44 +284,3 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                 mark_not_converged(f, [note] if note else reasons,
                                    "NOT AN EQUILIBRIUM" if note else "NOT CONVERGED")
     return [Path(f) for f in files]
-
-
-def write_sweep(result, out_dir):
-    """``sweep.csv``, ``sweep.png`` and ``summary.json`` of a
-    :class:`~.results.SweepResult`, written whole into ``out_dir``
-    (:func:`~.output_dir.staged_directory`); returns the paths.  The figure of a sweep with
-    a point that did not converge is stamped NOT CONVERGED (NOT AN EQUILIBRIUM for the
-    paper's fixed-step protocol)."""
-    from .output_dir import staged_directory
-
-    rows = result.rows
-    with staged_directory(out_dir) as out:
-        files = [write_csv(out / "sweep.csv", list(SWEEP_COLUMNS), [[r[k] for r in rows] for k in SWEEP_COLUMNS]),
-                 plot_sweep(result, out / "sweep.png")]
-        note = getattr(result.parameters, "protocol_note", None)
-        reasons = [f"N_b = {r['beads']}: {r['criterion']}" for r in rows if not r["converged"]]
-        if note or reasons:
-            mark_not_converged(files[-1], [note] if note else reasons, "NOT AN EQUILIBRIUM" if note else "NOT CONVERGED")
-        files.append(write_summary(out, result.summary()))
-    return [Path(out_dir) / f.name for f in files]
-
-
-def plot_sweep(result, path):
-    """``c`` against ``N_b`` (cf. the paper's Fig. 3G) as a PNG; returns the path."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5, 4), dpi=150)
-    ax = fig.add_subplot()
-    ax.plot(result.bead_counts, result.c, "o-", color="#1f77b4")
-    ax.set_xlabel(r"number of beads $N_b$")
-    ax.set_ylabel(r"swelling suppression $c$ (%)")
-    p = result.parameters
-    ax.set_title(rf"$R_b$ = {p.bead_radius:g}, $r_{{sw}}$ = {p.swelling_ratio:g}")
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    return Path(path)

@@ -1,8 +1,9 @@
 """The one pipeline every run goes through: a :class:`Case` (what to solve and what to
-write) run as the stages free -> confined -> analysis -> outputs.
+write) run as the stages free -> confined -> analysis -> outputs, checkpointed and resumed
+when asked (:class:`~.checkpoint.CheckpointOptions`).
 
 :func:`~shapeopt_hydrogel.study.run_confinement`, :func:`~shapeopt_hydrogel.study.run_free`,
-:func:`~shapeopt_hydrogel.study.run_sweep` and :func:`~shapeopt_hydrogel.scene.run_scene`
+the cases of :func:`~shapeopt_hydrogel.study.sweep.sweep` and the run of a scene file
 differ only in how they build their case and which result they make of it.
 """
 
@@ -14,10 +15,10 @@ import numpy as np
 
 from ..analysis import untouched_obstacles
 from ..progress import StageProgress
-from .analyze import analyze
+from .analyze import Analysis, analyze
 from .output_dir import check_output_directory, staged_directory
 from .outputs import OUTPUTS, write_outputs, write_summary
-from .results import Analysis
+from .record import RunRecord
 from .solver import SolverSettings, confine
 
 __all__ = ["Case", "CaseRun", "run_case"]
@@ -52,7 +53,8 @@ class Case:
     free_state : (Mesh, StageResult), optional
         A free equilibrium solved before for this reference and gel: the free stage uses it.
     free_geometry : GeometryReport, optional
-        The geometric check that ``free_state`` passed when it was solved (reported again).
+        The geometric check that ``free_state`` passed when it was solved (reported again;
+        without it the free state is checked again).
     confined_start : ndarray (nv, 3), optional
         Vertex positions the confined solve starts from (default: the reference), e.g. a
         coarser mesh's answer carried to this one (nested iteration).
@@ -105,7 +107,9 @@ class CaseRun:
     are ``None``): ``geometry`` holds the passing
     :class:`~shapeopt_hydrogel.analysis.GeometryReport` of each solved state, ``untouched``
     the obstacles the confined gel never touches, ``restarts`` the
-    :class:`~.restarts.RestartCheck` of the confined answer (None without restarts)."""
+    :class:`~.restarts.RestartCheck` of the confined answer (None without restarts),
+    ``resumed`` the :class:`~.checkpoint.Checkpoint` the run resumed from (None: started
+    afresh)."""
 
     case: Case
     free: object
@@ -122,18 +126,18 @@ class CaseRun:
     bead_centers: object | None = None
     beads: dict = field(default_factory=dict)
     restarts: object | None = None
+    resumed: object | None = None
 
-
-def solved_obstacles(obstacles):
-    """The obstacles where a solve left them: beads that move (tethered) as fixed beads at
-    their solved centres, the others as they are."""
-    return [o.as_fixed() if hasattr(o, "as_fixed") else o for o in obstacles]
+    def record(self):
+        """The run as data: its :class:`~.record.RunRecord`."""
+        return RunRecord.of_run(self)
 
 
 def solved_bead_centers(case):
-    """The bead centres after a solve: the tethered beads' solved centres, else the case's."""
-    moved = [o for o in case.obstacles if hasattr(o, "as_fixed")]
-    return moved[0].centers.copy() if moved else case.bead_centers
+    """The bead centres after a solve: where the obstacle of beads is now (tethered beads
+    move), else the case's."""
+    beads = [o for o in case.obstacles if o.kind == "bead"]
+    return beads[0].interior_points()[0] if beads else case.bead_centers
 
 
 def _displacements(beads):
@@ -143,14 +147,13 @@ def _displacements(beads):
 def check_stage(mesh, case, obstacles):
     """The geometric truth of a solved state: no boundary face in an obstacle beyond the chord
     error, no bead or sphere centre inside the gel, no inverted element (against the
-    reference).  Returns the :class:`~shapeopt_hydrogel.analysis.GeometryReport`; raises
+    reference).  The obstacles are asked where they are now (tethered beads where the solve
+    left them).  Returns the :class:`~shapeopt_hydrogel.analysis.GeometryReport`; raises
     :class:`~shapeopt_hydrogel.analysis.GeometryError` if a check fails: such a state is
     never a result."""
     from ..analysis import check_geometry
 
-    beads = dict(bead_centers=solved_bead_centers(case), bead_radius=case.bead_radius) if obstacles else {}
-    obstacles = solved_obstacles(obstacles)
-    return check_geometry(mesh, list(obstacles), reference=case.reference, **beads).raise_if_failed()
+    return check_geometry(mesh, list(obstacles), reference=case.reference).raise_if_failed()
 
 
 def _held_rows(case):
@@ -165,14 +168,15 @@ def _held_rows(case):
     return [hold.jacobian]
 
 
-def _restarted(case, confined, stage, report, solver, progress):
+def _restarted(case, confined, stage, report, solver, progress, checkpointer):
     """The confined answer checked by restarts (:func:`~.restarts.restart_confined`): the
     lowest equilibrium found, its stage and geometric report, and the record."""
     from .restarts import restart_confined
 
     def solve(start, index):
         return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
-                       extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation, **solver)
+                       extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation,
+                       checkpointer=checkpointer, **solver)
 
     mesh, st, lower_report, record = restart_confined(
         confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
@@ -180,7 +184,7 @@ def _restarted(case, confined, stage, report, solver, progress):
     return mesh, st, report if lower_report is None else lower_report, record
 
 
-def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None):
+def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None, checkpoint=None):
     """Run ``case`` as the stages free -> confined -> analysis -> outputs.
 
     Parameters
@@ -203,6 +207,11 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         Wall seconds of the stages that built the case; the pipeline adds its own.
     started : float, optional
         ``time.perf_counter()`` when the run began (for ``timings["total"]``).
+    checkpoint : CheckpointOptions, optional
+        Checkpoint every stage solved (:mod:`~.checkpoint`), and with ``resume`` start from
+        the checkpoint an interrupted run of the same identity left
+        (:meth:`~.checkpoint.CheckpointOptions.start`); the checkpoint is removed once the
+        run is complete.
 
     Returns
     -------
@@ -214,36 +223,41 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         check_output_directory(out_dir)  # before any solve: a bad directory is no reason to lose one
     started = time.perf_counter() if started is None else started
     timings = {} if timings is None else timings
+    checkpointer = resumed = None
+    if checkpoint is not None:
+        case, checkpointer, resumed = checkpoint.start(case)
     solver = case.solver.as_dict()
     stages = {}
     free = confined = None
     if case.free_state is not None:
         free, stages["free"] = case.free_state
+        if checkpointer is not None:
+            checkpointer.keep("free", free, stages["free"])
     elif case.free:
         free, stages["free"] = confine(case.reference, case.gel, (), name="free", progress=progress,
-                                       extra_energies=case.energies, **solver)
+                                       extra_energies=case.energies, checkpointer=checkpointer, **solver)
     if "free" in stages:
         timings["free"] = stages["free"].seconds
     geometry, untouched, restarts = {}, [], None
-    if free is not None and case.free_state is None:
-        geometry["free"] = check_stage(free, case, ())
-    elif case.free_geometry is not None:
-        geometry["free"] = case.free_geometry
+    if free is not None:
+        given = case.free_state is not None and case.free_geometry is not None
+        geometry["free"] = case.free_geometry if given else check_stage(free, case, ())
     analysis = Analysis()
     bead_centers, beads = case.bead_centers, {}
     if case.confined:
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, start=case.confined_start,
-                                               hold_rotation=case.hold_rotation, **solver)
+                                               hold_rotation=case.hold_rotation, checkpointer=checkpointer,
+                                               **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
         if case.restarts:
             confined, stages["confined"], geometry["confined"], restarts = _restarted(
-                case, confined, stages["confined"], geometry["confined"], solver, progress)
+                case, confined, stages["confined"], geometry["confined"], solver, progress, checkpointer)
             timings["restarts"] = sum(r.seconds for r in restarts.restarts)
-        obstacles = solved_obstacles(case.obstacles)
+        obstacles = case.obstacles
         bead_centers = solved_bead_centers(case)
-        beads = next((o.report(confined) for o in case.obstacles if hasattr(o, "report")), {})
+        beads = next((r for r in (o.report(confined) for o in obstacles) if r), {})  # where movable beads went
         untouched = untouched_obstacles(confined, obstacles)
         with StageProgress("analysis", None, progress) as bar:
             analysis = analyze(free, confined, case.gel, bead_centers, case.bead_radius, outputs=case.outputs,
@@ -253,20 +267,22 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
-                  untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts)
+                  untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts, resumed=resumed)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is None:
         timings["total"] = time.perf_counter() - started
-        return result
-    with staged_directory(out_dir) as staging:
-        with StageProgress("output", None, progress) as bar:
-            files = write_outputs(staging, [o for o in case.outputs if o != "summary"], case.gel, free, confined,
-                                  bead_centers, case.bead_radius, analysis, history=stages, label=case.label,
-                                  note=case.note, bead_displacements=_displacements(beads))
-        timings["output"] = bar.seconds
-        timings["total"] = time.perf_counter() - started
-        if "summary" in case.outputs:
-            files.append(write_summary(staging, result.summary()))
-    result.files = [Path(out_dir) / Path(f).relative_to(staging) for f in files]
+    else:
+        with staged_directory(out_dir) as staging:
+            with StageProgress("output", None, progress) as bar:
+                files = write_outputs(staging, [o for o in case.outputs if o != "summary"], case.gel, free, confined,
+                                      bead_centers, case.bead_radius, analysis, history=stages, label=case.label,
+                                      note=case.note, bead_displacements=_displacements(beads))
+            timings["output"] = bar.seconds
+            timings["total"] = time.perf_counter() - started
+            if "summary" in case.outputs:
+                files.append(write_summary(staging, result.summary()))
+        result.files = [Path(out_dir) / Path(f).relative_to(staging) for f in files]
+    if checkpointer is not None:
+        checkpointer.remove()  # the run is complete
     return result

@@ -1,13 +1,14 @@
 """A sweep's results store: one JSON record per finished case, written atomically.
 
-A sweep's directory accumulates: ``OUT/records/<hash>.json`` holds one case (its parameters,
-``c``, the volumes, the solver report and the timings, or the error it raised), named by
-the hash of its fully resolved parameters and the package version
-(:func:`parameter_hash`).  A record is written into a temporary file in the same directory
-and renamed into place (:func:`write_record`), so a sweep killed at any instant leaves every
-record either whole or absent: rerunning the same sweep reads them (:func:`read_records`)
-and runs only the cases that have none.  ``sweep.csv`` and the figures are rebuilt from the
-records, so they always describe every case finished so far.
+A sweep's directory accumulates: ``OUT/records/<hash>.json`` holds one case, a
+:class:`~.record.RunRecord` (its parameters, ``c``, the volumes, the solver report, the
+checks and the timings, or the error it raised), named by the hash of its fully resolved
+parameters and the package version (:func:`parameter_hash`).  A record is written into a
+temporary file in the same directory and renamed into place (:func:`write_record`), so a
+sweep killed at any instant leaves every record either whole or absent: rerunning the same
+sweep reads them (:func:`read_records`) and runs only the cases that have none.
+``sweep.csv`` and the figures are rebuilt from the records, so they always describe every
+case finished so far.
 
 Unlike a single run's directory (:mod:`~.output_dir`, replaced whole), a sweep's directory
 is never replaced: :func:`check_sweep_directory` accepts a missing or empty directory, or one
@@ -16,11 +17,11 @@ that holds only what sweeps write (:data:`SWEEP_FILES` and ``records/``).
 
 import hashlib
 import json
-import math
 from fnmatch import fnmatch
 from pathlib import Path
 
 from .output_dir import checked_directory, write_atomically
+from .record import RunRecord, jsonable
 
 __all__ = ["RECORDS_DIRECTORY", "SWEEP_FILES", "parameter_hash", "write_record", "read_records", "write_atomic",
            "check_sweep_directory", "package_version"]
@@ -42,25 +43,13 @@ def package_version():
     return __version__
 
 
-def _canonical(value):
-    """``value`` with floats that are integers kept as floats and numpy scalars as Python
-    numbers, so equal parameters always serialise (and hash) alike."""
-    if isinstance(value, dict):
-        return {str(k): _canonical(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_canonical(v) for v in value]
-    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
-        return _canonical(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    return value
-
-
 def parameter_hash(parameters, version=None):
     """The name of a case's record: the SHA-256 (first 20 hex digits) of its fully resolved
-    parameters (a dict, e.g. ``ConfinementParameters.as_dict()``), serialised with sorted
-    keys, together with the package version (a new version runs every case again)."""
-    payload = {"parameters": _canonical(parameters), "version": version or package_version()}
+    parameters (a dict, e.g. ``ConfinementParameters.as_dict()``) as JSON-ready data
+    (:func:`~.record.jsonable`: numpy scalars as Python numbers, so equal parameters always
+    hash alike), serialised with sorted keys, together with the package version (a new
+    version runs every case again)."""
+    payload = {"parameters": jsonable(parameters), "version": version or package_version()}
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -71,19 +60,19 @@ def write_atomic(path, text):
 
 
 def write_record(out_dir, record):
-    """Write ``record`` (a JSON-ready dict with a ``"hash"``) as
+    """Write ``record`` (a :class:`~.record.RunRecord` with its ``hash``) as
     ``out_dir/records/<hash>.json``, atomically; returns the path."""
     directory = Path(out_dir) / RECORDS_DIRECTORY
     directory.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(_canonical(record), indent=1, sort_keys=True) + "\n"
-    return write_atomic(directory / f"{record['hash']}.json", text)
+    text = json.dumps(record.to_json(), indent=1, sort_keys=True) + "\n"
+    return write_atomic(directory / f"{record.hash}.json", text)
 
 
 def read_records(out_dir):
-    """``{hash: record}`` of every record in ``out_dir/records`` (empty if there is none).
+    """``{hash: RunRecord}`` of every record in ``out_dir/records`` (empty if there is none).
 
-    Temporary files a killed sweep left behind are removed; a record that cannot be read as
-    JSON (edited by hand, say) is left out, so its case runs again and rewrites it.
+    Temporary files a killed sweep left behind are removed; a record that cannot be read
+    (edited by hand, say) is left out, so its case runs again and rewrites it.
     """
     directory = Path(out_dir) / RECORDS_DIRECTORY
     if not directory.is_dir():
@@ -96,11 +85,11 @@ def read_records(out_dir):
         if entry.suffix != ".json":
             continue
         try:
-            record = json.loads(entry.read_text())
-        except (OSError, ValueError):
+            data = json.loads(entry.read_text())
+            if isinstance(data, dict) and data.get("hash") == entry.stem:
+                records[entry.stem] = RunRecord.from_json(data)
+        except (OSError, ValueError, TypeError, AttributeError):  # not a record this version can read
             continue
-        if isinstance(record, dict) and record.get("hash") == entry.stem:
-            records[entry.stem] = record
     return records
 
 

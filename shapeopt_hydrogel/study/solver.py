@@ -1,5 +1,5 @@
 """The stage runner: one equilibrium of a gel (with its energies and obstacles), solved by
-the framework's optimizer and reported as a :class:`~.results.StageResult`."""
+the framework's optimizer and reported as a :class:`~.record.StageResult`."""
 
 from dataclasses import asdict, dataclass
 
@@ -9,7 +9,7 @@ from shapeopt.errors import ParameterError
 
 from ..progress import StageProgress
 from .parameters import ConfinementParameters, check_method
-from .results import StageResult
+from .record import StageResult
 
 __all__ = ["SolverSettings", "solve_equilibrium", "confine"]
 
@@ -54,21 +54,17 @@ class SolverSettings:
 
 def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_iterations=_DEFAULTS["max_iterations"],
                       gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"],
-                      stepsize=_DEFAULTS["stepsize"], progress=True, callback=None):
+                      stepsize=_DEFAULTS["stepsize"], progress=True, callback=None, checkpointer=None):
     """Minimize ``problem`` over the vertices of ``mesh`` (in place) and report the stage.
 
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
     turn, each with ``max_iterations``).  The trial steps the optimizer rejected are counted
     in :attr:`StageResult.rejected_trials`.  ``callback(state)`` is called after every
-    accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.  Inside
-    :func:`~.checkpoint.checkpointing`, the run's checkpointer sees every accepted iteration
-    and the finished stage.
+    accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.
+    ``checkpointer`` (a :class:`~.checkpoint.Checkpointer`), when given, sees every accepted
+    iteration and the finished stage, and gives a resumed stage its saved Newton state.
     """
     import shapeopt as so
-
-    from .checkpoint import active_checkpointer
-
-    checkpointer = active_checkpointer()
 
     complaint = check_method(method)
     if complaint is not None:
@@ -110,15 +106,15 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            hold_rotation=False, **solver):
+            hold_rotation=False, checkpointer=None, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
     a neighbouring case); without obstacles, the free equilibrium.  ``hold_rotation``: with
     obstacles, the gel's mean rotation against ``reference`` is held at zero
     (:class:`shapeopt.constraints.MeanRotation`).  ``solver``: the keyword arguments of
-    :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration.
-    Returns ``(mesh, StageResult)``."""
+    :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
+    ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""
     import shapeopt as so
 
     mesh = reference.copy() if start is None else reference.with_vertices(start)
@@ -128,11 +124,9 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
         problem.add_energy(functional, prefactor=prefactor)
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
-        for obstacle in obstacles:
-            if hasattr(obstacle, "add_to"):  # beads that move: unknowns, constraints and energies of their own
-                obstacle.add_to(problem, boundary)
-            else:
-                problem.add_constraint(obstacle.constraint(boundary))
+        for obstacle in obstacles:  # its constraint; movable beads add their unknowns and energies too
+            obstacle.add_to(problem, boundary)
         if hold_rotation:
             problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
-    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback, **solver)
+    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback,
+                                   checkpointer=checkpointer, **solver)

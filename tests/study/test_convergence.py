@@ -94,8 +94,7 @@ def test_the_converge_command_prints_the_levels_and_writes_the_table(tmp_path, c
 
 
 def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
-    from shapeopt_hydrogel.study import run_confinement
-    from shapeopt_hydrogel.study.protocol import clear_free_states
+    from shapeopt_hydrogel.study import clear_free_states, run_confinement
 
     clear_free_states()
     first = run_confinement(ConfinementParameters(**SMALL), progress=False, outputs=("summary",))

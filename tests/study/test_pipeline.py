@@ -266,3 +266,48 @@ def test_stage_counts_the_optimizers_rejected_trials_and_lets_warnings_through(m
     assert stage.iterations == sum(r.iterations for r in results)
     with pytest.raises(ParameterError, match="method"):
         solve_equilibrium(problem, mesh, "free", method="teleport", progress=False)
+
+
+# -- the imports go one way ----------------------------------------------------------------
+def _study_imports():
+    """``{module: modules of the package it imports}`` for every module of the study, its
+    imports inside functions included."""
+    import ast
+    from pathlib import Path
+
+    import shapeopt_hydrogel.study as study
+
+    imports = {}
+    for path in Path(study.__file__).parent.glob("*.py"):
+        name = path.stem
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                target = "." * node.level + (node.module or "")
+                found |= {f"{target}.{a.name}" if target == "." else target for a in node.names}
+            elif isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+        imports[name] = found
+    return imports
+
+
+def test_the_study_never_imports_the_scenes_and_its_modules_import_one_way():
+    imports = _study_imports()
+    scenes = {m: sorted(i for i in found if "scene" in i) for m, found in imports.items()}
+    assert not any(scenes.values()), scenes
+    local = {m: {i.lstrip(".").split(".")[0] for i in found if i.startswith(".") and not i.startswith("..")}
+             for m, found in imports.items() if m != "__init__"}
+    done, visiting = set(), []
+
+    def visit(module):  # a depth-first walk: meeting a module on the current path is a circle
+        assert module not in visiting, f"import circle: {' -> '.join(visiting + [module])}"
+        if module in done or module not in local:
+            return
+        visiting.append(module)
+        for other in local[module]:
+            visit(other)
+        visiting.pop()
+        done.add(module)
+
+    for module in local:
+        visit(module)

@@ -14,7 +14,7 @@ from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 from shapeopt_hydrogel.study.restarts import HALVINGS, restart_confined, smooth_displacement
 
 def summary_c(result, volume):
-    from shapeopt_hydrogel.study.analyze import swelling_suppression
+    from shapeopt_hydrogel.study import swelling_suppression
 
     return swelling_suppression(result.V_i, result.V_free, volume)
 

@@ -13,10 +13,11 @@ import pytest
 from shapeopt.errors import ParameterError
 from shapeopt_hydrogel.cli import main
 from shapeopt_hydrogel.study import ConfinementParameters, run_sweep
-from shapeopt_hydrogel.study import protocol as protocol_module
+from shapeopt_hydrogel.study import grid as grid_module
 from shapeopt_hydrogel.study.output_dir import OutputDirectoryError
+from shapeopt_hydrogel.study.grid import grid_cases, parse_values
+from shapeopt_hydrogel.study.record import RunRecord
 from shapeopt_hydrogel.study.records import check_sweep_directory, parameter_hash, read_records, write_record
-from shapeopt_hydrogel.study.sweep import grid_cases, parse_values
 
 TINY = dict(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16)
 TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--quiet"]
@@ -48,10 +49,10 @@ def test_values_ranges_and_the_grid():
 
 def test_records_are_whole_and_a_sweep_directory_accumulates(tmp_path):
     out = tmp_path / "sweep"
-    write_record(out, {"hash": "abc", "status": "done", "c": 1.5})
+    write_record(out, RunRecord(hash="abc", c=1.5))
     (out / "records" / ".abc.json.1234.tmp").write_text('{"hash": "ab')  # a write a kill cut short
     (out / "records" / "def.json").write_text("{not json")                 # edited by hand
-    assert read_records(out) == {"abc": {"hash": "abc", "status": "done", "c": 1.5}}
+    assert read_records(out) == {"abc": RunRecord(hash="abc", c=1.5)}
     assert sorted(p.name for p in (out / "records").iterdir()) == ["abc.json", "def.json"]
     assert check_sweep_directory(out) == out
     (out / "notes.txt").write_text("mine")
@@ -70,19 +71,19 @@ def test_six_cases_on_a_local_cluster_give_six_records_and_the_table(tmp_path, c
     out = tmp_path / "sweep"
     assert main(["sweep", *GRID_ARGS, *TINY_ARGS, "--jobs", "2", "--out", str(out)]) == 0
     records = read_records(out)
-    assert len(records) == 6 and all(r["status"] == "done" and r["converged"] for r in records.values())
+    assert len(records) == 6 and all(r.status == "done" and r.converged for r in records.values())
     rows = _rows(out / "sweep.csv")
     assert len(rows) == 6 and {(r["beads"], r["seed"]) for r in rows} == {(n, s) for n in "456" for s in "01"}
     assert {"sweep.csv", "sweep.png", "summary.json", "records"} <= {p.name for p in out.iterdir()}
-    record = next(iter(records.values()))
+    record = json.loads(next((out / "records").iterdir()).read_text())
     assert {"parameters", "c", "V_i", "V_free", "V_conf", "solver", "timings", "version"} <= set(record)
     assert record["parameters"]["mesh_size"] == 0.5 and record["solver"]["confined"]["converged"]
     # the same c as one confine run of the case
     from shapeopt_hydrogel.study import run_confinement
 
-    case = next(r for r in records.values() if r["grid"] == {"beads": 5, "seed": 0})
-    alone = run_confinement(ConfinementParameters(**case["parameters"]), progress=False, outputs=())
-    assert case["c"] == pytest.approx(alone.c, abs=1e-10)
+    case = next(r for r in records.values() if r.grid == {"beads": 5, "seed": 0})
+    alone = run_confinement(ConfinementParameters(**case.identity["parameters"]), progress=False, outputs=())
+    assert case.c == pytest.approx(alone.c, abs=1e-10)
     # again: nothing runs, nothing is rewritten
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "records").iterdir()}
     capsys.readouterr()
@@ -92,14 +93,14 @@ def test_six_cases_on_a_local_cluster_give_six_records_and_the_table(tmp_path, c
 
 
 def test_a_case_that_raises_is_recorded_and_the_others_go_on(tmp_path, monkeypatch, capsys):
-    real = protocol_module.run_confinement
+    real = grid_module.parameter_case
 
-    def flaky(params, **kwargs):
+    def flaky(params, **shared):
         if params.beads == 5:
             raise RuntimeError("the solver exploded for N_b = 5")
-        return real(params, **kwargs)
+        return real(params, **shared)
 
-    monkeypatch.setattr(protocol_module, "run_confinement", flaky)
+    monkeypatch.setattr(grid_module, "parameter_case", flaky)
     out = tmp_path / "sweep"
     result = run_sweep([4, 5, 6], ConfinementParameters(**TINY), jobs=1, out_dir=out, progress=False)
     by_beads = {r["beads"]: r for r in result.rows}
@@ -109,13 +110,13 @@ def test_a_case_that_raises_is_recorded_and_the_others_go_on(tmp_path, monkeypat
     # a rerun leaves the failed case alone; --retry-failed runs it (and only it) again
     again = run_sweep([4, 5, 6], ConfinementParameters(**TINY), jobs=1, out_dir=out, progress=False)
     assert (again.ran, again.skipped) == (0, 3)
-    monkeypatch.setattr(protocol_module, "run_confinement", real)
+    monkeypatch.setattr(grid_module, "parameter_case", real)
     assert main(["sweep", "--bead-counts", "4,5,6", *TINY_ARGS, "--jobs", "1", "--retry-failed",
                  "--out", str(out)]) == 0
     assert "1 run now, 2 finished before" in capsys.readouterr().out
     records = read_records(out)
-    retried = next(r for r in records.values() if r["grid"] == {"beads": 5})
-    assert retried["status"] == "done" and retried["attempts"] == 2
+    retried = next(r for r in records.values() if r.grid == {"beads": 5})
+    assert retried.status == "done" and retried.attempts == 2
 
 
 def test_a_sweep_killed_outright_resumes_without_rerunning_a_finished_case(tmp_path, capsys):

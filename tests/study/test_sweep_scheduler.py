@@ -70,7 +70,7 @@ def test_the_same_sweep_runs_on_an_existing_cluster(tmp_path, scheduler, capsys)
     out = tmp_path / "sweep"
     assert main(["sweep", "--bead-counts", "4,5", *TINY_ARGS, "--scheduler", scheduler, "--out", str(out)]) == 0
     records = read_records(out)
-    assert len(records) == 2 and all(r["status"] == "done" for r in records.values())
+    assert len(records) == 2 and all(r.status == "done" for r in records.values())
     assert "2 run now" in capsys.readouterr().out
     # the records are the same whichever cluster ran them: a local rerun has nothing to do
     assert main(["sweep", "--bead-counts", "4,5", *TINY_ARGS, "--jobs", "1", "--out", str(out)]) == 0
