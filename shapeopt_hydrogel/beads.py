@@ -32,14 +32,13 @@ def place_beads(
 
     The Coulomb energy does not change when every bead turns about the centre, and which
     turn of its minimum Newton ends at depends on the last bits of the arithmetic on the
-    way (the processor, the linear-algebra library's kernels): a start perturbed by 1e-15
-    gave 20 beads turned by up to 0.3 against the unperturbed run, and the confinement
-    study's c moved by 0.1-0.15 percentage points between two machines.  So the minimum is
-    turned to the rotation closest to the random start (orthogonal Procrustes,
+    way (the processor, the linear-algebra library's kernels): a start perturbed in its last
+    bits turned the beads, and the confinement study's c differed between two machines.  So
+    the minimum is turned to the rotation closest to the random start (orthogonal Procrustes,
     :func:`_turned_to`): a minimum that the start's seed determines, on every machine, to the
-    precision of the solve (measured for 8-60 beads; where the path reaches the minimum with
-    the beads in another order or reaches another local minimum, as for 5 beads and 40 of
-    radius 0.6, the beads still depend on the machine: docs/hydrogel.md).
+    precision of the solve (where the path reaches the minimum with the beads in another
+    order or reaches another local minimum, the beads still depend on the machine:
+    docs/hydrogel.md; the measurements: docs/speed-accuracy.md).
 
     Returns an array ``(n, 3)``.  Many large beads overlap one another on the shell (the
     paper's 120/0.3, 40/0.6 and 20/0.7 cases do: jammed beads); that is allowed, and
@@ -72,10 +71,10 @@ def place_beads(
     # to round-off, by the force alone, so the turn below does not depend on where the
     # solve happened to stop
     opt.gtol, opt.etol = THOMSON_GTOL, 0.0
-    # the shell rows by the penalty: holding them by projection (Newton's default) reaches
-    # 20 beads in 32 iterations instead of 90, but 40 beads of radius 0.3 in a higher local
-    # minimum (Coulomb energy 508.2502 against 508.2118) that a start perturbed by 1e-15
-    # moves away from, so the paper's 40-bead case would depend on the machine again
+    # the shell rows by the penalty: holding them by projection (Newton's default) takes
+    # fewer iterations, but reaches some bead counts in a higher local minimum that a start
+    # perturbed in its last bits moves away from, so the paper's 40-bead case would depend on
+    # the machine again (docs/hydrogel.md, docs/speed-accuracy.md)
     result = opt.newton(iterations, vertex_rows="penalty")
     if not result.converged:
         result = opt.lbfgs(20 * iterations)
@@ -86,8 +85,9 @@ def place_beads(
 
 
 THOMSON_GTOL = 1e-12
-"""The Thomson solve's relative force tolerance: quadratic convergence makes it a step or two
-more than the default 1e-8 (20 beads: 91 Newton iterations against 90)."""
+"""The Thomson solve's relative force tolerance: to round-off, so the turn to the start does not
+depend on where the solve stopped; quadratic convergence makes it a step or two more than the
+default 1e-8."""
 
 
 def _turned_to(points: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:

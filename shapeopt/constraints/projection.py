@@ -77,7 +77,7 @@ def project_with_active_set(
     Returns ``(projected, active_mask, multipliers_of_active_rows)``.
     """
     active = active_rows(rows, tol)
-    if rows.m == 0:  # no constraints (a free body): no sparse slicing, 0.16 ms a relax step at 10^4
+    if rows.m == 0:  # no constraints (a free body): skip the sparse slicing a relax step would pay for
         return np.where(free, g, 0.0), active, np.zeros(0)
     for _ in range(max_release):
         J = rows.jacobian[active]

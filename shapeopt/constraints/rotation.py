@@ -7,10 +7,9 @@ body (an obstacle, an enclosed volume) holds as before.  The continuum's minimiz
 come in families, one per rotation ``Q``.  A mesh breaks that symmetry only by its
 discreteness, so the discrete minimum lies in a valley of nearly equal energies whose floor the
 mesh's facets set: the valley's directions are the softest modes of the Hessian, and soften
-faster than the rest as the mesh is refined (at the answer of the hydrogel study, 0.08 of the
-next mode's stiffness at 1,390 tetrahedra and 11,120, 0.014 at 88,960).  Newton crawls along
-such a valley, and which point of it a run ends at depends on its path (the study's answers
-rotated 3-11 degrees against their reference).
+faster than the rest as the mesh is refined.  Newton crawls along such a valley, and which
+point of it a run ends at depends on its path (the hydrogel study's answers ended turned
+against their reference; its spectra and turns: docs/speed-accuracy.md).
 
 :class:`MeanRotation` removes the valley: it holds the antisymmetric part of the body's
 weighted moment ``M = sum_i w_i x_i (X_i - X_bar)^T`` at zero (three rows in 3D, one in 2D),

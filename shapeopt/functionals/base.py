@@ -376,7 +376,8 @@ class Functional:
         """The functional's value: the sum of its integrand."""
         el = self.elements(mesh, selection)
         if self.elementwise:
-            # Volume.total at 10^5 / 10^6 tetrahedra: 21 / 27 M/s in chunks of 32,768, 39 / 30 in 4,096
+            # in the kernels' chunks (kernel_chunk), whose temporaries stay in the cache: larger
+            # chunks were slower (docs/speed-accuracy.md)
             return float(sum(np.sum(self.element_values(chunk)) for _, chunk in el.chunks(kernel_chunk(el.n))))
         return float(np.sum(self.element_values(el)))
 

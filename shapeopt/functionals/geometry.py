@@ -27,8 +27,8 @@ class Measure(Functional):
         if size >= el.n:
             value, GT = _m.measure_gradient_T(el.scratch_XT())
             return value, GT.transpose(2, 1, 0)
-        # a large batch in chunks whose temporaries stay in the cache (Volume value and
-        # gradient at 10^5 tetrahedra 8-9 -> 13 M/s, at 10^6 6 -> 8.7 M/s; at 10^4 whole is faster)
+        # a large batch in chunks whose temporaries stay in the cache (a small one is faster
+        # whole: docs/speed-accuracy.md)
         value, GT = np.empty(el.n), np.empty((el.mesh.dim, el.cells.shape[1], el.n))
         for part, chunk in el.chunks(size):
             value[part], GT[:, :, part] = _m.measure_gradient_T(chunk.scratch_XT())

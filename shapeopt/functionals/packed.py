@@ -12,8 +12,8 @@ needs).  Elements past the last whole chunk form one shorter chunk.
 The scatter (:func:`shapeopt.functionals.assemble.scatter_hessian`) sums the upper entries
 into the CSR pattern and adds the transpose: ``H = S + S^T`` with the diagonal counted once.
 Against the full ``(n, 144)`` blocks the kernel writes half as much and the scatter reads 78
-entries per tetrahedron instead of 144 (at 10^5 tetrahedra its bincount takes 27 ms
-instead of 42, adding the transpose 6 ms).
+entries per tetrahedron instead of 144; adding the transpose afterwards costs less than the
+entries it saves (the measurements: docs/speed-accuracy.md).
 
 Kernels build one with :meth:`PackedHessians.empty` and the two operations every Hessian
 here is made of, :meth:`~PackedHessians.add_outer` (``s g g^T`` for a per-element gradient
@@ -39,7 +39,8 @@ __all__ = ["CHUNK", "PackedHessians", "upper_entries"]
 
 CHUNK = 2048
 """Elements per chunk: a chunk's entry rows (78 x 2048 doubles for tetrahedra, 1.2 MB) stay in
-the core's cache while the scatter reads them; 512 ... 4096 measured the same."""
+the core's cache while the scatter reads them; the time hardly depends on the size around it
+(docs/speed-accuracy.md)."""
 
 
 @functools.lru_cache(maxsize=None)

@@ -86,15 +86,14 @@ def gather_coordinates_T(vertices: FloatArray, cells_T: IntArray, vertices_T: Fl
 ELEMENT_CHUNK = 4096
 """Elements per chunk for kernels that work through a batch in chunks: a chunk's per-element
 arrays (32 KB each) stay in the cache and are reused, where whole-mesh temporaries are
-allocated, page-faulted and handed back to the system every call.  On the Hydrogel gradient
-4096 and 8192 measured the same at 10^5 and 10^6; 8192 was 30 % slower at 10^4."""
+allocated, page-faulted and handed back to the system every call.  Twice as many is no
+faster on large batches and slower on small ones (the measurements: docs/speed-accuracy.md)."""
 
 WHOLE_BATCH = 65536
 """Batches up to this many elements are computed whole by the chunked kernels
 (:func:`kernel_chunk`): below it a chunk's fixed cost (a few dozen numpy calls) outweighs
-the cache, measured on the Hydrogel kernels (whole faster up to 6.4e4 tetrahedra, even at
-1.2e5, chunks faster at 10^6: Hessian 0.90 -> 1.04-1.10 M tets/s) and on relax steps at 10^4
-(2.4 -> 2.0 ms)."""
+what the cache saves, on the Hydrogel kernels and on relax steps; far above it chunks are
+the faster (the measurements: docs/speed-accuracy.md)."""
 
 
 def kernel_chunk(n: int, multiple: int = 1) -> int:
@@ -115,9 +114,9 @@ def signed_tet_volumes(vertices: FloatArray, cells_T: IntArray) -> FloatArray:
 
     Every trial point of every optimizer pays for these (the validity check).  Temporaries at
     the mesh's size would be allocated every call, and glibc hands them back to the kernel on
-    ``free``, so the next call faulted their pages in again: in chunks they stay in the cache
-    (2.6x faster at 10^6 tetrahedra); below that size the scratch arrays keep them mapped (on
-    the paper's mesh 0.30 ms a check in chunks of 4,096, 0.22 ms whole).
+    ``free``, so the next call faulted their pages in again: in chunks they stay in the cache;
+    below that size the scratch arrays keep them mapped, and the whole batch at once is the
+    faster (the measurements: docs/speed-accuracy.md).
     """
     n = cells_T.shape[1]
     size = kernel_chunk(n)
@@ -517,7 +516,7 @@ class Mesh:
         if k != self.dim:
             raise MeshError(f"signed measures need grade == dim, got grade {k} in {self.dim}D")
         if k == 3:
-            # every optimizer step checks these: the coordinate-major kernel is ~10x faster
+            # every optimizer step checks these: the coordinate-major kernel is much the faster
             return signed_tet_volumes(self._vertices, self.cells_T(3))
         return _measure.signed_measure(self.element_coordinates(k))
 

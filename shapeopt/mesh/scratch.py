@@ -3,8 +3,8 @@
 A kernel's largest temporaries on a mesh of 10^4 tetrahedra (the gathered coordinates, 12
 doubles per element; the edge vectors, 9) are about 1 MB each.  glibc serves an array that
 size with ``mmap`` or from the top of its heap, and on ``free`` hands such memory back to the
-system, so the next call faults every page in again: on the paper's mesh that was a third of
-the Hydrogel gradient's time (1.3 ms a call instead of 0.85) and of every ``relax`` step.
+system, so the next call faults every page in again, a large share of a kernel's time on
+meshes of that size (the measurements: docs/speed-accuracy.md).
 Reusing one array per purpose keeps those pages mapped without changing how the process
 allocates (:func:`shapeopt.optimize.retain_freed_memory` does that for the whole process).
 

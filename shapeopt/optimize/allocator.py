@@ -2,12 +2,12 @@
 
 A Newton step on a large mesh allocates and frees arrays of 10-100 MB over and over (element
 Hessian blocks: 144 doubles per tetrahedron).  glibc serves such requests with ``mmap`` and
-hands them back to the kernel on ``free``, so every new temporary faults its pages in again:
-on the default confined case at h = 0.1 that was 19 s of system time in a 95 s solve.
+hands them back to the kernel on ``free``, so every new temporary faults its pages in again,
+and a large solve spends a good part of its time in the system doing so.
 :func:`retain_freed_memory` makes glibc serve them from its heap and keep what is freed, so
 the next temporary reuses the pages.  It changes how this whole process allocates (the peak
-resident memory grows, by about 30 % on that run), so the library never calls it by
-itself: the ``hydrogel`` command and the benchmarks do, and a script may.
+resident memory grows), so the library never calls it by itself: the ``hydrogel`` command
+and the benchmarks do, and a script may (the measurements: docs/speed-accuracy.md).
 """
 
 from __future__ import annotations

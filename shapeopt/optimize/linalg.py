@@ -170,9 +170,9 @@ class Pardiso(LinearSolver):
     (definiteness is exact); low-rank rows by Woodbury as for :class:`SuperLU`.  Registered
     only where the MKL runtime loads (the ``mkl`` wheel), twice: ``"pardiso"`` in double
     precision and ``"pardiso-single"`` (``single=True``), which factors and solves in single
-    precision: a solve costs a third, and conjugate gradients correct its ~1e-6 relative error
-    in an iteration or two, but on the confined study at h = 0.1 Newton took 122 iterations
-    with it instead of 78, so it is an option, not the default (docs/optimization.md)."""
+    precision: a solve costs less, and conjugate gradients correct its ~1e-6 relative error
+    in an iteration or two, but on the confined study Newton took many more iterations with
+    it, so it is an option, not the default (docs/optimization.md, docs/speed-accuracy.md)."""
 
     name = "pardiso"
 
@@ -203,10 +203,10 @@ class Pardiso(LinearSolver):
         """OpenBLAS (numpy's BLAS) held to one thread.  After a call, MKL's OpenMP threads and
         OpenBLAS's threads both keep spinning for a while; in a Krylov loop, which
         alternates PARDISO solves with numpy vector work, each pool then waits for cores
-        the other is spinning on: on two cores a solve took 23 ms instead of 9 (h = 0.1, 20,430
-        unknowns).  numpy's BLAS work in a Newton step (dots, small batched products) is
-        no slower on one thread.  (Finding the libraries takes 0.6 ms, so it is done once:
-        numpy's OpenBLAS is loaded before any solver exists.)"""
+        the other is spinning on, and on two cores a solve took much longer.
+        numpy's BLAS work in a Newton step (dots, small batched products) is no slower on
+        one thread.  (Finding the libraries has a cost of its own, so it is done once: numpy's
+        OpenBLAS is loaded before any solver exists.  The measurements: docs/speed-accuracy.md.)"""
         if self._blas is None:
             from threadpoolctl import ThreadpoolController
 
@@ -219,10 +219,9 @@ class Auto(LinearSolver):
     less than PARDISO's analysis and threads; ``benchmarks/bench_linear_solvers.py``),
     :class:`Pardiso` from there where it is installed, and :class:`AMG` from
     :attr:`multigrid_threshold` where pyamg is.  Inside Newton on the default confined case
-    (one run, 2-core Intel Xeon) PARDISO was the faster at 10^4 and 3.6·10^4 tetrahedra (2.5
-    against 3.1 s, 12.1 against 14.2 s), multigrid from about 9·10^4 (26.3 against 27.6 s,
-    40.8 against 42.1 s at 1.1·10^5, with 0.7-0.8 GB less memory), and only multigrid solved
-    7.1·10^5 tetrahedra (401 s, 11.3 GB; PARDISO passed 19 GB at its fifth iteration)."""
+    PARDISO's exact factor is the cheaper preconditioner on the smaller meshes, multigrid on
+    the larger ones (in less memory), and only multigrid solved the finest ones, where
+    PARDISO's fill outgrew the memory (the measurements: docs/speed-accuracy.md)."""
 
     name = "auto"
     threshold = 3000
@@ -253,6 +252,7 @@ class Auto(LinearSolver):
         pardiso = LINEAR_SOLVERS.get("pardiso")
         return pardiso.threads() if pardiso is not None else contextlib.nullcontext()
 
+
 #: backend name -> (the package that provides it, whether shapeopt depends on it on this machine)
 _BACKEND_PACKAGES = {
     "amg": ("pyamg", True),
@@ -278,22 +278,22 @@ def _missing_backend(name, size):
                   f"backend yourself (linear_solver= one of {registered})")
 
 
-
 class AMG(LinearSolver):
     """Algebraic multigrid (pyamg's smoothed aggregation) as the preconditioner: one V-cycle
     per application instead of a factorization.  Its setup and each cycle cost time and memory
     in proportion to the matrix, where a sparse factorization of a 3D mesh's matrix fills in
-    (PARDISO's time grows like unknowns^1.5, and at 7·10^5 tetrahedra its memory passed 19 GB).
+    (PARDISO's time and memory grow faster than the matrix: docs/speed-accuracy.md).
 
     The unknowns are aggregated in blocks of ``block_size``: the coordinates of one vertex in
     shapeopt's vertex-major layout.  ``None`` (the default) finds it from the matrix: 3 or 2
     when nearly every stored entry lies in full blocks of that size (each vertex's coordinates
-    couple with each other's), else 1.  On a swollen gel's matrix CG then converges to 1e-8 in
-    18-21 iterations from 10^4 to 10^5 tetrahedra, against 77 with scalar aggregation.  With
-    its symmetric smoothing a V-cycle is a symmetric positive definite operator for a positive
-    definite matrix, so CG may use it; it says nothing of the inertia (``positive_definite`` is
-    None: Newton's CG finds negative curvature itself).  Low-rank rows by Woodbury, as for
-    :class:`SuperLU`.  Registered where ``pyamg`` imports (a dependency of shapeopt)."""
+    couple with each other's), else 1.  On a swollen gel's matrix CG then converges in about
+    as many iterations on every mesh size, and in a fraction of those of scalar aggregation
+    (docs/speed-accuracy.md).  With its symmetric smoothing a V-cycle is a symmetric positive
+    definite operator for a positive definite matrix, so CG may use it; it says nothing of the
+    inertia (``positive_definite`` is None: Newton's CG finds negative curvature itself).
+    Low-rank rows by Woodbury, as for :class:`SuperLU`.  Registered where ``pyamg`` imports (a
+    dependency of shapeopt)."""
 
     name = "amg"
 

@@ -8,7 +8,8 @@ x86-64), loaded with ctypes: no compiler, no system package.  Where it cannot be
 
 Why it is the default on large systems: the Newton matrices of a tetrahedral mesh fill in
 like any 3D stiffness matrix; SuperLU's minimum-degree ordering and single-threaded
-left-looking LU take 8-9 s at 2·10^4 unknowns here, PARDISO 0.5 s (``benchmarks/bench_linear_solvers.py``).
+left-looking LU cost far more than PARDISO's factorization, and the more the finer the mesh
+(``benchmarks/bench_linear_solvers.py``; the figures in docs/speed-accuracy.md).
 """
 
 import ctypes
@@ -80,13 +81,11 @@ def _iparm(single=False, threads=1, n=0):
     iparm[27] = 1 if single else 0  # the matrix, right-hand sides and solutions in single precision
     # conditional numerical reproducibility on this many threads: without it the parallel
     # factorization sums in whatever order its threads finish, so a Newton solve's iterates,
-    # iteration count and c differed from run to run (h = 0.15: 64 / 67 / 68 iterations, c in
-    # the 12th digit); with it, every run is the same
+    # iteration count and c differed from run to run; with it, every run is the same
     iparm[33] = max(int(threads), 1)
-    # in that mode the classic factorization's solves slow down with size (1.7x at 2-6e4
-    # unknowns alone); inside Newton it is still the faster below ~3e4 unknowns (h = 0.1,
-    # 20,430: 0.53-0.58 s an iteration against 0.60-0.67 with the two-level one), the
-    # two-level factorization above (88,960 tetrahedra: 118 -> 98 s)
+    # in that mode the classic factorization's solves slow down with size; inside Newton it
+    # is still the faster below TWO_LEVEL_FROM unknowns, the two-level factorization above
+    # (the measurements: docs/speed-accuracy.md)
     iparm[23] = 1 if n >= TWO_LEVEL_FROM else 0
     iparm[34] = 1  # zero-based indices
     return iparm
@@ -124,8 +123,8 @@ class PardisoAnalysis:
     (PARDISO's ``maxfct`` / ``mnum``).
 
     Newton factors many matrices on one pattern (the exact Hessian and its convex model, point
-    after point, while the held rows stay the same); the analysis was a quarter of every
-    factorization (0.27 of 1.2 s at 50,703 unknowns) and is now done once per pattern.
+    after point, while the held rows stay the same); the analysis was a large share of every
+    factorization (docs/speed-accuracy.md) and is now done once per pattern.
     """
 
     #: numerical factorizations one analysis holds at once

@@ -17,11 +17,11 @@ factorization stays a good preconditioner while the contacts change.  (Newton st
 them with a penalty of 100 times the Hessian's scale, ``NewtonStepper.PROJECTED_PENALTY``,
 which ``P A P`` does not see: it keeps the factorization of an exact Hessian that curves
 down along the normals definite, yet small enough that a turned normal or a released row
-costs conjugate gradients an iteration or two.  Measured on the study: without it the
-exact factorization was indefinite at every active-set step and conjugate gradients ran to
-their limit (75 Newton iterations at 11,120 tetrahedra against 26); with the Hessian's own
-scale, or 10^4 times it, the solves took other paths into other equilibria; with 100 times
-it every case landed where the penalty does.)
+costs conjugate gradients an iteration or two.  Without it the exact factorization was
+indefinite at every active-set step and conjugate gradients ran to their limit; with the
+Hessian's own scale, or 10^4 times it, the study's solves took other paths into other
+equilibria; with 100 times it every case landed where the penalty does.  The figures:
+docs/speed-accuracy.md.)
 """
 
 from __future__ import annotations

@@ -32,9 +32,8 @@ def contact_patch_radius(params):
     """The radius, on the reference sphere, of the patch around the point facing each bead
     that a graded ball keeps at ``params.contact_mesh_size``: ``params.contact_patch_radius``
     if given, else ``R_b / r_sw^(1/3)``, the bead's radius in reference lengths (the gel
-    swells by ``r_sw^(1/3)`` in radius before it presses on the bead).  Measured on 6 beads of
-    radius 0.7 at r_sw = 3: the contact vertices lie within 0.40-0.51 of the facing points;
-    the rule gives 0.49."""
+    swells by ``r_sw^(1/3)`` in radius before it presses on the bead), which covers the contact
+    vertices of the solved gel (the measurement: docs/speed-accuracy.md)."""
     if getattr(params, "contact_patch_radius", None) is not None:
         return float(params.contact_patch_radius)
     return params.bead_radius / params.swelling_ratio ** (1.0 / 3.0)

@@ -180,10 +180,10 @@ class ConfinementParameters:
         problem does not see the material relabelled by a rotation (the reference is a ball,
         the energy isotropic, the beads act on the deformed gel), so its answer is a family
         of equal states; a mesh turns that family into a valley whose floor its facets set,
-        along which Newton crawls (3-4 times the iterations at 10^5 tetrahedra) and ends at
-        a rotation its path chose.  Holding the rotation picks one member of the family: the
-        deformed gel the continuum predicts, the same c to within a few hundredths of a
-        point on meshes of 10^4 tetrahedra and more (``docs/speed-accuracy.md``).  False:
+        along which Newton crawls (many times the iterations on fine meshes) and ends at a
+        rotation its path chose.  Holding the rotation picks one member of the family: the
+        deformed gel the continuum predicts, whose c differs from the free solve's by less
+        than c differs between meshes (the measurements: ``docs/speed-accuracy.md``).  False:
         the mesh's own minimum, rotation free.  Not used by the paper's protocol, which runs
         Morpho's problem as it is.
     restarts : int
