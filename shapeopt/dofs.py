@@ -29,7 +29,7 @@ from ._typing import BoolArray, FloatArray
 from .field import Field
 from .mesh import Mesh
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the problem holds the blocks
     from .problem import OptimizationProblem
 
 __all__ = ["DofBlock", "VertexBlock", "FieldBlock", "Unknowns", "DofLayout", "State"]

@@ -12,7 +12,7 @@ from ._typing import FloatArray
 
 from .errors import FieldError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the functionals that meshes know read fields
     from .mesh import Mesh
 
 __all__ = ["Field"]

@@ -11,7 +11,7 @@ from ._typing import BoolArray, FloatArray, IntArray
 
 from .errors import SelectionError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the functionals that meshes know select with selections
     from .mesh import Mesh
 
 __all__ = ["Selection"]

@@ -27,7 +27,7 @@ from ._typing import FloatArray, IntArray
 from .functionals.base import Functional
 from .selection import Selection
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the blocks and the mesh are built before the terms that read them
     import scipy.sparse as sp
 
     from .dofs import DofBlock, DofLayout, State, Unknowns
@@ -126,7 +126,7 @@ class Tether(Term):
     """
 
     def __init__(self, unknowns: Unknowns, stiffness: ArrayLike, anchor: ArrayLike | None = None) -> None:
-        from .dofs import Unknowns
+        from .dofs import Unknowns  # the blocks import the terms: imported where a tether is made
         from .errors import ParameterError
 
         if not isinstance(unknowns, Unknowns):

@@ -17,7 +17,7 @@ import numpy as np
 from ..functionals.barrier import barrier_terms
 from ..terms import Term
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the protocol in base.py makes its barriers here
     from ..dofs import DofBlock, DofLayout, State
     from .base import Constraint
 

@@ -25,7 +25,7 @@ from .._typing import BoolArray, FloatArray
 
 from ..errors import ParameterError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the layout, the terms and the problem build on constraints
     import scipy.sparse as sp
 
     from ..dofs import DofLayout, State
@@ -79,7 +79,7 @@ class Constraint(ABC):
         and :meth:`curvature`; a constraint that knows its geometry may write its own."""
         if not self.onesided:
             raise ParameterError(f"{type(self).__name__} has no barrier: only one-sided constraints have one")
-        from .barrier import RowBarrier
+        from .barrier import RowBarrier  # built on this protocol: imported where it is used
 
         return RowBarrier(self, gap, stiffness)
 

@@ -24,7 +24,7 @@ from ..terms import Energy
 from .base import Constraint
 from .rows import ConstraintRows
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the layout and the problem build on constraints
     from ..dofs import DofBlock, DofLayout, State
     from ..mesh import Mesh
     from ..terms import Term

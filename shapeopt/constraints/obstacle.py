@@ -17,7 +17,7 @@ from ..geometry import Obstacle
 from .base import Constraint
 from .rows import ConstraintRows
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the layout and the problem build on constraints
     from ..dofs import DofLayout, State
     from ..mesh import Mesh
     from ..selection import Selection

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 from .._typing import FloatArray, IntArray
 from .packed import PackedHessians
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the mesh caches the pattern the scatter fills
     from ..mesh.mesh import HessianPattern
 
 __all__ = ["dof_index", "element_jacobian", "scatter_element_values", "scatter_gradient", "scatter_hessian",

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from .._typing import FloatArray, IntArray
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: the mesh caches the pattern the scatter fills
     from ..mesh.mesh import HessianPattern
 
 __all__ = ["CHUNK", "PackedHessians", "upper_entries"]

@@ -41,7 +41,7 @@ from .._typing import FloatArray, IntArray
 from ..errors import ParameterError
 from .least_distance import least_signed_distance
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: constraints and problems ask obstacles for their geometry
     from ..constraints import Constraint
     from ..mesh import Mesh
     from ..problem import OptimizationProblem

@@ -14,7 +14,7 @@ from . import measure as _measure
 from . import topology as _topology
 from .scratch import scratch
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # annotations only: functionals are built on meshes
     from ..functionals.base import Functional
 
 __all__ = ["ELEMENT_CHUNK", "HessianPattern", "Mesh", "WHOLE_BATCH", "gather_coordinates_T", "kernel_chunk",

@@ -269,7 +269,7 @@ def _missing_backend(name, size):
     if not expected or name in _announced_missing:
         return
     _announced_missing.add(name)
-    from .methods import warn_fallback
+    from .fallbacks import warn_fallback
 
     where = f"install {package}" if package else f"register a backend named {name!r}"
     registered = ", ".join(repr(n) for n in LINEAR_SOLVERS if n != "auto")

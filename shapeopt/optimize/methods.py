@@ -15,19 +15,16 @@ changes another (or another optimizer).
 from __future__ import annotations
 
 import logging
-import sys
-import warnings
 from dataclasses import dataclass, fields, replace
 from functools import partial
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ..errors import ParameterError, ShapeOptWarning
+from ..errors import ParameterError
+from .fallbacks import Unchosen, choose_method_hint, fallback_chosen, warn_fallback
 
 if TYPE_CHECKING:
-    from types import FrameType
-
     from .result import OptimizeResult
 
 logger = logging.getLogger("shapeopt.optimize")
@@ -36,30 +33,6 @@ __all__ = [
     "Method", "METHODS", "register_method", "get_method", "solve_newton",
     "RelaxOptions", "LineSearchOptions", "ConjugateGradientOptions", "LBFGSOptions", "NewtonOptions",
 ]
-
-
-class _Unchosen(str):
-    """An option's default that the user did not choose: equal to (and printed as) the plain
-    string, but recognisable, so that a fallback taken on it is announced, while one the
-    user named (even the same one) runs silently."""
-
-    __slots__ = ()
-
-
-def fallback_chosen(options: Any) -> bool:
-    """Whether the user named Newton's ``fallback`` (then taking it needs no warning)."""
-    return not isinstance(options.fallback, _Unchosen)
-
-
-def warn_fallback(message: str) -> None:
-    """``message`` as a :class:`~shapeopt.ShapeOptWarning` attributed to the first caller
-    outside shapeopt (the line of the script that started the run), however deep in the
-    library the fallback was taken."""
-    frame: FrameType | None = sys._getframe(1)
-    level = 2
-    while frame is not None and frame.f_globals.get("__name__", "").partition(".")[0] == "shapeopt":
-        frame, level = frame.f_back, level + 1
-    warnings.warn(message, ShapeOptWarning, stacklevel=level)
 
 
 def _check_number(owner, name, value, low=0.0, integer=False, strict=False):
@@ -201,7 +174,7 @@ class NewtonOptions:
     contact_gap: float = 0.1
     contact_rounds: int | None = None
     vertex_rows: str = "project"
-    fallback: str = _Unchosen("lbfgs")
+    fallback: str = Unchosen("lbfgs")
 
     def __post_init__(self):
         self.cg_maxiter = _check_number("newton", "cg_maxiter", self.cg_maxiter, low=1, integer=True)
@@ -307,12 +280,6 @@ def solve_newton(optimizer, n, callback, settings, options):
     stepper = partial(NewtonStepper, fallback=lambda engine: fallback.stepper(engine, fallback_options),
                       carry=optimizer.carry.setdefault("newton", {}))
     return optimizer.run(stepper, n, callback, settings, options, method="newton")
-
-
-def choose_method_hint(fallback):
-    """The end of every fallback warning: how to choose the method and silence it."""
-    return (f"or choose the method yourself: opt.{fallback}(n), or newton(n, fallback={fallback!r}) to take this "
-            "fallback without a warning")
 
 
 def _no_newton_message(target, reason, fallback):

@@ -507,7 +507,7 @@ class NewtonStepper(Stepper):
                 return t
             self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
         if self.failure is not None and not self.warned_failure:
-            from .methods import warn_fallback
+            from .fallbacks import warn_fallback
 
             self.warned_failure = True
             warn_fallback(f"newton: {self.failure}; took a gradient step instead (said once per run: Newton "
@@ -520,7 +520,7 @@ class NewtonStepper(Stepper):
         """Warn that a constraint gave no curvature where it is held, though its
         ``has_curvature`` promised one (a fallback announced before the run, or chosen by
         the user, is not repeated)."""
-        from .methods import choose_method_hint, fallback_chosen, warn_fallback
+        from .fallbacks import choose_method_hint, fallback_chosen, warn_fallback
         from .target import describe_constraint
 
         if fallback_chosen(self.options):
