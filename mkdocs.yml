@@ -38,6 +38,7 @@ nav:
       - Selections and fields: reference/fields-selections.md
       - Functionals: reference/functionals.md
       - Constraints: reference/constraints.md
+      - Geometry and obstacles: reference/geometry.md
       - Problem: reference/problem.md
       - Optimizers and results: reference/optimizers.md
       - Hydrogel functionals: reference/hydrogel.md

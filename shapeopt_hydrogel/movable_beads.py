@@ -108,21 +108,10 @@ class TetheredBeads(Obstacle):
         return self.as_fixed().values_at(points)
 
     # -- the geometry of the beads where they are now -------------------------------------------
-    @property
-    def n_parts(self) -> int:
-        return int(self.anchors.shape[0])
-
-    @property
-    def dim(self) -> int:
-        return int(self.anchors.shape[1])
-
-    @property
-    def scale(self) -> float:
-        return self.radius
-
-    @property
-    def curvature_radius(self) -> float:
-        return self.radius
+    n_parts = property(lambda self: self.as_fixed().n_parts)
+    dim = property(lambda self: self.as_fixed().dim)
+    scale = property(lambda self: self.radius)
+    curvature_radius = property(lambda self: self.radius)
 
     def point_proximity(self, points, part=None, hint=None):
         return self.as_fixed().point_proximity(points, part)

@@ -60,3 +60,12 @@ def test_selection_restricts_functionals():
     g = area.gradient(m, right)
     assert np.all(g[[0, 3]] == 0)
     assert so.check_gradient(area, so.testing.random_perturbation(m, 0.2), right) < 1e-7
+
+
+def test_a_selection_from_ids_holds_those_elements_and_their_vertices():
+    m = so.meshgen.box([0, 0, 0], [1, 1, 1], h=0.5)
+    ids = [0, 5, 7]
+    sel = so.Selection.from_ids(m, ids, grade=3)
+    assert sel.ids(3).tolist() == ids
+    assert set(sel.ids(0)) == set(np.unique(m.cells(3)[ids]))  # a grade's selection holds its faces' vertices
+    assert so.Selection.from_ids(m, [], grade=0).count(0) == 0

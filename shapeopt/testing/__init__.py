@@ -23,21 +23,24 @@ from .derivatives import (
 )
 
 if TYPE_CHECKING:
-    from .contract import ContractReport, check_constraint, check_functional
+    from .constraint_contract import check_constraint
+    from .functional_contract import check_functional
+    from .report import ContractReport
 
 __all__ = ["check_gradient", "check_hessian", "check_field_gradient", "check_field_hessian",
            "check_problem_derivatives", "random_perturbation", "check_functional", "check_constraint",
            "ContractReport"]
 
 # the contract checks load on first use: `import shapeopt` imports this package
-_CONTRACT = ("check_functional", "check_constraint", "ContractReport")
+_CONTRACT = {"check_functional": "functional_contract", "check_constraint": "constraint_contract",
+             "ContractReport": "report"}
 
 
 def __getattr__(name: str) -> Any:
     if name in _CONTRACT:
-        from . import contract
+        import importlib
 
-        return getattr(contract, name)
+        return getattr(importlib.import_module(f"{__name__}.{_CONTRACT[name]}"), name)
     raise AttributeError(f"module 'shapeopt.testing' has no attribute {name!r}")
 
 

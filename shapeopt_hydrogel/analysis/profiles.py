@@ -224,10 +224,6 @@ class MeshSlice:
         return float(self.areas.sum())
 
 
-# the edges of a tetrahedron from vertex a to vertex b, indexed by (a, b)
-_TET_EDGES = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
-
-
 def _crossings(X, s, pairs):
     """Points where the segments X[:, a] -> X[:, b] cross the zero level of s."""
     n = np.arange(X.shape[0])[:, None]

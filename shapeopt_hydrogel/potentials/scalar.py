@@ -14,6 +14,7 @@ from shapeopt import symbolic
 from shapeopt.errors import FunctionalError, ParameterError, ShapeOptWarning
 from shapeopt.functionals.base import Functional
 from shapeopt.geometry import LevelSetGeometry
+from shapeopt.geometry.obstacle import as_points
 
 from .callables import (
     NumericPoint,
@@ -185,12 +186,7 @@ class ScalarPotential(LevelSetGeometry, Functional):
 
     # -- point evaluation (public: obstacles and tests use it) ---------------------------------
     def _points(self, points):
-        P = np.asarray(points, dtype=float)
-        if P.ndim == 1:
-            P = P[None, :]
-        if P.ndim != 2 or not 1 <= P.shape[1] <= 3:
-            raise ParameterError(f"points must have shape (n, dim) with dim in 1..3, got {np.shape(points)}")
-        return P
+        return as_points(points)
 
     def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """``f`` at points ``(n, dim)``: ``(n,)``."""

@@ -187,3 +187,13 @@ def test_oriented_boundary_needs_a_full_dimensional_mesh():
     surface = so.Mesh(TET, [[0, 1, 2], [0, 1, 3]])
     with pytest.raises(MeshError, match="tetrahedra in 3D or triangles in 2D"):
         surface.oriented_boundary()
+
+
+def test_connectivity_joins_elements_that_share_a_face():
+    # a unit square of two triangles: every vertex but the far corners shares an edge with
+    # every other; the two triangles share the diagonal
+    m = so.Mesh([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [[0, 1, 2], [0, 2, 3]])
+    vertices = m.connectivity(0).toarray()
+    assert vertices.tolist() == [[0, 1, 1, 1], [1, 0, 1, 0], [1, 1, 0, 1], [1, 0, 1, 0]]
+    assert m.connectivity(2).toarray().tolist() == [[0, 1], [1, 0]]
+    assert m.connectivity(2, via=0).toarray().tolist() == [[0, 1], [1, 0]]  # through a shared vertex
