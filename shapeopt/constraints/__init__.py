@@ -5,6 +5,7 @@ from .barrier import RowBarrier
 from .base import Constraint
 from .functional import ConstraintBarrier, GlobalConstraint, LocalConstraint
 from .obstacle import ObstacleConstraint
+from .surface import SurfaceContact
 from .projection import (
     active_rows,
     constraint_violation,
@@ -18,6 +19,6 @@ from .rows import ConstraintRows
 
 __all__ = [
     "Constraint", "GlobalConstraint", "LocalConstraint", "ConstraintBarrier", "ConstraintRows", "MeanRotation",
-    "ObstacleConstraint", "RowBarrier",
+    "ObstacleConstraint", "RowBarrier", "SurfaceContact",
     "active_rows", "constraint_violation", "gram_solve", "project", "project_with_active_set", "reproject",
 ]

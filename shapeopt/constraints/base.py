@@ -46,10 +46,15 @@ class Constraint(ABC):
     dense : bool
         The rows couple many unknowns at once (a global constraint's gradient touches every
         vertex): Newton adds them to its sparse matrix as an exact low-rank term instead.
+    barrier_gap : float or None
+        A one-sided constraint's narrowest barrier range (in its residual's units) before its
+        contacts are held exactly: Newton's barrier phases narrow down to it (None: the
+        options' ``contact_gap`` is enough).
     """
 
     onesided: bool = False
     dense: bool = False
+    barrier_gap: float | None = None
 
     @abstractmethod
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:

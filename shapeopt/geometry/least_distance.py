@@ -38,6 +38,8 @@ START_DIVISIONS = 3
 #: most descent iterations, and most planes added by the cutting-plane method
 MAX_DESCENT = 200
 MAX_CUTS = 24
+#: most Newton steps of the polish on the answer's face
+POLISH_STEPS = 6
 #: relative tolerance of the result (times the simplex's size and coordinates)
 TOLERANCE = 1e-13
 
@@ -49,16 +51,19 @@ def _sizes(X):
 
 
 def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntArray, convex: bool,
-                          curvature_radius: float | None,
-                          start: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+                          curvature_radius: float | None, start: FloatArray | None = None,
+                          distance_hessian: Callable | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``(barycentric (n, k+1), value (n,), lower (n,))`` of the least signed distance over
     each simplex ``X`` ``(n, k+1, dim)`` (``k >= 1``), measured by ``point_proximity(points,
     parts, hint=None)`` (an obstacle's; see the module docstring).  ``start``: barycentric
     coordinates to descend from instead of the lattice's best points (the answer for nearby
-    simplices: a moving simplex's previous position)."""
+    simplices: a moving simplex's previous position).  ``distance_hessian(points, parts)``:
+    where given, Newton's method on the face that holds the descent's answer polishes it to
+    round-off (the derivatives of the distance, which are taken there, need it so)."""
     n, kp1, dim = X.shape
     if start is not None:
-        return _from_start(point_proximity, X, parts, convex, curvature_radius, np.array(start, dtype=float))
+        return _from_start(point_proximity, X, parts, convex, curvature_radius, np.array(start, dtype=float),
+                           distance_hessian)
     L = barycentric_lattice(kp1, START_DIVISIONS)
     s = L.shape[0]
     at = point_proximity(np.einsum("sk,nkd->nsd", L, X).reshape(-1, dim), np.repeat(parts, s))
@@ -76,16 +81,26 @@ def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntAr
     pick = np.arange(n) * starts + best
     lam, value = lam[pick], value[np.arange(n), best]
     if not convex:
-        return lam, value, value.copy()
+        return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
     # tangent planes of the convex signed distance: the lattice's, and the answer's
     slopes = np.concatenate([np.einsum("nkd,nsd->nsk", X, at.normal.reshape(n, s, dim)),
                              np.einsum("nkd,nd->nk", X, final.normal[pick])[:, None]], axis=1)
     points = np.concatenate([np.broadcast_to(L, (n, s, kp1)), lam[:, None]], axis=1)
     heights = np.concatenate([d, value[:, None]], axis=1) - np.einsum("njk,njk->nj", slopes, points)
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
+    return _polished(point_proximity, distance_hessian, X, parts,
+                     *_certified(point_proximity, X, parts, lam, value, slopes, heights))
 
 
-def _from_start(point_proximity, X, parts, convex, curvature_radius, lam):
+def _polished(point_proximity, distance_hessian, X, parts, lam, value, lower):
+    """``(lam, value, lower)`` with the answer polished by :func:`_polish` where a distance
+    Hessian is given (the bound stays: it holds for the minimum, wherever that is)."""
+    if distance_hessian is None:
+        return lam, value, lower
+    lam, value = _polish(point_proximity, distance_hessian, X, parts, lam, value)
+    return lam, value, np.minimum(lower, value)
+
+
+def _from_start(point_proximity, X, parts, convex, curvature_radius, lam, distance_hessian):
     """The descent from given barycentric coordinates, with the answer's tangent plane alone
     as the model of a convex obstacle's signed distance."""
     at = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
@@ -94,10 +109,11 @@ def _from_start(point_proximity, X, parts, convex, curvature_radius, lam):
     final = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
     value = final.distance.copy()
     if not convex:
-        return lam, value, value.copy()
+        return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
     slopes = np.einsum("nkd,nd->nk", X, final.normal)[:, None]
     heights = (value - np.einsum("nk,nk->n", slopes[:, 0], lam))[:, None]
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
+    return _polished(point_proximity, distance_hessian, X, parts,
+                     *_certified(point_proximity, X, parts, lam, value, slopes, heights))
 
 
 def _certified(point_proximity, X, parts, lam, value, slopes, heights):
@@ -159,6 +175,53 @@ def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_r
         done = (move <= tol[idx]) | (alpha[idx] * size[idx] ** 2 <= tol[idx])
         active[idx[done]] = False
     return lam
+
+
+def _polish(point_proximity, distance_hessian, X, parts, lam, value):
+    """Newton's method on the face of each simplex that holds ``lam`` (its free weights):
+    ``mu <- mu - (E H E^T)^-1 E n`` along the face's edges ``E``, a step kept inside the
+    simplex and taken only where it lowers the distance."""
+    n, kp1, dim = X.shape
+    for _ in range(POLISH_STEPS):
+        free = lam > 1e-12
+        counts = free.sum(axis=1)
+        moved = False
+        for m in range(2, kp1 + 1):  # the faces' sizes (an edge, a triangle), not the simplices
+            rows = np.flatnonzero(counts == m)
+            if rows.size == 0:
+                continue
+            x = np.einsum("nk,nkd->nd", lam[rows], X[rows])
+            at = point_proximity(x, parts[rows])
+            H = distance_hessian(x, parts[rows])
+            order = np.argsort(~free[rows], axis=1, kind="stable")[:, :m]
+            r = np.arange(rows.size)
+            E = X[rows[:, None], order[:, 1:]] - X[rows, order[:, 0]][:, None]  # (r, m-1, dim)
+            A = np.einsum("nja,nab,nib->nji", E, H, E)
+            scale = np.abs(A).max(axis=(1, 2), keepdims=True)
+            A = A + 1e-14 * np.where(scale > 0, scale, 1.0) * np.eye(m - 1)[None]
+            dmu = -np.linalg.solve(A, np.einsum("nja,na->nj", E, at.normal)[..., None])[..., 0]
+            step = np.zeros((rows.size, kp1))
+            step[r[:, None], order[:, 1:]] = dmu
+            step[r, order[:, 0]] = -dmu.sum(axis=1)
+            trial = lam[rows] + step
+            # stay in the simplex: shorten the step where a weight would turn negative
+            with np.errstate(divide="ignore", invalid="ignore"):
+                limit = np.where(step < 0, -lam[rows] / step, np.inf).min(axis=1)
+            trial = lam[rows] + np.minimum(1.0, limit)[:, None] * step
+            trial = np.maximum(trial, 0.0)
+            trial /= trial.sum(axis=1, keepdims=True)
+            after = point_proximity(np.einsum("nk,nkd->nd", trial, X[rows]), parts[rows])
+            # near the minimum the distance changes by round-off while its slope along the
+            # face still falls: the slope decides there, so the weights converge, not only the value
+            slope = np.abs(np.einsum("nja,na->nj", E, at.normal)).max(axis=1)
+            slope_after = np.abs(np.einsum("nja,na->nj", E, after.normal)).max(axis=1)
+            flat = np.abs(after.distance - value[rows]) <= 1e-12 * np.maximum(1.0, np.abs(value[rows]))
+            better = (after.distance < value[rows]) | (flat & (slope_after < slope))
+            lam[rows[better]], value[rows[better]] = trial[better], np.minimum(after.distance[better], value[rows[better]])
+            moved |= bool(better.any())
+        if not moved:
+            break
+    return lam, value
 
 
 def _model_minimum(slopes, heights):

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike
 from .._typing import FloatArray, IntArray
 from ..errors import ParameterError
 from .least_distance import least_signed_distance
+from .sensitivity import least_distance_derivatives
 
 if TYPE_CHECKING:  # annotations only: constraints and problems ask obstacles for their geometry
     from ..constraints import Constraint
@@ -293,11 +294,25 @@ class Obstacle:
         parts = _parts(part, n)
         if parts is None:
             parts = np.zeros(n, dtype=np.int64) if self.n_parts == 1 else self._nearest_part_of_simplices(X)
-        lam, value, lower = least_signed_distance(self.point_proximity, X, parts, self.convex, self.curvature_radius,
-                                                  None if start is None else np.asarray(start, dtype=float))
+        lam, value, lower = least_signed_distance(
+            self.point_proximity, X, parts, self.convex, self.curvature_radius,
+            None if start is None else np.asarray(start, dtype=float),
+            self.distance_hessian if self.has_distance_hessian else None)
         near = self.point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
         near.barycentric, near.lower = lam, np.minimum(lower, near.distance)
         return near
+
+    def proximity_derivatives(self, simplices: ArrayLike, part: ArrayLike | None = None,
+                              start: ArrayLike | None = None) -> tuple[Proximity, FloatArray, FloatArray]:
+        """:meth:`proximity`, and the gradient ``(n, k+1, dim)`` and Hessian ``(n, k+1, dim, k+1,
+        dim)`` of each simplex's least signed distance with respect to its vertices
+        (:mod:`shapeopt.geometry.sensitivity`: the envelope theorem, and the Hessian of a minimum
+        over the face that holds the attaining point), from :meth:`distance_hessian`."""
+        X = as_simplices(simplices)
+        near = self.proximity(X, part, start)
+        hessian = self.distance_hessian(near.on_simplex, near.part)
+        gradient, H = least_distance_derivatives(X, near.barycentric, near.normal, hessian)
+        return near, gradient, H
 
     def _nearest_part_of_simplices(self, X):
         """The part nearest each simplex: the part of least proximity among those that may

@@ -10,7 +10,8 @@ the :class:`BarrierContact` strategy:
    in for it (``constraint.barrier(gap, stiffness)``: zero for ``c >= gap``, infinite at
    ``c = 0``), and Newton minimizes the problem with those energies in place of the
    one-sided constraints (global and equality constraints kept), with ``gap`` = 0.1, then
-   tenfold narrower down to ``contact_gap`` (0.1 by default: one phase).  Every iterate is
+   tenfold narrower down to ``contact_gap`` (0.1 by default: one phase; narrower where a
+   constraint asks for it by its ``barrier_gap``, as a surface's contacts do).  Every iterate is
    strictly feasible: a trial whose barrier is infinite is rejected, and so is one whose
    straight path carries a vertex through an obstacle (each barrier term checks the path
    against its constraint's own geometry).  The first iterate is pushed just clear of the
@@ -78,10 +79,15 @@ class BarrierContact:
             newton["contact_rounds"] = self.CONTACT_ROUNDS
         x0 = target.get()
         target.start(x0)
-        if self.resumes(target, settings, x0, float(options.contact_gap)):
+        # the last barrier reaches as far as the widest the options allow and as narrow as the
+        # narrowest a constraint's active set needs (a surface's contacts: its vertices, edges
+        # and faces all near the obstacle, which only a narrow barrier tells apart)
+        contact_gap = min([float(options.contact_gap)] + [float(c.barrier_gap) for c in onesided
+                                                          if c.barrier_gap is not None])
+        if self.resumes(target, settings, x0, contact_gap):
             # a previous answer, a checkpoint, a continuation step: its contacts are found
             return optimizer.minimize("newton", n, callback, **settings_of(settings), **newton)
-        gaps = barrier_gaps(options.contact_gap)
+        gaps = barrier_gaps(contact_gap)
         # just clear of the bounds (the barrier is finite for any positive residual): pushing
         # vertices further in could invert thin boundary elements
         self._start_clear(target, settings, x0, 1e-3 * max(gaps))
@@ -114,7 +120,7 @@ class BarrierContact:
                 return OptimizeResult.chain(results + [restart], "newton (active set; the barrier stalled)",
                                             judge=[restart])
         if results[-1].criterion != "callback" and budget > 0:
-            self._snap_contacts(target, settings, float(options.contact_gap))
+            self._snap_contacts(target, settings, contact_gap)
             done = sum(r.iterations for r in results)
             final = optimizer.minimize("newton", budget, _continuing(callback, done), **settings_of(settings, results),
                                        **newton)

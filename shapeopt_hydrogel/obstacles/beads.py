@@ -117,14 +117,25 @@ class Beads(Obstacle):
         return self.centers.copy(), np.arange(self.n_parts)
 
     def near(self, points, reach):
+        """The (point, bead) pairs within the bead's radius plus ``reach`` of its centre: the
+        points within the largest reach of each bead (one KD-tree query per bead: there are
+        far fewer beads than points), then each point's own reach."""
+        from scipy.spatial import cKDTree
+
         P = self._points(points)
         self._check_dim(P, self.centers.shape[1])
-        reach = np.broadcast_to(np.asarray(reach, dtype=float), (P.shape[0],))
-        lists = self._tree.query_ball_point(P, self.radius + np.maximum(reach, 0.0))
-        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))  # one per point
-        parts = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists]) if counts.sum() else \
-            np.zeros(0, dtype=np.int64)
-        return np.repeat(np.arange(P.shape[0]), counts), parts
+        reach = np.maximum(np.broadcast_to(np.asarray(reach, dtype=float), (P.shape[0],)), 0.0)
+        if P.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        lists = cKDTree(P).query_ball_point(self.centers, self.radius + float(reach.max()))
+        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))  # one per bead
+        if counts.sum() == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        index = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists])
+        parts = np.repeat(np.arange(self.n_parts), counts)
+        keep = np.linalg.norm(P[index] - self.centers[parts], axis=1) <= self.radius + reach[index]
+        order = np.lexsort((parts[keep], index[keep]))
+        return index[keep][order], parts[keep][order]
 
     def point_proximity(self, points, part=None, hint=None):
         P = self._points(points)

@@ -1,0 +1,119 @@
+"""Contact on the whole surface: the derivatives of a simplex's least distance, and
+SurfaceContact holding every face out of small beads that vertex contact lets the gel swallow."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import shapeopt as so
+from shapeopt.constraints import SurfaceContact
+from shapeopt.testing import check_constraint
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_obstacle_protocol import Torus  # noqa: E402  (the plugin-style obstacle of the protocol tests)
+
+
+def _obstacles():
+    from shapeopt_hydrogel import ScalarPotential
+    from shapeopt_hydrogel.obstacles import Beads, Ellipsoid, Plane, Sphere, Superellipsoid
+
+    return {
+        "sphere": Sphere([0.1, 0.0, 0.2], 0.7),
+        "ellipsoid": Ellipsoid([0.1, -0.2, 0.3], [0.8, 0.5, 0.3]),
+        "superellipsoid": Superellipsoid([0.0, 0.1, 0.0], [0.8, 0.5, 0.6], n=4),
+        "plane": Plane([0.3, -0.2, 1.0], 0.1),
+        "beads": Beads([[0.6, 0.0, 0.0], [-0.5, 0.5, 0.1], [0.0, -0.6, -0.3]], 0.3),
+        "level set": ScalarPotential(lambda x, y, z: (x / 0.9) ** 2 + (y / 0.6) ** 2 + (z / 0.45) ** 2 + 0.3 * x * y - 1),
+        "torus": Torus(),
+    }
+
+
+OBSTACLES = _obstacles()
+
+
+def _near_surface_simplices(obstacle, k, n, rng):
+    """Simplices near the surface (so the least distance is smooth there: no point deeper than
+    half the smallest radius of curvature, where a body's inside distance has kinks)."""
+    P = rng.uniform(-1.5, 1.5, size=(4 * n, 3)) * [1.0, 1.0, 0.6]
+    Q = obstacle.closest_point(P)
+    X = Q[:, None] + 0.03 * obstacle.normal_at(P)[:, None] + rng.normal(size=(len(P), k + 1, 3)) * 0.08
+    near = obstacle.proximity(X)
+    radius = obstacle.curvature_radius
+    shallow = -near.distance < 0.5 * (radius if radius is not None and np.isfinite(radius) else 0.2)
+    clear_rim = np.all((near.barycentric > 1e-3) | (near.barycentric == 0.0), axis=1)  # away from a change of face
+    return X[shallow & clear_rim][:n]
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+@pytest.mark.parametrize("name", list(OBSTACLES))
+def test_the_least_distance_of_a_simplex_has_the_derivatives_of_its_differences(name, k):
+    obstacle = OBSTACLES[name]
+    X = _near_surface_simplices(obstacle, k, 6, np.random.default_rng(k))
+    assert len(X) >= 4
+    near, gradient, hessian = obstacle.proximity_derivatives(X)
+    h = 1e-6
+    for i in range(len(X)):  # the simplices of the test, one finite-difference stencil each
+        fd_g = np.zeros((k + 1, 3))
+        fd_h = np.zeros((k + 1, 3, k + 1, 3))
+        for a in range(k + 1):
+            for j in range(3):
+                plus, minus = X[i:i + 1].copy(), X[i:i + 1].copy()
+                plus[0, a, j] += h
+                minus[0, a, j] -= h
+                (np_, gp, _), (nm, gm, _) = (obstacle.proximity_derivatives(Y, near.part[i:i + 1]) for Y in (plus, minus))
+                fd_g[a, j] = (np_.distance[0] - nm.distance[0]) / (2 * h)
+                fd_h[:, :, a, j] = (gp[0] - gm[0]) / (2 * h)
+        assert np.abs(fd_g - gradient[i]).max() < 1e-7
+        assert np.abs(fd_h - hessian[i]).max() < 1e-5 * max(1.0, np.abs(hessian[i]).max())
+
+
+def _gel_among_beads(radius, contact, **newton):
+    """A ball swelling threefold among six beads on the axes, just clear of it; returns the
+    result, the gel, its reference and the beads."""
+    from shapeopt_hydrogel import Hydrogel, NetworkShear, phi0_for_swelling_ratio
+    from shapeopt_hydrogel.obstacles import Beads
+
+    gel = so.meshgen.ball(radius=1.0, h=0.5)
+    reference = gel.copy()
+    network = Hydrogel.flory_rehner(reference, chi=0.499, phi_initial=phi0_for_swelling_ratio(3.0), phi_ref=0.0359465)
+    problem = so.OptimizationProblem(gel)
+    problem.add_energy(network)
+    problem.add_energy(NetworkShear.for_gel(network))
+    beads = Beads(np.vstack([np.eye(3), -np.eye(3)]) * (1.05 + radius), radius)
+    boundary = so.Selection(gel, boundary=True)
+    problem.add_constraint(beads.constraint(boundary) if contact == "vertices" else SurfaceContact(beads, boundary))
+    problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
+    result = so.ShapeOptimizer(problem, gel).newton(200, quiet=True, etol=0.0, gtol=1e-10, **newton)
+    return result, gel, reference, beads
+
+
+def test_vertex_contact_lets_the_gel_swallow_small_beads_and_surface_contact_does_not():
+    from shapeopt_hydrogel.analysis import check_geometry
+
+    R = 0.15  # smaller than the gel's faces: the beads slip between the vertices
+    swallowed, gel, reference, beads = _gel_among_beads(R, "vertices")
+    assert swallowed.converged and so.Volume().total(gel) / so.Volume().total(reference) == pytest.approx(3.0)
+    assert len(check_geometry(gel, [beads], reference=reference).centers_inside) == 6  # all six inside the gel
+
+    held, gel, reference, beads = _gel_among_beads(R, "surface")
+    assert held.converged and held.relative_force < 1e-10
+    report = check_geometry(gel, [beads], reference=reference)
+    assert not report.centers_inside
+    deepest = max(c.depth for c in report.obstacles if c.depth is not None)
+    assert deepest <= 1e-6 * R  # no point of any face inside a bead
+    confined = so.Volume().total(gel) / so.Volume().total(reference)
+    assert 2.4 < confined < 2.9  # held back by the beads
+    # an independent check: a narrower barrier schedule finds the same equilibrium
+    again, gel2, _, _ = _gel_among_beads(R, "surface", contact_gap=1e-5 * R)
+    assert again.converged and again.energy == pytest.approx(held.energy, abs=1e-10)
+    assert np.abs(gel2.vertices - gel.vertices).max() < 1e-6
+
+
+def test_the_surface_contact_keeps_the_constraint_contract():
+    from shapeopt_hydrogel.obstacles import Beads
+
+    gel = so.testing.random_perturbation(so.meshgen.ball(radius=1.0, h=0.6), 0.05, seed=1)
+    beads = Beads([[0.0, 0.0, 1.5], [1.3, 0.5, 0.0]], 0.35)  # just clear of the gel: every row holds
+    check_constraint(SurfaceContact(beads, so.Selection(gel, boundary=True)), gel, n_coords=40)
