@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import MeshError, ParameterError
 from ..functionals import assemble
-from ..geometry import Obstacle, Proximity
+from ..geometry import Obstacle
 from ..geometry.sensitivity import least_distance_derivatives
 from .base import Constraint
 from .rows import ConstraintRows
@@ -69,26 +69,61 @@ def _boundary_features(mesh, selection, grades):
 
 
 def _measure_pairs(obstacle, mesh, pairs, rim):
-    """The proximity of the (feature, part) pairs within :data:`REACH` of the obstacle (the
-    others far: distance :data:`VOID`), and which are live (near, and, with ``rim``, attained
-    off the feature's rim)."""
+    """``(rows, proximity)``: the live (feature, part) pairs — within :data:`REACH` of the
+    obstacle (the others are not measured) and, with ``rim``, attained off the feature's rim —
+    and their :class:`~shapeopt.geometry.Proximity`."""
     F = mesh.vertices[pairs.features]
     centroids = F.mean(axis=1)
     size = np.linalg.norm(F - centroids[:, None], axis=2).max(axis=1)
     feature, part = obstacle.near(centroids, REACH + size)
     rows = np.sort(feature * pairs.n_parts + part)
-    X = mesh.vertices[pairs.cells]
-    near = Proximity(np.full(pairs.m, VOID), X[:, 0].copy(), X[:, 0].copy(), np.zeros((pairs.m, X.shape[2])),
-                     np.zeros((pairs.m, X.shape[1])), pairs.parts.copy(), np.full(pairs.m, VOID))
-    if rows.size:
-        measured = obstacle.proximity(X[rows], pairs.parts[rows])
-        for name in ("distance", "on_simplex", "on_obstacle", "normal", "barycentric", "part", "lower"):
-            getattr(near, name)[rows] = getattr(measured, name)
-    live = np.zeros(pairs.m, dtype=bool)
-    live[rows] = True
-    if rim and X.shape[1] > 1:
-        live &= np.all(near.barycentric > RIM_WEIGHT, axis=1)
-    return near, live
+    near = obstacle.proximity(mesh.vertices[pairs.cells[rows]], pairs.parts[rows])
+    if rim and pairs.cells.shape[1] > 1:
+        live = np.all(near.barycentric > RIM_WEIGHT, axis=1)
+        rows, near = rows[live], near.take(np.flatnonzero(live))
+    return rows, near
+
+
+def _residual(pairs, rows, near):
+    """Every pair's residual: its least distance where live, :data:`VOID` elsewhere."""
+    residual = np.full(pairs.m, VOID)
+    residual[rows] = near.distance
+    return residual
+
+
+def _gradients(near):
+    """The live rows' gradients ``lambda_k n`` on the feature's vertices."""
+    return near.barycentric[:, :, None] * near.normal[:, None, :]
+
+
+def _curvature(obstacle, mesh, pairs, rows, near, weights):
+    """``sum weights * Hessian`` of the live rows that ``weights`` (over all the pairs) weigh."""
+    w = weights[rows]
+    used = np.flatnonzero(w != 0)
+    hessian = obstacle.distance_hessian(near.on_simplex[used], near.part[used])
+    _, blocks = least_distance_derivatives(mesh.vertices[pairs.cells[rows[used]]], near.barycentric[used],
+                                           near.normal[used], hessian)
+    return assemble.scatter_hessian(pairs.cells[rows[used]], blocks * w[used, None, None, None, None], mesh.nv)
+
+
+def _penetration(pairs, rows, near):
+    """How deep each pair reaches into the obstacle (0 where it stays out, and for a void row),
+    bounded from above where the obstacle certifies its distances."""
+    out = np.zeros(pairs.m)
+    out[rows] = np.maximum(-near.lower, 0.0)
+    return out
+
+
+def _sparse_rows(entries, m, n_columns):
+    """The sparse ``(m, n_columns)`` matrix of rows given as ``(row ids, cells (r, k+1),
+    gradients (r, k+1, dim))`` groups (every other row zero)."""
+    rows, cols, data = [], [], []
+    for ids, cells, grads in entries:
+        dim = grads.shape[2]
+        rows.append(np.repeat(ids, cells.shape[1] * dim))
+        cols.append((cells[:, :, None] * dim + np.arange(dim)).ravel())
+        data.append(grads.ravel())
+    return sp.csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(m, n_columns))
 
 
 class _Pairs:
@@ -131,34 +166,38 @@ class SurfaceContact(Constraint):
         return _boundary_features(mesh, self.selection, [mesh.dim - 1])[0]
 
     def _features(self, mesh):
-        return [_Pairs(cells, self.obstacle.n_parts)
-                for cells in _boundary_features(mesh, self.selection, range(mesh.dim))]
+        """The (feature, part) pairs of each grade of the boundary, kept for the mesh's
+        topology (the copies a solve makes share it)."""
+        key = (id(mesh.cells(mesh.max_grade)), self.obstacle.n_parts)
+        if getattr(self, "_features_key", None) != key:
+            self._features_cache = [_Pairs(cells, self.obstacle.n_parts)
+                                    for cells in _boundary_features(mesh, self.selection, range(mesh.dim))]
+            self._features_key = key
+        return self._features_cache
 
     def _measure(self, mesh, pairs):
-        """Each pair's proximity, and whether it is live: near the obstacle (a pair farther than
-        :data:`REACH` is not measured) with its attaining point off the rim."""
         return _measure_pairs(self.obstacle, mesh, pairs, rim=True)
 
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         mesh = state.mesh
-        residuals, jacobians = [], []
+        residuals, entries, start = [], [], 0
         for pairs in self._features(mesh):
-            near, live = self._measure(mesh, pairs)
-            residuals.append(np.where(live, near.distance, VOID))
-            if layout.vertex_block is not None:
-                grads = np.where(live[:, None, None], near.barycentric[:, :, None] * near.normal[:, None, :], 0.0)
-                jacobians.append(assemble.element_jacobian(pairs.cells, grads, mesh.nv * mesh.dim))
+            rows, near = self._measure(mesh, pairs)
+            residuals.append(_residual(pairs, rows, near))
+            entries.append((start + rows, pairs.cells[rows], _gradients(near)))
+            start += pairs.m
         residual = np.concatenate(residuals)
         blocks: list[tuple[Any, Any]] = []
         if layout.vertex_block is not None:
-            blocks.append((layout.vertex_block, sp.vstack(jacobians, format="csr")))
+            blocks.append((layout.vertex_block, _sparse_rows(entries, start, mesh.nv * mesh.dim)))
         return ConstraintRows.of(self, residual, layout.place_columns(blocks, residual.shape[0]), onesided=True)
 
     def has_curvature(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None and self.obstacle.has_distance_hessian
 
     def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
-        """``sum_rows weights * Hessian(the feature's least signed distance)`` over the vertices."""
+        """``sum_rows weights * Hessian(the feature's least signed distance)`` over the vertices
+        (a void row has none: its contact is a lower feature's)."""
         vertices = layout.vertex_block
         if vertices is None or not self.obstacle.has_distance_hessian:
             return None
@@ -166,27 +205,16 @@ class SurfaceContact(Constraint):
         H = sp.csr_matrix((mesh.nv * mesh.dim, mesh.nv * mesh.dim))
         start = 0
         for pairs in self._features(mesh):
-            w = weights[start:start + pairs.m]
+            rows, near = self._measure(mesh, pairs)
+            H = H + _curvature(self.obstacle, mesh, pairs, rows, near, weights[start:start + pairs.m])
             start += pairs.m
-            near, live = self._measure(mesh, pairs)
-            used = np.flatnonzero(live & (w != 0))  # a void row has no curvature: its contact is a lower feature's
-            if used.size == 0:
-                continue
-            hessian = self.obstacle.distance_hessian(near.on_simplex[used], near.part[used])
-            X = mesh.vertices[pairs.cells[used]]
-            _, blocks = least_distance_derivatives(X, near.barycentric[used], near.normal[used], hessian)
-            H = H + assemble.scatter_hessian(pairs.cells[used], blocks * w[used, None, None, None, None], mesh.nv)
         return layout.place_hessian([((vertices, vertices), H)])
 
     def penetration(self, state: State) -> FloatArray:
         """How deep each row's feature reaches into the obstacle (0 where it stays out, and for
         a void row), bounded from above where the obstacle certifies its distances."""
         mesh = state.mesh
-        depths = []
-        for pairs in self._features(mesh):
-            near, live = self._measure(mesh, pairs)
-            depths.append(np.where(live, np.maximum(-near.lower, 0.0), 0.0))
-        return np.concatenate(depths)
+        return np.concatenate([_penetration(pairs, *self._measure(mesh, pairs)) for pairs in self._features(mesh)])
 
     def through(self, state: State) -> BoolArray:
         depth = self.obstacle.tunnel_depth
@@ -217,17 +245,18 @@ class _FaceDistances(Constraint):
         self.contact = contact
 
     def _pairs(self, mesh):
-        return _Pairs(self.contact.faces(mesh), self.contact.obstacle.n_parts)
+        return self.contact._features(mesh)[-1]  # the top grade's: the faces
 
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         mesh = state.mesh
         pairs = self._pairs(mesh)
-        near, _ = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
+        rows, near = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
         blocks: list[tuple[Any, Any]] = []
         if layout.vertex_block is not None:
-            grads = near.barycentric[:, :, None] * near.normal[:, None, :]
-            blocks.append((layout.vertex_block, assemble.element_jacobian(pairs.cells, grads, mesh.nv * mesh.dim)))
-        return ConstraintRows.of(self, near.distance, layout.place_columns(blocks, pairs.m), onesided=True)
+            blocks.append((layout.vertex_block, _sparse_rows([(rows, pairs.cells[rows], _gradients(near))], pairs.m,
+                                                             mesh.nv * mesh.dim)))
+        return ConstraintRows.of(self, _residual(pairs, rows, near), layout.place_columns(blocks, pairs.m),
+                                 onesided=True)
 
     def has_curvature(self, layout: DofLayout) -> bool:
         return self.contact.has_curvature(layout)
@@ -238,17 +267,13 @@ class _FaceDistances(Constraint):
             return None
         mesh = state.mesh
         pairs = self._pairs(mesh)
-        near, live = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
-        used = np.flatnonzero(live & (weights != 0))
-        hessian = self.contact.obstacle.distance_hessian(near.on_simplex[used], near.part[used])
-        _, blocks = least_distance_derivatives(mesh.vertices[pairs.cells[used]], near.barycentric[used],
-                                               near.normal[used], hessian)
-        H = assemble.scatter_hessian(pairs.cells[used], blocks * weights[used, None, None, None, None], mesh.nv)
+        rows, near = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
+        H = _curvature(self.contact.obstacle, mesh, pairs, rows, near, weights)
         return layout.place_hessian([((vertices, vertices), H)])
 
     def penetration(self, state: State) -> FloatArray:
-        near, live = _measure_pairs(self.contact.obstacle, state.mesh, self._pairs(state.mesh), rim=False)
-        return np.where(live, np.maximum(-near.lower, 0.0), 0.0)
+        pairs = self._pairs(state.mesh)
+        return _penetration(pairs, *_measure_pairs(self.contact.obstacle, state.mesh, pairs, rim=False))
 
     def through(self, state: State) -> BoolArray:
         depth = self.contact.obstacle.tunnel_depth
