@@ -73,6 +73,11 @@ class Constraint(ABC):
         functional without a Hessian, blocks it cannot differentiate) says so here."""
         return type(self).curvature is not Constraint.curvature
 
+    def snappable(self, m: int) -> BoolArray:
+        """Which of its ``m`` rows a barrier leaves near their bound may be moved onto it before
+        the active set holds them (default: all: each near row is a contact)."""
+        return np.ones(m, dtype=bool)
+
     def freeze(self, mesh: Mesh) -> None:
         """Fix any target left open (a global constraint's default: its value now)."""
         return None

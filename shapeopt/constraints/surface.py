@@ -77,7 +77,8 @@ def _measure_pairs(obstacle, mesh, pairs, rim):
     size = np.linalg.norm(F - centroids[:, None], axis=2).max(axis=1)
     feature, part = obstacle.near(centroids, REACH + size)
     rows = np.sort(feature * pairs.n_parts + part)
-    near = obstacle.proximity(mesh.vertices[pairs.cells[rows]], pairs.parts[rows])
+    near = obstacle.proximity(mesh.vertices[pairs.cells[rows]].reshape(rows.size, pairs.cells.shape[1], mesh.dim),
+                              pairs.parts[rows])
     if rim and pairs.cells.shape[1] > 1:
         live = np.all(near.barycentric > RIM_WEIGHT, axis=1)
         rows, near = rows[live], near.take(np.flatnonzero(live))
@@ -147,6 +148,7 @@ class SurfaceContact(Constraint):
     (see the module docstring)."""
 
     onesided = True
+    _vertex_rows = 0  # how many rows its vertices have, known once its features are
 
     def __init__(self, obstacle: Obstacle, selection: Selection | None = None) -> None:
         if not isinstance(obstacle, Obstacle):
@@ -173,6 +175,7 @@ class SurfaceContact(Constraint):
             self._features_cache = [_Pairs(cells, self.obstacle.n_parts)
                                     for cells in _boundary_features(mesh, self.selection, range(mesh.dim))]
             self._features_key = key
+            self._vertex_rows = self._features_cache[0].m
         return self._features_cache
 
     def _measure(self, mesh, pairs):
@@ -191,6 +194,14 @@ class SurfaceContact(Constraint):
         if layout.vertex_block is not None:
             blocks.append((layout.vertex_block, _sparse_rows(entries, start, mesh.nv * mesh.dim)))
         return ConstraintRows.of(self, residual, layout.place_columns(blocks, residual.shape[0]), onesided=True)
+
+    def snappable(self, m: int) -> BoolArray:
+        """The vertex rows (they come first): a vertex, its edges and its faces are all near one
+        contact, and the active set, not the barrier's distances, tells which edges and faces
+        touch."""
+        mask = np.zeros(m, dtype=bool)
+        mask[:self._vertex_rows] = True
+        return mask
 
     def has_curvature(self, layout: DofLayout) -> bool:
         return layout.vertex_block is not None and self.obstacle.has_distance_hessian

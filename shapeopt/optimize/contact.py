@@ -231,7 +231,7 @@ class BarrierContact:
             nonlocal near
             rows = target.constraint_rows(y)
             if near is None:
-                near = rows.onesided & (rows.residual < gap)
+                near = rows.onesided & (rows.residual < gap) & _snappable(rows)
             rows.onesided = rows.onesided & ~near
             return rows
 
@@ -259,6 +259,18 @@ class BarrierContact:
         x1 = cls._contacts_on_bounds(target, settings, target.get(), gap)
         if x1 is not None:
             target.commit(x1)
+
+
+def _snappable(rows):
+    """The rows whose constraint lets a barrier's contacts be moved onto their bounds
+    (``Constraint.snappable``: a surface's vertices, not its edges and faces, several of which
+    are within a narrow barrier's range of one contact)."""
+    mask = np.ones(rows.m, dtype=bool)
+    for owner, lo, hi in rows.owners:
+        snappable = getattr(owner, "snappable", None)
+        if snappable is not None:
+            mask[lo:hi] = snappable(hi - lo)
+    return mask
 
 
 def _typical_force(layout, g, touched):

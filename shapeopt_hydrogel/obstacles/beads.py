@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.errors import ParameterError
+from shapeopt.geometry.obstacle import as_simplices
 
 from .base import Obstacle, check_positive, point_sphere_contact, sphere_proximity, unit
 from .ellipsoids import Sphere
@@ -164,7 +165,7 @@ class Beads(Obstacle):
         return np.repeat(np.arange(X.shape[0]), counts), np.concatenate([np.asarray(x, dtype=np.int64) for x in lists])
 
     def proximity(self, simplices, part=None, start=None):
-        X = np.asarray(simplices, dtype=float).reshape(len(simplices), -1, self.centers.shape[1])
+        X = as_simplices(simplices)
         if part is not None:
             parts = np.broadcast_to(np.asarray(part, dtype=np.int64), (X.shape[0],)).copy()
             return sphere_proximity(X, self.centers[parts], self.radius, parts)

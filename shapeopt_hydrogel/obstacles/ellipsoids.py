@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from shapeopt.errors import ParameterError
 from shapeopt.geometry import QUARTER_TURN_SAGITTA, Proximity
+from shapeopt.geometry.obstacle import as_simplices
 
 from .base import Obstacle, check_positive, check_vector, point_sphere_contact, sphere_proximity, unit
 
@@ -224,7 +225,7 @@ class Sphere(Ellipsoid):
                                  np.zeros(P.shape[0], dtype=np.int64))
 
     def proximity(self, simplices, part=None, start=None):
-        X = np.asarray(simplices, dtype=float).reshape(len(simplices), -1, self.center.size)
+        X = as_simplices(simplices)
         C = np.broadcast_to(self.center, (X.shape[0], X.shape[2]))
         return sphere_proximity(X, C, self.radius, np.zeros(X.shape[0], dtype=np.int64))
 

@@ -7,6 +7,7 @@ from numpy.typing import ArrayLike
 
 from shapeopt.errors import ParameterError
 from shapeopt.geometry import Proximity
+from shapeopt.geometry.obstacle import as_simplices
 
 from .base import Obstacle, check_vector
 
@@ -64,7 +65,7 @@ class Plane(Obstacle):
 
     def proximity(self, simplices, part=None, start=None):
         """A simplex comes closest to a plane (or goes deepest behind it) at a vertex."""
-        X = np.asarray(simplices, dtype=float).reshape(len(simplices), -1, self.normal.size)
+        X = as_simplices(simplices)
         d = (self.values_at(X.reshape(-1, X.shape[2])) / float(np.linalg.norm(self.normal))).reshape(X.shape[:2])
         j = np.argmin(d, axis=1)
         rows = np.arange(X.shape[0])

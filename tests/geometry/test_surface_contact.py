@@ -117,3 +117,20 @@ def test_the_surface_contact_keeps_the_constraint_contract():
     gel = so.testing.random_perturbation(so.meshgen.ball(radius=1.0, h=0.6), 0.05, seed=1)
     beads = Beads([[0.0, 0.0, 1.5], [1.3, 0.5, 0.0]], 0.35)  # just clear of the gel: every row holds
     check_constraint(SurfaceContact(beads, so.Selection(gel, boundary=True)), gel, n_coords=40)
+
+
+def test_only_the_surfaces_vertices_are_snapped_onto_their_bounds():
+    # near one contact a vertex, its edges and its faces are all within a narrow barrier's
+    # range: the active set, not the barrier's distances, tells which edges and faces touch
+    from shapeopt_hydrogel.obstacles import Beads
+
+    gel = so.meshgen.ball(radius=1.0, h=0.6)
+    contact = SurfaceContact(Beads([[0.0, 0.0, 1.5]], 0.4), so.Selection(gel, boundary=True))
+    n_vertices = len(gel.boundary(0))
+    problem = so.OptimizationProblem(gel)
+    problem.add_constraint(contact)
+    target = so.ShapeOptimizer(problem, gel).target
+    rows = target.constraint_rows(target.get())
+    snappable = contact.snappable(rows.m)
+    assert snappable[:n_vertices].all() and not snappable[n_vertices:].any()
+    assert rows.m == n_vertices + len(gel.boundary(1)) + len(gel.boundary(2))  # one part: a row per feature
