@@ -26,11 +26,13 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from shapeopt.constraints import Constraint, ConstraintRows
+from shapeopt.constraints.crossing import crossing_reason
 from shapeopt.dofs import Unknowns
 from shapeopt.errors import ParameterError
 from shapeopt.functionals import assemble
 from shapeopt.functionals.barrier import barrier_terms
 from shapeopt.functionals.base import psd_blocks
+from shapeopt.geometry.check import Measured
 from shapeopt.terms import Term
 
 if TYPE_CHECKING:
@@ -166,6 +168,12 @@ class BeadContacts(Constraint):
     def through(self, state: State) -> NDArray[np.bool_]:
         return self.penetration(state) > self.tunnel_depth
 
+    def held_obstacle(self, state: State) -> Measured:
+        """The beads where ``state`` has them, held at the selected vertices."""
+        from .obstacles import Beads  # the obstacles build on the contacts: imported where used
+
+        return Measured(Beads(self.centers_at(state), self.radius), None, str(self), "vertices", self.selection)
+
     def __str__(self) -> str:
         where = "every vertex" if self.selection is None else repr(self.selection)
         kind = "movable " if self.movable else ""
@@ -262,7 +270,7 @@ class BeadBarrier(Term):
         for t in self.PATH_POINTS:
             if np.any(self.contacts.through(path(t))):
                 return "the step would carry a vertex through a bead"
-        return None
+        return crossing_reason([self.contacts], path)
 
     @property
     def name(self) -> str:

@@ -51,7 +51,7 @@ def _method_help():
 
 
 def _gel_options(p, out_default):
-    from .study.parameters import NETWORKS, PROTOCOLS, QUALITY_PRESETS
+    from .study.parameters import CONTACTS, NETWORKS, PROTOCOLS, QUALITY_PRESETS
 
     d = _defaults()
     g = p.add_argument_group("gel")
@@ -116,6 +116,8 @@ def _gel_options(p, out_default):
 
 
 def _bead_options(p, with_count=True):
+    from .study.parameters import CONTACTS
+
     d = _defaults()
     if with_count:
         p.add_argument("--beads", type=int, default=d["beads"], metavar="N",
@@ -125,6 +127,9 @@ def _bead_options(p, with_count=True):
     p.add_argument("--bead-stiffness", type=float, default=d["bead_stiffness"], metavar="K",
                    help="tether each bead to its place by K/2 |c - c0|^2 (a finite confinement; the beads move, "
                         "summary.json reports their displacements and pressures); default: fixed beads")
+    p.add_argument("--contact", choices=CONTACTS, default=d["contact"],
+                   help="how the beads hold the gel: 'vertices' (default: its boundary vertices, faces may dip by "
+                        "their chord error) or 'surface' (its whole boundary surface, faces and edges too; slower)")
     p.add_argument("--free-rotation", dest="hold_rotation", action="store_false", default=d["hold_rotation"],
                    help="leave the gel's mean rotation against its reference free in the confined solve (the mesh's "
                         "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "

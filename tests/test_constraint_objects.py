@@ -86,10 +86,16 @@ def test_the_barrier_refuses_a_step_through_a_sphere_but_not_one_sliding_round_i
 
     through = np.array([0.0, 0.0, -1.01])  # straight across the bead
     assert "through an obstacle" in barrier.check_step(path(through))
-    # sliding an eighth of a turn round it dips less than its tunnel depth r (1 - 1/sqrt 2)
+    # an eighth of a turn round it from 0.01 outside: the straight step's middle is 0.067
+    # inside the bead, deeper than its ends explain: that step crosses part of the bead
     slide = 1.01 * np.array([np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)])
-    assert barrier.check_step(path(slide)) is None
+    assert "deep at" in barrier.check_step(path(slide))
     assert bead.tunnel_depth == pytest.approx(1.0 - np.sqrt(0.5))
+    # a contact sliding along it (both ends on the surface) dips by its chord's sagitta only
+    mesh.vertices[:] = [[0.0, 0.0, 1.0]]
+    x_old = mesh.vertices.ravel().copy()
+    along = np.array([np.sin(0.1), 0.0, np.cos(0.1)])
+    assert barrier.check_step(path(along)) is None
     # a plane is convex from outside: no straight step between two points above it enters it
     wall = so.OptimizationProblem(mesh).add_local_constraint(Plane((0, 0, 1), 0.0), onesided=True)
     assert wall.barrier(0.1, 1.0).check_step(path(np.array([5.0, 0.0, 0.2]))) is None

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..functionals.barrier import barrier_terms
 from ..terms import Term
+from .crossing import crossing_reason
 
 if TYPE_CHECKING:  # annotations only: the protocol in base.py makes its barriers here
     from ..dofs import DofBlock, DofLayout, State
@@ -96,7 +97,7 @@ class RowBarrier(Term):
         for t in self.PATH_POINTS:
             if np.any(self.constraint.through(path(t))):
                 return f"the step would carry its unknowns through {self.constraint}"
-        return None
+        return crossing_reason([self.constraint], path)
 
     @property
     def name(self) -> str:

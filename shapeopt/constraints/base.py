@@ -29,6 +29,7 @@ if TYPE_CHECKING:  # annotations only: the layout, the terms and the problem bui
     import scipy.sparse as sp
 
     from ..dofs import DofLayout, State
+    from ..geometry.check import Measured
     from ..mesh import Mesh
     from ..terms import Term
     from .rows import ConstraintRows
@@ -103,3 +104,10 @@ class Constraint(ABC):
         """Boolean mask of the rows whose element is *through* the bound, not merely on or
         near it (a vertex carried across an obstacle).  Default: none (no geometry known)."""
         return np.zeros(self.rows(state, state.layout).m, dtype=bool)
+
+    def held_obstacle(self, state: State) -> Measured | None:
+        """The obstacle this constraint keeps the body out of at ``state``, how it holds the
+        surface against it (its vertices, or the whole surface) and the boundary it holds:
+        what the check after every solve measures (:func:`shapeopt.geometry.check_geometry`)
+        and every step is kept from crossing.  Default: none (no geometry known)."""
+        return None

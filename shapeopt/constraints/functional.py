@@ -19,9 +19,11 @@ from ..functionals import assemble
 from ..functionals.barrier import Barrier
 from ..functionals.base import Functional
 from ..geometry import Obstacle
+from ..geometry.check import Measured
 from ..selection import Selection
 from ..terms import Energy
 from .base import Constraint
+from .crossing import crossing_reason
 from .rows import ConstraintRows
 
 if TYPE_CHECKING:  # annotations only: the layout and the problem build on constraints
@@ -233,6 +235,11 @@ class LocalConstraint(Constraint):
             return self.penetration(state) > obstacle.tunnel_depth
         return super().through(state)
 
+    def held_obstacle(self, state: State) -> Measured | None:
+        """The functional as an obstacle held at the selected vertices, when it is one."""
+        obstacle = self._obstacle(state.mesh) if self.onesided else None
+        return None if obstacle is None else Measured(obstacle, None, str(self), "vertices", self.selection)
+
     def __str__(self) -> str:
         op = ">=" if self.onesided else "=="
         return (
@@ -261,4 +268,4 @@ class ConstraintBarrier(Energy):
         for t in self.PATH_POINTS:
             if np.any(self.constraint.through(path(t))):
                 return "the step would carry a vertex through an obstacle"
-        return None
+        return crossing_reason([self.constraint], path)

@@ -14,6 +14,7 @@ from .._typing import BoolArray, FloatArray
 from ..errors import ParameterError
 from ..functionals import assemble
 from ..geometry import Obstacle
+from ..geometry.check import Measured
 from .base import Constraint
 from .rows import ConstraintRows
 
@@ -75,6 +76,9 @@ class ObstacleConstraint(Constraint):
         if depth is None:
             return super().through(state)
         return self.penetration(state) > depth
+
+    def held_obstacle(self, state: State) -> Measured:
+        return Measured(self.obstacle, None, str(self), "vertices", self.selection)
 
     def __str__(self) -> str:
         where = "every vertex" if self.selection is None else repr(self.selection)

@@ -32,6 +32,7 @@ from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import MeshError, ParameterError
 from ..functionals import assemble
 from ..geometry import Obstacle
+from ..geometry.check import Measured
 from ..geometry.sensitivity import least_distance_derivatives
 from .base import Constraint
 from .rows import ConstraintRows
@@ -239,6 +240,9 @@ class SurfaceContact(Constraint):
         from .barrier import RowBarrier
 
         return RowBarrier(_FaceDistances(self), gap, stiffness)
+
+    def held_obstacle(self, state: State) -> Measured:
+        return Measured(self.obstacle, None, str(self), "surface", self.selection)
 
     def __str__(self) -> str:
         where = "the boundary surface" if self.selection is None else f"the boundary surface of {self.selection!r}"

@@ -338,7 +338,8 @@ class Obstacle:
         """The first fraction ``t`` in [0, 1] of a straight step at which each simplex comes
         within ``gap`` of the obstacle ``(n,)``: its vertices move linearly from ``start`` to
         ``end`` (both ``(n, k+1, dim)``); ``inf`` where it stays farther.  A simplex that
-        starts within ``gap`` gives 0.
+        starts within ``gap`` gives 0.  ``gap`` is one length or one per simplex (negative:
+        how deep inside counts as a contact).
 
         Conservative advancement (module docstring): never later than the contact, and earlier
         by at most what brings the distance within ``tolerance`` of ``gap`` (default ``1e-9``
@@ -348,6 +349,7 @@ class Obstacle:
             raise ParameterError(f"first_contact needs start and end of one shape, got {A.shape} and {B.shape}")
         n = A.shape[0]
         parts = _parts(part, n)
+        gaps = np.broadcast_to(np.asarray(gap, dtype=float), (n,))
         speed = np.linalg.norm(B - A, axis=2).max(axis=1)
         scale = self.scale
         tol = 1e-9 * (scale if scale is not None else max(float(speed.max(initial=0.0)), 1e-300)) \
@@ -367,7 +369,7 @@ class Obstacle:
             if self.convex:
                 lam = np.zeros((n, A.shape[1])) if lam is None else lam
                 lam[idx] = near.barycentric
-            d = near.lower - gap
+            d = near.lower - gaps[idx]
             touching = d <= tol
             result[idx[touching]] = t[idx[touching]]
             moving = ~touching & (speed[idx] > 0)

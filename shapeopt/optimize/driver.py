@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, Callable
 from ..errors import ParameterError
 from .engine import Engine, Settings
 from .methods import get_method
+from .solved_geometry import judge_geometry, outermost_solve, solved_geometry
 from .target import ProblemTarget
 
 if TYPE_CHECKING:
@@ -52,7 +53,8 @@ class Optimizer:
     ``quiet`` (False), ``gtol`` (1e-8, relative), ``gatol`` (0), ``force_scale`` (0),
     ``activetol`` (1e-8),
     ``max_shortenings`` (30),
-    ``strict_convergence`` (False), ``max_blocked`` (20).  Each method's own options are
+    ``strict_convergence`` (False), ``max_blocked`` (20), ``check_geometry`` (True).  Each
+    method's own options are
     keyword arguments of :meth:`minimize` (their defaults: :meth:`method_options`).
     """
 
@@ -70,6 +72,7 @@ class Optimizer:
     max_shortenings: int
     strict_convergence: bool
     max_blocked: int
+    check_geometry: bool
 
     def __init__(self, problem: OptimizationProblem, layout: DofLayout, settings: Settings | None = None) -> None:
         self.problem: OptimizationProblem = problem
@@ -123,7 +126,9 @@ class Optimizer:
         ``linear_solver`` for newton) and, for this run only, any of the shared options
         (``etol``, ``gtol``, ``stepsize``...).  ``callback(state)`` is called after every
         accepted iteration with an :class:`OptimizeState`; returning True or raising
-        ``StopIteration`` stops the run.
+        ``StopIteration`` stops the run.  After the run the body's surface is checked
+        against the obstacles of the one-sided constraints (``check_geometry``,
+        :attr:`OptimizeResult.geometry`).
         """
         spec = get_method(method)
         own = set(spec.option_names())
@@ -134,9 +139,14 @@ class Optimizer:
                 f"{', '.join(sorted(own)) or 'none'}; shared options: {', '.join(DRIVER_OPTIONS)}")
         method_options = replace(self.method_options(spec.name), **{k: v for k, v in options.items() if k in own})
         settings = self.settings(**{k: v for k, v in options.items() if k not in own})
-        if spec.solve is not None:
-            return spec.solve(self, n, callback, settings, method_options)
-        return self.run(spec.stepper, n, callback, settings, method_options, method=spec.name)
+        with outermost_solve() as outermost:
+            if spec.solve is not None:
+                result = spec.solve(self, n, callback, settings, method_options)
+            else:
+                result = self.run(spec.stepper, n, callback, settings, method_options, method=spec.name)
+        if outermost and settings.check_geometry:
+            result = judge_geometry(result, solved_geometry(self.problem, self.target))
+        return result
 
     def run(
         self,

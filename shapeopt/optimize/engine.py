@@ -80,6 +80,13 @@ class Settings:
         barrier phases of Newton with obstacles run so).
     max_blocked : int
         See ``strict_convergence`` (20).
+    check_geometry : bool
+        After a solve, check the body's surface against every obstacle its one-sided
+        constraints hold (:func:`shapeopt.geometry.check_geometry`: no face inside an
+        obstacle, no obstacle inside the body), put the report in
+        :attr:`~shapeopt.OptimizeResult.geometry`, and count a failed check as not converged
+        (criterion ``"geometry"``) (True; a Morpho-style loop of one-iteration calls may
+        turn it off and check once at the end).
     """
 
     stepsize: float = 0.1
@@ -95,6 +102,7 @@ class Settings:
     max_shortenings: int = 30
     strict_convergence: bool = False
     max_blocked: int = 20
+    check_geometry: bool = True
 
     def __post_init__(self):
         for name in ("stepsize", "steplimit", "etol", "ctol", "gtol", "gatol", "force_scale", "activetol"):
@@ -103,6 +111,7 @@ class Settings:
             setattr(self, name, _nonnegative(name, getattr(self, name), integer=True))
         self.quiet = bool(self.quiet)
         self.strict_convergence = bool(self.strict_convergence)
+        self.check_geometry = bool(self.check_geometry)
 
     @classmethod
     def names(cls):

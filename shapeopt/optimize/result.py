@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._typing import FloatArray
+
+if TYPE_CHECKING:  # annotations only
+    from ..geometry import GeometryReport
 
 __all__ = ["OptimizeResult", "OptimizeState", "MESSAGES"]
 
@@ -21,6 +24,7 @@ MESSAGES: dict[str, str] = {
     "callback": "stopped by the callback",
     "stalled": "stopped: no acceptable step (every trial was rejected or increased the energy)",
     "constraints": "stopped: the constraints could not be satisfied to ctol",
+    "geometry": "not converged: the solved state fails its geometric check",
 }
 
 
@@ -90,6 +94,11 @@ class OptimizeResult:
         The method that ran (``"newton->lbfgs"`` when Newton fell back).
     x : ndarray
         The final (last accepted) point as a flat vector of the unknowns.
+    geometry : GeometryReport or None
+        The check of the final state's surface against the obstacles the one-sided
+        constraints hold (:func:`shapeopt.geometry.check_geometry`; ``None``: no obstacle, or
+        the check was off).  A failed check makes the run not converged, with criterion
+        ``"geometry"`` and its problems in :attr:`message`.
     """
 
     converged: bool
@@ -113,6 +122,7 @@ class OptimizeResult:
     rejected_trials: int = 0
     method: str = ""
     x: FloatArray | None = field(repr=False, default=None)
+    geometry: GeometryReport | None = field(repr=False, default=None)
 
     @classmethod
     def chain(cls, results: Iterable[OptimizeResult], method: str, judge: Iterable[OptimizeResult] | None = None) -> OptimizeResult:
@@ -149,6 +159,7 @@ class OptimizeResult:
             rejected_trials=sum(r.rejected_trials for r in results),
             method=method,
             x=last.x,
+            geometry=last.geometry,
         )
 
     @property

@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..constraints import ConstraintRows
+from ..constraints.crossing import crossing_reason
 from ..functionals.assemble import scatter_hessian
 from ..functionals.base import psd_blocks
 from ..functionals.packed import PackedHessians
@@ -179,18 +180,24 @@ class ProblemTarget:
 
     def invalid_reason(self, x_new, x_old):
         """Why the point ``x_new`` may not follow ``x_old`` (None if it may): a block refuses
-        it (an inverted element), or a term vetoes the step (a path through an obstacle)."""
+        it (an inverted element), a term vetoes the step (a barrier's path through an
+        obstacle), or the straight step carries a boundary face across an obstacle a one-sided
+        constraint holds (:mod:`shapeopt.constraints.crossing`)."""
         state = self.state(x_new)
         for block, lo, hi in zip(self.layout.blocks, self.layout.offsets[:-1], self.layout.offsets[1:]):
             reason = block.invalid_reason(state, x_old[lo:hi])
             if reason is not None:
                 return reason
         step = x_new - x_old
+
+        def path(t):
+            return self.state(x_old + t * step)
+
         for term in self.problem.energies:
-            reason = term.check_step(lambda t: self.state(x_old + t * step))
+            reason = term.check_step(path)
             if reason is not None:
                 return reason
-        return None
+        return crossing_reason(self.problem.constraints, path)
 
 
 def _weighted_owners(rows, weights):

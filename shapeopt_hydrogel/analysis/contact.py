@@ -143,22 +143,33 @@ def _contact_length(mesh, obstacle, tolerance):
     return tolerance * float(scale)
 
 
-def _boundary_points(mesh):
-    return mesh.vertices[np.unique(boundary_facets(mesh))] if not _surface_is_whole_mesh(mesh) else mesh.vertices
+def _touching_facets(mesh, obstacle, reach, on_surface=False):
+    """``(facets, parts)``: the boundary facets (vertex-id rows) whose least signed distance
+    to a part of ``obstacle`` is at most ``reach`` (with ``on_surface``: within ``reach`` of
+    zero, not dipping deeper, as faces held on the whole surface touch): a contact held on
+    the whole surface sits on a face or an edge as often as on a vertex."""
+    facets = boundary_facets(mesh)
+    X = mesh.vertices[facets]
+    centroids = X.mean(axis=1)
+    size = np.linalg.norm(X - centroids[:, None], axis=2).max(axis=1)
+    index, part = obstacle.near(centroids, reach + size)
+    if index.size == 0:
+        return facets[:0], part
+    distance = obstacle.proximity(X[index], part).distance
+    touching = (distance <= reach) & ((distance >= -reach) if on_surface else True)
+    return facets[index[touching]], part[touching]
 
 
 def untouched_obstacles(mesh, obstacles, tolerance=1e-7):
-    """Labels of the obstacles (each bead of a packing on its own) that no boundary vertex of
-    ``mesh`` comes within ``tolerance`` of (relative to the obstacle's scale, or to the gel's
-    size for an unbounded one): a scene's obstacle that never meets the gel confines nothing."""
-    V = _boundary_points(mesh)
+    """Labels of the obstacles (each bead of a packing on its own) that no boundary facet of
+    ``mesh`` (face, or a vertex of one) comes within ``tolerance`` of (relative to the
+    obstacle's scale, or to the gel's size for an unbounded one): a scene's obstacle that
+    never meets the gel confines nothing."""
     labels = []
     for obstacle in obstacles:
-        reach = _contact_length(mesh, obstacle, tolerance)
-        index, part = obstacle.near(V, reach)
-        touching = obstacle.signed_distance(V[index], part) <= reach
+        _, part = _touching_facets(mesh, obstacle, _contact_length(mesh, obstacle, tolerance))
         touched = np.zeros(obstacle.n_parts, dtype=bool)
-        touched[part[touching]] = True
+        touched[part] = True
         for p in np.flatnonzero(~touched):
             labels.append(obstacle.part_label(int(p)) or repr(obstacle))
     return labels
@@ -167,10 +178,16 @@ def untouched_obstacles(mesh, obstacles, tolerance=1e-7):
 def contact_vertices(mesh, obstacles, tolerance=1e-7):
     """Boolean mask of the vertices that touch an obstacle: signed distance at most
     ``tolerance`` times its scale (an optimizer leaves its contacts on their bound to ``ctol``,
-    1e-10 by default; see :func:`untouched_obstacles`)."""
+    1e-10 by default; see :func:`untouched_obstacles`), and the vertices of the boundary faces
+    that touch it without dipping in (a contact held on the whole surface pushes on the
+    vertices of its face; a face held at its vertices dips by its chord error instead)."""
     touching = np.zeros(mesh.nv, dtype=bool)
     for obstacle in obstacles:
-        touching |= obstacle.signed_distance(mesh.vertices) <= _contact_length(mesh, obstacle, tolerance)
+        reach = _contact_length(mesh, obstacle, tolerance)
+        touching |= obstacle.signed_distance(mesh.vertices) <= reach
+        if mesh.max_grade == mesh.dim:
+            facets, _ = _touching_facets(mesh, obstacle, reach, on_surface=True)
+            touching[facets.ravel()] = True
     return touching
 
 

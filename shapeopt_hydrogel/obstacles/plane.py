@@ -81,8 +81,9 @@ class Plane(Obstacle):
         within ``gap`` decides."""
         A, B = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
         shape = A.shape
-        dA = self.signed_distance(A.reshape(-1, shape[-1])).reshape(shape[:-1]) - gap
-        dB = self.signed_distance(B.reshape(-1, shape[-1])).reshape(shape[:-1]) - gap
+        gaps = np.broadcast_to(np.asarray(gap, dtype=float), (shape[0],))[:, None]  # one per simplex
+        dA = self.signed_distance(A.reshape(-1, shape[-1])).reshape(shape[:-1]) - gaps
+        dB = self.signed_distance(B.reshape(-1, shape[-1])).reshape(shape[:-1]) - gaps
         with np.errstate(divide="ignore", invalid="ignore"):
             t = np.where((dA > 0) & (dB <= 0), dA / (dA - dB), np.inf)
         t = np.where(dA <= 0, 0.0, t)

@@ -95,6 +95,8 @@ NETWORKS = ("neo-hookean", "isotropic")
 #: ``"paper"`` (the paper's fixed-step protocol: the volume-only energy relaxed by a fixed
 #: number of steps, which is not an equilibrium).
 PROTOCOLS = ("equilibrium", "paper")
+#: how the beads hold the gel: at its boundary vertices, or on its whole boundary surface
+CONTACTS = ("vertices", "surface")
 
 
 def method_names():
@@ -186,6 +188,12 @@ class ConfinementParameters:
         than c differs between meshes (the measurements: ``docs/speed-accuracy.md``).  False:
         the mesh's own minimum, rotation free.  Not used by the paper's protocol, which runs
         Morpho's problem as it is.
+    contact : str
+        How the beads hold the gel: ``"vertices"`` (the default: one-sided rows on its boundary
+        vertices, whose flat faces may dip into a bead by their chord error, the paper's
+        model) or ``"surface"`` (its whole boundary surface outside every bead, faces and
+        edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only).  The two
+        bracket the continuum answer from either side (``docs/speed-accuracy.md``).
     restarts : int
         Check the confined answer by solving again this many times from it pushed by a
         smooth random displacement of a quarter edge length (:mod:`~.restarts`): the result
@@ -238,6 +246,7 @@ class ConfinementParameters:
     etol: float = 0.0
     ctol: float = 1e-10
     hold_rotation: bool = True
+    contact: str = "vertices"
     restarts: int = 0
     seed: int = 0
     image_resolution: int = 128
@@ -306,6 +315,11 @@ class ConfinementParameters:
         number("max_iterations", 1, low_open=False, integer=True)
         number("seed", 0, low_open=False, integer=True)
         number("refinements", 0, low_open=False, integer=True)
+        if self.contact not in CONTACTS:
+            raise ParameterError(f"parameter contact must be one of {', '.join(CONTACTS)}, got {self.contact!r}")
+        if self.contact == "surface" and self.bead_stiffness is not None:
+            raise ParameterError("contact 'surface' holds fixed beads; tethered beads (bead_stiffness) are held at the "
+                                 "gel's vertices: leave contact at 'vertices'")
         if not isinstance(self.hold_rotation, (bool, np.bool_)):
             raise ParameterError(f"parameter hold_rotation must be true or false, got {self.hold_rotation!r}")
         number("restarts", 0, low_open=False, integer=True)
@@ -349,5 +363,9 @@ class ConfinementParameters:
                 "not an equilibrium")
 
     def as_dict(self):
-        """The parameters as a plain dict (JSON-ready)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """The parameters as a plain dict (JSON-ready).  ``contact`` is left out at its
+        default, so that the records written before it existed keep their names."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        if out["contact"] == "vertices":
+            del out["contact"]
+        return out

@@ -62,6 +62,9 @@ class Case:
         Hold the gel's mean rotation against ``reference`` at zero in the confined solve and
         its restarts (:class:`shapeopt.constraints.MeanRotation`: for a reference whose
         rotations the energy does not see, a ball).  Default False.
+    contact : str
+        How the obstacles hold the gel: ``"vertices"`` (default) or ``"surface"`` (its whole
+        boundary surface, :class:`shapeopt.constraints.SurfaceContact`).
     restarts : int
         Restart the confined solve this many times from its answer pushed by a smooth random
         displacement (:mod:`~.restarts`), and keep the lowest equilibrium found (0: none).
@@ -93,6 +96,7 @@ class Case:
     free_geometry: object | None = None
     confined_start: object | None = None
     hold_rotation: bool = False
+    contact: str = "vertices"
     restarts: int = 0
     restart_amplitude: float = 0.0
     restart_seed: int = 0
@@ -153,7 +157,7 @@ def check_stage(mesh, case, obstacles):
     never a result."""
     from ..analysis import check_geometry
 
-    return check_geometry(mesh, list(obstacles), reference=case.reference).raise_if_failed()
+    return check_geometry(mesh, list(obstacles), reference=case.reference, held=case.contact).raise_if_failed()
 
 
 def _held_rows(case):
@@ -176,7 +180,7 @@ def _restarted(case, confined, stage, report, solver, progress, checkpointer):
     def solve(start, index):
         return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
                        extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation,
-                       checkpointer=checkpointer, **solver)
+                       checkpointer=checkpointer, contact=case.contact, **solver)
 
     mesh, st, lower_report, record = restart_confined(
         confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
@@ -248,7 +252,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, start=case.confined_start,
                                                hold_rotation=case.hold_rotation, checkpointer=checkpointer,
-                                               **solver)
+                                               contact=case.contact, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
         if case.restarts:

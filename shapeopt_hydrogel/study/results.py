@@ -250,7 +250,11 @@ def trust_rows(geometry, untouched):
     rows = []
     for name, g in geometry.items():
         worst = g["deepest_face_over_tolerance"]
-        detail = "" if worst is None else f", deepest face at {max(worst, 0.0):.2f} of its chord-error tolerance"
+        if g.get("held") == "surface":  # no tolerance but the residual's: how deep, as a length
+            deepest = g.get("deepest_face")
+            detail = "" if deepest is None else f", whole surface held: deepest face {max(deepest, 0.0):.1e} deep"
+        else:
+            detail = "" if worst is None else f", deepest face at {max(worst, 0.0):.2f} of its chord-error tolerance"
         rows.append((f"{name} geometry", f"ok ({g['faces_checked']} faces, {g['elements_checked']} elements{detail})"))
     if untouched:
         shown = ", ".join(untouched[:4]) + (f" and {len(untouched) - 4} more" if len(untouched) > 4 else "")

@@ -106,13 +106,16 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            hold_rotation=False, checkpointer=None, **solver):
+            hold_rotation=False, checkpointer=None, contact="vertices", **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
     a neighbouring case); without obstacles, the free equilibrium.  ``hold_rotation``: with
     obstacles, the gel's mean rotation against ``reference`` is held at zero
-    (:class:`shapeopt.constraints.MeanRotation`).  ``solver``: the keyword arguments of
+    (:class:`shapeopt.constraints.MeanRotation`).  ``contact``: ``"vertices"`` (each
+    obstacle's own constraint on the boundary vertices) or ``"surface"`` (the whole boundary
+    surface held outside it: :class:`shapeopt.constraints.SurfaceContact`; fixed obstacles
+    only).  ``solver``: the keyword arguments of
     :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
     ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""
     import shapeopt as so
@@ -125,7 +128,10 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:  # its constraint; movable beads add their unknowns and energies too
-            obstacle.add_to(problem, boundary)
+            if contact == "surface":
+                problem.add_constraint(so.constraints.SurfaceContact(obstacle, boundary))
+            else:
+                obstacle.add_to(problem, boundary)
         if hold_rotation:
             problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
     return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback,

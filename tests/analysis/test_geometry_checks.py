@@ -317,7 +317,7 @@ def test_a_collapsed_tetrahedron_is_degenerate_not_inverted():
 
 
 def test_a_reference_with_other_elements_is_refused(ball):
-    with pytest.raises(MeshError, match="does not have the gel's elements"):
+    with pytest.raises(MeshError, match="does not have the body's elements"):
         check_geometry(ball, [], reference=corner_tet())
 
 
@@ -381,7 +381,7 @@ def test_bad_input_says_what_is_wrong(ball):
     with pytest.raises(ParameterError, match="bead_radius needs bead_centers"):
         check_geometry(ball, [], bead_radius=0.3)
     with pytest.raises(MeshError, match="volume mesh"):
-        check_geometry(so.Mesh(CORNER, np.array([[0, 1, 2]])), [])
+        check_geometry(so.Mesh(CORNER, np.array([[0, 1], [1, 2]])), [])  # a curve in space bounds nothing
 
 
 def test_a_superellipsoids_tolerance_uses_its_tightest_curvature():

@@ -94,11 +94,17 @@ def test_vertex_contact_lets_the_gel_swallow_small_beads_and_surface_contact_doe
 
     R = 0.15  # smaller than the gel's faces: the beads slip between the vertices
     swallowed, gel, reference, beads = _gel_among_beads(R, "vertices")
-    assert swallowed.converged and so.Volume().total(gel) / so.Volume().total(reference) == pytest.approx(3.0)
-    assert len(check_geometry(gel, [beads], reference=reference).centers_inside) == 6  # all six inside the gel
+    # held at its vertices the gel cannot be held at all: the step filter keeps its faces
+    # from crossing the beads further than their chord errors explain, and the solve's own
+    # geometric check finds faces cut deep into most beads and says the run did not converge
+    assert not swallowed.converged and swallowed.criterion == "geometry"
+    vertex_report = check_geometry(gel, [beads], reference=reference)
+    assert not vertex_report.ok and sum(not c.ok for c in vertex_report.obstacles) >= 3
+    assert swallowed.geometry.deepest_face > 0.1 * R
 
     held, gel, reference, beads = _gel_among_beads(R, "surface")
     assert held.converged and held.relative_force < 1e-10
+    assert held.geometry.ok and held.geometry.obstacles[0].held == "surface"
     report = check_geometry(gel, [beads], reference=reference)
     assert not report.centers_inside
     deepest = max(c.depth for c in report.obstacles if c.depth is not None)

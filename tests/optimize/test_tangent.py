@@ -130,7 +130,9 @@ def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
     projection (energy to 1e-10, volume to 1e-8), converged by the force test, and the
     projection did hold them (every bead row is local).  (At the default settings the
     penalty run stopped on the energy-change test at a relative force of 1.9e-6; it is run
-    here to the force test alone, etol = 0.)"""
+    here to the force test alone, etol = 0.)  The surface is fine enough (h = 0.2) for
+    vertex contact to keep every face out of the beads: on one of h = 0.3 the gel closes over
+    four of them, which the solve's geometric check reports."""
     import shapeopt as so
     from shapeopt.optimize import tangent
     from shapeopt_hydrogel import Beads, place_beads
@@ -145,13 +147,14 @@ def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
     monkeypatch.setattr(tangent.VertexRows, "__init__", recording)
     ends = {}
     for mode in ("project", "penalty"):
-        mesh, prob = swelling_gel(surface_h=0.3)
+        mesh, prob = swelling_gel(surface_h=0.2)
         beads = Beads(place_beads(12, 0.5, seed=0), 0.5)
         prob.add_constraint(beads.constraint(so.Selection(mesh, boundary=True)))
         opt = so.ShapeOptimizer(prob, mesh)
         opt.quiet = True
         result = opt.newton(300, vertex_rows=mode, gtol=1e-10, **({} if mode == "project" else {"etol": 0.0}))
         assert result.converged and result.criterion == "gtol" and result.relative_force <= 1e-10
+        assert result.geometry.ok
         assert result.active >= 10  # pressed on the beads (19 contact vertices)
         surface = mesh.boundary(0)  # the constrained vertices
         assert beads.values_at(mesh.vertices[surface]).min() >= -1e-9  # none inside a bead
@@ -160,3 +163,4 @@ def test_a_gel_pressed_into_beads_ends_where_the_penalty_ends(monkeypatch):
             assert projected and max(projected) >= result.active
     assert ends["project"][0] == pytest.approx(ends["penalty"][0], rel=1e-10)
     assert ends["project"][1] == pytest.approx(ends["penalty"][1], rel=1e-8)
+

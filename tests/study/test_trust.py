@@ -16,13 +16,15 @@ SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, 
 
 
 def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
-    # R_b = 0.3 < 2 h: on a surface of edge 0.5 every bead slips between the vertices and the
-    # gel covers it (this used to come back "converged" with c < 0)
+    # R_b = 0.3 < 2 h: on a surface of edge 0.5 every bead slips between the vertices (this
+    # used to come back "converged" with c < 0, the gel covering the beads); held at its
+    # vertices, the gel is kept from closing over them by the step filter, and its faces,
+    # larger than the beads, cut into them or cannot resolve the contact
     out = tmp_path / "never"
     with pytest.raises(GeometryError) as error:
         run_confinement(ConfinementParameters(surface_mesh_size=0.5, **SMALL_BEADS), out_dir=out, progress=False)
     report = error.value.report
-    assert report.centers_inside and not report.ok  # the gel covers the beads it grew over
+    assert not report.ok and any(c.unresolved or c.faces_beyond for c in report.obstacles)
     assert re.search(r"bead \d+ \(radius 0.3\)", str(error.value)) and "--surface-mesh-size" in str(error.value)
     assert not out.exists()  # never a result
 

@@ -1,0 +1,110 @@
+"""No step carries a face across an obstacle: the sweep test of one straight step, and every
+method kept from crossing by it."""
+
+import numpy as np
+import pytest
+
+import shapeopt as so
+from shapeopt.constraints.crossing import held_simplices
+from shapeopt.geometry.sweep import CROSSING_MARGIN, end_allowance, sagitta, step_crossing
+from shapeopt_hydrogel import ScalarPotential
+from shapeopt_hydrogel.obstacles import Beads, Plane, Sphere
+
+TRIANGLE = np.array([[-1.0, -1.0, 0.5], [1.5, -0.5, 0.5], [-0.3, 1.4, 0.5]])
+FACE = np.array([[0, 1, 2]])
+
+
+def _brute_force_depth(obstacle, start, end, samples=201, lattice=40):
+    """The deepest any sampled point of the moving triangle goes into the obstacle."""
+    t = np.linspace(0.0, 1.0, samples)
+    i, j = np.meshgrid(np.arange(lattice + 1), np.arange(lattice + 1))
+    keep = i + j <= lattice
+    lam = np.c_[i[keep], j[keep], lattice - i[keep] - j[keep]] / lattice
+    X = start[None] + t[:, None, None] * (end - start)[None]  # (samples, 3, 3)
+    points = np.einsum("pk,tkd->tpd", lam, X).reshape(-1, 3)
+    return float(-obstacle.signed_distance(points).min())
+
+
+def test_a_triangle_swept_through_a_small_sphere_is_caught_where_its_vertices_miss_it():
+    sphere = Sphere([0.0, 0.0, 0.0], 0.1)
+    end = TRIANGLE - [0.0, 0.0, 1.0]
+    assert 0.08 < _brute_force_depth(sphere, TRIANGLE, end) <= 0.1  # the face passes through the centre
+    crossing = step_crossing(sphere, FACE, TRIANGLE, end, size=3.0)
+    assert crossing is not None and crossing.feature == 0
+    # the first fraction at which the face is the margin deep: the plane z = 0.5 - t reaches
+    # the sphere's top at t = 0.4
+    assert crossing.fraction == pytest.approx(0.4 + CROSSING_MARGIN * 0.1, abs=1e-4)
+    assert crossing.depth >= CROSSING_MARGIN * 0.1
+    # its vertices alone never come near the sphere: vertex-only contact misses the crossing
+    assert step_crossing(sphere, FACE.T, TRIANGLE, end, size=3.0) is None
+    # the same crossing through a packing, whose other bead is far away
+    beads = Beads([[0.0, 0.0, 0.0], [5.0, 5.0, 5.0]], 0.1)
+    through = step_crossing(beads, FACE, TRIANGLE, end, size=3.0)
+    assert through is not None and through.part == 0
+
+
+def test_a_step_that_stops_short_or_slides_is_not_a_crossing():
+    sphere = Sphere([0.0, 0.0, 0.0], 0.1)
+    assert step_crossing(sphere, FACE, TRIANGLE, TRIANGLE - [0.0, 0.0, 0.3], size=3.0) is None  # stops short
+    # a small triangle lying on the sphere's top, slid along it: its straight path dips by a
+    # chord's sagitta, not through
+    small = np.array([[0.0, 0.0, 0.1], [0.01, 0.0, 0.1], [0.0, 0.01, 0.1]])
+    turned = small.copy()
+    angle = 0.05
+    rotation = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    turned = small @ rotation.T
+    assert _brute_force_depth(sphere, small, turned) > 0  # the path does dip into the sphere
+    assert step_crossing(sphere, FACE, small, turned, size=1.0) is None
+
+
+def test_a_plane_is_crossed_only_by_a_step_that_ends_behind_it():
+    plane = Plane((0.0, 0.0, 1.0), 0.0)
+    assert step_crossing(plane, FACE, TRIANGLE, TRIANGLE - [0.0, 0.0, 0.4], size=3.0) is None
+    behind = step_crossing(plane, FACE, TRIANGLE, TRIANGLE - [0.0, 0.0, 0.6], size=3.0)
+    assert behind is not None and behind.fraction == pytest.approx((0.5 + CROSSING_MARGIN * 3.0) / 0.6, abs=1e-6)
+
+
+def test_the_sagitta_and_the_end_allowance_are_the_chord_errors():
+    assert sagitta(1.0, np.array([0.0, 1.0, 2.0, 5.0])) == pytest.approx([0.0, 1 - np.sqrt(0.75), 1.0, 1.0])
+    assert sagitta(np.inf, np.array([3.0]))[0] == 0.0
+    sphere = Sphere([0.0, 0.0, 0.0], 1.0)
+    face = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]])
+    rho = np.sqrt(2.0 / 3.0)  # the circumradius of the face
+    assert end_allowance(sphere, face, "vertices")[0] == pytest.approx(1.05 * (1 - np.sqrt(1 - rho ** 2)))
+    assert end_allowance(sphere, face, "surface")[0] == 0.0
+
+
+def test_the_held_simplices_are_the_boundary_faces_of_the_selection():
+    ball = so.meshgen.ball(1.0, h=0.6)
+    faces = held_simplices(ball, None)
+    assert faces.shape == (len(ball.boundary(2)), 3)
+    assert held_simplices(ball, so.Selection(ball, boundary=True)).shape == faces.shape
+    cloud = so.Mesh(np.eye(3))
+    assert held_simplices(cloud, None).shape == (3, 1)
+
+
+def _triangle_falling_onto(obstacle_constraint):
+    """A large triangle pulled down onto a small sphere that lies under its middle, far from
+    its vertices; its vertices are held outside the sphere and nothing else."""
+    mesh = so.Mesh(TRIANGLE.copy(), FACE)
+    problem = so.OptimizationProblem(mesh)
+    problem.add_energy(ScalarPotential(lambda x, y, z: z, lambda x, y, z: [0 * x, 0 * y, 1 + 0 * z],
+                                       lambda x, y, z: np.zeros((np.size(x), 3, 3))))
+    problem.add_constraint(obstacle_constraint)
+    return mesh, problem
+
+
+@pytest.mark.parametrize("method", ["relax", "linesearch", "conjugate_gradient", "lbfgs"])
+def test_no_method_carries_a_face_through_a_sphere_its_vertices_never_touch(method):
+    sphere = Sphere([0.0, 0.0, 0.0], 0.1)
+    mesh, problem = _triangle_falling_onto(sphere.constraint())
+    opt = so.ShapeOptimizer(problem, mesh)
+    deepest = []
+    result = opt.minimize(method, 40, quiet=True, stepsize=0.3,
+                          callback=lambda state: deepest.append(-sphere.proximity(mesh.vertices[None]).distance[0]))
+    # the face came down onto the sphere and stayed on its top: never through it
+    assert deepest and max(deepest) <= CROSSING_MARGIN * 0.1 * 1.01
+    assert mesh.vertices[:, 2].min() > 0.09
+    # a face resting on a sphere by its middle, its vertices free: not an equilibrium the
+    # vertex constraint holds; the geometric check says the face reaches into the sphere
+    assert not result.converged

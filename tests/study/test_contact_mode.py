@@ -1,0 +1,34 @@
+"""The study's contact mode: beads holding the gel's whole surface, not only its vertices."""
+
+import pytest
+
+from shapeopt.errors import ParameterError
+from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
+
+SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, surface_mesh_size=0.5,
+                   image_resolution=16)
+
+
+def test_beads_smaller_than_the_faces_are_solved_when_the_whole_surface_is_held():
+    # the case vertex contact must refuse (tests/study/test_trust.py): every bead slips between
+    # the vertices of a surface of edge 0.5; held on the whole surface no face enters a bead
+    res = run_confinement(ConfinementParameters(contact="surface", **SMALL_BEADS), progress=False,
+                          outputs=("summary",))
+    stage = res.stages["confined"]
+    assert stage.converged and stage.relative_force < 1e-10
+    report = res.geometry["confined"]
+    assert report.ok and not report.centers_inside
+    assert all(c.held == "surface" for c in report.obstacles)
+    assert report.deepest_face <= 1e-6 * 0.3
+    assert 0 < res.c < 100
+    summary = res.summary()
+    assert summary["parameters"]["contact"] == "surface" and summary["geometry"]["confined"]["held"] == "surface"
+
+
+def test_the_contact_mode_is_checked_and_left_out_of_the_records_at_its_default():
+    assert "contact" not in ConfinementParameters().as_dict()  # the records written before it keep their names
+    assert ConfinementParameters(contact="surface").as_dict()["contact"] == "surface"
+    with pytest.raises(ParameterError, match="contact must be one of vertices, surface"):
+        ConfinementParameters(contact="faces")
+    with pytest.raises(ParameterError, match="tethered beads"):
+        ConfinementParameters(contact="surface", bead_stiffness=1.0)
