@@ -9,8 +9,9 @@ For each case and each contact mode (``vertices``: one-sided rows on the boundar
 run of the study in its own process (``--timeout`` seconds at most): converged, iterations,
 seconds of the confined solve, c, the deepest boundary face inside any bead (over R_b), the
 beads a face cuts deeper than 1e-6 R_b, the beads whose centre the gel covers, and the
-check's verdict.  ``level-set cage``: the framework alone (no study), a gel ball among six
-spheres given as generic ``ScalarPotential`` one-sided constraints.
+check's verdict.  ``level-set cage``: the framework alone (no study), a gel ball swelling in
+a cage of six spheres on the axes given as generic ``ScalarPotential`` one-sided
+constraints.
 
 ``--filter-cost``: the default case's confined solve with the step filter and without it
 (every other check the same), at the default mesh (4,833 tetrahedra) and refined twice
@@ -62,8 +63,8 @@ def run_case(name, contact):
 
 
 def run_cage(contact):
-    """The framework alone: a gel ball (h 0.5) among six spheres of radius 0.2 given as
-    generic level sets, Newton."""
+    """The framework alone: a gel ball (h 0.5) swelling threefold in a cage of six spheres of
+    radius 0.2 on the axes, given as generic level sets, Newton."""
     import warnings
 
     import numpy as np
@@ -79,11 +80,8 @@ def run_cage(contact):
     problem.add_energy(network)
     problem.add_energy(NetworkShear.for_gel(network))
     boundary = so.Selection(gel, boundary=True)
-    rng = np.random.default_rng(1)
     r, spheres = 0.2, []
-    for _ in range(6):
-        v = rng.normal(size=3)
-        c = 1.25 * v / np.linalg.norm(v)
+    for c in 1.25 * np.vstack([np.eye(3), -np.eye(3)]):  # on the axes: a cage the gel cannot slide out of
         sphere = ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1)
         spheres.append(sphere)
         if contact == "surface":

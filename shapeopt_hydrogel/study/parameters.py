@@ -192,8 +192,9 @@ class ConfinementParameters:
         How the beads hold the gel: ``"vertices"`` (the default: one-sided rows on its boundary
         vertices, whose flat faces may dip into a bead by their chord error, the paper's
         model) or ``"surface"`` (its whole boundary surface outside every bead, faces and
-        edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only).  The two
-        bracket the continuum answer from either side (``docs/speed-accuracy.md``).
+        edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only; its flat
+        faces stand off a bead by up to their chord error where the vertices' dip into it:
+        ``docs/speed-accuracy.md``).
     restarts : int
         Check the confined answer by solving again this many times from it pushed by a
         smooth random displacement of a quarter edge length (:mod:`~.restarts`): the result
