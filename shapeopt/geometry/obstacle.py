@@ -334,7 +334,7 @@ class Obstacle:
 
     # -- moving simplices ----------------------------------------------------------------------
     def first_contact(self, start: ArrayLike, end: ArrayLike, part: ArrayLike | None = None,
-                      gap: float = 0.0, tolerance: float | None = None) -> FloatArray:
+                      gap: float = 0.0, tolerance: float | None = None, rounds: int = _MAX_ADVANCE) -> FloatArray:
         """The first fraction ``t`` in [0, 1] of a straight step at which each simplex comes
         within ``gap`` of the obstacle ``(n,)``: its vertices move linearly from ``start`` to
         ``end`` (both ``(n, k+1, dim)``); ``inf`` where it stays farther.  A simplex that
@@ -343,7 +343,9 @@ class Obstacle:
 
         Conservative advancement (module docstring): never later than the contact, and earlier
         by at most what brings the distance within ``tolerance`` of ``gap`` (default ``1e-9``
-        of the obstacle's scale, or of the step's length)."""
+        of the obstacle's scale, or of the step's length).  After ``rounds`` of advancement
+        a simplex still advancing gives the fraction it reached (a contact is not ruled out
+        before it)."""
         A, B = as_simplices(start), as_simplices(end)
         if A.shape != B.shape:
             raise ParameterError(f"first_contact needs start and end of one shape, got {A.shape} and {B.shape}")
@@ -360,7 +362,7 @@ class Obstacle:
         # a convex obstacle's minimization starts each round from the last round's answer; any
         # other obstacle's starts afresh, since a local minimum followed may stop being the least
         lam: FloatArray | None = None
-        for _ in range(_MAX_ADVANCE):
+        for _ in range(rounds):
             idx = np.flatnonzero(active)
             if idx.size == 0:
                 break

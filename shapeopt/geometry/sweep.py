@@ -16,15 +16,21 @@ face's path goes deeper into it than the step's ends explain:
   radius ``r``.  No straight path with both ends outside a convex obstacle of curvature radius
   at least ``r`` dips deeper than that, so such a face cannot cross it while that sagitta
   stays below the obstacle's tunnel depth (a quarter turn's): it is not searched.
-* **by more than a margin**, ``1e-3`` of the obstacle's curvature radius (of its scale, or of
-  the body's size, for a flat or unknown one): the search is conservative advancement
+* **by more than a margin**, ``1e-3`` of the obstacle's size (its scale: a sphere's radius;
+  else its curvature radius, or the body's size for a flat or unknown one): the search is conservative advancement
   (:meth:`~shapeopt.geometry.Obstacle.first_contact` with a negative gap), which never misses a
   contact the obstacle's distances certify and stops within half the margin of it.
 
 The candidate (face, part) pairs come from the obstacle's broad phase around each face's
-start, as far as the face reaches and travels.  Only certified distances are searched: closed
+start, as far as the face reaches and travels (for an obstacle of converged distances, from
+its vertices' distances, one projection each).  Only certified distances are searched: closed
 forms (``exact``: spheres, beads, planes) and convex obstacles (``convex``: ellipsoids,
-superellipsoids, whose tangent planes bound a face's distance from below).  A level set not
+superellipsoids, whose tangent planes bound a face's distance from below); a convex
+obstacle's search is a few rounds of minimizations, and a face it has not cleared by then is
+refused (the step is shortened: a shorter one clears in fewer rounds).  Before any search, a
+chord bound rules most faces out: inside a convex obstacle whose curvature radius is at least
+``r``, a chord of length ``L`` with ends at most ``e`` deep dips at most
+``e + sagitta(r - e, L)``.  A level set not
 known to be convex has converged projections only, which bound nothing over a face and cost
 a projection from inside per face and round: its faces' steps are not searched, and the
 filter says so once per obstacle (:func:`uncertified`); points (a point cloud's vertices) are,
@@ -46,10 +52,13 @@ from .primitives import circumradii
 
 __all__ = ["Crossing", "step_crossing", "end_allowance", "sagitta", "CROSSING_MARGIN", "uncertified"]
 
-#: a path counts as crossing where it goes this much (times the obstacle's curvature radius,
-#: scale or the body's size) deeper than the step's ends and a sliding contact explain
+#: a path counts as crossing where it goes this much (times the obstacle's scale, curvature
+#: radius or the body's size) deeper than the step's ends and a sliding contact explain
 CROSSING_MARGIN = 1e-3
 
+#: rounds of conservative advancement against an obstacle whose distances are converged
+#: minimizations (each round one per face): a face not cleared by then is refused
+_CONVERGED_ROUNDS = 8
 #: where the path of a face that starts too deep is judged
 _BAD_START_SAMPLES = (0.25, 0.5, 0.75, 1.0)
 
@@ -145,11 +154,26 @@ def step_crossing(obstacle: Obstacle, cells: IntArray, start: FloatArray, end: F
     if moving.size == 0:
         return None
     radius = obstacle.curvature_radius
-    length = radius if radius is not None and np.isfinite(radius) else obstacle.scale or size
+    # the obstacle's own size: a superellipsoid's sharpest curvature would make the margin,
+    # and the search's steps, needlessly fine
+    length = obstacle.scale or (radius if radius is not None and np.isfinite(radius) else size)
     margin = CROSSING_MARGIN * length
-    centroids = A[moving].mean(axis=1)
-    reach = np.linalg.norm(A[moving] - centroids[:, None], axis=2).max(axis=1) + travel[moving] + margin
-    near, part = obstacle.near(centroids, reach)
+    i, j = np.triu_indices(cells.shape[1], 1)
+    extent = np.linalg.norm(A[moving][:, i] - A[moving][:, j], axis=2).max(axis=1) if i.size else np.zeros(moving.size)
+    if obstacle.n_parts == 1 and not obstacle.exact:
+        # a converged obstacle's broad phase from its vertices' distances (one projection per
+        # vertex, not a minimization per face): the distance is 1-Lipschitz, and every point
+        # of a face is within its longest edge of one of its vertices
+        used = np.unique(cells[moving])
+        at_vertices = np.full(start.shape[0], np.inf)
+        at_vertices[used] = obstacle.signed_distance(start[used])
+        lower = at_vertices[cells[moving]].min(axis=1) - extent
+        near = np.flatnonzero(lower <= travel[moving] + margin + extent)
+        part = np.zeros(near.size, dtype=np.int64)
+    else:
+        centroids = A[moving].mean(axis=1)
+        reach = np.linalg.norm(A[moving] - centroids[:, None], axis=2).max(axis=1) + travel[moving] + margin
+        near, part = obstacle.near(centroids, reach)
     if near.size == 0:
         return None
     rows = moving[near]
@@ -171,26 +195,46 @@ def step_crossing(obstacle: Obstacle, cells: IntArray, start: FloatArray, end: F
         if stuck is not None:
             i = np.flatnonzero(bad)[stuck[0]]
             return Crossing(int(rows[i]), int(part[i]), stuck[1], stuck[2], float(-d_start[i]))
-    # a sliding face's paths are chords of a convex obstacle of known curvature: no deeper than
-    # its ends and its sagitta, which cannot carry it through while below the tunnel depth
-    safe = bad | (sliding & (radius is not None)
-                  & (dip <= (tunnel if tunnel is not None else 0.0)) & (-d_end <= limit_end + margin))
-    search = np.flatnonzero(~safe)
-    if search.size == 0:
-        return None
     # a face may reach as deep as its ends may be (no deeper than a solved state allows, so no
     # run of steps creeps in), and a chord's sagitta deeper where it slides
     allowed = np.maximum(np.maximum(np.minimum(-d_start, limit_start), np.minimum(-d_end, limit_end)), 0.0) \
         + np.where(sliding, dip, 0.0)
+    # every point of a face moves on a chord: inside a convex obstacle whose curvature radius
+    # is at least r (a ball of radius r rolls inside it), a chord of length L whose ends are at
+    # most e deep dips at most e + sagitta(r - e, L) (the ball tangent at the deepest point's
+    # foot holds a chord of that length); so a face whose bound is within its allowance cannot
+    # cross, and a sliding one cannot go through while its sagitta is below the tunnel depth
+    ends = np.maximum(np.maximum(-d_start, -d_end), 0.0)
+    if radius is not None and np.isfinite(radius):
+        inner = radius - ends  # the curvature radius of the parallel surface the ends lie outside
+        half = np.minimum(0.5 * travel, np.maximum(inner, 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dip_inside = np.where(inner > 0, half * half / (inner + np.sqrt(np.maximum(inner * inner - half * half, 0.0))),
+                                  np.inf)
+        bound = ends + dip_inside
+    else:
+        bound = ends  # flat (and convex): a chord between points outside stays outside
+    safe = bad | (bound <= allowed + margin) | (sliding & (radius is not None)
+                                                 & (dip <= (tunnel if tunnel is not None else 0.0))
+                                                 & (-d_end <= limit_end + margin))
+    search = np.flatnonzero(~safe)
+    if search.size == 0:
+        return None
     r = pairs[search]
-    t = obstacle.first_contact(A[r], B[r], part[search], gap=-(allowed[search] + margin), tolerance=0.5 * margin)
+    if obstacle.exact:
+        t = obstacle.first_contact(A[r], B[r], part[search], gap=-(allowed[search] + margin), tolerance=0.5 * margin)
+    else:  # a converged minimization per round: a few rounds, and a face not cleared by then is refused
+        t = obstacle.first_contact(A[r], B[r], part[search], gap=-(allowed[search] + margin), tolerance=0.5 * margin,
+                                   rounds=_CONVERGED_ROUNDS)
     hit = np.flatnonzero(t < 1.0)
     if hit.size == 0:
         return None
-    # certified: the simplex at that fraction is as deep as the search says
     X = A[r[hit]] + t[hit, None, None] * (B[r[hit]] - A[r[hit]])
     depth = -obstacle.proximity(X, part[search][hit]).distance
-    deep = np.flatnonzero(depth >= allowed[search][hit] + 0.5 * margin)
+    # certified: the simplex at that fraction is as deep as the search says; a converged
+    # obstacle's face that the rounds did not clear counts too (never a silent pass: the step
+    # is shortened, and a shorter one is cleared in fewer rounds)
+    deep = np.flatnonzero(depth >= allowed[search][hit] + 0.5 * margin) if obstacle.exact else np.arange(hit.size)
     if deep.size == 0:
         return None
     k = deep[np.argmin(t[hit][deep])]

@@ -22,7 +22,8 @@ def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
     # larger than the beads, cut into them or cannot resolve the contact
     out = tmp_path / "never"
     with pytest.raises(GeometryError) as error:
-        run_confinement(ConfinementParameters(surface_mesh_size=0.5, **SMALL_BEADS), out_dir=out, progress=False)
+        run_confinement(ConfinementParameters(surface_mesh_size=0.5, max_iterations=40, **SMALL_BEADS), out_dir=out,
+                        progress=False)
     report = error.value.report
     assert not report.ok and any(c.unresolved or c.faces_beyond for c in report.obstacles)
     assert re.search(r"bead \d+ \(radius 0.3\)", str(error.value)) and "--surface-mesh-size" in str(error.value)
@@ -67,8 +68,11 @@ def test_the_volume_only_energy_is_not_told_to_raise_its_iterations(tmp_path, ca
 
 
 def test_a_failed_check_exits_4(tmp_path, capsys):
+    # (40 iterations: held at its vertices the solve stalls on the step filter, and is refused
+    # at its check the same way after 500)
     status = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
-                   "--surface-mesh-size", "0.5", "--image-resolution", "16", "--out", str(tmp_path / "x"), "--quiet"])
+                   "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
+                   "--out", str(tmp_path / "x"), "--quiet"])
     assert status == 4 and "geometric checks" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
