@@ -212,8 +212,10 @@ def step_crossing(obstacle: Obstacle, cells: IntArray, start: FloatArray, end: F
             dip_inside = np.where(inner > 0, half * half / (inner + np.sqrt(np.maximum(inner * inner - half * half, 0.0))),
                                   np.inf)
         bound = ends + dip_inside
+    elif radius is not None:
+        bound = ends  # flat: a chord between points outside stays outside
     else:
-        bound = ends  # flat (and convex): a chord between points outside stays outside
+        bound = np.full(ends.shape, np.inf)  # curvature unknown: no bound, every face is searched
     safe = bad | (bound <= allowed + margin) | (sliding & (radius is not None)
                                                  & (dip <= (tunnel if tunnel is not None else 0.0))
                                                  & (-d_end <= limit_end + margin))

@@ -108,3 +108,13 @@ def test_no_method_carries_a_face_through_a_sphere_its_vertices_never_touch(meth
     # a face resting on a sphere by its middle, its vertices free: not an equilibrium the
     # vertex constraint holds; the geometric check says the face reaches into the sphere
     assert not result.converged
+
+
+def test_a_point_through_a_level_set_of_unknown_curvature_is_caught():
+    # a level set's curvature is unknown: no chord bound rules its points out, they are searched
+    sphere = ScalarPotential(lambda x, y, z: x ** 2 + y ** 2 + z ** 2 - 0.25)
+    assert sphere.curvature_radius is None
+    start = np.array([[0.0, 0.0, 1.0]])
+    crossing = step_crossing(sphere, np.array([[0]]), start, -start, size=2.0)
+    assert crossing is not None and crossing.fraction == pytest.approx(0.25 + CROSSING_MARGIN * 2.0 / 2.0, abs=1e-4)
+    assert step_crossing(sphere, np.array([[0]]), start, 0.6 * start, size=2.0) is None  # stops outside
