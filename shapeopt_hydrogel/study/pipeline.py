@@ -180,7 +180,7 @@ def _restarted(case, confined, stage, report, solver, progress, checkpointer):
     def solve(start, index):
         return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
                        extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation,
-                       checkpointer=checkpointer, contact=case.contact, **solver)
+                       checkpointer=checkpointer, contact=case.contact, check_geometry=False, **solver)
 
     mesh, st, lower_report, record = restart_confined(
         confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
@@ -238,8 +238,10 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         if checkpointer is not None:
             checkpointer.keep("free", free, stages["free"])
     elif case.free:
+        # (every stage is checked below, against the reference: the framework's check is off)
         free, stages["free"] = confine(case.reference, case.gel, (), name="free", progress=progress,
-                                       extra_energies=case.energies, checkpointer=checkpointer, **solver)
+                                       extra_energies=case.energies, checkpointer=checkpointer,
+                                       check_geometry=False, **solver)
     if "free" in stages:
         timings["free"] = stages["free"].seconds
     geometry, untouched, restarts = {}, [], None
@@ -252,7 +254,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, start=case.confined_start,
                                                hold_rotation=case.hold_rotation, checkpointer=checkpointer,
-                                               contact=case.contact, **solver)
+                                               contact=case.contact, check_geometry=False, **solver)
         timings["confined"] = stages["confined"].seconds
         geometry["confined"] = check_stage(confined, case, case.obstacles)
         if case.restarts:

@@ -54,7 +54,8 @@ class SolverSettings:
 
 def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_iterations=_DEFAULTS["max_iterations"],
                       gtol=_DEFAULTS["gtol"], etol=_DEFAULTS["etol"], ctol=_DEFAULTS["ctol"],
-                      stepsize=_DEFAULTS["stepsize"], progress=True, callback=None, checkpointer=None):
+                      stepsize=_DEFAULTS["stepsize"], progress=True, callback=None, checkpointer=None,
+                      check_geometry=True):
     """Minimize ``problem`` over the vertices of ``mesh`` (in place) and report the stage.
 
     ``method`` is a name in ``shapeopt.optimize.METHODS`` or several joined by ``+`` (run in
@@ -63,6 +64,8 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     accepted iteration (besides the progress bar), as by ``Optimizer.minimize``.
     ``checkpointer`` (a :class:`~.checkpoint.Checkpointer`), when given, sees every accepted
     iteration and the finished stage, and gives a resumed stage its saved Newton state.
+    ``check_geometry``: the framework's check of the solved state (``Optimizer.check_geometry``;
+    the study's pipeline checks every stage itself, against the reference, and turns it off).
     """
     import shapeopt as so
 
@@ -75,6 +78,7 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
     opt.etol = etol
     opt.stepsize = stepsize
     opt.ctol = ctol
+    opt.check_geometry = check_geometry
     if checkpointer is not None:
         checkpointer.prepare(name, opt)  # a resumed stage continues with the saved Newton state
     methods = method.split("+")
