@@ -273,10 +273,19 @@ def _snappable(rows):
     return mask
 
 
+#: a block of unknowns whose RMS force is an order of magnitude below the largest block's does
+#: not set the barrier's stiffness (:func:`_typical_force`): it is not yet pushing on anything
+IDLE_FORCE = 0.1
+
+
 def _typical_force(layout, g, touched):
     """RMS of the force on the ``touched`` unknowns; with several blocks of unknowns (a gel
     and the beads it presses on, say) the least of the blocks' RMS, so the stiff block's
-    large forces do not set a barrier the soft one cannot push into."""
+    large forces do not set a barrier the soft one cannot push into.  A block whose force is
+    below :data:`IDLE_FORCE` of the largest pushes on nothing yet (tethered beads at rest,
+    which move only as the gel reaches them): a barrier as weak as its force would hold
+    nothing back, and Newton's steps would run into the obstacles until the line search cuts
+    them short, iteration after iteration."""
     if len(layout.blocks) == 1:
         force = np.abs(g[touched])
         return float(np.sqrt(np.mean(force**2))) if force.size else 0.0
@@ -286,7 +295,9 @@ def _typical_force(layout, g, touched):
         force = g[touched[(touched >= part.start) & (touched < part.stop)]]
         if force.size and np.any(force):
             typical.append(float(np.sqrt(np.mean(force**2))))
-    return min(typical, default=0.0)
+    if not typical:
+        return 0.0
+    return min(t for t in typical if t >= IDLE_FORCE * max(typical))
 
 
 def settings_of(settings, results=()):

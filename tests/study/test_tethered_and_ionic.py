@@ -44,6 +44,22 @@ def test_tethered_beads_move_out_and_are_reported(tmp_path):
     assert "moved beads" in result.table()
 
 
+def test_soft_tethers_converge_from_the_reference_state():
+    """The beads touch the reference ball and rest on their tethers at the start: the barrier
+    that finds the contacts must be as stiff as the gel's push, not as weak as the idle
+    tethers' force (it was 1e-3 of it, and Newton ran into the beads until the line search cut
+    every step: 500 iterations, force ~1 of its scale)."""
+    result = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=0.05), progress=False,
+                             outputs=("summary",))
+    stage = result.stages["confined"]
+    assert stage.converged, stage.message
+    assert stage.iterations < 60
+    stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1.0), progress=False,
+                            outputs=("summary",))
+    assert result.c < stiff.c - 20  # softer tethers, far less suppression
+    assert np.all(np.linalg.norm(result.moved_beads["displacements"], axis=1) > 0.1)
+
+
 def test_an_ionic_gel_swells_freely_to_its_ratio():
     params = ConfinementParameters.preset("draft", beads=0, charge_fraction=0.05, salt=1e-3)
     result = run_confinement(params, progress=False, outputs=("summary",))
