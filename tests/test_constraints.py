@@ -81,6 +81,23 @@ def test_reprojection_warns_when_capped():
         C.reproject(target.get(), target.constraint_rows, target.free, 1e-12, 20)
 
 
+def test_a_held_contact_whose_row_turns_void_is_released():
+    """A surface's face row turns void when its contact slides onto an edge (the edge's row
+    holds it then): reprojection must not hold the void row at its bound.  Held, it counted
+    as a violation of 1e30 and every trial step that slid a contact was rejected."""
+    from shapeopt.constraints.rows import VOID, ConstraintRows
+
+    def rows(x):
+        # row 0: a contact on its bound (x0 = 0); row 1: void at x (its contact moved away)
+        J = sp.csr_matrix(np.array([[1.0, 0.0], [0.0, 1.0]]))
+        return ConstraintRows(np.array([x[0], VOID]), J, np.array([True, True]))
+
+    x, r, violation, steps = C.reproject(np.array([1e-3, 0.5]), rows, np.array([True, True]), 1e-12, 5,
+                                         hold=np.array([True, True]))
+    assert violation <= 1e-12 and steps == 1
+    np.testing.assert_allclose(x, [0.0, 0.5], atol=1e-15)  # the held contact on its bound; the void row untouched
+
+
 def test_local_rows_of_higher_grade_elements_use_element_gradients():
     mesh = so.Mesh([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [[0, 1], [1, 2], [2, 3], [3, 0]])
     prob = so.OptimizationProblem(mesh)

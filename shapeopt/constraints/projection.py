@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import ShapeOptWarning
 from .._typing import BoolArray, FloatArray
+from .rows import VOID
 
 if TYPE_CHECKING:
     from .rows import ConstraintRows
@@ -137,6 +138,8 @@ def reproject(
     held = np.zeros(rows.m, dtype=bool) if hold is None else np.array(hold, dtype=bool)
     steps = 0
     while True:
+        # a held contact whose row turned void slid onto a lower feature, whose own row holds it
+        held &= ~(rows.onesided & (rows.residual >= VOID))
         violation = constraint_violation(rows)
         if rows.m:
             # held one-sided rows (given, or pushed back onto their bound in this reprojection)

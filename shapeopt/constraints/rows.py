@@ -11,7 +11,14 @@ from numpy.typing import ArrayLike
 
 from .._typing import BoolArray, FloatArray
 
-__all__ = ["ConstraintRows"]
+__all__ = ["ConstraintRows", "VOID"]
+
+#: the residual of a *void* one-sided row: one that stands for no contact at this point (a
+#: surface feature whose nearest point lies on its rim, where the contact is a lower
+#: feature's row).  A finite length no contact comes near: never active, never within a
+#: barrier's reach, never a violation, and never held at its bound (a contact that slides
+#: from a face onto its edge leaves the face's row void and is held by the edge's)
+VOID = 1e30
 
 
 @dataclass

@@ -11,10 +11,11 @@ vertex, and every boundary edge and face whose nearest (or deepest) point lies i
 not on its rim.  A feature's residual is its least signed distance
 (:meth:`~shapeopt.geometry.Obstacle.proximity`: exact for spheres, beads and planes, converged
 for other shapes); where the attaining point lies on the rim the same contact is a lower
-feature's (an edge's end is a vertex), and the row is void (:data:`VOID`: never active).  So a
-contact is one row, and the active set holds it once.  The row's gradient is ``lambda_k n``
-on the feature's vertex ``k`` (the envelope theorem), its curvature the Hessian of a minimum
-over a face (:mod:`shapeopt.geometry.sensitivity`).
+feature's (an edge's end is a vertex), and the row is void
+(:data:`~shapeopt.constraints.rows.VOID`: never active, never held).  So a contact is one
+row, and the active set holds it once.  The row's gradient is ``lambda_k n`` on the
+feature's vertex ``k`` (the envelope theorem), its curvature the Hessian of a minimum over a
+face (:mod:`shapeopt.geometry.sensitivity`).
 
 While the contacts are found, its barrier (:meth:`SurfaceContact.barrier`) sums over the faces
 alone, each face's least distance: that is continuous as contacts slide from a face onto an
@@ -35,7 +36,7 @@ from ..geometry import Obstacle
 from ..geometry.check import Measured
 from ..geometry.sensitivity import least_distance_derivatives
 from .base import Constraint
-from .rows import ConstraintRows
+from .rows import VOID, ConstraintRows
 
 if TYPE_CHECKING:  # annotations only: the layout and the problem build on constraints
     from ..dofs import DofLayout, State
@@ -47,9 +48,6 @@ __all__ = ["SurfaceContact"]
 
 #: barycentric weights at or below this put an attaining point on a feature's rim
 RIM_WEIGHT = 1e-10
-#: the residual of a void row (a finite length no contact comes near: never active, never
-#: within a barrier's reach, never a violation)
-VOID = 1e30
 #: pairs farther than this from the obstacle (the widest barrier's range, 0.1) are void
 #: without being measured
 REACH = 0.1
