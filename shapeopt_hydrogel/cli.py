@@ -13,7 +13,8 @@ Every run prints a table at the end; progress bars go to stderr (``--quiet`` tur
 Exit status (:data:`EXIT_CODES`): 0 when every solve converged and every state passed its
 geometric checks; 3 when a solve stopped before converging (the results are written and
 marked NOT CONVERGED); 4 when a solved state fails its geometric checks (a bead inside the
-gel, a face through an obstacle: nothing is written); 2 for bad input; 130 when interrupted.
+gel, a face through an obstacle: no result is written, only the free equilibrium and the
+refused state for inspection); 2 for bad input; 130 when interrupted.
 """
 
 import argparse
@@ -29,7 +30,7 @@ EXIT_CODES = {
     0: "every solve converged and every state passed its geometric checks",
     2: "bad input (the message names it)",
     3: "a solve stopped before converging: results written, marked NOT CONVERGED",
-    4: "a solved state failed its geometric checks: nothing written",
+    4: "a solved state failed its geometric checks: no result written (the refused state is kept for inspection)",
     5: "a sweep's case raised an error: recorded as failed (--retry-failed runs it again)",
     130: "interrupted",
 }
@@ -330,6 +331,7 @@ _AXIS_DESTS = {"beads": "bead_counts", "bead_radius": "bead_radii", "swelling_ra
 def main(argv=None):
     """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`)."""
     from .analysis import GeometryError
+    from .study.pipeline import REFUSED_FILES
 
     args = build_parser().parse_args(argv)
     progress = not args.quiet
@@ -385,6 +387,10 @@ def main(argv=None):
             network = result.built.get("network")
     except GeometryError as err:
         print(f"hydrogel {args.command}: the solved state fails its geometric checks: {err}", file=sys.stderr)
+        kept = getattr(err, "kept", None)
+        if kept is not None:
+            print(f"hydrogel {args.command}: the free equilibrium and the refused state (for inspection, not a "
+                  f"result) are in {kept}: {', '.join(REFUSED_FILES)}", file=sys.stderr)
         return 4
     except ShapeOptError as err:
         print(f"hydrogel {args.command}: error: {err}", file=sys.stderr)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import untouched_obstacles
+from ..analysis import GeometryError, untouched_obstacles
 from ..progress import StageProgress
 from .analyze import Analysis, analyze
 from .output_dir import check_output_directory, staged_directory
@@ -188,6 +188,35 @@ def _restarted(case, confined, stage, report, solver, progress, checkpointer):
     return mesh, st, report if lower_report is None else lower_report, record
 
 
+#: what a run whose confined state fails its geometric check leaves in its output directory
+REFUSED_FILES = ("free.vtu", "refused_confined.vtu", "refused.json")
+
+
+def keep_refused(out_dir, case, free, stages, confined, report):
+    """Write what a run refused by its geometric check leaves for inspection into ``out_dir``
+    (whole, as every run's directory: :func:`~.output_dir.staged_directory`): the free
+    equilibrium (``free.vtu``, a valid answer of its own), the refused confined state
+    (``refused_confined.vtu``, labelled as refused, with each vertex's signed distance to
+    the nearest obstacle) and ``refused.json`` (the check's report and the stages' numbers).
+    Returns the directory.  A state that fails the check is never a result: nothing else
+    (no c, no figures, no summary.json) is written."""
+    import json
+
+    from .outputs import write_mesh
+
+    with staged_directory(out_dir) as staging:
+        if free is not None:
+            write_mesh(staging / "free.vtu", free)
+        distance = np.min([np.asarray(o.signed_distance(confined.vertices)) for o in case.obstacles], axis=0)
+        write_mesh(staging / "refused_confined.vtu", confined, point_data={"obstacle_distance": distance})
+        (staging / "refused.json").write_text(json.dumps({
+            "refused": "the confined state fails its geometric check: not a result",
+            "geometry": report.as_dict(),
+            "stages": {name: stage.to_json() for name, stage in stages.items()},
+        }, indent=2) + "\n")
+    return Path(out_dir)
+
+
 def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None, checkpoint=None):
     """Run ``case`` as the stages free -> confined -> analysis -> outputs.
 
@@ -256,7 +285,12 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
                                                hold_rotation=case.hold_rotation, checkpointer=checkpointer,
                                                contact=case.contact, check_geometry=False, **solver)
         timings["confined"] = stages["confined"].seconds
-        geometry["confined"] = check_stage(confined, case, case.obstacles)
+        try:
+            geometry["confined"] = check_stage(confined, case, case.obstacles)
+        except GeometryError as error:
+            if out_dir is not None:
+                error.kept = keep_refused(out_dir, case, free, stages, confined, error.report)
+            raise
         if case.restarts:
             confined, stages["confined"], geometry["confined"], restarts = _restarted(
                 case, confined, stages["confined"], geometry["confined"], solver, progress, checkpointer)

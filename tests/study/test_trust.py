@@ -5,12 +5,14 @@ an obstacle that never touches the gel is reported."""
 import json
 import re
 
+import meshio
 import numpy as np
 import pytest
 
 from shapeopt_hydrogel.analysis import GeometryError
 from shapeopt_hydrogel.cli import EXIT_CODES, main
 from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
+from shapeopt_hydrogel.study.pipeline import REFUSED_FILES
 
 SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, image_resolution=16)
 
@@ -27,7 +29,18 @@ def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
     report = error.value.report
     assert not report.ok and any(c.unresolved or c.faces_beyond for c in report.obstacles)
     assert re.search(r"bead \d+ \(radius 0.3\)", str(error.value)) and "--surface-mesh-size" in str(error.value)
-    assert not out.exists()  # never a result
+    # never a result: no summary, no c, no figures; only what was refused, kept for inspection,
+    # and the free equilibrium (a valid answer of its own)
+    assert error.value.kept == out and sorted(p.name for p in out.iterdir()) == sorted(REFUSED_FILES)
+    refused = json.loads((out / "refused.json").read_text())
+    assert "not a result" in refused["refused"] and refused["geometry"]["ok"] is False
+    assert refused["geometry"]["problems"] == list(report.problems)
+    assert set(refused["stages"]) == {"free", "confined"}
+    state = meshio.read(out / "refused_confined.vtu")
+    distance = state.point_data["obstacle_distance"]
+    assert distance.shape == (state.points.shape[0],) and np.all(np.isfinite(distance))
+    free = meshio.read(out / "free.vtu")
+    assert free.points.shape == state.points.shape
 
 
 def test_small_beads_hold_on_the_default_surface():
@@ -73,8 +86,11 @@ def test_a_failed_check_exits_4(tmp_path, capsys):
     status = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
                    "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
                    "--out", str(tmp_path / "x"), "--quiet"])
-    assert status == 4 and "geometric checks" in capsys.readouterr().err
-    assert not (tmp_path / "x").exists()
+    err = capsys.readouterr().err
+    assert status == 4 and "geometric checks" in err
+    # the CLI names what it kept for inspection; no result
+    assert f"are in {tmp_path / 'x'}" in err and "refused_confined.vtu" in err
+    assert (tmp_path / "x" / "refused.json").exists() and not (tmp_path / "x" / "summary.json").exists()
 
 
 def test_an_obstacle_that_never_touches_the_gel_is_reported(tmp_path):
