@@ -117,7 +117,7 @@ def _gel_options(p, out_default):
 
 
 def _bead_options(p, with_count=True):
-    from .study.parameters import CONTACTS
+    from .study.parameters import CONTACTS, CONTINUATIONS
 
     d = _defaults()
     if with_count:
@@ -131,6 +131,10 @@ def _bead_options(p, with_count=True):
     p.add_argument("--contact", choices=CONTACTS, default=d["contact"],
                    help="how the beads hold the gel: 'vertices' (default: its boundary vertices, faces may dip by "
                         "their chord error) or 'surface' (its whole boundary surface, faces and edges too; slower)")
+    p.add_argument("--continuation", choices=CONTINUATIONS, default=d["continuation"],
+                   help="how the confined solve of a swelling ratio above 3 starts: 'auto' (default: through the "
+                        "equilibria of gels swelling less, from 3 in steps of at most 1.5x, each from the one before; "
+                        "the table and summary.json report them) or 'off' (straight from the reference ball)")
     p.add_argument("--free-rotation", dest="hold_rotation", action="store_false", default=d["hold_rotation"],
                    help="leave the gel's mean rotation against its reference free in the confined solve (the mesh's "
                         "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "

@@ -169,8 +169,28 @@ class BarrierContact:
         return True
 
     # -- the steps between the phases -----------------------------------------------------
+    #: how much closer to its bounds than the first try a start is pushed clear, in turn, when
+    #: the push leaves the mesh or the energy invalid (a start whose elements at the contacts
+    #: are squeezed close to the energy's domain: a previous answer of a gel that swelled less)
+    CLEAR_FRACTIONS = (1.0, 1e-2, 1e-4)
+
+    @classmethod
+    def _start_clear(cls, target, settings, x0, margin):
+        """Push the start clear of its bounds (:meth:`_push_clear`) by ``margin``, or by a
+        smaller fraction of it (:data:`CLEAR_FRACTIONS`) where that leaves the mesh or the
+        energy invalid: the barrier is finite for any positive residual.  The last failure
+        is raised."""
+        *first, last = cls.CLEAR_FRACTIONS
+        for fraction in first:
+            try:
+                return cls._push_clear(target, settings, x0, fraction * margin)
+            except OptimizationError as error:
+                logger.info("newton: pushing the start %.3g clear of its bounds failed (%s); closer", fraction * margin,
+                            error)
+        return cls._push_clear(target, settings, x0, last * margin)
+
     @staticmethod
-    def _start_clear(target, settings, x0, margin):
+    def _push_clear(target, settings, x0, margin):
         """Reproject the start so every one-sided row has residual >= ``margin`` (others as
         usual), check that the mesh and the energy survive it, and commit it."""
         def shifted(y):

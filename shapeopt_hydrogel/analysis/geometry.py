@@ -20,6 +20,10 @@ __all__ = [
 
 #: how the problems name a gel and what to refine: the mesher's option for the surface
 GEL = Wording(body="gel", refine="refine the gel's surface (--surface-mesh-size) near {where}")
+#: the same where the beads held the gel at its vertices only: holding the whole surface
+#: (--contact surface) keeps every face out, however large the faces grow
+GEL_AT_VERTICES = Wording(body="gel", refine="refine the gel's surface (--surface-mesh-size) near {where}, or hold "
+                                              "its whole surface (--contact surface)")
 
 
 def _bead_arrays(mesh, obstacles, bead_centers, bead_radius):
@@ -86,5 +90,6 @@ def check_geometry(mesh, obstacles, reference=None, bead_centers=None, bead_radi
         added.append(Measured(Beads(*extra), None, "bead_centers"))
     elif extra is not None:
         loose = (extra[0], "bead_centers", "bead")
-    return check_body_geometry(mesh, listed, reference, boundary, held=held, wording=GEL, added=added,
-                               loose_centers=loose)
+    at_vertices = held is None or held == "vertices" or (not isinstance(held, str) and "vertices" in held)
+    return check_body_geometry(mesh, listed, reference, boundary, held=held,
+                               wording=GEL_AT_VERTICES if at_vertices else GEL, added=added, loose_centers=loose)

@@ -97,6 +97,8 @@ NETWORKS = ("neo-hookean", "isotropic")
 PROTOCOLS = ("equilibrium", "paper")
 #: how the beads hold the gel: at its boundary vertices, or on its whole boundary surface
 CONTACTS = ("vertices", "surface")
+#: how the confined solve of a large swelling ratio starts (:mod:`~.continuation`)
+CONTINUATIONS = ("auto", "off")
 
 
 def method_names():
@@ -195,6 +197,11 @@ class ConfinementParameters:
         edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only; its flat
         faces stand off a bead by up to their chord error where the vertices' dip into it:
         ``docs/speed-accuracy.md``).
+    continuation : str
+        ``"auto"`` (default): a swelling ratio above 3 is reached by continuation, the
+        confined equilibria of gels swelling less solved first, each from the one before
+        (:mod:`~.continuation`: from the reference, a far-swelling gel jams against the beads);
+        ``"off"``: straight from the reference.  The paper's protocol never continues.
     restarts : int
         Check the confined answer by solving again this many times from it pushed by a
         smooth random displacement of a quarter edge length (:mod:`~.restarts`): the result
@@ -248,6 +255,7 @@ class ConfinementParameters:
     ctol: float = 1e-10
     hold_rotation: bool = True
     contact: str = "vertices"
+    continuation: str = "auto"
     restarts: int = 0
     seed: int = 0
     image_resolution: int = 128
@@ -318,6 +326,9 @@ class ConfinementParameters:
         number("refinements", 0, low_open=False, integer=True)
         if self.contact not in CONTACTS:
             raise ParameterError(f"parameter contact must be one of {', '.join(CONTACTS)}, got {self.contact!r}")
+        if self.continuation not in CONTINUATIONS:
+            raise ParameterError(f"parameter continuation must be one of {', '.join(CONTINUATIONS)}, "
+                                 f"got {self.continuation!r}")
         if self.contact == "surface" and self.bead_stiffness is not None:
             raise ParameterError("contact 'surface' holds fixed beads; tethered beads (bead_stiffness) are held at the "
                                  "gel's vertices: leave contact at 'vertices'")
@@ -364,9 +375,11 @@ class ConfinementParameters:
                 "not an equilibrium")
 
     def as_dict(self):
-        """The parameters as a plain dict (JSON-ready).  ``contact`` is left out at its
-        default, so that the records written before it existed keep their names."""
+        """The parameters as a plain dict (JSON-ready).  ``contact`` and ``continuation`` are
+        left out at their defaults, so that the records written before they existed keep
+        their names."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        if out["contact"] == "vertices":
-            del out["contact"]
+        for name, default in (("contact", "vertices"), ("continuation", "auto")):
+            if out[name] == default:
+                del out[name]
         return out

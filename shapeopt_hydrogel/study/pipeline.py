@@ -16,6 +16,7 @@ import numpy as np
 from ..analysis import GeometryError, untouched_obstacles
 from ..progress import StageProgress
 from .analyze import Analysis, analyze
+from .continuation import continue_in_swelling
 from .output_dir import check_output_directory, staged_directory
 from .outputs import OUTPUTS, write_outputs, write_summary
 from .record import RunRecord
@@ -65,6 +66,10 @@ class Case:
     contact : str
         How the obstacles hold the gel: ``"vertices"`` (default) or ``"surface"`` (its whole
         boundary surface, :class:`shapeopt.constraints.SurfaceContact`).
+    continuation : SwellingPath, optional
+        The swelling ratios solved before the confined answer, each from the one before
+        (:mod:`~.continuation`; None: none); skipped when the confined solve has a
+        ``confined_start``.
     restarts : int
         Restart the confined solve this many times from its answer pushed by a smooth random
         displacement (:mod:`~.restarts`), and keep the lowest equilibrium found (0: none).
@@ -97,6 +102,7 @@ class Case:
     confined_start: object | None = None
     hold_rotation: bool = False
     contact: str = "vertices"
+    continuation: object | None = None
     restarts: int = 0
     restart_amplitude: float = 0.0
     restart_seed: int = 0
@@ -112,7 +118,8 @@ class CaseRun:
     :class:`~shapeopt_hydrogel.analysis.GeometryReport` of each solved state, ``untouched``
     the obstacles the confined gel never touches, ``restarts`` the
     :class:`~.restarts.RestartCheck` of the confined answer (None without restarts),
-    ``resumed`` the :class:`~.checkpoint.Checkpoint` the run resumed from (None: started
+    ``continuation`` the :class:`~.continuation.SwellingContinuation` that led to it (None
+    without), ``resumed`` the :class:`~.checkpoint.Checkpoint` the run resumed from (None: started
     afresh)."""
 
     case: Case
@@ -130,6 +137,7 @@ class CaseRun:
     bead_centers: object | None = None
     beads: dict = field(default_factory=dict)
     restarts: object | None = None
+    continuation: object | None = None
     resumed: object | None = None
 
     def record(self):
@@ -273,15 +281,24 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
                                        check_geometry=False, **solver)
     if "free" in stages:
         timings["free"] = stages["free"].seconds
-    geometry, untouched, restarts = {}, [], None
+    geometry, untouched, restarts, continuation = {}, [], None, None
     if free is not None:
         given = case.free_state is not None and case.free_geometry is not None
         geometry["free"] = case.free_geometry if given else check_stage(free, case, ())
     analysis = Analysis()
     bead_centers, beads = case.bead_centers, {}
     if case.confined:
+        start = case.confined_start
+        if start is None and case.continuation is not None:
+            def step(gel, energies, at, name):
+                return confine(case.reference, gel, case.obstacles, name=name, progress=progress,
+                               extra_energies=energies, start=at, hold_rotation=case.hold_rotation,
+                               contact=case.contact, check_geometry=False, **solver)
+
+            start, continuation = continue_in_swelling(case, step)
+            timings["continuation"] = continuation.seconds
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
-                                               extra_energies=case.energies, start=case.confined_start,
+                                               extra_energies=case.energies, start=start,
                                                hold_rotation=case.hold_rotation, checkpointer=checkpointer,
                                                contact=case.contact, check_geometry=False, **solver)
         timings["confined"] = stages["confined"].seconds
@@ -307,7 +324,8 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
-                  untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts, resumed=resumed)
+                  untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts,
+                  continuation=continuation, resumed=resumed)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is None:

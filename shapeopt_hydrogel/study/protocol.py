@@ -11,6 +11,7 @@ from shapeopt.errors import ParameterError
 
 from ..progress import StageProgress
 from .checkpoint import CheckpointOptions
+from .continuation import continuation_steps
 from .free_states import free_key, keep_free_state, kept_free_state
 from .model import gel_functional, network_energies, reference_ball
 from .outputs import OUTPUTS
@@ -57,6 +58,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         solver=SolverSettings.of(params), outputs=tuple(outputs),
         free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
         hold_rotation=params.hold_rotation and params.protocol != "paper", contact=params.contact,
+        continuation=continuation_steps(params, reference),
         restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
         label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
         note=params.protocol_note)
@@ -130,7 +132,7 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
             parameters=params, reference=case.reference, free=run.free, confined=run.confined,
             bead_centers=centers if run.bead_centers is None else run.bead_centers, record=record,
             analysis=run.analysis, mesh_stats=mesh_statistics(case.reference, params.edge_length),
-            geometry=run.geometry, restarts=run.restarts, resumed=run.resumed)
+            geometry=run.geometry, restarts=run.restarts, continuation=run.continuation, resumed=run.resumed)
 
     out = run_case(case, result, out_dir, progress, timings, started, checkpoint)
     if key is not None and kept is None and out.free is not None:

@@ -88,6 +88,9 @@ class ConfinementResult(StagedRun):
     restarts : RestartCheck, optional
         The restarts that checked the confined answer (``parameters.restarts``; None
         without): their verdict, and whether a lower equilibrium became the answer.
+    continuation : SwellingContinuation, optional
+        The steps in the swelling ratio solved before the confined answer
+        (``parameters.continuation``; None when it started from the reference).
     resumed : Checkpoint, optional
         The checkpoint the run resumed from (None: it started afresh).
     """
@@ -103,6 +106,7 @@ class ConfinementResult(StagedRun):
     files: list = field(default_factory=list)
     geometry: dict = field(default_factory=dict)
     restarts: object | None = None
+    continuation: object | None = None
     resumed: object | None = None
 
     def _c_of(self, volume):
@@ -138,6 +142,8 @@ class ConfinementResult(StagedRun):
         }
         if self.restarts is not None:
             out["restarts"] = self.restarts.summary(self._c_of)
+        if self.continuation is not None:
+            out["continuation"] = self.continuation.summary()
         if a.I1 is not None:
             out["strain"] = {"I1_mean": float(np.mean(a.I1)), "I3_mean": float(np.mean(a.I3)),
                              "I1_max": float(np.max(a.I1)), "I3_min": float(np.min(a.I3))}
@@ -159,6 +165,8 @@ class ConfinementResult(StagedRun):
                 ("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"),
                 ("c", f"{self.c:.2f} %"),
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
+        if self.continuation is not None:
+            rows.append(self.continuation.row())
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         if self.analysis.held_force is not None:
             most = float(np.linalg.norm(self.analysis.forces, axis=1).max()) if self.analysis.forces is not None else 0.0

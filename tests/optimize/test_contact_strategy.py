@@ -225,3 +225,33 @@ def test_multigrid_preconditioned_newton_reaches_an_equilibrium():
     x = mesh.vertices[:, 0]
     assert np.abs(x).max() <= 1.0 + 1e-10
     assert np.count_nonzero(x < -1.0 + 1e-8) >= 3 and np.count_nonzero(x > 1.0 - 1e-8) >= 3
+
+
+def test_a_start_is_pushed_clear_by_less_where_the_full_push_fails(monkeypatch):
+    """A start whose elements at the contacts sit near the edge of the energy's domain (a
+    continuation's previous answer) is pushed clear of its bounds by less, rather than
+    refused; when every push fails the last failure is raised."""
+    from shapeopt.errors import OptimizationError
+    from shapeopt.optimize.contact import BarrierContact
+
+    margins = []
+    push = BarrierContact._push_clear
+
+    def failing_above(limit):
+        def pushed(target, settings, x0, margin):
+            margins.append(margin)
+            if margin > limit:
+                raise OptimizationError("pushing the start clear of its obstacles leaves the energy infinite")
+            return push(target, settings, x0, margin)
+        return pushed
+
+    monkeypatch.setattr(BarrierContact, "_push_clear", staticmethod(failing_above(1e-5)))
+    mesh, opt = _gel_beside_a_wall(both_sides=True)
+    result = opt.newton(300, etol=0.0, gtol=1e-10, contact="barrier")
+    assert result.converged and margins == [pytest.approx(1e-4), pytest.approx(1e-6)]
+    margins.clear()
+    monkeypatch.setattr(BarrierContact, "_push_clear", staticmethod(failing_above(0.0)))
+    mesh, opt = _gel_beside_a_wall(both_sides=True)
+    with pytest.raises(OptimizationError, match="energy infinite"):
+        opt.newton(300, etol=0.0, gtol=1e-10, contact="barrier")
+    assert len(margins) == len(BarrierContact.CLEAR_FRACTIONS)

@@ -141,7 +141,8 @@ def test_cli_defaults_are_the_parameter_defaults():
     parser = build_parser()
     # (restarts check one confined answer: an option of confine alone)
     for command, absent in (("confine", set()),
-                            ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact", "restarts"}),
+                            ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact",
+                                      "continuation", "restarts"}),
                             ("sweep", {"beads", "restarts"}), ("converge", {"restarts"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
