@@ -235,6 +235,12 @@ def parameters_from_args(args):
     return ConfinementParameters(**{k: v for k, v in values.items() if v is not None or k == "surface_mesh_size"})
 
 
+#: why a confined solve of the volume-only energy fails, whatever the mesh: the model's premise
+ISOTROPIC_PREMISE = ("the volume-only energy (--network isotropic) is held in shear only by volumetric locking "
+                     "(5 isochoric zero modes, docs/study.md), so its confined solve has no isolated minimum and "
+                     "{outcome}; use the default network, or --protocol paper for the paper's fixed-step protocol")
+
+
 def _advice(stages, network):
     """What to try, for the stages that did not converge (one line each)."""
     lines = []
@@ -242,10 +248,7 @@ def _advice(stages, network):
         if st.converged:
             continue
         if network == "isotropic":
-            hint = ("the volume-only energy (--network isotropic) is held in shear only by volumetric locking "
-                    "(5 isochoric zero modes), so its confined solve has no isolated minimum and does not converge; "
-                    "use the default network, or --protocol paper "
-                    "for the paper's fixed-step protocol")
+            hint = ISOTROPIC_PREMISE.format(outcome="does not converge")
         elif st.criterion == "maxiter":
             hint = "raise --max-iterations"
         elif st.criterion == "etol":
@@ -391,6 +394,10 @@ def main(argv=None):
             network = result.built.get("network")
     except GeometryError as err:
         print(f"hydrogel {args.command}: the solved state fails its geometric checks: {err}", file=sys.stderr)
+        if getattr(args, "network", None) == "isotropic":
+            # refining does not help: the premise fails (the mesh distorts without resistance)
+            outcome = "its mesh distorts without resistance until faces stretch past the beads"
+            print(f"hydrogel {args.command}: {ISOTROPIC_PREMISE.format(outcome=outcome)}", file=sys.stderr)
         kept = getattr(err, "kept", None)
         if kept is not None:
             print(f"hydrogel {args.command}: the free equilibrium and the refused state (for inspection, not a "

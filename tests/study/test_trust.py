@@ -91,6 +91,20 @@ def test_a_failed_check_exits_4(tmp_path, capsys):
     # the CLI names what it kept for inspection; no result
     assert f"are in {tmp_path / 'x'}" in err and "refused_confined.vtu" in err
     assert (tmp_path / "x" / "refused.json").exists() and not (tmp_path / "x" / "summary.json").exists()
+    # a refused run's directory is a run's: the next run may replace it
+    again = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
+                  "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
+                  "--out", str(tmp_path / "x"), "--quiet"])
+    assert again == 4 and "which no run writes" not in capsys.readouterr().err
+
+
+def test_a_refused_volume_only_gel_is_told_its_premise_not_to_refine(tmp_path, capsys):
+    # the volume-only energy has no isolated confined minimum: its faces stretch past the beads
+    status = main(["confine", "--quality", "draft", "--network", "isotropic", "--max-iterations", "100",
+                   "--image-resolution", "16", "--out", str(tmp_path / "iso"), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 4 and "geometric checks" in err
+    assert "no isolated minimum" in err and "use the default network" in err
 
 
 def test_an_obstacle_that_never_touches_the_gel_is_reported(tmp_path):
