@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from ..study.outputs import OUTPUTS
-from ..study.parameters import NETWORKS, QUALITY_PRESETS, check_method
+from ..study.parameters import CONTACTS, NETWORKS, QUALITY_PRESETS, check_method
 from .document import Scene, SceneError, toml_module
 from .obstacle_kinds import OBSTACLE_KINDS
 from .values import check_field_value, check_keys, check_number, check_tables, did_you_mean
@@ -21,7 +21,7 @@ SCENE_KEYS = {
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
-    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation"},
+    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact"},
     "output": {"dir", "write", "free_reference", "image_resolution"},
 }
 
@@ -181,6 +181,14 @@ def _validate_solver(scene):
         check_number(scene, ("solver", "etol"), s["etol"], low=0.0, low_open=False)
     if "hold_rotation" in s and not isinstance(s["hold_rotation"], bool):
         raise scene.error(("solver", "hold_rotation"), f"must be true or false, got {s['hold_rotation']!r}")
+    if "contact" in s:
+        if s["contact"] not in CONTACTS:
+            raise scene.error(("solver", "contact"), f"must be one of {', '.join(map(repr, CONTACTS))}, "
+                                                     f"got {s['contact']!r}{did_you_mean(s['contact'], CONTACTS)}")
+        beads = scene.data.get("beads", {})
+        if s["contact"] == "surface" and isinstance(beads, dict) and beads.get("stiffness") is not None:
+            raise scene.error(("solver", "contact"), "'surface' holds fixed obstacles; tethered beads (a [beads] "
+                                                     "stiffness) are held at the gel's vertices: leave contact out")
 
 
 def _validate_output(scene):

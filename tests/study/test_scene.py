@@ -88,6 +88,28 @@ def test_good_scene_runs_and_builds_only_what_it_names(tmp_path):
     assert loaded.name == "tiny"
 
 
+def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
+    import json
+
+    from shapeopt_hydrogel.scene import build_case
+
+    held = GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "surface"')
+    case, _ = build_case(parse_scene(held))
+    assert case.contact == "surface" and build_case(parse_scene(GOOD))[0].contact == "vertices"
+    scene = tmp_path / "held.toml"
+    scene.write_text(held)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["geometry"]["confined"]["ok"]
+    with pytest.raises(SceneError, match=r"solver.contact: must be one of 'vertices', 'surface', got 'surfce' "
+                                         r"\(did you mean 'surface'\?\)"):
+        parse_scene(GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "surfce"'))
+    tethered = held + "\n[beads]\ncount = 4\nradius = 0.5\nstiffness = 1.0\n"
+    with pytest.raises(SceneError, match="tethered beads"):
+        parse_scene(tethered)
+
+
 EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "scenes").glob("*.toml"))
 
 
