@@ -131,6 +131,10 @@ def _bead_options(p, with_count=True):
     p.add_argument("--contact", choices=CONTACTS, default=d["contact"],
                    help="how the beads hold the gel: 'vertices' (default: its boundary vertices, faces may dip by "
                         "their chord error) or 'surface' (its whole boundary surface, faces and edges too; slower)")
+    p.add_argument("--self-contact", action="store_true", default=d["self_contact"],
+                   help="keep the gel's surface from passing through itself in the confined solve (a barrier within "
+                        "a hundredth of an edge, every step's collision checked) and check the answer for "
+                        "self-intersection; default off: no case measured brings the surface near itself")
     p.add_argument("--continuation", choices=CONTINUATIONS, default=d["continuation"],
                    help="how the confined solve of a swelling ratio above 3 starts: 'auto' (default: through the "
                         "equilibria of gels swelling less, from 3 in steps of at most 1.5x, each from the one before; "

@@ -49,7 +49,7 @@ def _bead_arrays(mesh, obstacles, bead_centers, bead_radius):
 
 
 def check_geometry(mesh, obstacles, reference=None, bead_centers=None, bead_radius=None, boundary=None,
-                   held=None):
+                   held=None, self_intersecting=None):
     """Check that a confined gel's boundary *faces*, not only its vertices, stay out of the
     obstacles (:func:`shapeopt.geometry.check_geometry`, whose docstring says how).
 
@@ -75,6 +75,9 @@ def check_geometry(mesh, obstacles, reference=None, bead_centers=None, bead_radi
     held : str or sequence of str, optional
         How the solve held the surface against each obstacle: ``"vertices"`` (default) or
         ``"surface"``.
+    self_intersecting : bool, optional
+        Whether the gel's surface intersects itself, where the solve kept it from itself
+        (:class:`shapeopt.constraints.SelfContact`): a problem when True.
 
     Returns
     -------
@@ -92,4 +95,5 @@ def check_geometry(mesh, obstacles, reference=None, bead_centers=None, bead_radi
         loose = (extra[0], "bead_centers", "bead")
     at_vertices = held is None or held == "vertices" or (not isinstance(held, str) and "vertices" in held)
     return check_body_geometry(mesh, listed, reference, boundary, held=held,
-                               wording=GEL_AT_VERTICES if at_vertices else GEL, added=added, loose_centers=loose)
+                               wording=GEL_AT_VERTICES if at_vertices else GEL, added=added, loose_centers=loose,
+                               self_intersecting=self_intersecting)

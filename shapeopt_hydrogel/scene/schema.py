@@ -21,7 +21,7 @@ SCENE_KEYS = {
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
-    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact"},
+    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact", "self_contact"},
     "output": {"dir", "write", "free_reference", "image_resolution"},
 }
 
@@ -181,6 +181,8 @@ def _validate_solver(scene):
         check_number(scene, ("solver", "etol"), s["etol"], low=0.0, low_open=False)
     if "hold_rotation" in s and not isinstance(s["hold_rotation"], bool):
         raise scene.error(("solver", "hold_rotation"), f"must be true or false, got {s['hold_rotation']!r}")
+    if "self_contact" in s and not isinstance(s["self_contact"], bool):
+        raise scene.error(("solver", "self_contact"), f"must be true or false, got {s['self_contact']!r}")
     if "contact" in s:
         if s["contact"] not in CONTACTS:
             raise scene.error(("solver", "contact"), f"must be one of {', '.join(map(repr, CONTACTS))}, "

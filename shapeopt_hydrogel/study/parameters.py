@@ -197,6 +197,12 @@ class ConfinementParameters:
         edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only; its flat
         faces stand off a bead by up to their chord error where the vertices' dip into it:
         ``docs/speed-accuracy.md``).
+    self_contact : bool
+        Keep the gel's surface from passing through itself in the confined solve
+        (:class:`shapeopt.constraints.SelfContact`, a barrier within a hundredth of an edge
+        and every step's collision check), and check the solved state for
+        self-intersection.  Off by default: no case measured here brings the surface near
+        itself (a gel wrapping a small bead, or folding between beads, could).
     continuation : str
         ``"auto"`` (default): a swelling ratio above 3 is reached by continuation, the
         confined equilibria of gels swelling less solved first, each from the one before
@@ -256,6 +262,7 @@ class ConfinementParameters:
     hold_rotation: bool = True
     contact: str = "vertices"
     continuation: str = "auto"
+    self_contact: bool = False
     restarts: int = 0
     seed: int = 0
     image_resolution: int = 128
@@ -375,11 +382,11 @@ class ConfinementParameters:
                 "not an equilibrium")
 
     def as_dict(self):
-        """The parameters as a plain dict (JSON-ready).  ``contact`` and ``continuation`` are
-        left out at their defaults, so that the records written before they existed keep
+        """The parameters as a plain dict (JSON-ready).  ``contact``, ``continuation`` and
+        ``self_contact`` are left out at their defaults, so that the records written before they existed keep
         their names."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        for name, default in (("contact", "vertices"), ("continuation", "auto")):
+        for name, default in (("contact", "vertices"), ("continuation", "auto"), ("self_contact", False)):
             if out[name] == default:
                 del out[name]
         return out

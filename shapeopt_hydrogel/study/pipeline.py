@@ -66,6 +66,10 @@ class Case:
     contact : str
         How the obstacles hold the gel: ``"vertices"`` (default) or ``"surface"`` (its whole
         boundary surface, :class:`shapeopt.constraints.SurfaceContact`).
+    self_contact : bool
+        Keep the gel's surface from itself in the confined solves
+        (:class:`shapeopt.constraints.SelfContact`) and check their states for
+        self-intersection.
     continuation : SwellingPath, optional
         The swelling ratios solved before the confined answer, each from the one before
         (:mod:`~.continuation`; None: none); skipped when the confined solve has a
@@ -103,6 +107,7 @@ class Case:
     hold_rotation: bool = False
     contact: str = "vertices"
     continuation: object | None = None
+    self_contact: bool = False
     restarts: int = 0
     restart_amplitude: float = 0.0
     restart_seed: int = 0
@@ -165,7 +170,13 @@ def check_stage(mesh, case, obstacles):
     never a result."""
     from ..analysis import check_geometry
 
-    return check_geometry(mesh, list(obstacles), reference=case.reference, held=case.contact).raise_if_failed()
+    crossed = None
+    if case.self_contact and obstacles:
+        import shapeopt as so
+
+        crossed = so.constraints.SelfContact(case.reference).intersects(mesh.vertices)
+    return check_geometry(mesh, list(obstacles), reference=case.reference, held=case.contact,
+                          self_intersecting=crossed).raise_if_failed()
 
 
 def _held_rows(case):
@@ -188,7 +199,8 @@ def _restarted(case, confined, stage, report, solver, progress, checkpointer):
     def solve(start, index):
         return confine(case.reference, case.gel, case.obstacles, name=f"restart {index + 1}", progress=progress,
                        extra_energies=case.energies, start=start, hold_rotation=case.hold_rotation,
-                       checkpointer=checkpointer, contact=case.contact, check_geometry=False, **solver)
+                       checkpointer=checkpointer, contact=case.contact, self_contact=case.self_contact,
+                       check_geometry=False, **solver)
 
     mesh, st, lower_report, record = restart_confined(
         confined, stage, solve, case.restarts, case.restart_amplitude, case.restart_seed,
@@ -293,14 +305,16 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
             def step(gel, energies, at, name):
                 return confine(case.reference, gel, case.obstacles, name=name, progress=progress,
                                extra_energies=energies, start=at, hold_rotation=case.hold_rotation,
-                               contact=case.contact, check_geometry=False, **solver)
+                               contact=case.contact, self_contact=case.self_contact, check_geometry=False,
+                               **solver)
 
             start, continuation = continue_in_swelling(case, step)
             timings["continuation"] = continuation.seconds
         confined, stages["confined"] = confine(case.reference, case.gel, case.obstacles, progress=progress,
                                                extra_energies=case.energies, start=start,
                                                hold_rotation=case.hold_rotation, checkpointer=checkpointer,
-                                               contact=case.contact, check_geometry=False, **solver)
+                                               contact=case.contact, self_contact=case.self_contact,
+                                               check_geometry=False, **solver)
         timings["confined"] = stages["confined"].seconds
         try:
             geometry["confined"] = check_stage(confined, case, case.obstacles)

@@ -58,7 +58,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         solver=SolverSettings.of(params), outputs=tuple(outputs),
         free_state=None if free is None else (free[1], free[2]), image_resolution=params.image_resolution,
         hold_rotation=params.hold_rotation and params.protocol != "paper", contact=params.contact,
-        continuation=continuation_steps(params, reference),
+        continuation=continuation_steps(params, reference), self_contact=params.self_contact,
         restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
         label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
         note=params.protocol_note)

@@ -65,8 +65,10 @@ def geometry_summary(report):
               if c.depth is not None and c.tolerance and c.tolerance > 0]
     worst, where = max(depths) if depths else (None, None)
     held = sorted({c.held for c in report.obstacles})
-    return jsonable({"ok": report.ok, "held": held[0] if len(held) == 1 else held, "deepest_face": report.deepest_face, "problems": list(report.problems), "faces_checked": int(report.faces_checked),
+    return jsonable({"ok": report.ok, "held": held[0] if len(held) == 1 else held, "deepest_face": report.deepest_face,
+                     "problems": list(report.problems), "faces_checked": int(report.faces_checked),
                      "elements_checked": int(report.elements_checked),
+                     "self_intersecting": getattr(report, "self_intersecting", None),
                      "faces_beyond_tolerance": int(report.faces_beyond), "deepest_face_over_tolerance": worst,
                      "deepest_at": where, "centers_inside": len(report.centers_inside),
                      "inverted": None if report.inverted is None else len(report.inverted),

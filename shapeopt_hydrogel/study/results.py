@@ -263,6 +263,8 @@ def trust_rows(geometry, untouched):
             detail = "" if deepest is None else f", whole surface held: deepest face {max(deepest, 0.0):.1e} deep"
         else:
             detail = "" if worst is None else f", deepest face at {max(worst, 0.0):.2f} of its chord-error tolerance"
+        if g.get("self_intersecting") is False:
+            detail += ", no self-intersection"
         rows.append((f"{name} geometry", f"ok ({g['faces_checked']} faces, {g['elements_checked']} elements{detail})"))
     if untouched:
         shown = ", ".join(untouched[:4]) + (f" and {len(untouched) - 4} more" if len(untouched) > 4 else "")

@@ -110,7 +110,7 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            hold_rotation=False, checkpointer=None, contact="vertices", **solver):
+            hold_rotation=False, checkpointer=None, contact="vertices", self_contact=False, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
@@ -119,7 +119,8 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     (:class:`shapeopt.constraints.MeanRotation`).  ``contact``: ``"vertices"`` (each
     obstacle's own constraint on the boundary vertices) or ``"surface"`` (the whole boundary
     surface held outside it: :class:`shapeopt.constraints.SurfaceContact`; fixed obstacles
-    only).  ``solver``: the keyword arguments of
+    only).  ``self_contact``: with obstacles, the gel's surface is kept from passing through
+    itself (:class:`shapeopt.constraints.SelfContact`).  ``solver``: the keyword arguments of
     :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
     ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""
     import shapeopt as so
@@ -138,5 +139,7 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
                 obstacle.add_to(problem, boundary)
         if hold_rotation:
             problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
+        if self_contact:
+            problem.add_energy(so.constraints.SelfContact(mesh))
     return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback,
                                    checkpointer=checkpointer, **solver)

@@ -142,7 +142,7 @@ def test_cli_defaults_are_the_parameter_defaults():
     # (restarts check one confined answer: an option of confine alone)
     for command, absent in (("confine", set()),
                             ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact",
-                                      "continuation", "restarts"}),
+                                      "continuation", "self_contact", "restarts"}),
                             ("sweep", {"beads", "restarts"}), ("converge", {"restarts"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
