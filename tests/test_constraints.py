@@ -107,3 +107,21 @@ def test_local_rows_of_higher_grade_elements_use_element_gradients():
     assert np.allclose(r.residual, 0.0)
     assert r.jacobian.shape == (4, 8) and r.jacobian.nnz == 4 * 4
     assert np.allclose(r.jacobian.toarray().sum(axis=1), 0.0)  # translation invariance
+
+
+def test_the_multipliers_solve_holds_dense_and_redundant_rows():
+    """``gram_solve`` on the sparse path (more than 64 rows): many local rows, a few that touch
+    every unknown (a mean rotation held), and rows repeated (a contact seen by a vertex and its
+    faces): the multipliers reproduce the right-hand side in the rows' span."""
+    rng = np.random.default_rng(3)
+    n, local = 600, 300
+    rows = [sp.random(1, n, density=6 / n, random_state=rng) for _ in range(local)]
+    dense = sp.csr_matrix(rng.normal(size=(3, n)))
+    J = sp.vstack(rows + [dense, rows[0], rows[5]]).tocsr()  # two repeated rows
+    g = rng.normal(size=n)
+    b = J @ g  # consistent: in the span of the rows
+    lam = C.gram_solve(J, b)
+    assert np.linalg.norm(J @ (J.T @ lam) - b) <= 1e-8 * np.linalg.norm(b)
+    # the projection removes g's part in the rows' span exactly as a dense least-squares does
+    expected, *_ = np.linalg.lstsq(J.toarray().T, g, rcond=None)
+    np.testing.assert_allclose(J.T @ lam, J.T @ expected, atol=1e-8 * np.linalg.norm(g))
