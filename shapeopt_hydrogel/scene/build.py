@@ -63,7 +63,8 @@ def build_case(scene, progress=True):
     outputs = scene_outputs(scene)
     # the free state: when asked for, and for the outputs that compare the confined state with it
     need_free = bool(scene.get("output", "free_reference", default=False)) or bool({"slice", "profiles"} & set(outputs))
-    case = Case(reference=reference, gel=gel, energies=energies, obstacles=obstacles,
+    continuation = _continuation(scene, reference, network, obstacles)
+    case = Case(reference=reference, gel=gel, energies=energies, obstacles=obstacles, continuation=continuation,
                 bead_centers=beads[0].interior_points()[0] if beads else None,
                 bead_radius=beads[0].scale if beads else None,
                 solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
@@ -71,6 +72,35 @@ def build_case(scene, progress=True):
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
     return case, built
+
+
+def _continuation(scene, reference, network, obstacles):
+    """The scene's continuation in the swelling ratio (:mod:`~..study.continuation`): for a
+    gel given by a uniform ``swelling_ratio`` above 3 among obstacles, unless ``[solver]
+    continuation = "off"``; None otherwise (a gel given by ``phi_initial``, in the scene or a
+    region, has no swelling ratio to continue in)."""
+    import copy
+
+    from ..study.continuation import SwellingPath, swelling_schedule
+    from .document import Scene
+
+    gel = scene.data["gel"]
+    uniform = "phi_initial" not in gel and not any("phi_initial" in r for r in gel.get("region", []))
+    if not obstacles or not uniform or scene.get("solver", "continuation", default="auto") != "auto":
+        return None
+    target = float(gel.get("swelling_ratio", _DEFAULTS["swelling_ratio"]))
+    ratios = swelling_schedule(target)
+    if not ratios:
+        return None
+
+    def gel_at(ratio):
+        data = copy.deepcopy(scene.data)
+        data["gel"]["swelling_ratio"] = float(ratio)
+        at = Scene(data, scene.path, scene.text)
+        step, _ = _gel(at, reference)
+        return step, _energies(at, step, network, [])
+
+    return SwellingPath(ratios, gel_at, target)
 
 
 BALL_TOLERANCE = 0.02

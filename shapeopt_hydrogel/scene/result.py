@@ -43,6 +43,9 @@ class SceneResult(StagedRun):
         What the scene built: energies, constraints, phi0, network.
     geometry : dict
         The passing :class:`~shapeopt_hydrogel.analysis.GeometryReport` of each state.
+    continuation : SwellingContinuation, optional
+        The steps in the swelling ratio solved before the confined answer (None: it started
+        from the reference).
     resumed : Checkpoint, optional
         The checkpoint the run resumed from (None: it started afresh).
     """
@@ -58,6 +61,7 @@ class SceneResult(StagedRun):
     files: list = field(default_factory=list)
     built: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
+    continuation: object | None = None
     resumed: object | None = None
 
     def summary(self):
@@ -72,6 +76,8 @@ class SceneResult(StagedRun):
                             **record["moved_beads"]}
         if self.analysis.hertz is not None:
             out["hertz"] = self.analysis.hertz_summary()
+        if self.continuation is not None:
+            out["continuation"] = self.continuation.summary()
         return jsonable(out)
 
     def table(self):
@@ -82,6 +88,8 @@ class SceneResult(StagedRun):
         rows.append(("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"))
         if self.c is not None:
             rows.append(("c", f"{self.c:.2f} %"))
+        if self.continuation is not None:
+            rows.append(self.continuation.row())
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]
         rows += trust_rows(self.record.geometry, self.untouched)
         rows += moved_bead_rows(self.moved_beads)

@@ -51,6 +51,7 @@ def run_scene(scene, out_dir=None, progress=True, checkpoint_every=None, resume=
 
     def result(run):
         return SceneResult(scene, out_dir, case.reference, run.free, run.confined, run.bead_centers, run.record(),
-                           run.analysis, built=built, geometry=run.geometry, resumed=run.resumed)
+                           run.analysis, built=built, geometry=run.geometry, continuation=run.continuation,
+                           resumed=run.resumed)
 
     return run_case(case, result, out_dir, progress, timings, started, checkpoint)

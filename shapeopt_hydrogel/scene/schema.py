@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from ..study.outputs import OUTPUTS
-from ..study.parameters import CONTACTS, NETWORKS, QUALITY_PRESETS, check_method
+from ..study.parameters import CONTACTS, CONTINUATIONS, NETWORKS, QUALITY_PRESETS, check_method
 from .document import Scene, SceneError, toml_module
 from .obstacle_kinds import OBSTACLE_KINDS
 from .values import check_field_value, check_keys, check_number, check_tables, did_you_mean
@@ -21,7 +21,8 @@ SCENE_KEYS = {
     "gel.region": {"where", "phi_initial", "elastic"},
     **{table: kind.key_names for table, kind in OBSTACLE_KINDS.items()},
     "energy": {"functional", "prefactor", "parameters"},
-    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact", "self_contact"},
+    "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact", "self_contact",
+               "continuation"},
     "output": {"dir", "write", "free_reference", "image_resolution"},
 }
 
@@ -181,6 +182,9 @@ def _validate_solver(scene):
         check_number(scene, ("solver", "etol"), s["etol"], low=0.0, low_open=False)
     if "hold_rotation" in s and not isinstance(s["hold_rotation"], bool):
         raise scene.error(("solver", "hold_rotation"), f"must be true or false, got {s['hold_rotation']!r}")
+    if "continuation" in s and s["continuation"] not in CONTINUATIONS:
+        raise scene.error(("solver", "continuation"), f"must be one of {', '.join(map(repr, CONTINUATIONS))}, "
+                                                      f"got {s['continuation']!r}")
     if "self_contact" in s and not isinstance(s["self_contact"], bool):
         raise scene.error(("solver", "self_contact"), f"must be true or false, got {s['self_contact']!r}")
     if "contact" in s:

@@ -91,7 +91,7 @@ class SwellingContinuation:
                            for s in self.steps)
         return ("continuation", f"r_sw {path} -> {self.target:.3g}, each solve from the one before "
                                 f"({self.iterations} it, {self.seconds:.2f} s before the confined solve; "
-                                f"--continuation off starts it from the reference)")
+                                f"continuation 'off' starts it from the reference)")
 
 
 #: the most steps a continuation inserts where a step's answer is out of the next gel's domain
@@ -100,11 +100,13 @@ MAX_INSERTED = 4
 
 @dataclass
 class SwellingPath:
-    """The swelling ratios a continuation solves before its answer, and ``gel_at(ratio)`` ->
-    ``(gel, energies)``: the gel of any swelling ratio on the case's reference."""
+    """The swelling ratios a continuation solves before its answer (whose ratio is
+    ``target``), and ``gel_at(ratio)`` -> ``(gel, energies)``: the gel of any swelling ratio
+    on the case's reference."""
 
     ratios: list
     gel_at: object
+    target: float
 
 
 def continuation_steps(params, reference):
@@ -122,7 +124,7 @@ def continuation_steps(params, reference):
         gel = gel_functional(reference, at)
         return gel, network_energies(gel, at)
 
-    return SwellingPath(ratios, gel_at)
+    return SwellingPath(ratios, gel_at, float(params.swelling_ratio))
 
 
 def _compressed(gel, reference, vertices):
@@ -158,7 +160,7 @@ def continue_in_swelling(case, solve):
     :class:`CompressedStart` (which says which premise failed and what to change) when that
     makes no headway."""
     path = case.continuation
-    target = case.gel.free_swelling_ratio()
+    target = path.target
     done = SwellingContinuation(target)
     queue = list(path.ratios) + [target]
     ratio = queue.pop(0)

@@ -110,6 +110,33 @@ def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
         parse_scene(tethered)
 
 
+def test_a_scene_reaches_a_large_swelling_through_smaller_ones(tmp_path):
+    import json
+
+    from shapeopt_hydrogel.scene import build_case
+
+    far = GOOD.replace("swelling_ratio = 3.0", "swelling_ratio = 4.5")
+    case, _ = build_case(parse_scene(far))
+    assert case.continuation.ratios == [3.0]
+    gel, energies = case.continuation.gel_at(3.0)
+    from shapeopt_hydrogel import phi0_for_swelling_ratio
+
+    assert gel.phi0 == pytest.approx(phi0_for_swelling_ratio(3.0)) and len(energies) == len(case.energies)
+    assert case.continuation.target == 4.5
+    assert build_case(parse_scene(GOOD))[0].continuation is None  # r_sw 3: none needed
+    off = far.replace("max_iterations = 60", 'max_iterations = 60\ncontinuation = "off"')
+    assert build_case(parse_scene(off))[0].continuation is None
+    with pytest.raises(SceneError, match="solver.continuation: must be one of 'auto', 'off'"):
+        parse_scene(far.replace("max_iterations = 60", 'max_iterations = 60\ncontinuation = "on"'))
+    scene = tmp_path / "far.toml"
+    scene.write_text(far)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["swelling_ratio"] for s in summary["continuation"]["steps"]] == [3.0]
+    assert summary["continuation"]["steps"][0]["converged"]
+
+
 EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "scenes").glob("*.toml"))
 
 
