@@ -26,9 +26,8 @@ import numpy as np
 from shapeopt.errors import OptimizationError
 
 __all__ = ["DIRECT_UP_TO", "STEP_FACTOR", "MAX_INSERTED", "SwellingPath", "ContinuationStep", "SwellingContinuation",
-           "CompressedStart",
-           "swelling_schedule", "continuation_steps", "continue_in_swelling", "check_start_in_domain",
-           "max_swelling_ratio"]
+           "CompressedStart", "swelling_schedule", "continuation_steps", "continue_in_swelling",
+           "check_start_in_domain", "max_swelling_ratio"]
 
 #: the swelling ratio up to which the confined solve starts from the reference directly (the
 #: paper's 3; direct solves also converge at 5 and 7 on the default case, not at 9.9)
