@@ -109,6 +109,35 @@ def uncertified(obstacle: Obstacle) -> bool:
     return True
 
 
+class _StartDistances:
+    """The least distances of the simplices at a step's start, kept while the start stays:
+    a line search tries several ends from one start, and against an obstacle of converged
+    distances each face's is a minimization (most of a solve's time against a
+    superellipsoid).  Kept per simplex of ``cells`` for one start, checked by value; the
+    obstacle is held, so its identity cannot be reused.  Closed forms and obstacles of
+    several parts are measured afresh (cheaper than keeping)."""
+
+    def __init__(self):
+        self.key = None
+        self.distances = None
+
+    def __call__(self, obstacle, start, cells, rows, part, A):
+        if obstacle.exact or obstacle.n_parts != 1:
+            return obstacle.proximity(A, part).distance
+        key = self.key
+        if not (key is not None and key[0] is obstacle and np.array_equal(key[1], start)
+                and np.array_equal(key[2], cells)):
+            self.key = (obstacle, start.copy(), cells.copy())
+            self.distances = np.full(cells.shape[0], np.nan)
+        missing = np.isnan(self.distances[rows])
+        if missing.any():
+            self.distances[rows[missing]] = obstacle.proximity(A[missing], part[missing]).distance
+        return self.distances[rows]
+
+
+_start_distances = _StartDistances()
+
+
 def end_allowance(obstacle: Obstacle, simplices: FloatArray, held: str) -> FloatArray:
     """How deep each simplex ``(n, k+1, dim)`` may reach into the obstacle in a solved state:
     1.05 times its chord error where only vertices are held (a face larger than the
@@ -180,7 +209,7 @@ def step_crossing(obstacle: Obstacle, cells: IntArray, start: FloatArray, end: F
     A, B = A[rows], B[rows] - (0.0 if shift is None else shift[part][:, None, :])  # one per pair from here
     travel = np.linalg.norm(B - A, axis=2).max(axis=1)
     pairs = np.arange(rows.size)
-    d_start = obstacle.proximity(A, part).distance
+    d_start = _start_distances(obstacle, start, cells, rows, part, A)
     d_end = obstacle.proximity(B, part).distance
     sliding = (d_start <= margin) & (d_end <= margin)
     dip = sagitta(radius, travel)

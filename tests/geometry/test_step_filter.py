@@ -118,3 +118,39 @@ def test_a_point_through_a_level_set_of_unknown_curvature_is_caught():
     crossing = step_crossing(sphere, np.array([[0]]), start, -start, size=2.0)
     assert crossing is not None and crossing.fraction == pytest.approx(0.25 + CROSSING_MARGIN * 2.0 / 2.0, abs=1e-4)
     assert step_crossing(sphere, np.array([[0]]), start, 0.6 * start, size=2.0) is None  # stops outside
+
+
+def test_the_start_distances_are_measured_once_per_start(monkeypatch):
+    """Against an obstacle of converged distances a face's least distance is a minimization:
+    trials of one line search share their start, which is measured once; a new start is
+    measured afresh, and the answers are the same as without keeping them."""
+    from shapeopt.geometry import sweep
+    from shapeopt_hydrogel.obstacles import Superellipsoid
+
+    obstacle = Superellipsoid([0.0, 0.0, 0.0], [1.0, 0.8, 0.6], n=4)
+    assert not obstacle.exact and obstacle.n_parts == 1
+    ball = so.meshgen.ball(radius=0.5, h=0.3)
+    surface = ball.with_vertices(ball.vertices + [0.0, 0.0, 1.15])  # just above the top
+    cells = held_simplices(surface, None)
+    start = surface.vertices
+    measured = []
+    proximity = type(obstacle).proximity
+
+    def counting(self, simplices, part=None, start=None):
+        measured.append(simplices.shape[0])
+        return proximity(self, simplices, part, start)
+
+    monkeypatch.setattr(type(obstacle), "proximity", counting)
+    ends = [start - [0.0, 0.0, d] for d in (0.3, 0.15, 0.075)]  # a line search's halvings
+    first = [step_crossing(obstacle, cells, start, end, size=1.0) for end in ends]
+    kept = list(measured)
+    measured.clear()
+    sweep._start_distances.key = None  # forget the start: every trial measures it again
+    fresh = []
+    for end in ends:
+        sweep._start_distances.key = None
+        fresh.append(step_crossing(obstacle, cells, start, end, size=1.0))
+    assert [c and (c.feature, round(c.fraction, 12)) for c in first] == \
+        [c and (c.feature, round(c.fraction, 12)) for c in fresh]
+    assert sum(kept) < sum(measured)  # the start's faces were minimized once, not per trial
+    assert first[0] is not None  # the deepest trial reaches into the obstacle
