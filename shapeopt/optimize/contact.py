@@ -313,11 +313,11 @@ def _typical_force(layout, g, touched):
     for block in layout.blocks:
         part = layout.slice(block)
         force = g[touched[(touched >= part.start) & (touched < part.stop)]]
-        if force.size and np.any(force):
+        if force.size:
             typical.append(float(np.sqrt(np.mean(force**2))))
     if not typical:
         return 0.0
-    return min(t for t in typical if t >= IDLE_FORCE * max(typical))
+    return min(t for t in typical if t >= IDLE_FORCE * max(typical))  # a block at rest (0) is idle too
 
 
 def settings_of(settings, results=()):
