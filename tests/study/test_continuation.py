@@ -69,3 +69,19 @@ def test_a_nearly_dry_gel_refuses_a_compressed_start():
     message = str(error.value)
     assert "phi0 = 0.9902" in message and f"{reference.count(3)} element(s) down to J = 0.9800" in message
     assert "--swelling-ratio" in message
+
+
+@pytest.mark.benchmark
+def test_the_largest_swelling_converges_held_on_the_whole_surface():
+    """r_sw 9.9 on the default mesh, the whole surface held (about 75 s): straight from the
+    reference it stopped unconverged at 500 iterations.  Checked on its residual, its
+    geometry (no face in a bead) and against another path, 3 -> 5 -> 7 -> 9.9, which gave
+    91.68 % too."""
+    result = run_confinement(ConfinementParameters(swelling_ratio=9.9, contact="surface"), progress=False,
+                             outputs=("summary",))
+    stage = result.stages["confined"]
+    assert stage.converged and stage.relative_force < 1e-10
+    assert all(s.stage.iterations > 0 for s in result.continuation.steps)
+    report = result.geometry["confined"]
+    assert report.ok and report.deepest_face <= 1e-6 * 0.7
+    assert result.c == pytest.approx(91.68, abs=0.05)
