@@ -11,7 +11,7 @@ seconds of the confined solve, c, the deepest boundary face inside any bead (ove
 beads a face cuts deeper than 1e-6 R_b, the beads whose centre the gel covers, and the
 check's verdict.  ``level-set cage``: the framework alone (no study), a gel ball swelling in
 a cage of six spheres on the axes given as generic ``ScalarPotential`` one-sided
-constraints.
+constraints, declared convex (``convex=True``).
 
 ``--filter-cost``: the default case's confined solve with the step filter and without it
 (every other check the same), at the default mesh (4,833 tetrahedra) and refined twice
@@ -82,7 +82,8 @@ def run_cage(contact):
     boundary = so.Selection(gel, boundary=True)
     r, spheres = 0.2, []
     for c in 1.25 * np.vstack([np.eye(3), -np.eye(3)]):  # on the axes: a cage the gel cannot slide out of
-        sphere = ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1)
+        sphere = ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1,
+                                 convex=True)  # declared: a ball's inside is convex, so faces are certified
         spheres.append(sphere)
         if contact == "surface":
             problem.add_constraint(so.constraints.SurfaceContact(sphere, boundary))

@@ -63,21 +63,30 @@ class TetheredBeads(Obstacle):
         self.radius: float = radius
         self.stiffness: float = stiffness
         self.unknowns: Unknowns = so.Unknowns(C.copy(), name="bead centres")
-        self.contacts: BeadContacts | None = None
+        self.contacts: BeadContacts | so.constraints.SurfaceContact | None = None
 
     @property
     def centers(self) -> NDArray[np.float64]:
         """The current (after a solve: the solved) centres."""
         return self.unknowns.values
 
-    def add_to(self, problem: OptimizationProblem, selection: Selection | None = None) -> None:
-        """Add the beads to ``problem``: their centres as unknowns, one contact row per
-        (vertex of ``selection``, bead), the pairwise spacing and the tether."""
+    def add_to(self, problem: OptimizationProblem, selection: Selection | None = None,
+               contact: str = "vertices") -> None:
+        """Add the beads to ``problem``: their centres as unknowns, the contacts, the pairwise
+        spacing and the tether.  ``contact``: ``"vertices"``, one row per (vertex of
+        ``selection``, bead) (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`), or
+        ``"surface"``, the whole boundary surface of ``selection`` outside every bead where
+        the beads are (:class:`shapeopt.constraints.SurfaceContact` moving with the centres)."""
+        if contact not in ("vertices", "surface"):
+            raise ParameterError(f"TetheredBeads contact must be 'vertices' or 'surface', got {contact!r}")
         # fresh unknowns from where the beads are now: a second solve (a restart from an
         # answer) continues from the solved centres and never shares a block with the first
         self.unknowns = so.Unknowns(self.centers.copy(), name="bead centres")
         problem.add_unknowns(self.unknowns)
-        self.contacts = BeadContacts(self.unknowns, self.radius, selection)
+        if contact == "surface":
+            self.contacts = so.constraints.SurfaceContact(self, selection, moving=self.unknowns)
+        else:
+            self.contacts = BeadContacts(self.unknowns, self.radius, selection)
         problem.add_constraint(self.contacts)
         if self.anchors.shape[0] > 1:
             problem.add_constraint(BeadSpacing(self.unknowns, self.radius))
@@ -98,10 +107,16 @@ class TetheredBeads(Obstacle):
     def as_fixed(self) -> Beads:
         """The beads where they are now, as fixed :class:`~shapeopt_hydrogel.obstacles.Beads`
         (kept until they move)."""
-        key = self.centers.tobytes()
-        if getattr(self, "_fixed_key", None) != key:
-            self._fixed, self._fixed_key = Beads(self.centers, self.radius), key
-        return self._fixed
+        return self.placed(self.centers)
+
+    def placed(self, positions: ArrayLike) -> Beads:
+        """The beads with their centres at ``positions`` ``(n_beads, dim)``, as fixed beads (a
+        trial point of a solve moves them; the last one asked is kept)."""
+        P = np.asarray(positions, dtype=float)
+        key = P.tobytes()
+        if getattr(self, "_placed_key", None) != key:
+            self._placed, self._placed_key = Beads(P, self.radius), key
+        return self._placed
 
     def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """The level set of the beads where they are now (``>= 0`` outside every bead)."""
@@ -148,9 +163,13 @@ class TetheredBeads(Obstacle):
 
     def contact_areas(self, mesh: Mesh, selection: Selection | None = None, tol: float = 1e-6) -> NDArray[np.float64]:
         """The gel's surface area in contact with each bead ``(n_beads,)``: the tributary
-        areas (a third of each adjacent boundary triangle) of the boundary vertices on bead
-        ``b``'s surface (level set within ``tol`` of 0), so a patch narrower than a triangle
+        areas (a third of each adjacent boundary triangle) of the boundary vertices that touch
+        bead ``b`` (within ``tol`` of its radius; with the vertices of a face or edge that
+        touches it, as a contact held on the whole surface does:
+        :func:`shapeopt_hydrogel.analysis.touching_parts`), so a patch narrower than a triangle
         still counts."""
+        from .analysis import touching_parts  # the analysis reads solved states: imported where used
+
         triangles = mesh.cells(2)[mesh.boundary(2)]
         X = mesh.vertices[triangles]
         areas = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
@@ -159,9 +178,7 @@ class TetheredBeads(Obstacle):
             keep = np.zeros(mesh.nv, dtype=bool)
             keep[selection.ids(0)] = True
             tributary = np.where(keep, tributary, 0.0)
-        u = (mesh.vertices[:, None, :] - self.centers[None]) / self.radius
-        on_bead = np.abs(np.einsum("vbi,vbi->vb", u, u) - 1.0) <= tol  # (nv, n_beads)
-        return tributary @ on_bead
+        return tributary @ touching_parts(mesh, self.as_fixed(), tol)
 
     def pressures(self, mesh: Mesh, selection: Selection | None = None, tol: float = 1e-6) -> NDArray[np.float64]:
         """Mean confinement pressure on each bead: ``|K (c - c0)|`` over its contact area

@@ -32,14 +32,14 @@ import scipy.sparse as sp
 from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import MeshError, ParameterError
 from ..functionals import assemble
-from ..geometry import Obstacle
+from ..geometry import Obstacle, Proximity
 from ..geometry.check import Measured
 from ..geometry.sensitivity import least_distance_derivatives
 from .base import Constraint
 from .rows import VOID, ConstraintRows
 
 if TYPE_CHECKING:  # annotations only: the layout and the problem build on constraints
-    from ..dofs import DofLayout, State
+    from ..dofs import DofLayout, State, Unknowns
     from ..mesh import Mesh
     from ..selection import Selection
     from ..terms import Term
@@ -67,21 +67,51 @@ def _boundary_features(mesh, selection, grades):
     return out
 
 
-def _measure_pairs(obstacle, mesh, pairs, rim):
+def _measure_pairs(obstacle, mesh, pairs, rim, positions=None):
     """``(rows, proximity)``: the live (feature, part) pairs — within :data:`REACH` of the
     obstacle (the others are not measured) and, with ``rim``, attained off the feature's rim —
-    and their :class:`~shapeopt.geometry.Proximity`."""
+    and their :class:`~shapeopt.geometry.Proximity`.
+
+    A solve asks for the same positions several times (the energy, the rows, the curvature),
+    so the last answer is kept per ``rim`` while the vertices (and the ``positions`` of a moving
+    obstacle's parts) stay where they were.  Against a
+    convex obstacle of converged distances each pair's minimization starts from its last
+    answer (a local minimum is the least there, and its bound is certified from any start)."""
+    memo = pairs.memo.get(rim)
+    if memo is not None and np.array_equal(memo[0], mesh.vertices) and (
+            positions is None or np.array_equal(memo[1], positions)):
+        return memo[2], memo[3]
     F = mesh.vertices[pairs.features]
     centroids = F.mean(axis=1)
     size = np.linalg.norm(F - centroids[:, None], axis=2).max(axis=1)
     feature, part = obstacle.near(centroids, REACH + size)
     rows = np.sort(feature * pairs.n_parts + part)
-    near = obstacle.proximity(mesh.vertices[pairs.cells[rows]].reshape(rows.size, pairs.cells.shape[1], mesh.dim),
-                              pairs.parts[rows])
+    X = mesh.vertices[pairs.cells[rows]].reshape(rows.size, pairs.cells.shape[1], mesh.dim)
+    if pairs.warm is None:
+        near = obstacle.proximity(X, pairs.parts[rows])
+    else:
+        near = _warm_proximity(obstacle, X, pairs.parts[rows], pairs.warm[rows])
+        pairs.warm[rows] = near.barycentric
     if rim and pairs.cells.shape[1] > 1:
         live = np.all(near.barycentric > RIM_WEIGHT, axis=1)
         rows, near = rows[live], near.take(np.flatnonzero(live))
+    pairs.memo[rim] = (mesh.vertices.copy(), None if positions is None else np.array(positions), rows, near)
     return rows, near
+
+
+def _warm_proximity(obstacle, X, parts, start):
+    """The obstacle's proximity of simplices ``X``, each started from its barycentric
+    coordinates in ``start`` where it has them (NaN where not: those start afresh)."""
+    warm = np.flatnonzero(~np.isnan(start[:, 0]))
+    if warm.size == X.shape[0]:
+        return obstacle.proximity(X, parts, start)
+    if warm.size == 0:
+        return obstacle.proximity(X, parts)
+    cold = np.flatnonzero(np.isnan(start[:, 0]))
+    a, b = obstacle.proximity(X[warm], parts[warm], start[warm]), obstacle.proximity(X[cold], parts[cold])
+    order = np.argsort(np.concatenate([warm, cold]))
+    return Proximity(*(np.concatenate([getattr(a, name), getattr(b, name)])[order]
+                       for name in ("distance", "on_simplex", "on_obstacle", "normal", "barycentric", "part", "lower")))
 
 
 def _residual(pairs, rows, near):
@@ -96,14 +126,31 @@ def _gradients(near):
     return near.barycentric[:, :, None] * near.normal[:, None, :]
 
 
-def _curvature(obstacle, mesh, pairs, rows, near, weights):
-    """``sum weights * Hessian`` of the live rows that ``weights`` (over all the pairs) weigh."""
+def _curvature(obstacle, mesh, pairs, rows, near, weights, n_moving=0):
+    """``sum weights * Hessian`` of the live rows that ``weights`` (over all the pairs) weigh:
+    ``(vertices-vertices, vertices-parts, parts-parts)``, the last two None unless the
+    obstacle's ``n_moving`` parts move.  A moving part's distance depends on ``x - c`` only,
+    so its blocks are the vertex blocks summed: ``-sum_l H_kl`` with vertex ``k``, and
+    ``sum_kl H_kl`` with itself."""
     w = weights[rows]
     used = np.flatnonzero(w != 0)
     hessian = obstacle.distance_hessian(near.on_simplex[used], near.part[used])
     _, blocks = least_distance_derivatives(mesh.vertices[pairs.cells[rows[used]]], near.barycentric[used],
                                            near.normal[used], hessian)
-    return assemble.scatter_hessian(pairs.cells[rows[used]], blocks * w[used, None, None, None, None], mesh.nv)
+    blocks = blocks * w[used, None, None, None, None]
+    cells = pairs.cells[rows[used]]
+    H = assemble.scatter_hessian(cells, blocks, mesh.nv)
+    if not n_moving:
+        return H, None, None
+    dim = mesh.dim
+    part = near.part[used]
+    with_part = -blocks.sum(axis=3)  # (r, k+1, dim, dim): vertex k's coordinates against the part's
+    i = np.arange(dim)
+    r_idx = np.broadcast_to(cells[:, :, None, None] * dim + i[None, None, :, None], with_part.shape)
+    c_idx = np.broadcast_to(part[:, None, None, None] * dim + i[None, None, None, :], with_part.shape)
+    coupling = sp.csr_matrix((with_part.ravel(), (r_idx.ravel(), c_idx.ravel())), shape=(mesh.nv * dim, n_moving * dim))
+    own = blocks.sum(axis=(1, 3))[:, None, :, None, :]
+    return H, coupling, assemble.scatter_hessian(part[:, None], own, n_moving)
 
 
 def _penetration(pairs, rows, near):
@@ -126,14 +173,25 @@ def _sparse_rows(entries, m, n_columns):
     return sp.csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(m, n_columns))
 
 
+def _part_rows(entries, m, n_parts, dim):
+    """The sparse ``(m, n_parts dim)`` Jacobian of the rows on the positions of the parts they
+    measure: ``-n`` (the distance depends on ``x - c``), from ``(row ids, proximity)`` groups."""
+    return _sparse_rows([(ids, near.part[:, None], -near.normal[:, None, :]) for ids, near in entries], m,
+                        n_parts * dim)
+
+
 class _Pairs:
     """(feature, part) pairs of one grade, features major: row ``f * n_parts + p``."""
 
-    def __init__(self, cells, n_parts):
+    def __init__(self, cells, n_parts, warm):
         self.features = cells
         self.n_parts = n_parts
         self.cells = np.repeat(cells, n_parts, axis=0)
         self.parts = np.tile(np.arange(n_parts), cells.shape[0])
+        #: each pair's last barycentric answer, where minimizations start again (NaN: none yet)
+        self.warm = np.full(self.cells.shape, np.nan) if warm and cells.shape[1] > 1 else None
+        #: the last measurement per rim rule: (vertices, parts' positions, rows, proximity)
+        self.memo: dict[bool, tuple[FloatArray, FloatArray | None, IntArray, Proximity]] = {}
 
     @property
     def m(self):
@@ -144,16 +202,32 @@ class SurfaceContact(Constraint):
     """Every point of the body's boundary surface in ``selection`` (default: the whole
     boundary) outside ``obstacle``: one one-sided row per (vertex, edge or face of the
     surface, part of the obstacle), the feature's least signed distance (a length) ``>= 0``
-    (see the module docstring)."""
+    (see the module docstring).
+
+    ``moving``: :class:`~shapeopt.dofs.Unknowns` ``(n_parts, dim)``, the positions of the
+    obstacle's parts when they move with the solve (movable beads); the obstacle then gives
+    its geometry with the parts at given positions, ``obstacle.placed(positions)``, and each
+    part's distance depends on ``x - position`` alone, so a row's gradient on its part is
+    ``-n``."""
 
     onesided = True
     _vertex_rows = 0  # how many rows its vertices have, known once its features are
 
-    def __init__(self, obstacle: Obstacle, selection: Selection | None = None) -> None:
+    def __init__(self, obstacle: Obstacle, selection: Selection | None = None, moving: Unknowns | None = None) -> None:
+        from ..dofs import Unknowns
+
         if not isinstance(obstacle, Obstacle):
             raise ParameterError(f"SurfaceContact needs a shapeopt.geometry.Obstacle, got {obstacle!r}")
+        if moving is not None:
+            if not isinstance(moving, Unknowns) or moving.values.ndim != 2 or moving.values.shape[0] != obstacle.n_parts:
+                raise ParameterError(f"SurfaceContact moving must be shapeopt Unknowns of shape (n_parts, dim) = "
+                                     f"({obstacle.n_parts}, dim): one position per part of {obstacle!r}")
+            if not callable(getattr(obstacle, "placed", None)):
+                raise ParameterError(f"{obstacle!r} cannot move with the solve: an obstacle held with moving parts "
+                                     f"gives its geometry at given part positions, obstacle.placed(positions)")
         self.obstacle = obstacle
         self.selection = selection
+        self.moving = moving
 
     @property
     def barrier_gap(self) -> float:  # type: ignore[override]
@@ -171,28 +245,65 @@ class SurfaceContact(Constraint):
         topology (the copies a solve makes share it)."""
         key = (id(mesh.cells(mesh.max_grade)), self.obstacle.n_parts)
         if getattr(self, "_features_key", None) != key:
-            self._features_cache = [_Pairs(cells, self.obstacle.n_parts)
+            warm = self.obstacle.convex and not self.obstacle.exact
+            self._features_cache = [_Pairs(cells, self.obstacle.n_parts, warm)
                                     for cells in _boundary_features(mesh, self.selection, range(mesh.dim))]
             self._features_key = key
             self._vertex_rows = self._features_cache[0].m
         return self._features_cache
 
-    def _measure(self, mesh, pairs):
-        return _measure_pairs(self.obstacle, mesh, pairs, rim=True)
+    def _positions(self, state):
+        return None if self.moving is None else state[self.moving]
 
-    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
+    def obstacle_at(self, state: State) -> Obstacle:
+        """The obstacle where ``state`` has it (its parts at their positions there, when they move)."""
+        positions = self._positions(state)
+        return self.obstacle if positions is None else self.obstacle.placed(positions)  # type: ignore[attr-defined]
+
+    def _moves(self, layout):
+        return self.moving is not None and self.moving in layout
+
+    def measure(self, state: State, pairs: _Pairs, rim: bool) -> tuple[IntArray, Proximity]:
+        """``(live rows, proximity)`` of ``pairs`` at ``state`` (:func:`_measure_pairs`)."""
+        return _measure_pairs(self.obstacle_at(state), state.mesh, pairs, rim, self._positions(state))
+
+    def jacobian(self, state: State, layout: DofLayout, entries: list, m: int) -> sp.spmatrix:
+        """The ``(m, layout.n)`` Jacobian of rows given as ``(row ids, cells, proximity)`` groups."""
         mesh = state.mesh
-        residuals, entries, start = [], [], 0
-        for pairs in self._features(mesh):
-            rows, near = self._measure(mesh, pairs)
-            residuals.append(_residual(pairs, rows, near))
-            entries.append((start + rows, pairs.cells[rows], _gradients(near)))
-            start += pairs.m
-        residual = np.concatenate(residuals)
         blocks: list[tuple[Any, Any]] = []
         if layout.vertex_block is not None:
-            blocks.append((layout.vertex_block, _sparse_rows(entries, start, mesh.nv * mesh.dim)))
-        return ConstraintRows.of(self, residual, layout.place_columns(blocks, residual.shape[0]), onesided=True)
+            blocks.append((layout.vertex_block, _sparse_rows([(ids, cells, _gradients(near)) for ids, cells, near in entries],
+                                                             m, mesh.nv * mesh.dim)))
+        if self._moves(layout):
+            blocks.append((self.moving, _part_rows([(ids, near) for ids, _, near in entries], m, self.obstacle.n_parts,
+                                                   mesh.dim)))
+        return layout.place_columns(blocks, m)
+
+    def hessian(self, state: State, layout: DofLayout, pairs: _Pairs, rows: IntArray, near: Proximity,
+                weights: FloatArray) -> list:
+        """The ``place_hessian`` parts of ``sum weights * Hessian`` over ``pairs``' live rows."""
+        vertices = layout.vertex_block
+        moves = self._moves(layout)
+        H, coupling, own = _curvature(self.obstacle_at(state), state.mesh, pairs, rows, near, weights,
+                                      self.obstacle.n_parts if moves else 0)
+        parts: list[Any] = []
+        if vertices is not None:
+            parts.append(((vertices, vertices), H))
+        if moves:
+            parts.append(((self.moving, self.moving), own))
+            if vertices is not None:
+                parts.append(((vertices, self.moving), coupling))
+        return parts
+
+    def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
+        residuals, entries, start = [], [], 0
+        for pairs in self._features(state.mesh):
+            rows, near = self.measure(state, pairs, rim=True)
+            residuals.append(_residual(pairs, rows, near))
+            entries.append((start + rows, pairs.cells[rows], near))
+            start += pairs.m
+        residual = np.concatenate(residuals)
+        return ConstraintRows.of(self, residual, self.jacobian(state, layout, entries, start), onesided=True)
 
     def snappable(self, m: int) -> BoolArray:
         """The vertex rows (they come first): a vertex, its edges and its faces are all near one
@@ -203,28 +314,25 @@ class SurfaceContact(Constraint):
         return mask
 
     def has_curvature(self, layout: DofLayout) -> bool:
-        return layout.vertex_block is not None and self.obstacle.has_distance_hessian
+        return (layout.vertex_block is not None or self._moves(layout)) and self.obstacle.has_distance_hessian
 
     def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
         """``sum_rows weights * Hessian(the feature's least signed distance)`` over the vertices
-        (a void row has none: its contact is a lower feature's)."""
-        vertices = layout.vertex_block
-        if vertices is None or not self.obstacle.has_distance_hessian:
+        (and the moving parts; a void row has none: its contact is a lower feature's)."""
+        if not self.has_curvature(layout):
             return None
-        mesh = state.mesh
-        H = sp.csr_matrix((mesh.nv * mesh.dim, mesh.nv * mesh.dim))
-        start = 0
-        for pairs in self._features(mesh):
-            rows, near = self._measure(mesh, pairs)
-            H = H + _curvature(self.obstacle, mesh, pairs, rows, near, weights[start:start + pairs.m])
+        parts, start = [], 0
+        for pairs in self._features(state.mesh):
+            rows, near = self.measure(state, pairs, rim=True)
+            parts += self.hessian(state, layout, pairs, rows, near, weights[start:start + pairs.m])
             start += pairs.m
-        return layout.place_hessian([((vertices, vertices), H)])
+        return layout.place_hessian(parts)
 
     def penetration(self, state: State) -> FloatArray:
         """How deep each row's feature reaches into the obstacle (0 where it stays out, and for
         a void row), bounded from above where the obstacle certifies its distances."""
-        mesh = state.mesh
-        return np.concatenate([_penetration(pairs, *self._measure(mesh, pairs)) for pairs in self._features(mesh)])
+        return np.concatenate([_penetration(pairs, *self.measure(state, pairs, rim=True))
+                               for pairs in self._features(state.mesh)])
 
     def through(self, state: State) -> BoolArray:
         depth = self.obstacle.tunnel_depth
@@ -240,11 +348,12 @@ class SurfaceContact(Constraint):
         return RowBarrier(_FaceDistances(self), gap, stiffness)
 
     def held_obstacle(self, state: State) -> Measured:
-        return Measured(self.obstacle, None, str(self), "surface", self.selection)
+        return Measured(self.obstacle_at(state), None, str(self), "surface", self.selection)
 
     def __str__(self) -> str:
         where = "the boundary surface" if self.selection is None else f"the boundary surface of {self.selection!r}"
-        return f"surface contact: {where} outside {self.obstacle!r}"
+        moving = " (moving with the solve)" if self.moving is not None else ""
+        return f"surface contact: {where} outside {self.obstacle!r}{moving}"
 
 
 class _FaceDistances(Constraint):
@@ -261,32 +370,24 @@ class _FaceDistances(Constraint):
         return self.contact._features(mesh)[-1]  # the top grade's: the faces
 
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
-        mesh = state.mesh
-        pairs = self._pairs(mesh)
-        rows, near = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
-        blocks: list[tuple[Any, Any]] = []
-        if layout.vertex_block is not None:
-            blocks.append((layout.vertex_block, _sparse_rows([(rows, pairs.cells[rows], _gradients(near))], pairs.m,
-                                                             mesh.nv * mesh.dim)))
-        return ConstraintRows.of(self, _residual(pairs, rows, near), layout.place_columns(blocks, pairs.m),
-                                 onesided=True)
+        pairs = self._pairs(state.mesh)
+        rows, near = self.contact.measure(state, pairs, rim=False)
+        jacobian = self.contact.jacobian(state, layout, [(rows, pairs.cells[rows], near)], pairs.m)
+        return ConstraintRows.of(self, _residual(pairs, rows, near), jacobian, onesided=True)
 
     def has_curvature(self, layout: DofLayout) -> bool:
         return self.contact.has_curvature(layout)
 
     def curvature(self, state: State, layout: DofLayout, weights: FloatArray) -> sp.spmatrix | None:
-        vertices = layout.vertex_block
-        if vertices is None or not self.contact.obstacle.has_distance_hessian:
+        if not self.has_curvature(layout):
             return None
-        mesh = state.mesh
-        pairs = self._pairs(mesh)
-        rows, near = _measure_pairs(self.contact.obstacle, mesh, pairs, rim=False)
-        H = _curvature(self.contact.obstacle, mesh, pairs, rows, near, weights)
-        return layout.place_hessian([((vertices, vertices), H)])
+        pairs = self._pairs(state.mesh)
+        rows, near = self.contact.measure(state, pairs, rim=False)
+        return layout.place_hessian(self.contact.hessian(state, layout, pairs, rows, near, weights))
 
     def penetration(self, state: State) -> FloatArray:
         pairs = self._pairs(state.mesh)
-        return _penetration(pairs, *_measure_pairs(self.contact.obstacle, state.mesh, pairs, rim=False))
+        return _penetration(pairs, *self.contact.measure(state, pairs, rim=False))
 
     def through(self, state: State) -> BoolArray:
         depth = self.contact.obstacle.tunnel_depth

@@ -42,6 +42,9 @@ MAX_CUTS = 24
 POLISH_STEPS = 6
 #: relative tolerance of the result (times the simplex's size and coordinates)
 TOLERANCE = 1e-13
+#: relative tolerance of the descent where Newton's polish follows it: the descent finds the
+#: face that holds the minimum, the polish converges on it quadratically
+DESCENT_BEFORE_POLISH = 1e-8
 
 
 def _sizes(X):
@@ -73,7 +76,8 @@ def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntAr
     rows = np.repeat(np.arange(n), starts)
     picked = rows * s + order.ravel()
     lam = _descend(point_proximity, X[rows], parts[rows], L[order.ravel()].copy(), at.distance[picked].copy(),
-                   at.normal[picked].copy(), at.on_obstacle[picked].copy(), curvature_radius)
+                   at.normal[picked].copy(), at.on_obstacle[picked].copy(), curvature_radius,
+                   _descent_tolerance(distance_hessian))
     # the descent followed each start's closest points: the answers are measured afresh
     final = point_proximity(np.einsum("nk,nkd->nd", lam, X[rows]), parts[rows])
     value = final.distance.reshape(n, starts)
@@ -82,13 +86,14 @@ def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntAr
     lam, value = lam[pick], value[np.arange(n), best]
     if not convex:
         return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
+    lam, value, normal = _polished_answer(point_proximity, distance_hessian, X, parts, lam, value,
+                                          final.normal[pick])
     # tangent planes of the convex signed distance: the lattice's, and the answer's
     slopes = np.concatenate([np.einsum("nkd,nsd->nsk", X, at.normal.reshape(n, s, dim)),
-                             np.einsum("nkd,nd->nk", X, final.normal[pick])[:, None]], axis=1)
+                             np.einsum("nkd,nd->nk", X, normal)[:, None]], axis=1)
     points = np.concatenate([np.broadcast_to(L, (n, s, kp1)), lam[:, None]], axis=1)
     heights = np.concatenate([d, value[:, None]], axis=1) - np.einsum("njk,njk->nj", slopes, points)
-    return _polished(point_proximity, distance_hessian, X, parts,
-                     *_certified(point_proximity, X, parts, lam, value, slopes, heights))
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
 
 
 def _polished(point_proximity, distance_hessian, X, parts, lam, value, lower):
@@ -100,20 +105,32 @@ def _polished(point_proximity, distance_hessian, X, parts, lam, value, lower):
     return lam, value, np.minimum(lower, value)
 
 
+def _polished_answer(point_proximity, distance_hessian, X, parts, lam, value, normal):
+    """``(lam, value, normal)`` of a convex obstacle's answer polished by :func:`_polish`
+    before its tangent plane joins the bound: the plane at the exact minimizer is flat along
+    the face, so the bound is tight at once, where the plane at the descent's answer leaves a
+    gap that Kelley's method closes only slowly."""
+    if distance_hessian is None:
+        return lam, value, normal
+    lam, value = _polish(point_proximity, distance_hessian, X, parts, lam, value)
+    at = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
+    return lam, np.minimum(value, at.distance), at.normal
+
+
 def _from_start(point_proximity, X, parts, convex, curvature_radius, lam, distance_hessian):
     """The descent from given barycentric coordinates, with the answer's tangent plane alone
     as the model of a convex obstacle's signed distance."""
     at = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
     lam = _descend(point_proximity, X, parts, lam, at.distance.copy(), at.normal.copy(), at.on_obstacle.copy(),
-                   curvature_radius)
+                   curvature_radius, _descent_tolerance(distance_hessian))
     final = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
     value = final.distance.copy()
     if not convex:
         return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
-    slopes = np.einsum("nkd,nd->nk", X, final.normal)[:, None]
+    lam, value, normal = _polished_answer(point_proximity, distance_hessian, X, parts, lam, value, final.normal)
+    slopes = np.einsum("nkd,nd->nk", X, normal)[:, None]
     heights = (value - np.einsum("nk,nk->n", slopes[:, 0], lam))[:, None]
-    return _polished(point_proximity, distance_hessian, X, parts,
-                     *_certified(point_proximity, X, parts, lam, value, slopes, heights))
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
 
 
 def _certified(point_proximity, X, parts, lam, value, slopes, heights):
@@ -144,7 +161,11 @@ def _certified(point_proximity, X, parts, lam, value, slopes, heights):
     return lam, value, np.minimum(lower, value)
 
 
-def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_radius):
+def _descent_tolerance(distance_hessian):
+    return TOLERANCE if distance_hessian is None else DESCENT_BEFORE_POLISH
+
+
+def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_radius, tolerance=TOLERANCE):
     """Projected gradient descent of the signed distance over simplices, with backtracking:
     the step doubles after a success and shrinks fourfold after a failure; each trial's
     projection starts from the accepted iterate's closest point."""
@@ -153,7 +174,7 @@ def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_r
     radius = curvature_radius
     step = size if radius is None or not np.isfinite(radius) else np.minimum(size, radius)
     alpha = step / size ** 2  # a first move of about the curvature radius (or the simplex's size)
-    tol = TOLERANCE * np.maximum(size, np.abs(X).max(axis=(1, 2)))
+    tol = tolerance * np.maximum(size, np.abs(X).max(axis=(1, 2)))
     x = np.einsum("nk,nkd->nd", lam, X)
     active = np.ones(n, dtype=bool)
     for _ in range(MAX_DESCENT):

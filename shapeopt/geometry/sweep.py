@@ -104,7 +104,7 @@ def uncertified(obstacle: Obstacle) -> bool:
             f"convex, so its distances are converged projections that certify nothing (and cost a projection per "
             f"face); its vertex rows still hold and the check after the solve measures every face "
             f"(result.geometry). For certified steps use a closed-form obstacle (Sphere, Beads, Plane) or a convex "
-            f"one (Ellipsoid, Superellipsoid), or set convex = True on a level set that is convex",
+            f"one (Ellipsoid, Superellipsoid), or declare a level set that is convex so (ScalarPotential(f, convex=True))",
             ShapeOptWarning, stacklevel=4)
     return True
 

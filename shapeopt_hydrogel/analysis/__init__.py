@@ -8,7 +8,7 @@ Everything here works on meshes and arrays (and, for contact forces, any functio
 - profiles (:mod:`.profiles`): :func:`element_centroids`, :func:`radial_profile` (angular
   averages vs normalized radius), :func:`slice_elements` (planar cross-sections);
 - contact (:mod:`.contact`): :func:`vertex_areas`, :func:`vertex_normals`,
-  :func:`total_gradient`, :func:`contact_vertices`, :func:`contact_forces`, :func:`held_reaction`,
+  :func:`total_gradient`, :func:`contact_vertices`, :func:`touching_parts`, :func:`contact_forces`, :func:`held_reaction`,
   :func:`contact_pressure`, :func:`contact_profile`,
   :func:`hertz_pressure`, :func:`fit_hertz`;
 - geometry (:mod:`.geometry`): :func:`check_geometry` (boundary faces, not only vertices,
@@ -39,6 +39,7 @@ from .contact import (
     obstacle_normals,
     tangential_fraction,
     total_gradient,
+    touching_parts,
     untouched_obstacles,
     vertex_areas,
     vertex_normals,
@@ -68,7 +69,7 @@ __all__ = [
     "HertzFit", "MeshSlice", "ObstacleCheck", "ProjectionImage", "RadialProfile",
     "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets", "cauchy_green",
     "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces", "held_reaction",
-    "contact_pressure", "contact_profile", "contact_vertices", "element_centroids", "fit_hertz",
+    "contact_pressure", "contact_profile", "contact_vertices", "touching_parts", "element_centroids", "fit_hertz",
     "gel_centroid", "gram_matrices", "hertz_pressure", "invariants", "obstacle_normals",
     "projection_image", "radial_profile", "slice_elements", "strain_invariants",
     "tangential_fraction", "total_gradient", "untouched_obstacles", "vertex_areas", "vertex_normals", "voxelize", *_FIGURES,

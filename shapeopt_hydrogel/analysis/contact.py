@@ -19,7 +19,7 @@ from shapeopt.errors import MeshError, ParameterError
 __all__ = [
     "boundary_facets", "vertex_areas", "vertex_normals", "contact_forces", "contact_pressure",
     "ContactPressure", "contact_profile", "ContactProfile", "hertz_pressure", "fit_hertz",
-    "HertzFit", "gel_centroid", "held_reaction",
+    "HertzFit", "gel_centroid", "held_reaction", "touching_parts",
 ]
 
 
@@ -183,12 +183,23 @@ def contact_vertices(mesh, obstacles, tolerance=1e-7):
     vertices of its face; a face held at its vertices dips by its chord error instead)."""
     touching = np.zeros(mesh.nv, dtype=bool)
     for obstacle in obstacles:
-        reach = _contact_length(mesh, obstacle, tolerance)
-        touching |= obstacle.signed_distance(mesh.vertices) <= reach
-        if mesh.max_grade == mesh.dim:
-            facets, _ = _touching_facets(mesh, obstacle, reach, on_surface=True)
-            touching[facets.ravel()] = True
+        touching |= touching_parts(mesh, obstacle, tolerance).any(axis=1)
     return touching
+
+
+def touching_parts(mesh, obstacle, tolerance=1e-7):
+    """Boolean ``(nv, n_parts)``: which vertices touch which part of ``obstacle`` (each bead
+    of a packing on its own), by the rule of :func:`contact_vertices`."""
+    reach = _contact_length(mesh, obstacle, tolerance)
+    out = np.zeros((mesh.nv, obstacle.n_parts), dtype=bool)
+    index, part = obstacle.near(mesh.vertices, reach)
+    if index.size:
+        keep = obstacle.point_proximity(mesh.vertices[index], part).distance <= reach
+        out[index[keep], part[keep]] = True
+    if mesh.max_grade == mesh.dim:
+        facets, parts = _touching_facets(mesh, obstacle, reach, on_surface=True)
+        out[facets.ravel(), np.repeat(parts, facets.shape[1])] = True
+    return out
 
 
 def obstacle_normals(mesh, obstacles):

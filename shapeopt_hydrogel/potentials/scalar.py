@@ -73,6 +73,12 @@ class ScalarPotential(LevelSetGeometry, Functional):
     hessian : callable, optional
         ``hess(x, y, z)`` returning ``(n, dim, dim)``.  Default: exact when the potential is
         symbolic or traceable, else central differences (a warning says so).
+    convex : bool
+        The region ``{f < 0}`` is convex (a sphere's, an ellipsoid's inside; the caller knows
+        it, nothing checks it).  A face's least distance to a convex region is a convex
+        minimization, so it is certified from below: steps are searched face by face against
+        it, and a face's minimization restarts from its last answer.  Default False: its
+        distances are converged projections only (the step filter says so once).
 
     Notes
     -----
@@ -91,8 +97,12 @@ class ScalarPotential(LevelSetGeometry, Functional):
 
     grade = 0
 
-    def __init__(self, potential: Any, gradient: Any = None, hessian: Callable[..., ArrayLike] | None = None) -> None:
+    def __init__(self, potential: Any, gradient: Any = None, hessian: Callable[..., ArrayLike] | None = None,
+                 convex: bool = False) -> None:
         super().__init__()
+        if not isinstance(convex, (bool, np.bool_)):
+            raise ParameterError(f"ScalarPotential convex must be True or False, got {convex!r}")
+        self.convex = bool(convex)
         _check_potential(potential)
         if gradient is not None and not (callable(gradient) or isinstance(gradient, (list, tuple))
                                          or symbolic.is_expression(gradient)):

@@ -191,10 +191,6 @@ def _validate_solver(scene):
         if s["contact"] not in CONTACTS:
             raise scene.error(("solver", "contact"), f"must be one of {', '.join(map(repr, CONTACTS))}, "
                                                      f"got {s['contact']!r}{did_you_mean(s['contact'], CONTACTS)}")
-        beads = scene.data.get("beads", {})
-        if s["contact"] == "surface" and isinstance(beads, dict) and beads.get("stiffness") is not None:
-            raise scene.error(("solver", "contact"), "'surface' holds fixed obstacles; tethered beads (a [beads] "
-                                                     "stiffness) are held at the gel's vertices: leave contact out")
 
 
 def _validate_output(scene):

@@ -336,9 +336,6 @@ class ConfinementParameters:
         if self.continuation not in CONTINUATIONS:
             raise ParameterError(f"parameter continuation must be one of {', '.join(CONTINUATIONS)}, "
                                  f"got {self.continuation!r}")
-        if self.contact == "surface" and self.bead_stiffness is not None:
-            raise ParameterError("contact 'surface' holds fixed beads; tethered beads (bead_stiffness) are held at the "
-                                 "gel's vertices: leave contact at 'vertices'")
         if not isinstance(self.hold_rotation, (bool, np.bool_)):
             raise ParameterError(f"parameter hold_rotation must be true or false, got {self.hold_rotation!r}")
         number("restarts", 0, low_open=False, integer=True)

@@ -7,6 +7,7 @@ import numpy as np
 
 from shapeopt.errors import ParameterError
 
+from ..movable_beads import TetheredBeads
 from ..progress import StageProgress
 from .parameters import ConfinementParameters, check_method
 from .record import StageResult
@@ -118,8 +119,8 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     obstacles, the gel's mean rotation against ``reference`` is held at zero
     (:class:`shapeopt.constraints.MeanRotation`).  ``contact``: ``"vertices"`` (each
     obstacle's own constraint on the boundary vertices) or ``"surface"`` (the whole boundary
-    surface held outside it: :class:`shapeopt.constraints.SurfaceContact`; fixed obstacles
-    only).  ``self_contact``: with obstacles, the gel's surface is kept from passing through
+    surface held outside it: :class:`shapeopt.constraints.SurfaceContact`, moving with
+    tethered beads).  ``self_contact``: with obstacles, the gel's surface is kept from passing through
     itself (:class:`shapeopt.constraints.SelfContact`).  ``solver``: the keyword arguments of
     :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
     ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""
@@ -133,7 +134,9 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:  # its constraint; movable beads add their unknowns and energies too
-            if contact == "surface":
+            if isinstance(obstacle, TetheredBeads):
+                obstacle.add_to(problem, boundary, contact=contact)
+            elif contact == "surface":
                 problem.add_constraint(so.constraints.SurfaceContact(obstacle, boundary))
             else:
                 obstacle.add_to(problem, boundary)

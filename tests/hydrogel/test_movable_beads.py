@@ -12,7 +12,7 @@ import shapeopt as so
 from shapeopt_hydrogel.obstacles import Beads
 from shapeopt.constraints import RowBarrier
 from shapeopt.errors import ParameterError
-from shapeopt.testing import check_problem_derivatives, random_perturbation
+from shapeopt.testing import check_constraint, check_problem_derivatives, random_perturbation
 from shapeopt_hydrogel import Hydrogel, phi0_for_swelling_ratio
 from shapeopt_hydrogel.bead_contacts import BeadBarrier, BeadContacts, BeadSpacing
 from shapeopt_hydrogel.beads import place_beads
@@ -46,8 +46,9 @@ def some_columns(layout, beads, n=40, seed=0):
     return np.r_[vertex, np.arange(layout.n)[layout.slice(beads)]] if beads in layout else vertex
 
 
-def gel_with_beads(stiffness=None, seed=1, mesh_surface=0.25):
-    """A small ball of gel in a shell of twelve beads; beads movable if tethered."""
+def gel_with_beads(stiffness=None, seed=1, mesh_surface=0.25, contact="vertices"):
+    """A small ball of gel in a shell of twelve beads; beads movable if tethered; held at
+    the gel's boundary vertices, or on its whole surface (``contact="surface"``)."""
     ref = random_perturbation(so.meshgen.ball(radius=1.0, h=0.6, surface_h=mesh_surface), 0.1, seed=seed)
     mesh = ref.copy()
     # twelve beads on a shell just clear of the gel (as the study places them, seeded)
@@ -59,11 +60,12 @@ def gel_with_beads(stiffness=None, seed=1, mesh_surface=0.25):
     boundary = so.Selection(mesh, boundary=True)
     if stiffness is None:
         beads = centers
-        contacts = BeadContacts(beads, BEAD_RADIUS, boundary)
+        contacts = BeadContacts(beads, BEAD_RADIUS, boundary) if contact == "vertices" else \
+            so.constraints.SurfaceContact(Beads(beads, BEAD_RADIUS), boundary)
         problem.add_constraint(contacts)
     else:
         tethered = TetheredBeads(centers, BEAD_RADIUS, stiffness)
-        tethered.add_to(problem, boundary)
+        tethered.add_to(problem, boundary, contact=contact)
         contacts, beads = tethered.contacts, tethered.unknowns
         beads.tethered = tethered  # the report's way back from the unknowns (tests only)
     return ref, mesh, problem, contacts, beads
@@ -111,6 +113,45 @@ def test_bead_rows_jacobian_and_curvature_over_vertices_and_beads(stiffness):
         numeric[:, k] = (contacts.rows(layout.load(xp), layout).jacobian.T @ w
                          - contacts.rows(layout.load(xm), layout).jacobian.T @ w) / (2 * h)
     np.testing.assert_allclose(C, numeric, atol=1e-6)
+
+
+def test_surface_contact_moving_with_the_beads_keeps_the_constraint_contract():
+    # the rows, their curvature and the barrier over the vertices and the bead centres together
+    ref, mesh, problem, contacts, beads = gel_with_beads(stiffness=1.0, contact="surface")
+    assert isinstance(contacts, so.constraints.SurfaceContact) and contacts.moving is beads
+    mesh.vertices *= 0.9  # clear of the beads: every row holds, some within the barrier's range
+    beads.values += np.random.default_rng(4).normal(scale=0.02, size=beads.values.shape)
+    check_constraint(contacts, mesh, unknowns=[beads], n_coords=60, gap=0.2)
+    # every bead coordinate, against central differences (the contract samples a few)
+    opt = so.ShapeOptimizer(problem, mesh)
+    target, layout = opt.target, opt.target.layout
+    state = layout.load(target.get())
+    rows = contacts.rows(state, layout)
+    live = rows.residual < 0.2
+    assert 0 < rows.residual.min() and live.sum() > 20
+    columns = some_columns(layout, beads)
+    np.testing.assert_allclose(rows.jacobian[:, columns].toarray()[live], central_jacobian(contacts, opt, columns)[live],
+                               atol=1e-7)
+    w = np.where(live, np.random.default_rng(2).normal(size=rows.m), 0.0)
+    C = contacts.curvature(state, layout, w).toarray()[:, columns]
+    assert np.abs(C[layout.slice(beads)]).max() > 0 and np.abs(C[layout.slice(layout.vertex_block)][:, -36:]).max() > 0
+    x, h = target.get(), 1e-6
+    numeric = np.empty_like(C)
+    for k, i in enumerate(columns):
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        numeric[:, k] = (contacts.rows(layout.load(xp), layout).jacobian.T @ w
+                         - contacts.rows(layout.load(xm), layout).jacobian.T @ w) / (2 * h)
+    np.testing.assert_allclose(C, numeric, atol=1e-5)
+    # a row depends on x - c alone: translating the gel and the beads together changes nothing
+    shifted = x.copy()
+    shifted += np.tile([0.3, -0.2, 0.1], x.size // 3)
+    np.testing.assert_allclose(contacts.rows(layout.load(shifted), layout).residual, rows.residual, atol=1e-12)
+    with pytest.raises(ParameterError, match="n_parts"):
+        so.constraints.SurfaceContact(Beads(beads.values, BEAD_RADIUS), moving=so.Unknowns(np.zeros((2, 3))))
+    with pytest.raises(ParameterError, match="placed"):
+        so.constraints.SurfaceContact(Beads(beads.values, BEAD_RADIUS), moving=beads)
 
 
 def test_bead_barrier_and_spacing_barrier_derivatives_with_movable_beads():
@@ -229,3 +270,25 @@ def test_the_tethered_beads_example_recovers_the_fixed_beads_and_falls_with_K(tm
     c = [row[1] for row in rows]
     assert abs(c[0] - c_fixed) < 0.1 and c[0] > c[1] > c[2]
     assert (tmp_path / "tethered_beads.png").exists()
+
+
+def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_face():
+    from shapeopt.geometry import check_geometry
+
+    ref, mesh, problem, _, _ = gel_with_beads(None, contact="surface")
+    fixed = solve(problem, mesh)
+    assert fixed.converged, fixed.message
+    out = {}
+    for K in (1e4, 0.05):
+        ref, start, problem, contacts, beads = gel_with_beads(K, contact="surface")
+        start.vertices[:] = mesh.vertices
+        result = solve(problem, start)
+        assert result.converged and result.relative_force < 1e-9, (K, result.message)
+        tethered = beads.tethered
+        report = check_geometry(start, [tethered], held="surface")
+        depths = [c.depth for c in report.obstacles if c.depth is not None]
+        assert report.ok and max(depths) <= 1e-6 * BEAD_RADIUS  # no point of any face inside a moved bead
+        out[K] = (start.measures().sum() / ref.measures().sum(), np.linalg.norm(tethered.displacements(), axis=1))
+    V_fixed = mesh.measures().sum() / ref.measures().sum()
+    assert abs(out[1e4][0] - V_fixed) / 2 < 5e-4 and np.all(out[1e4][1] < 1e-4)  # stiff tethers: the fixed beads
+    assert out[0.05][0] > V_fixed + 0.01 and np.all(out[0.05][1] > 1e-3)  # soft ones yield

@@ -30,5 +30,15 @@ def test_the_contact_mode_is_checked_and_left_out_of_the_records_at_its_default(
     assert ConfinementParameters(contact="surface").as_dict()["contact"] == "surface"
     with pytest.raises(ParameterError, match="contact must be one of vertices, surface"):
         ConfinementParameters(contact="faces")
-    with pytest.raises(ParameterError, match="tethered beads"):
-        ConfinementParameters(contact="surface", bead_stiffness=1.0)
+
+
+def test_tethered_beads_hold_the_whole_surface_where_they_move():
+    res = run_confinement(ConfinementParameters(contact="surface", bead_stiffness=0.5, **SMALL_BEADS), progress=False,
+                          outputs=("summary",))
+    stage = res.stages["confined"]
+    assert stage.converged and stage.relative_force < 1e-10
+    report = res.geometry["confined"]
+    assert report.ok and all(c.held == "surface" for c in report.obstacles)
+    assert report.deepest_face <= 1e-6 * 0.3  # against the beads where they moved to
+    moved = res.summary()["beads"]
+    assert moved["stiffness"] == 0.5 and moved["mean_displacement"] > 1e-3

@@ -106,8 +106,8 @@ def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
                                          r"\(did you mean 'surface'\?\)"):
         parse_scene(GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "surfce"'))
     tethered = held + "\n[beads]\ncount = 4\nradius = 0.5\nstiffness = 1.0\n"
-    with pytest.raises(SceneError, match="tethered beads"):
-        parse_scene(tethered)
+    case, _ = build_case(parse_scene(tethered))  # tethered beads hold the whole surface where they move
+    assert case.contact == "surface" and any(getattr(o, "stiffness", None) == 1.0 for o in case.obstacles)
 
 
 def test_a_scene_reaches_a_large_swelling_through_smaller_ones(tmp_path):
