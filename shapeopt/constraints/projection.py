@@ -106,6 +106,11 @@ def constraint_violation(rows: ConstraintRows) -> float:
     return float(np.max(viol))
 
 
+#: consecutive Newton steps whose violation grows past the least one seen before a
+#: reprojection gives up (:func:`reproject`)
+DIVERGING = 3
+
+
 def reproject(
     x: ArrayLike,
     evaluate_rows: Callable[[FloatArray], ConstraintRows],
@@ -130,7 +135,9 @@ def reproject(
         Target for :func:`constraint_violation`.
     max_steps : int
         Cap on the Newton iterations; a :class:`~shapeopt.ShapeOptWarning` says when the cap
-        stopped it before ``ctol`` was reached.
+        stopped it before ``ctol`` was reached, or when it stopped earlier because the
+        violation grew for :data:`DIVERGING` steps in a row (it diverges: a trial step too long
+        for the linearized constraints).
     hold : (m,) bool array, optional
         One-sided rows to hold at their bound as equalities (an active set's contacts).
 
@@ -142,6 +149,7 @@ def reproject(
     rows = evaluate_rows(x)
     held = np.zeros(rows.m, dtype=bool) if hold is None else np.array(hold, dtype=bool)
     steps = 0
+    best, growing = np.inf, 0
     while True:
         # a held contact whose row turned void slid onto a lower feature, whose own row holds it
         held &= ~(rows.onesided & (rows.residual >= VOID))
@@ -153,7 +161,11 @@ def reproject(
             violation = max(violation, float(np.max(np.abs(rows.residual[held]), initial=0.0)))
         if violation <= ctol or rows.m == 0:
             return x, rows, constraint_violation(rows), steps
-        if steps >= max_steps:
+        # Newton on the residuals converges fast or not at all: a violation that grows for
+        # DIVERGING steps past the least one seen is a trial the caller will refuse anyway
+        growing = growing + 1 if violation > best else 0
+        best = min(best, violation)
+        if steps >= max_steps or growing >= DIVERGING:
             break
         held |= rows.onesided & (rows.residual < 0)
         active = ~rows.onesided | held
@@ -165,10 +177,11 @@ def reproject(
         rows = evaluate_rows(x)
         steps += 1
     if warn:
+        why = (f"after maxconstraintsteps={max_steps} Newton steps" if growing < DIVERGING else
+               f"after {steps} Newton steps, the last {DIVERGING} of them growing the violation")
         warnings.warn(
-            f"constraints were not satisfied to ctol={ctol:g} after maxconstraintsteps={max_steps} "
-            f"Newton steps (largest residual {violation:.3g}); raise maxconstraintsteps, loosen ctol, "
-            "or take shorter steps",
+            f"constraints were not satisfied to ctol={ctol:g} {why} (largest residual {violation:.3g}); raise "
+            f"maxconstraintsteps, loosen ctol, or take shorter steps",
             ShapeOptWarning,
             stacklevel=3,
         )

@@ -77,8 +77,9 @@ class ScalarPotential(LevelSetGeometry, Functional):
         The region ``{f < 0}`` is convex (a sphere's, an ellipsoid's inside; the caller knows
         it, nothing checks it).  A face's least distance to a convex region is a convex
         minimization, so it is certified from below: steps are searched face by face against
-        it, and a face's minimization restarts from its last answer.  Default False: its
-        distances are converged projections only (the step filter says so once).
+        it, and a face's minimization restarts from its last answer.  Default: not known to
+        be convex (a subclass's own value), so its distances are converged projections only
+        (the step filter says so once).
 
     Notes
     -----
@@ -98,11 +99,12 @@ class ScalarPotential(LevelSetGeometry, Functional):
     grade = 0
 
     def __init__(self, potential: Any, gradient: Any = None, hessian: Callable[..., ArrayLike] | None = None,
-                 convex: bool = False) -> None:
+                 convex: bool | None = None) -> None:
         super().__init__()
-        if not isinstance(convex, (bool, np.bool_)):
-            raise ParameterError(f"ScalarPotential convex must be True or False, got {convex!r}")
-        self.convex = bool(convex)
+        if convex is not None:  # None: the class's own (a subclass of a convex shape knows)
+            if not isinstance(convex, (bool, np.bool_)):
+                raise ParameterError(f"ScalarPotential convex must be True or False, got {convex!r}")
+            self.convex = bool(convex)
         _check_potential(potential)
         if gradient is not None and not (callable(gradient) or isinstance(gradient, (list, tuple))
                                          or symbolic.is_expression(gradient)):

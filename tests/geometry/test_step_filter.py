@@ -120,6 +120,26 @@ def test_a_point_through_a_level_set_of_unknown_curvature_is_caught():
     assert step_crossing(sphere, np.array([[0]]), start, 0.6 * start, size=2.0) is None  # stops outside
 
 
+def test_a_face_through_a_level_set_declared_convex_is_searched_and_caught():
+    # a generic level set certifies nothing over a face: its faces are not searched, and the
+    # filter says so; declared convex, its faces' distances are bounded and the face is caught
+    import warnings
+
+    def ball(**kw):
+        return ScalarPotential(lambda x, y, z: (x ** 2 + y ** 2 + z ** 2) / 0.01 - 1, **kw)
+
+    end = TRIANGLE - [0.0, 0.0, 1.0]  # the face sweeps through the ball's centre; its vertices miss it
+    with pytest.warns(so.ShapeOptWarning, match="not known to be convex"):
+        assert step_crossing(ball(), FACE, TRIANGLE, end, size=3.0) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        crossing = step_crossing(ball(convex=True), FACE, TRIANGLE, end, size=3.0)
+    assert crossing is not None and crossing.fraction == pytest.approx(0.4 + CROSSING_MARGIN * 3.0, abs=1e-3)
+    assert crossing.fraction < 0.5  # before the face reaches the centre
+    with pytest.raises(so.ParameterError, match="convex must be True or False"):
+        ball(convex="yes")
+
+
 def test_the_start_distances_are_measured_once_per_start(monkeypatch):
     """Against an obstacle of converged distances a face's least distance is a minimization:
     trials of one line search share their start, which is measured once; a new start is
