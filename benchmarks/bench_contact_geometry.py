@@ -34,6 +34,9 @@ CASES = {
     "60x0.25": dict(beads=60, bead_radius=0.25),
     "40x0.2@h0.3": dict(beads=40, bead_radius=0.2, mesh_size=0.3),
     "r_sw 9.9": dict(swelling_ratio=9.9),
+    "tethered K 0.05@h0.3": dict(bead_stiffness=0.05, mesh_size=0.3),
+    "h 0.14": dict(mesh_size=0.14),
+    "publication": dict(preset="publication"),
 }
 
 
@@ -42,7 +45,10 @@ def run_case(name, contact):
     from shapeopt_hydrogel.analysis import GeometryError
     from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 
-    params = ConfinementParameters(contact=contact, **CASES[name])
+    case = dict(CASES[name])
+    preset = case.pop("preset", None)
+    params = (ConfinementParameters.preset(preset, contact=contact, **case) if preset else
+              ConfinementParameters(contact=contact, **case))
     start = time.perf_counter()
     row = {"case": name, "contact": contact}
     try:

@@ -47,15 +47,16 @@ class Constraint(ABC):
     dense : bool
         The rows couple many unknowns at once (a global constraint's gradient touches every
         vertex): Newton adds them to its sparse matrix as an exact low-rank term instead.
-    barrier_gap : float or None
-        A one-sided constraint's narrowest barrier range (in its residual's units) before its
-        contacts are held exactly: Newton's barrier phases narrow down to it (None: the
-        options' ``contact_gap`` is enough).
+    contact_distance : float or None
+        How near (in its residual's units) a one-sided constraint's barrier must bring its
+        contacts before its active set holds them exactly: Newton's last barrier is softened
+        tenfold per phase until its contacts sit that near (None: the barrier's own minimum
+        is near enough).
     """
 
     onesided: bool = False
     dense: bool = False
-    barrier_gap: float | None = None
+    contact_distance: float | None = None
 
     @abstractmethod
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:

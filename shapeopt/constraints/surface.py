@@ -51,6 +51,9 @@ RIM_WEIGHT = 1e-10
 #: pairs farther than this from the obstacle (the widest barrier's range, 0.1) are void
 #: without being measured
 REACH = 0.1
+#: how near the barrier brings the contacts before the active set holds them, over the
+#: obstacle's scale (:attr:`SurfaceContact.contact_distance`)
+CONTACT_DISTANCE = 1e-5
 
 
 def _boundary_features(mesh, selection, grades):
@@ -230,11 +233,21 @@ class SurfaceContact(Constraint):
         self.moving = moving
 
     @property
-    def barrier_gap(self) -> float:  # type: ignore[override]
-        """A thousandth of the obstacle's scale (or of a unit length): near a contact a
-        vertex, its edges and its faces are all within a wide barrier's range of the obstacle,
-        and only a narrow one tells which of them touch before the active set holds them."""
-        return 1e-3 * (self.obstacle.scale or 1.0)
+    def contact_distance(self) -> float | None:  # type: ignore[override]
+        """:data:`CONTACT_DISTANCE` of the obstacle's scale (or of a unit length); None for a
+        flat obstacle (a plane), against which a face's least distance is a vertex's, linear in
+        the positions, so the barrier's own contacts are near enough.  A flat face
+        tilting on a curved obstacle digs in to second order by ``R theta^2 / 2``, so the
+        nearer the faces are to their contacts when the active set takes over, the shorter
+        its steps and the truer their linearization.  From a barrier's contacts at a thousandth
+        of R_b the active set crawled at 13,000 tetrahedra (a face held at its contact, its
+        neighbour at the same contact released and dug in by each step); the whole solve,
+        default mesh / 12,898 / 38,664 tetrahedra: at 1e-4 56 / 52 / 274 Newton iterations,
+        at 1e-5 68 / 67 / 69, at 1e-6 83 / 74 / 90."""
+        radius = self.obstacle.curvature_radius
+        if radius is not None and np.isinf(radius):
+            return None
+        return CONTACT_DISTANCE * (self.obstacle.scale or 1.0)
 
     def faces(self, mesh: Mesh) -> IntArray:
         """The boundary faces held, as vertex-id rows ``(m, dim)``."""

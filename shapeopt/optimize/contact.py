@@ -10,8 +10,12 @@ the :class:`BarrierContact` strategy:
    in for it (``constraint.barrier(gap, stiffness)``: zero for ``c >= gap``, infinite at
    ``c = 0``), and Newton minimizes the problem with those energies in place of the
    one-sided constraints (global and equality constraints kept), with ``gap`` = 0.1, then
-   tenfold narrower down to ``contact_gap`` (0.1 by default: one phase; narrower where a
-   constraint asks for it by its ``barrier_gap``, as a surface's contacts do).  Every iterate is
+   tenfold narrower down to ``contact_gap`` (0.1 by default: one phase).  Where a constraint
+   asks for its contacts nearer than the last barrier leaves them (its ``contact_distance``,
+   as a surface's faces do), the last barrier is then softened tenfold per phase: its range
+   stays, every contact stays inside it, and each softening brings them about tenfold nearer
+   in a few Newton steps (narrowing the range instead frees the contacts it leaves behind,
+   and each narrower phase took three to five times as many).  Every iterate is
    strictly feasible: a trial whose barrier is infinite is rejected, and so is one whose
    straight path carries a vertex through an obstacle (each barrier term checks the path
    against its constraint's own geometry).  The first iterate is pushed just clear of the
@@ -79,23 +83,29 @@ class BarrierContact:
             newton["contact_rounds"] = self.CONTACT_ROUNDS
         x0 = target.get()
         target.start(x0)
-        # the last barrier reaches as far as the widest the options allow and as narrow as the
-        # narrowest a constraint's active set needs (a surface's contacts: its vertices, edges
-        # and faces all near the obstacle, which only a narrow barrier tells apart)
-        contact_gap = min([float(options.contact_gap)] + [float(c.barrier_gap) for c in onesided
-                                                          if c.barrier_gap is not None])
+        gaps = barrier_gaps(options.contact_gap)
+        # how near the contacts must be when the active set takes over: the last barrier's
+        # (about half its range), or nearer where a constraint asks (a surface's faces, each
+        # of whose steps tilts it on the obstacle): the last barrier then softens tenfold per
+        # phase, which brings its contacts about tenfold nearer each time
+        asked = [float(c.contact_distance) for c in onesided if c.contact_distance is not None]
+        contact_gap = min([gaps[-1]] + asked)
+        softenings = int(np.ceil(np.log10(0.5 * gaps[-1] / contact_gap))) if contact_gap < 0.5 * gaps[-1] else 0
         if self.resumes(target, settings, x0, contact_gap):
             # a previous answer, a checkpoint, a continuation step: its contacts are found
             return optimizer.minimize("newton", n, callback, **settings_of(settings), **newton)
-        gaps = barrier_gaps(contact_gap)
         # just clear of the bounds (the barrier is finite for any positive residual): pushing
         # vertices further in could invert thin boundary elements
         self._start_clear(target, settings, x0, 1e-3 * max(gaps))
 
         results = []
         budget = int(n)
-        for gap in gaps:
-            stiffness = self._stiffness(target, target.get(), gap)
+        phases = [(gap, None) for gap in gaps] + [(gaps[-1], 10.0 ** -k) for k in range(1, softenings + 1)]
+        for gap, softening in phases:
+            if softening is None:
+                stiffness = last = self._stiffness(target, target.get(), gap)
+            else:
+                stiffness = last * softening
             barrier_problem = problem.copy(constraints=[c for c in problem.constraints if not c.onesided])
             for c in onesided:
                 barrier_problem.add_energy(c.barrier(gap, stiffness))

@@ -194,7 +194,7 @@ class ConfinementParameters:
         How the beads hold the gel: ``"vertices"`` (the default: one-sided rows on its boundary
         vertices, whose flat faces may dip into a bead by their chord error, the paper's
         model) or ``"surface"`` (its whole boundary surface outside every bead, faces and
-        edges too: :class:`shapeopt.constraints.SurfaceContact`; fixed beads only; its flat
+        edges too: :class:`shapeopt.constraints.SurfaceContact`, moving with tethered beads; its flat
         faces stand off a bead by up to their chord error where the vertices' dip into it:
         ``docs/speed-accuracy.md``).
     self_contact : bool

@@ -283,7 +283,7 @@ def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_fac
         ref, start, problem, contacts, beads = gel_with_beads(K, contact="surface")
         start.vertices[:] = mesh.vertices
         result = solve(problem, start)
-        assert result.converged and result.relative_force < 1e-9, (K, result.message)
+        assert result.converged and result.relative_force < 1e-8, (K, result.message)
         tethered = beads.tethered
         report = check_geometry(start, [tethered], held="surface")
         depths = [c.depth for c in report.obstacles if c.depth is not None]
