@@ -117,6 +117,26 @@ def test_vertex_contact_lets_the_gel_swallow_small_beads_and_surface_contact_doe
     assert np.abs(gel2.vertices - gel.vertices).max() < 1e-6
 
 
+def test_the_barrier_is_softened_until_the_contacts_are_as_near_as_a_curved_obstacle_asks(caplog):
+    # a flat face tilting on a curved obstacle digs in to second order: the active set takes
+    # over only once the barrier's contacts are within 1e-5 of the bead's size; against a
+    # plane a face's least distance is a vertex's, and the barrier's own contacts will do
+    import logging
+
+    from shapeopt.constraints.surface import CONTACT_DISTANCE
+    from shapeopt_hydrogel.obstacles import Beads, Plane
+
+    gel = so.meshgen.ball(radius=1.0, h=0.6)
+    assert SurfaceContact(Beads([[0.0, 0.0, 1.5]], 0.4)).contact_distance == pytest.approx(CONTACT_DISTANCE * 0.4)
+    assert SurfaceContact(Plane([0.0, 0.0, 1.0], -1.0), so.Selection(gel, boundary=True)).contact_distance is None
+    with caplog.at_level(logging.INFO, logger="shapeopt.optimize"):
+        result, _, _, _ = _gel_among_beads(0.15, "surface")
+    phases = [r.getMessage() for r in caplog.records if r.getMessage().startswith("newton: barrier")]
+    # the range stays at 0.1; the stiffness falls tenfold per phase: 0.5 * 0.1 / 1.5e-6 -> 5 softenings
+    assert len(phases) == 6 and all("gap 0.1 " in m for m in phases)
+    assert result.converged and result.relative_force < 1e-10
+
+
 def test_the_surface_contact_keeps_the_constraint_contract():
     from shapeopt_hydrogel.obstacles import Beads
 

@@ -42,3 +42,16 @@ def test_tethered_beads_hold_the_whole_surface_where_they_move():
     assert report.deepest_face <= 1e-6 * 0.3  # against the beads where they moved to
     moved = res.summary()["beads"]
     assert moved["stiffness"] == 0.5 and moved["mean_displacement"] > 1e-3
+
+
+@pytest.mark.benchmark
+def test_the_whole_surface_is_held_at_a_finer_mesh_where_the_active_set_used_to_crawl():
+    # 12,898 tetrahedra: from a barrier's contacts at a thousandth of R_b the active set took
+    # 446 iterations and stopped unconverged (each step tilting a face held at its contact
+    # dug its released neighbour in); softened until they are within 1e-5 it converges
+    res = run_confinement(ConfinementParameters(contact="surface", mesh_size=0.14), progress=False,
+                          outputs=("summary",))
+    stage = res.stages["confined"]
+    assert stage.converged and stage.iterations < 120 and stage.relative_force < 1e-10
+    assert res.geometry["confined"].ok and res.geometry["confined"].deepest_face <= 1e-6 * 0.7
+    assert res.c == pytest.approx(77.372, abs=0.01)
