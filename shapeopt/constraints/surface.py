@@ -355,10 +355,15 @@ class SurfaceContact(Constraint):
 
     def barrier(self, gap: float, stiffness: float) -> Term:
         """The barrier over the faces' least distances (continuous while contacts slide
-        between features), refusing a step whose path carries a face through the obstacle."""
+        between features), refusing a step whose path carries a face through the obstacle.
+        Its range is ``gap`` times the obstacle's scale, as a bead's own level-set rows
+        measure in its radius: a range of a tenth of a unit length (a bead's level-set rows
+        reach a twentieth of its radius, 0.035 for the paper's beads) made the first barrier
+        of the last continuation step to a swelling ratio of 9.9 stall on the elements
+        squeezed against the beads."""
         from .barrier import RowBarrier
 
-        return RowBarrier(_FaceDistances(self), gap, stiffness)
+        return RowBarrier(_FaceDistances(self), gap * (self.obstacle.scale or 1.0), stiffness)
 
     def held_obstacle(self, state: State) -> Measured:
         return Measured(self.obstacle_at(state), None, str(self), "surface", self.selection)
