@@ -15,7 +15,7 @@ constraints, declared convex (``convex=True``).
 
 ``--filter-cost``: the default case's confined solve with the step filter and without it
 (every other check the same), at the default mesh (4,833 tetrahedra) and refined twice
-(about 90,000): the filter's share of a Newton iteration.
+(about 90,000): the filter's share of a Newton iteration; for each of ``--contacts``.
 """
 
 import argparse
@@ -110,13 +110,13 @@ def run_cage(contact):
             "swelling": so.Volume().total(gel) / so.Volume().total(reference)}
 
 
-def filter_cost(refinements):
+def filter_cost(refinements, contact):
     """The default case's confined solve with and without the step filter."""
     from shapeopt.constraints import crossing
     from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 
-    params = ConfinementParameters(refinements=refinements)
-    out = {"refinements": refinements}
+    params = ConfinementParameters(refinements=refinements, contact=contact)
+    out = {"refinements": refinements, "contact": contact}
     for label in ("with", "without"):
         if label == "without":
             crossing.step_crossing = lambda *args, **kwargs: None
@@ -142,7 +142,7 @@ def main():
     if args.one:
         spec = json.loads(args.one)
         if "refinements" in spec:
-            row = filter_cost(spec["refinements"])
+            row = filter_cost(spec["refinements"], spec.get("contact", "vertices"))
         elif spec["case"] == "level-set cage":
             row = run_cage(spec["contact"])
         else:
@@ -153,15 +153,16 @@ def main():
 
     print(machine_report())
     if args.filter_cost:
-        for refinements in (0, 2):
-            spec = json.dumps({"refinements": refinements})
-            out = subprocess.run([sys.executable, __file__, "--one", spec], capture_output=True, text=True)
-            row = json.loads(out.stdout.strip().splitlines()[-1])
-            w, wo = row["with"], row["without"]
-            share = (w["seconds"] / w["iterations"] - wo["seconds"] / wo["iterations"]) / (w["seconds"] / w["iterations"])
-            print(f"refinements {refinements} ({row['tetrahedra']} tetrahedra): with the filter {w['iterations']} it, {w['seconds']:.2f} s; without "
-                  f"{wo['iterations']} it, {wo['seconds']:.2f} s; c {w['c']:.4f} / {wo['c']:.4f} %; the filter's share "
-                  f"of an iteration {100 * share:.0f} %", flush=True)
+        for contact in args.contacts.split(","):
+            for refinements in (0, 2):
+                spec = json.dumps({"refinements": refinements, "contact": contact})
+                out = subprocess.run([sys.executable, __file__, "--one", spec], capture_output=True, text=True)
+                row = json.loads(out.stdout.strip().splitlines()[-1])
+                w, wo = row["with"], row["without"]
+                share = (w["seconds"] / w["iterations"] - wo["seconds"] / wo["iterations"]) / (w["seconds"] / w["iterations"])
+                print(f"{contact}, refinements {refinements} ({row['tetrahedra']} tetrahedra): with the filter {w['iterations']} it, {w['seconds']:.2f} s; without "
+                      f"{wo['iterations']} it, {wo['seconds']:.2f} s; c {w['c']:.4f} / {wo['c']:.4f} %; the filter's share "
+                      f"of an iteration {100 * share:.0f} %", flush=True)
         return
     print("| case | contact | converged | iterations | confined solve | c | deepest face / R_b | beads cut | "
           "centres inside | check |")

@@ -41,6 +41,7 @@ against it.
 from __future__ import annotations
 
 import warnings
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,8 +63,9 @@ _CONVERGED_ROUNDS = 8
 #: where the path of a face that starts too deep is judged
 _BAD_START_SAMPLES = (0.25, 0.5, 0.75, 1.0)
 
-#: the obstacles already warned of (by id: a level set need not be hashable)
-_warned: set[int] = set()
+#: the obstacles already warned of, by id (a level set need not be hashable) while they live:
+#: a new obstacle at a dead one's address is warned of again
+_warned: weakref.WeakValueDictionary[int, Obstacle] = weakref.WeakValueDictionary()
 
 
 @dataclass
@@ -97,8 +99,11 @@ def uncertified(obstacle: Obstacle) -> bool:
     if obstacle.exact or obstacle.convex:
         return False
     key = id(obstacle)
-    if key not in _warned:
-        _warned.add(key)
+    if _warned.get(key) is not obstacle:
+        try:
+            _warned[key] = obstacle
+        except TypeError:  # not weakly referable: said again next time
+            pass
         warnings.warn(
             f"steps are not searched for faces crossing {obstacle!r} between its vertices: it is not known to be "
             f"convex, so its distances are converged projections that certify nothing (and cost a projection per "
