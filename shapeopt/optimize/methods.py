@@ -141,9 +141,10 @@ class NewtonOptions:
         (:class:`~shapeopt.optimize.contact.BarrierContact`); ``"active-set"`` goes straight
         to the active set.
     contact_gap : float
-        Range of the last barrier, in the units of the constraint's residual (0.1: one barrier
-        phase; a smaller gap adds phases of tenfold narrower ranges from 0.1 down to it, which
-        docs/optimization.md compares with one).
+        Range of the last barrier, in the units of the constraint's residual (a surface
+        contact's: of its obstacle's size; 0.1: one barrier phase; a smaller gap adds phases of
+        tenfold narrower ranges from 0.1 down to it, which docs/optimization.md compares with
+        one).
     contact_rounds : int or None
         Linear solves per step for the direction's contacts: after each, the one-sided rows the
         step would push past their bound are held too and the direction is solved again, up to
