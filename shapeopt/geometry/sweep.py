@@ -40,6 +40,7 @@ against it.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -100,10 +101,8 @@ def uncertified(obstacle: Obstacle) -> bool:
         return False
     key = id(obstacle)
     if _warned.get(key) is not obstacle:
-        try:
+        with contextlib.suppress(TypeError):  # not weakly referable: said again next time
             _warned[key] = obstacle
-        except TypeError:  # not weakly referable: said again next time
-            pass
         warnings.warn(
             f"steps are not searched for faces crossing {obstacle!r} between its vertices: it is not known to be "
             f"convex, so its distances are converged projections that certify nothing (and cost a projection per "

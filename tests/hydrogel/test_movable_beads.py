@@ -39,6 +39,19 @@ def central_jacobian(constraint, optimizer, columns, h=1e-6):
     return np.array(out).T
 
 
+def central_curvature(constraint, layout, x, w, columns, h=1e-6):
+    """d (J^T w) / dx by central differences, for the unknowns ``columns``: the curvature's
+    columns ``(layout.n, len(columns))``."""
+    out = []
+    for i in columns:
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        out.append((constraint.rows(layout.load(xp), layout).jacobian.T @ w
+                    - constraint.rows(layout.load(xm), layout).jacobian.T @ w) / (2 * h))
+    return np.array(out).T
+
+
 def some_columns(layout, beads, n=40, seed=0):
     """``n`` random vertex unknowns and every bead unknown."""
     rng = np.random.default_rng(seed)
@@ -104,15 +117,7 @@ def test_bead_rows_jacobian_and_curvature_over_vertices_and_beads(stiffness):
     # curvature: d (J^T w) / dx
     w = np.random.default_rng(2).normal(size=rows.m)
     C = contacts.curvature(state, layout, w).toarray()[:, columns]
-    h = 1e-6
-    numeric = np.empty_like(C)
-    for k, i in enumerate(columns):
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        numeric[:, k] = (contacts.rows(layout.load(xp), layout).jacobian.T @ w
-                         - contacts.rows(layout.load(xm), layout).jacobian.T @ w) / (2 * h)
-    np.testing.assert_allclose(C, numeric, atol=1e-6)
+    np.testing.assert_allclose(C, central_curvature(contacts, layout, x, w, columns), atol=1e-6)
 
 
 def test_surface_contact_moving_with_the_beads_keeps_the_constraint_contract():
@@ -135,15 +140,8 @@ def test_surface_contact_moving_with_the_beads_keeps_the_constraint_contract():
     w = np.where(live, np.random.default_rng(2).normal(size=rows.m), 0.0)
     C = contacts.curvature(state, layout, w).toarray()[:, columns]
     assert np.abs(C[layout.slice(beads)]).max() > 0 and np.abs(C[layout.slice(layout.vertex_block)][:, -36:]).max() > 0
-    x, h = target.get(), 1e-6
-    numeric = np.empty_like(C)
-    for k, i in enumerate(columns):
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        numeric[:, k] = (contacts.rows(layout.load(xp), layout).jacobian.T @ w
-                         - contacts.rows(layout.load(xm), layout).jacobian.T @ w) / (2 * h)
-    np.testing.assert_allclose(C, numeric, atol=1e-5)
+    x = target.get()
+    np.testing.assert_allclose(C, central_curvature(contacts, layout, x, w, columns), atol=1e-5)
     # a row depends on x - c alone: translating the gel and the beads together changes nothing
     shifted = x.copy()
     shifted += np.tile([0.3, -0.2, 0.1], x.size // 3)
