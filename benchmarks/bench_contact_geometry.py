@@ -2,7 +2,7 @@
 at the gel's vertices and on its whole surface, and what the step filter costs.
 
     python benchmarks/bench_contact_geometry.py [--cases default,40x0.3@0.104,...] [--timeout 900]
-    python benchmarks/bench_contact_geometry.py --filter-cost
+    python benchmarks/bench_contact_geometry.py --filter-cost [--refinements 0,1,2] [--contacts surface]
 
 For each case and each contact mode (``vertices``: one-sided rows on the boundary vertices;
 ``surface``: :class:`shapeopt.constraints.SurfaceContact`, the whole boundary surface), one
@@ -14,8 +14,9 @@ a cage of six spheres on the axes given as generic ``ScalarPotential`` one-sided
 constraints, declared convex (``convex=True``).
 
 ``--filter-cost``: the default case's confined solve with the step filter and without it
-(every other check the same), at the default mesh (4,833 tetrahedra) and refined twice
-(about 90,000): the filter's share of a Newton iteration; for each of ``--contacts``.
+(every other check the same), at the default mesh refined ``--refinements`` times (0: 4,833
+tetrahedra, 1: 38,664, 2: 309,312; default 0 and 2): the filter's share of a Newton
+iteration; for each of ``--contacts``.
 """
 
 import argparse
@@ -137,6 +138,9 @@ def main():
     ap.add_argument("--contacts", default="vertices,surface")
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--filter-cost", action="store_true")
+    ap.add_argument("--refinements", default="0,2",
+                    help="with --filter-cost: the default mesh's refinements to measure (0: 4,833 tetrahedra, "
+                         "1: 38,664, 2: 309,312)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
@@ -154,7 +158,7 @@ def main():
     print(machine_report())
     if args.filter_cost:
         for contact in args.contacts.split(","):
-            for refinements in (0, 2):
+            for refinements in (int(r) for r in args.refinements.split(",")):
                 spec = json.dumps({"refinements": refinements, "contact": contact})
                 out = subprocess.run([sys.executable, __file__, "--one", spec], capture_output=True, text=True)
                 row = json.loads(out.stdout.strip().splitlines()[-1])

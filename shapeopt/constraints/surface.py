@@ -137,7 +137,7 @@ def _curvature(obstacle, mesh, pairs, rows, near, weights, n_moving=0):
     ``sum_kl H_kl`` with itself."""
     w = weights[rows]
     used = np.flatnonzero(w != 0)
-    hessian = obstacle.distance_hessian(near.on_simplex[used], near.part[used])
+    hessian = obstacle.proximity_hessian(near.take(used))
     _, blocks = least_distance_derivatives(mesh.vertices[pairs.cells[rows[used]]], near.barycentric[used],
                                            near.normal[used], hessian)
     blocks = blocks * w[used, None, None, None, None]

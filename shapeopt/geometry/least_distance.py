@@ -45,6 +45,12 @@ TOLERANCE = 1e-13
 #: relative tolerance of the descent where Newton's polish follows it: the descent finds the
 #: face that holds the minimum, the polish converges on it quadratically
 DESCENT_BEFORE_POLISH = 1e-8
+#: relative tolerance of the first-order conditions by which a polished start is a minimum
+STATIONARY = 1e-9
+#: faces enlarged by one weight at a time before the descent takes over, and the weight a
+#: released vertex starts with
+RELEASES = 2
+RELEASED_WEIGHT = 1e-6
 
 
 def _sizes(X):
@@ -55,18 +61,23 @@ def _sizes(X):
 
 def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntArray, convex: bool,
                           curvature_radius: float | None, start: FloatArray | None = None,
-                          distance_hessian: Callable | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``(barycentric (n, k+1), value (n,), lower (n,))`` of the least signed distance over
-    each simplex ``X`` ``(n, k+1, dim)`` (``k >= 1``), measured by ``point_proximity(points,
-    parts, hint=None)`` (an obstacle's; see the module docstring).  ``start``: barycentric
-    coordinates to descend from instead of the lattice's best points (the answer for nearby
-    simplices: a moving simplex's previous position).  ``distance_hessian(points, parts)``:
-    where given, Newton's method on the face that holds the descent's answer polishes it to
-    round-off (the derivatives of the distance, which are taken there, need it so)."""
+                          proximity_hessian: Callable | None = None
+                          ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(barycentric (n, k+1), value (n,), lower (n,), closest (n, dim))`` of the least
+    signed distance over each simplex ``X`` ``(n, k+1, dim)`` (``k >= 1``), measured by
+    ``point_proximity(points, parts, hint=None)`` (an obstacle's; see the module docstring);
+    ``closest``: the obstacle's closest point to the attaining point, from which a converged
+    projection of it starts again at once.  ``start``: barycentric coordinates to descend from
+    instead of the lattice's best points (the answer for nearby simplices: a moving simplex's
+    previous position).  ``proximity_hessian(near)`` (the distance Hessian at the points of a
+    point :class:`~shapeopt.geometry.Proximity` just measured): where given, Newton's method
+    on the face that holds the descent's answer polishes it to round-off (the derivatives of
+    the distance, which are taken there, need it so).  Every projection after the first of
+    each point starts from the closest point of the one before (``hint``)."""
     n, kp1, dim = X.shape
     if start is not None:
         return _from_start(point_proximity, X, parts, convex, curvature_radius, np.array(start, dtype=float),
-                           distance_hessian)
+                           proximity_hessian)
     L = barycentric_lattice(kp1, START_DIVISIONS)
     s = L.shape[0]
     at = point_proximity(np.einsum("sk,nkd->nsd", L, X).reshape(-1, dim), np.repeat(parts, s))
@@ -75,67 +86,114 @@ def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntAr
     order = np.argsort(d, axis=1)[:, :starts]
     rows = np.repeat(np.arange(n), starts)
     picked = rows * s + order.ravel()
-    lam = _descend(point_proximity, X[rows], parts[rows], L[order.ravel()].copy(), at.distance[picked].copy(),
-                   at.normal[picked].copy(), at.on_obstacle[picked].copy(), curvature_radius,
-                   _descent_tolerance(distance_hessian))
-    # the descent followed each start's closest points: the answers are measured afresh
-    final = point_proximity(np.einsum("nk,nkd->nd", lam, X[rows]), parts[rows])
+    lam, closest = _descend(point_proximity, X[rows], parts[rows], L[order.ravel()].copy(),
+                            at.distance[picked].copy(), at.normal[picked].copy(), at.on_obstacle[picked].copy(),
+                            curvature_radius, _descent_tolerance(proximity_hessian))
+    # the descent's trial projections started from nearby closest points: the answers are measured again
+    final = point_proximity(np.einsum("nk,nkd->nd", lam, X[rows]), parts[rows], hint=closest)
     value = final.distance.reshape(n, starts)
     best = np.argmin(value, axis=1)
     pick = np.arange(n) * starts + best
-    lam, value = lam[pick], value[np.arange(n), best]
+    lam, value, final = lam[pick], value[np.arange(n), best], final.take(pick)
     if not convex:
-        return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
-    lam, value, normal = _polished_answer(point_proximity, distance_hessian, X, parts, lam, value,
-                                          final.normal[pick])
+        return _polished(point_proximity, proximity_hessian, X, parts, lam, value, value.copy(), final)
+    lam, value, final = _polished_answer(point_proximity, proximity_hessian, X, parts, lam, value, final)
+    normal = final.normal
     # tangent planes of the convex signed distance: the lattice's, and the answer's
     slopes = np.concatenate([np.einsum("nkd,nsd->nsk", X, at.normal.reshape(n, s, dim)),
                              np.einsum("nkd,nd->nk", X, normal)[:, None]], axis=1)
     points = np.concatenate([np.broadcast_to(L, (n, s, kp1)), lam[:, None]], axis=1)
     heights = np.concatenate([d, value[:, None]], axis=1) - np.einsum("njk,njk->nj", slopes, points)
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights, final.on_obstacle)
 
 
-def _polished(point_proximity, distance_hessian, X, parts, lam, value, lower):
-    """``(lam, value, lower)`` with the answer polished by :func:`_polish` where a distance
-    Hessian is given (the bound stays: it holds for the minimum, wherever that is)."""
-    if distance_hessian is None:
-        return lam, value, lower
-    lam, value = _polish(point_proximity, distance_hessian, X, parts, lam, value)
-    return lam, value, np.minimum(lower, value)
+def _polished(point_proximity, proximity_hessian, X, parts, lam, value, lower, at):
+    """``(lam, value, lower, closest)`` with the answer (measured as ``at``) polished by
+    :func:`_polish` where a distance Hessian is given (the bound stays: it holds for the
+    minimum, wherever that is)."""
+    if proximity_hessian is not None:
+        lam, value, at = _polish(point_proximity, proximity_hessian, X, parts, lam, value, at)
+    return lam, value, np.minimum(lower, value), at.on_obstacle
 
 
-def _polished_answer(point_proximity, distance_hessian, X, parts, lam, value, normal):
-    """``(lam, value, normal)`` of a convex obstacle's answer polished by :func:`_polish`
-    before its tangent plane joins the bound: the plane at the exact minimizer is flat along
-    the face, so the bound is tight at once, where the plane at the descent's answer leaves a
-    gap that Kelley's method closes only slowly."""
-    if distance_hessian is None:
-        return lam, value, normal
-    lam, value = _polish(point_proximity, distance_hessian, X, parts, lam, value)
+def _polished_answer(point_proximity, proximity_hessian, X, parts, lam, value, at):
+    """``(lam, value, at)`` of a convex obstacle's answer (measured as ``at``) polished by
+    :func:`_polish` before its tangent plane joins the bound: the plane at the exact
+    minimizer is flat along the face, so the bound is tight at once, where the plane at the
+    descent's answer leaves a gap that Kelley's method closes only slowly."""
+    if proximity_hessian is None:
+        return lam, value, at
+    lam, value, at = _polish(point_proximity, proximity_hessian, X, parts, lam, value, at)
+    return lam, np.minimum(value, at.distance), at
+
+
+def _from_start(point_proximity, X, parts, convex, curvature_radius, lam, proximity_hessian):
+    """The minimization from given barycentric coordinates, with the answer's tangent plane
+    alone as the model of a convex obstacle's signed distance.  With a distance Hessian,
+    Newton's polish on the start's face comes first: where its answer is a minimum over the
+    simplex (:func:`_is_minimum`; a nearby simplex's answer usually lies on the same face)
+    no descent is needed."""
     at = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
-    return lam, np.minimum(value, at.distance), at.normal
-
-
-def _from_start(point_proximity, X, parts, convex, curvature_radius, lam, distance_hessian):
-    """The descent from given barycentric coordinates, with the answer's tangent plane alone
-    as the model of a convex obstacle's signed distance."""
-    at = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
-    lam = _descend(point_proximity, X, parts, lam, at.distance.copy(), at.normal.copy(), at.on_obstacle.copy(),
-                   curvature_radius, _descent_tolerance(distance_hessian))
-    final = point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
-    value = final.distance.copy()
+    value = at.distance.copy()
+    again = np.arange(X.shape[0])
+    if proximity_hessian is not None:
+        for _ in range(RELEASES + 1):
+            la, va, aa = _polish(point_proximity, proximity_hessian, X[again], parts[again], lam[again],
+                                 value[again], at.take(again))
+            lam[again], value[again] = la, va
+            _assign(at, again, aa)
+            minimum, release = _is_minimum(X[again], la, aa.normal)
+            release, again = release[~minimum], again[~minimum]
+            if again.size == 0 or np.all(release < 0):
+                break
+            # the weight whose vertex descends most joins the face (the polish keeps a weight
+            # at zero bound); a row with none to release is left to the descent
+            r = np.flatnonzero(release >= 0)
+            lam[again[r], release[r]] = RELEASED_WEIGHT
+            lam[again[r]] /= lam[again[r]].sum(axis=1, keepdims=True)
+            _assign(at, again[r], point_proximity(np.einsum("nk,nkd->nd", lam[again[r]], X[again[r]]),
+                                                  parts[again[r]], hint=at.on_obstacle[again[r]]))
+            value[again[r]] = at.distance[again[r]]
+    if again.size:
+        Xa, pa = X[again], parts[again]
+        la, closest = _descend(point_proximity, Xa, pa, lam[again], value[again], at.normal[again].copy(),
+                               at.on_obstacle[again].copy(), curvature_radius, _descent_tolerance(proximity_hessian))
+        final = point_proximity(np.einsum("nk,nkd->nd", la, Xa), pa, hint=closest)
+        va = final.distance.copy()
+        if proximity_hessian is not None:
+            la, va, final = _polish(point_proximity, proximity_hessian, Xa, pa, la, va, final)
+        lam[again], value[again] = la, va
+        _assign(at, again, final)
     if not convex:
-        return _polished(point_proximity, distance_hessian, X, parts, lam, value, value.copy())
-    lam, value, normal = _polished_answer(point_proximity, distance_hessian, X, parts, lam, value, final.normal)
-    slopes = np.einsum("nkd,nd->nk", X, normal)[:, None]
+        return lam, value, value.copy(), at.on_obstacle
+    slopes = np.einsum("nkd,nd->nk", X, at.normal)[:, None]
     heights = (value - np.einsum("nk,nk->n", slopes[:, 0], lam))[:, None]
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights)
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights, at.on_obstacle)
 
 
-def _certified(point_proximity, X, parts, lam, value, slopes, heights):
+def _is_minimum(X, lam, normal):
+    """Whether ``lam`` satisfies the first-order conditions of a minimum of the signed distance
+    over each simplex, its gradient in barycentric coordinates being ``g_k = x_k . n``: equal
+    on the free weights, and no lower on the weights at zero (moving weight there would not
+    descend), within :data:`STATIONARY` of the simplex's size.  ``(minimum (n,), release
+    (n,))``: ``release`` is the weight at zero whose vertex descends most, where the face
+    itself is stationary and some does (-1 elsewhere)."""
+    g = np.einsum("nkd,nd->nk", X, normal)
+    free = lam > 1e-12
+    low = np.where(free, g, np.inf).min(axis=1)
+    high = np.where(free, g, -np.inf).max(axis=1)
+    bounded = np.where(free, np.inf, g)
+    bound = bounded.min(axis=1)
+    tol = STATIONARY * _sizes(X)
+    stationary = high - low <= tol
+    minimum = stationary & (bound >= low - tol)
+    release = np.where(stationary & ~minimum, np.argmin(bounded, axis=1), -1)
+    return minimum, release
+
+
+def _certified(point_proximity, X, parts, lam, value, slopes, heights, closest):
     """The lower bound of the tangent-plane model, tightened by Kelley's method where it is not
-    yet within tolerance of the best value found: ``(barycentric, value, lower)``."""
+    yet within tolerance of the best value found: ``(barycentric, value, lower, closest)``."""
     n, kp1, _ = X.shape
     lower, at_lower = _model_minimum(slopes, heights)
     tol = TOLERANCE * np.maximum(_sizes(X), np.abs(X).max(axis=(1, 2))) * 1e3
@@ -147,6 +205,7 @@ def _certified(point_proximity, X, parts, lam, value, slopes, heights):
         g = np.einsum("nkd,nd->nk", X[open_], trial.normal)
         better = trial.distance < value[open_]
         value[open_[better]], lam[open_[better]] = trial.distance[better], at_lower[open_[better]]
+        closest[open_[better]] = trial.on_obstacle[better]
         h = trial.distance - np.einsum("nk,nk->n", g, at_lower[open_])
         sl = np.concatenate([slopes[open_], g[:, None]], axis=1)
         ht = np.concatenate([heights[open_], h[:, None]], axis=1)
@@ -158,17 +217,17 @@ def _certified(point_proximity, X, parts, lam, value, slopes, heights):
         heights = np.concatenate([heights, np.full((n, 1), -np.inf)], axis=1)
         slopes[open_, -1], heights[open_, -1] = g, h
         open_ = open_[keep]
-    return lam, value, np.minimum(lower, value)
+    return lam, value, np.minimum(lower, value), closest
 
 
-def _descent_tolerance(distance_hessian):
-    return TOLERANCE if distance_hessian is None else DESCENT_BEFORE_POLISH
+def _descent_tolerance(proximity_hessian):
+    return TOLERANCE if proximity_hessian is None else DESCENT_BEFORE_POLISH
 
 
 def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_radius, tolerance=TOLERANCE):
     """Projected gradient descent of the signed distance over simplices, with backtracking:
     the step doubles after a success and shrinks fourfold after a failure; each trial's
-    projection starts from the accepted iterate's closest point."""
+    projection starts from the accepted iterate's closest point.  ``(lam, closest)``."""
     n = X.shape[0]
     size = _sizes(X)
     radius = curvature_radius
@@ -195,14 +254,16 @@ def _descend(point_proximity, X, parts, lam, value, normal, closest, curvature_r
         alpha[idx[~accept]] *= 0.25
         done = (move <= tol[idx]) | (alpha[idx] * size[idx] ** 2 <= tol[idx])
         active[idx[done]] = False
-    return lam
+    return lam, closest
 
 
-def _polish(point_proximity, distance_hessian, X, parts, lam, value):
+def _polish(point_proximity, proximity_hessian, X, parts, lam, value, at):
     """Newton's method on the face of each simplex that holds ``lam`` (its free weights):
     ``mu <- mu - (E H E^T)^-1 E n`` along the face's edges ``E``, a step kept inside the
-    simplex and taken only where it lowers the distance."""
+    simplex and taken only where it lowers the distance.  ``at``: the proximity of the
+    points ``lam`` measured; ``(lam, value, at)`` after the polish."""
     n, kp1, dim = X.shape
+    at = at.take(np.arange(n))  # updated in place below
     for _ in range(POLISH_STEPS):
         free = lam > 1e-12
         counts = free.sum(axis=1)
@@ -211,16 +272,15 @@ def _polish(point_proximity, distance_hessian, X, parts, lam, value):
             rows = np.flatnonzero(counts == m)
             if rows.size == 0:
                 continue
-            x = np.einsum("nk,nkd->nd", lam[rows], X[rows])
-            at = point_proximity(x, parts[rows])
-            H = distance_hessian(x, parts[rows])
+            here = at.take(rows)
+            H = proximity_hessian(here)
             order = np.argsort(~free[rows], axis=1, kind="stable")[:, :m]
             r = np.arange(rows.size)
             E = X[rows[:, None], order[:, 1:]] - X[rows, order[:, 0]][:, None]  # (r, m-1, dim)
             A = np.einsum("nja,nab,nib->nji", E, H, E)
             scale = np.abs(A).max(axis=(1, 2), keepdims=True)
             A = A + 1e-14 * np.where(scale > 0, scale, 1.0) * np.eye(m - 1)[None]
-            dmu = -np.linalg.solve(A, np.einsum("nja,na->nj", E, at.normal)[..., None])[..., 0]
+            dmu = -np.linalg.solve(A, np.einsum("nja,na->nj", E, here.normal)[..., None])[..., 0]
             step = np.zeros((rows.size, kp1))
             step[r[:, None], order[:, 1:]] = dmu
             step[r, order[:, 0]] = -dmu.sum(axis=1)
@@ -231,18 +291,25 @@ def _polish(point_proximity, distance_hessian, X, parts, lam, value):
             trial = lam[rows] + np.minimum(1.0, limit)[:, None] * step
             trial = np.maximum(trial, 0.0)
             trial /= trial.sum(axis=1, keepdims=True)
-            after = point_proximity(np.einsum("nk,nkd->nd", trial, X[rows]), parts[rows])
+            after = point_proximity(np.einsum("nk,nkd->nd", trial, X[rows]), parts[rows], hint=here.on_obstacle)
             # near the minimum the distance changes by round-off while its slope along the
             # face still falls: the slope decides there, so the weights converge, not only the value
-            slope = np.abs(np.einsum("nja,na->nj", E, at.normal)).max(axis=1)
+            slope = np.abs(np.einsum("nja,na->nj", E, here.normal)).max(axis=1)
             slope_after = np.abs(np.einsum("nja,na->nj", E, after.normal)).max(axis=1)
             flat = np.abs(after.distance - value[rows]) <= 1e-12 * np.maximum(1.0, np.abs(value[rows]))
             better = (after.distance < value[rows]) | (flat & (slope_after < slope))
             lam[rows[better]], value[rows[better]] = trial[better], np.minimum(after.distance[better], value[rows[better]])
+            _assign(at, rows[better], after.take(np.flatnonzero(better)))
             moved |= bool(better.any())
         if not moved:
             break
-    return lam, value
+    return lam, value, at
+
+
+def _assign(near, rows, other):
+    """Rows ``rows`` of every field of ``near`` from ``other``, in place."""
+    for name in ("distance", "on_simplex", "on_obstacle", "normal", "barycentric", "part", "lower"):
+        getattr(near, name)[rows] = getattr(other, name)
 
 
 def _model_minimum(slopes, heights):
@@ -278,7 +345,9 @@ def _model_minimum(slopes, heights):
                 candidates.append(np.stack([mu1, mu2], axis=2))
     mu = np.concatenate(candidates, axis=1)  # (n, m, k)
     eps = 1e-12
-    inside = np.all(np.isfinite(mu), axis=2) & np.all(mu >= -eps, axis=2) & (mu.sum(axis=2) <= 1 + eps)
+    finite = np.all(np.isfinite(mu), axis=2)  # parallel pieces (and the padding of closed simplices) meet nowhere
+    mu = np.where(finite[..., None], mu, 0.0)
+    inside = finite & np.all(mu >= -eps, axis=2) & (mu.sum(axis=2) <= 1 + eps)
     mu = np.clip(np.where(inside[..., None], mu, 0.0), 0.0, 1.0)
     total = mu.sum(axis=2, keepdims=True)
     mu = np.where(total > 1, mu / np.where(total > 1, total, 1.0), mu)

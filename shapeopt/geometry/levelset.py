@@ -31,7 +31,14 @@ _SURFACE_STEPS = 40
 _NEWTON_STEPS = 40
 _BACKTRACKS = 12
 _RAY_DOUBLINGS = 40
-_RAY_BISECTIONS = 60
+_RAY_BISECTIONS = 30
+#: a hint's stationary point this near its point (times its coordinates) is kept wherever
+#: the point is
+_SHALLOW = 1e-9
+#: inside a convex region, a stationary point is kept as the closest where the point lies
+#: less than this fraction of the local radius of curvature below it
+_LOCAL_DEPTH = 0.25
+_LOCAL_LIMIT = 1e-2
 
 
 class LevelSetGeometry(Obstacle):
@@ -74,10 +81,12 @@ class LevelSetGeometry(Obstacle):
         with np.errstate(divide="ignore", invalid="ignore"):
             first = np.abs(f[inside]) / np.linalg.norm(g, axis=1)  # the first-order distance to the surface
         first = np.where(np.isfinite(first) & (first > 0), first, 1e-3 * np.maximum(1.0, np.abs(P).max(axis=1)))
+        k = len(directions)
+        exits = self._ray_exit(np.tile(P, (k, 1)), np.concatenate(directions), np.tile(first, k))  # every ray at once
         starts = []
-        for d in directions:
+        for e in np.split(exits, k):
             start = points.copy()
-            start[inside] = self._ray_exit(P, d, first)
+            start[inside] = e
             starts.append(start)
         return starts
 
@@ -111,14 +120,18 @@ class LevelSetGeometry(Obstacle):
         """``S (I + d S)^-1`` with ``S = P H P / |grad f|`` the shape operator at the closest
         point (``H`` the Hessian of ``f`` there, ``P`` the projection onto the tangent plane)
         and ``d`` the signed distance."""
-        P = as_points(points)
-        near = self.point_proximity(P, part)
-        g = self.gradient_at(near.on_obstacle)
-        n = near.normal
-        tangent = np.eye(P.shape[1])[None] - n[:, :, None] * n[:, None, :]
+        return self.proximity_hessian(self.point_proximity(as_points(points), part))
+
+    def proximity_hessian(self, near: Proximity) -> FloatArray:
+        """:meth:`distance_hessian` from the closest points, normals and distances ``near``
+        holds: no projection."""
+        Q, n = near.on_obstacle, near.normal
+        dim = Q.shape[1]
+        g = self.gradient_at(Q)
+        tangent = np.eye(dim)[None] - n[:, :, None] * n[:, None, :]
         with np.errstate(divide="ignore", invalid="ignore"):
-            shape = tangent @ self.hessian_at(near.on_obstacle) @ tangent / np.linalg.norm(g, axis=1)[:, None, None]
-        return shape @ np.linalg.inv(np.eye(P.shape[1])[None] + near.distance[:, None, None] * shape)
+            shape = tangent @ self.hessian_at(Q) @ tangent / np.linalg.norm(g, axis=1)[:, None, None]
+        return shape @ np.linalg.inv(np.eye(dim)[None] + near.distance[:, None, None] * shape)
 
     def depth(self, points: ArrayLike) -> FloatArray:
         P = as_points(points)
@@ -130,21 +143,53 @@ class LevelSetGeometry(Obstacle):
 
     # -- the projection -----------------------------------------------------------------------
     def _project(self, P: FloatArray, hint: FloatArray | None = None) -> FloatArray:
-        """Closest points of the surface to ``P``.  Where the distance has one stationary point
-        (:meth:`_one_stationary_point`) one start will do: ``hint`` when given (the closest
-        points of nearby points, e.g. a descent's previous iterate), else the point itself;
-        elsewhere, and where the hint does not converge, every start of
-        :meth:`projection_starts`, keeping the nearest converged answer."""
+        """Closest points of the surface to ``P``.  The projection starts from ``hint`` when
+        given (the closest points of nearby points, e.g. a descent's previous iterate), else
+        from the points themselves; its answer is kept where the distance has one stationary
+        point (:meth:`_one_stationary_point`), where it lies within round-off of the point
+        (the distance is no larger, so it errs by less than that), and inside a convex region
+        where the point is shallow for the surface's curvature there
+        (:meth:`_locally_single`).  Elsewhere, and where the
+        projection does not converge, every start of :meth:`projection_starts` is tried
+        (:meth:`_search`)."""
         single = self._one_stationary_point(P)
-        if hint is not None:
-            Q = np.empty_like(P)
-            Q[single], converged = self._stationary_point(
-                P[single], self._onto_surface(np.array(hint, dtype=float)[single]))
-            again = ~single
-            again[np.flatnonzero(single)[~converged]] = True
-            if again.any():
-                Q[again] = self._project(P[again])
-            return Q
+        first = P if hint is None else np.array(hint, dtype=float)
+        Q, converged = self._stationary_point(P, self._onto_surface(first))
+        shallow = np.linalg.norm(P - Q, axis=1) <= _SHALLOW * np.maximum(1.0, np.abs(P).max(axis=1))
+        if hint is None:  # outside a region not known to be convex the point's own start is the only one
+            single = single | (self.values_at(P) >= 0)
+        keep = converged & (single | shallow)
+        local = np.flatnonzero(converged & ~keep)
+        if local.size and self.convex:
+            keep[local] = self._locally_single(P[local], Q[local])
+        again = ~keep
+        if again.any():
+            Q[again] = self._search(P[again], single[again], P.shape[0])
+        return Q
+
+    def _locally_single(self, P, Q):
+        """Whether stationary points ``Q`` of points ``P`` inside a convex region are their
+        closest: ``P`` no deeper below ``Q`` than :data:`_LOCAL_DEPTH` of the smallest
+        radius of curvature there.  A nearer surface point would lie within twice that depth
+        of ``Q`` and curve away from the tangent plane faster than that radius; a smooth
+        surface's curvature changes little so near.  Where it errs, the depth it gives is too
+        large (every stationary point is at least as far as the closest), never too small."""
+        g = self.gradient_at(Q)
+        length = np.linalg.norm(g, axis=1)
+        n = np.divide(g, length[:, None], out=np.zeros_like(g), where=length[:, None] > 0)
+        tangent = np.eye(P.shape[1])[None] - n[:, :, None] * n[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shape = tangent @ self.hessian_at(Q) @ tangent / length[:, None, None]
+        curvature = np.abs(np.linalg.eigvalsh(0.5 * (shape + shape.transpose(0, 2, 1)))).max(axis=1)
+        depth = np.linalg.norm(P - Q, axis=1)
+        shallow = depth <= _LOCAL_LIMIT * np.maximum(1.0, np.abs(P).max(axis=1))
+        return shallow & np.isfinite(curvature) & (depth * curvature <= _LOCAL_DEPTH)
+
+    def _search(self, P, single, asked):
+        """Closest points from every start: the points themselves, and where they lie inside
+        with other stationary points (not ``single``) those of :meth:`projection_starts`; the
+        nearest converged answer is kept, a warning says where none converged (of the
+        ``asked`` points projected)."""
         best = np.full(P.shape, np.nan)
         best_distance = np.full(P.shape[0], np.inf)
         found = np.zeros(P.shape[0], dtype=bool)
@@ -152,19 +197,23 @@ class LevelSetGeometry(Obstacle):
         more = np.flatnonzero(~single & (self.values_at(P) < 0))  # inside, where other stationary points are
         if more.size:
             starts += [(more, start) for start in self.projection_starts(P[more])]
-        for rows, start in starts:
-            Q, converged = self._stationary_point(P[rows], self._onto_surface(np.array(start, dtype=float)))
-            d = np.linalg.norm(P[rows] - Q, axis=1)
-            was = found[rows]
-            better = (converged & (~was | (d < best_distance[rows]))) | (~was & ~converged & (d < best_distance[rows]))
-            best[rows[better]], best_distance[rows[better]] = Q[better], d[better]
-            found[rows] |= converged
+        # every start's projection at once, then the nearest converged one per point
+        rows = np.concatenate([r for r, _ in starts])
+        Q, converged = self._stationary_point(P[rows], self._onto_surface(
+            np.concatenate([np.array(start, dtype=float) for _, start in starts])))
+        d = np.linalg.norm(P[rows] - Q, axis=1)
+        for chunk in np.split(np.arange(rows.size), np.cumsum([r.size for r, _ in starts])[:-1]):
+            r, c, dc = rows[chunk], converged[chunk], d[chunk]
+            was = found[r]
+            better = (c & (~was | (dc < best_distance[r]))) | (~was & ~c & (dc < best_distance[r]))
+            best[r[better]], best_distance[r[better]] = Q[chunk][better], dc[better]
+            found[r] |= c
         if not found.all():
             warnings.warn(
                 f"{self!r}: the closest-point projection did not converge for {np.count_nonzero(~found)} of "
-                f"{P.shape[0]} points (the gradient of the level set vanishes or changes too fast near them); their "
+                f"{asked} points (the gradient of the level set vanishes or changes too fast near them); their "
                 f"distances are estimates: give the level set a nonzero gradient near its zero set, or use an "
-                f"obstacle with a closed-form distance", ShapeOptWarning, stacklevel=3)
+                f"obstacle with a closed-form distance", ShapeOptWarning, stacklevel=4)
         return best
 
     def _one_stationary_point(self, P):

@@ -196,6 +196,13 @@ class Obstacle:
         built on the obstacle comes from it; an obstacle without it gets none."""
         raise NotImplementedError(f"{type(self).__name__} has no distance Hessian")
 
+    def proximity_hessian(self, near: Proximity) -> FloatArray:
+        """The Hessian of the signed distance ``(n, dim, dim)`` at the points ``near.on_simplex``
+        of a :class:`Proximity` just measured (their closest points and distances known): a
+        converged projection need not be found again.  Default:
+        :meth:`distance_hessian` of those points and parts."""
+        return self.distance_hessian(near.on_simplex, near.part)
+
     @property
     def has_distance_hessian(self) -> bool:
         """Whether :meth:`distance_hessian` is implemented."""
@@ -294,11 +301,11 @@ class Obstacle:
         parts = _parts(part, n)
         if parts is None:
             parts = np.zeros(n, dtype=np.int64) if self.n_parts == 1 else self._nearest_part_of_simplices(X)
-        lam, value, lower = least_signed_distance(
+        lam, value, lower, closest = least_signed_distance(
             self.point_proximity, X, parts, self.convex, self.curvature_radius,
             None if start is None else np.asarray(start, dtype=float),
-            self.distance_hessian if self.has_distance_hessian else None)
-        near = self.point_proximity(np.einsum("nk,nkd->nd", lam, X), parts)
+            self.proximity_hessian if self.has_distance_hessian else None)
+        near = self.point_proximity(np.einsum("nk,nkd->nd", lam, X), parts, hint=closest)
         near.barycentric, near.lower = lam, np.minimum(lower, near.distance)
         return near
 
@@ -310,7 +317,7 @@ class Obstacle:
         over the face that holds the attaining point), from :meth:`distance_hessian`."""
         X = as_simplices(simplices)
         near = self.proximity(X, part, start)
-        hessian = self.distance_hessian(near.on_simplex, near.part)
+        hessian = self.proximity_hessian(near)
         gradient, H = least_distance_derivatives(X, near.barycentric, near.normal, hessian)
         return near, gradient, H
 

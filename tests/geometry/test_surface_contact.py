@@ -137,6 +137,44 @@ def test_the_barrier_is_softened_until_the_contacts_are_as_near_as_a_curved_obst
     assert result.converged and result.relative_force < 1e-10
 
 
+@pytest.mark.benchmark
+def test_a_gel_swelling_in_a_cage_of_generic_level_sets_holds_its_whole_surface_out():
+    """The framework alone, as a user writes it: six spheres given as generic level sets
+    (declared convex), a gel ball swelling threefold between them, Newton with the whole
+    surface held.  About 50 s on a 2-core machine (``benchmarks/bench_contact_geometry.py``'s
+    level-set cage)."""
+    from shapeopt.geometry import check_geometry
+    from shapeopt_hydrogel import Hydrogel, NetworkShear, ScalarPotential, phi0_for_swelling_ratio
+
+    gel = so.meshgen.ball(1.0, h=0.5)
+    reference = gel.copy()
+    network = Hydrogel.flory_rehner(reference, chi=0.499, phi_initial=phi0_for_swelling_ratio(3.0), phi_ref=0.0359465)
+    problem = so.OptimizationProblem(gel)
+    problem.add_energy(network)
+    problem.add_energy(NetworkShear.for_gel(network))
+    boundary = so.Selection(gel, boundary=True)
+    r, spheres = 0.2, []
+    for c in 1.25 * np.vstack([np.eye(3), -np.eye(3)]):
+        sphere = ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1,
+                                 convex=True)
+        spheres.append(sphere)
+        problem.add_constraint(SurfaceContact(sphere, boundary))
+    problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
+    result = so.ShapeOptimizer(problem, gel).newton(200, quiet=True, etol=0.0, gtol=1e-10)
+    assert result.converged and result.relative_force < 1e-10
+    report = check_geometry(gel, spheres, held="surface")
+    assert report.ok and not report.centers_inside
+    assert max(c.depth for c in report.obstacles) <= 1e-6 * r  # no point of any face inside a sphere
+    # an independent check: the same spheres as closed forms give the same deepest approach
+    from shapeopt_hydrogel.obstacles import Beads
+
+    beads = Beads(1.25 * np.vstack([np.eye(3), -np.eye(3)]), r)
+    faces = gel.vertices[gel.cells(2)[gel.boundary(2)]]
+    assert beads.proximity(faces).distance.min() > -1e-6 * r
+    swelling = so.Volume().total(gel) / so.Volume().total(reference)
+    assert 2.3 < swelling < 2.8  # free: about 3 on this mesh; the cage holds it back
+
+
 def test_the_surface_contact_keeps_the_constraint_contract():
     from shapeopt_hydrogel.obstacles import Beads
 

@@ -169,3 +169,37 @@ def test_a_level_set_whose_projection_fails_says_so():
     nowhere = ScalarPotential(lambda x, y, z: x ** 2 + y ** 2 + z ** 2 + 1.0)  # no zero set to project onto
     with pytest.warns(ShapeOptWarning, match="closest-point projection did not converge for 1 of 1 points"):
         nowhere.signed_distance(np.array([[0.3, 0.2, 0.1]]))
+
+
+@pytest.mark.parametrize("name", ["ellipsoid", "superellipsoid"])
+def test_a_warm_started_simplex_finds_the_cold_answer_when_its_minimum_moved_to_another_face(name):
+    """Against a convex obstacle the minimization restarted from another simplex's answer (a
+    nearby step's) polishes on that face, enlarges the face where a vertex descends, and
+    descends where it must: the least distance is the cold start's, its bound tight."""
+    obstacle = OBSTACLES[name]
+    X = near_surface_points(name, 30, 0.05)[:, None] + RNG.normal(size=(30, 3, 3)) * 0.15
+    cold = obstacle.proximity(X)
+    # starts at every vertex and every edge midpoint: mostly on faces that do not hold the minimum
+    for start in (np.eye(3)[[0, 1, 2] * 10], np.array([[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5]] * 10)):
+        warm = obstacle.proximity(X, cold.part, start)
+        assert np.allclose(warm.distance, cold.distance, atol=1e-9)
+        assert np.all(warm.lower <= warm.distance + 1e-15)
+        assert np.all(warm.distance - warm.lower < 1e-8)
+
+
+def test_a_hinted_projection_from_inside_a_convex_region_is_never_shallower_than_the_truth():
+    """A point inside a convex level set projected from a hint keeps the stationary point it
+    converges to only where the point is shallow for the curvature there; whatever it keeps,
+    the depth is never smaller than the closest point's (every stationary point is at least
+    as far), and shallow points get the closest one."""
+    obstacle = OBSTACLES["superellipsoid"]
+    surface = surface_samples("superellipsoid")
+    P = near_surface_points("superellipsoid", 400, 0.3)
+    P = P[obstacle.values_at(P) < 0]
+    exact = obstacle.signed_distance(P)  # every start, no hint
+    far_hint = surface[RNG.integers(0, len(surface), P.shape[0])]  # closest points of other points
+    hinted = obstacle.point_proximity(P, hint=far_hint).distance
+    assert np.all(hinted <= exact + 1e-12)
+    shallow = -exact < 1e-3
+    near_hint = obstacle.closest_point(P[shallow]) + RNG.normal(size=(shallow.sum(), 3)) * 1e-3
+    assert np.allclose(obstacle.point_proximity(P[shallow], hint=near_hint).distance, exact[shallow], atol=1e-12)
