@@ -99,8 +99,12 @@ def _flat_group(group):
 
 
 def _broadcast_columns(results, n):
-    """Stack lambdify outputs (arrays or Python scalars) into ``(n, len(results))``."""
-    return np.stack([np.broadcast_to(np.asarray(r, dtype=float), (n,)) for r in results], axis=-1)
+    """Stack lambdify outputs (arrays or Python scalars) into ``(n, len(results))``: column by
+    column, each broadcast by the assignment (a constant component is a Python number)."""
+    out = np.empty((n, len(results)))
+    for j, r in enumerate(results):
+        out[:, j] = r
+    return out
 
 
 class SymbolicFunction:

@@ -16,6 +16,13 @@ simplex's barycentric coordinates, vectorized over simplices:
    are equally near) Kelley's cutting-plane method adds the plane at the model's minimizer
    until it is, or until a budget of planes is spent.
 
+A minimization restarted from given barycentric coordinates (a nearby simplex's answer: a
+moving face's previous position) skips the lattice and, where the obstacle has a distance
+Hessian, is polished first on the face that holds the start: where the polished point
+satisfies the first-order conditions over the simplex no descent follows; where a vertex off
+that face descends it joins the face and the polish goes on; only the rest descend.  Every
+projection after a point's first starts from the closest point found before it.
+
 The result is attained (a point of the simplex at that signed distance), and comes with the
 bound: equal to it for a smooth minimum, below it by what remains of the gap otherwise, and,
 for an obstacle that is not convex, the value itself (uncertified).

@@ -10,7 +10,12 @@ the closest point.  The signed distance is ``|x - p|`` with the sign of ``f(x)``
 stationary points besides its minimum, the projection also starts where rays along the axes
 and the gradient leave the region (a shape that knows better starting points, such as a
 superellipsoid's radial projection, offers them by :meth:`LevelSetGeometry.projection_starts`);
-the nearest converged answer is kept.  Where no start converges the best estimate is used and
+the nearest converged answer is kept.  A projection started from a hint (the closest points
+of nearby points) keeps its answer without the other starts where that is safe: outside a
+convex region, within round-off of the point, or inside a convex region where the point is
+shallow for the surface's curvature there (every stationary point is at least as far as the
+closest, so the depth errs only towards too deep, and its tangent plane still bounds the
+convex signed distance from below).  Where no start converges the best estimate is used and
 a :class:`~shapeopt.ShapeOptWarning` says how many points, and why that may be.
 """
 
