@@ -141,8 +141,7 @@ def test_the_barrier_is_softened_until_the_contacts_are_as_near_as_a_curved_obst
 def test_a_gel_swelling_in_a_cage_of_generic_level_sets_holds_its_whole_surface_out():
     """The framework alone, as a user writes it: six spheres given as generic level sets
     (declared convex), a gel ball swelling threefold between them, Newton with the whole
-    surface held.  About 50 s on a 2-core machine (``benchmarks/bench_contact_geometry.py``'s
-    level-set cage)."""
+    surface held: ``benchmarks/bench_contact_geometry.py``'s level-set cage, checked."""
     from shapeopt.geometry import check_geometry
     from shapeopt_hydrogel import Hydrogel, NetworkShear, ScalarPotential, phi0_for_swelling_ratio
 
