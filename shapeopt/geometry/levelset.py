@@ -2,21 +2,23 @@
 gradient and Hessian at points, as an :class:`~shapeopt.geometry.Obstacle`.
 
 The closest point of the surface ``f = 0`` to a point ``x`` is a converged closest-point
-projection: Newton steps onto the surface along the gradient (``p <- p - f grad f / |grad f|^2``)
-give a start, and Newton's method on the stationarity conditions ``x - p = mu grad f(p)``,
-``f(p) = 0`` (with the Hessian of ``f``; a backtracking search on their residual) converges to
-the closest point.  The signed distance is ``|x - p|`` with the sign of ``f(x)``, the normal
-``grad f(p) / |grad f(p)|``.  From a point inside, where the distance to the surface has
-stationary points besides its minimum, the projection also starts where rays along the axes
+projection: Newton steps onto the surface along the gradient (``p <- p - f grad f / |grad
+f|^2``) give a start, and Newton's method on the stationarity conditions ``x - p = mu grad
+f(p)``, ``f(p) = 0`` (with the Hessian of ``f``; a backtracking search on their residual)
+converges to the closest point.  The signed distance is ``|x - p|`` with the sign of ``f(x)``,
+the normal ``grad f(p) / |grad f(p)|``.  From a point inside, where the distance to the surface
+has stationary points besides its minimum, the projection also starts where rays along the axes
 and the gradient leave the region (a shape that knows better starting points, such as a
 superellipsoid's radial projection, offers them by :meth:`LevelSetGeometry.projection_starts`);
-the nearest converged answer is kept.  A projection started from a hint (the closest points
-of nearby points) keeps its answer without the other starts where that is safe: outside a
-convex region, within round-off of the point, or inside a convex region where the point is
-shallow for the surface's curvature there (every stationary point is at least as far as the
-closest, so the depth errs only towards too deep, and its tangent plane still bounds the
-convex signed distance from below).  Where no start converges the best estimate is used and
-a :class:`~shapeopt.ShapeOptWarning` says how many points, and why that may be.
+the nearest converged answer is kept.  A projection started from a hint (the closest points of
+nearby points) keeps its answer without the other starts where that is safe, or where no other
+start is tried: outside the region (outside a region not known to be convex no start is
+certified, and the hint is the likeliest), within round-off of the point, or inside a convex
+region where the point is shallow for the surface's curvature there (every stationary point is
+at least as far as the closest, so the depth errs only towards too deep, and its tangent plane
+still bounds the convex signed distance from below).  Where no start converges the best
+estimate is used and a :class:`~shapeopt.ShapeOptWarning` says how many points, and why that
+may be.
 """
 
 from __future__ import annotations
@@ -148,21 +150,24 @@ class LevelSetGeometry(Obstacle):
 
     # -- the projection -----------------------------------------------------------------------
     def _project(self, P: FloatArray, hint: FloatArray | None = None) -> FloatArray:
-        """Closest points of the surface to ``P``.  The projection starts from ``hint`` when
-        given (the closest points of nearby points, e.g. a descent's previous iterate), else
-        from the points themselves; its answer is kept where the distance has one stationary
-        point (:meth:`_one_stationary_point`), where it lies within round-off of the point
-        (the distance is no larger, so it errs by less than that), and inside a convex region
-        where the point is shallow for the surface's curvature there
-        (:meth:`_locally_single`).  Elsewhere, and where the
+        """Closest points of the surface to ``P``.  The projection starts from ``hint`` when given
+        (the closest points of nearby points, e.g. a descent's previous iterate), else
+        from the points themselves; its answer is kept where the distance has one
+        stationary point (:meth:`_one_stationary_point`), outside the region (the other
+        starts are for points inside; outside a region not known to be convex no start
+        certifies the closest point, and a nearby point's is the likeliest), where it
+        lies within round-off of the point (the distance is no larger, so it errs by
+        less than that), and inside a convex region where the point is shallow for the
+        surface's curvature there (:meth:`_locally_single`).  Elsewhere, and where the
         projection does not converge, every start of :meth:`projection_starts` is tried
         (:meth:`_search`)."""
         single = self._one_stationary_point(P)
         first = P if hint is None else np.array(hint, dtype=float)
         Q, converged = self._stationary_point(P, self._onto_surface(first))
         shallow = np.linalg.norm(P - Q, axis=1) <= _SHALLOW * np.maximum(1.0, np.abs(P).max(axis=1))
-        if hint is None:  # outside a region not known to be convex the point's own start is the only one
-            single = single | (self.values_at(P) >= 0)
+        # outside a region not known to be convex one start is all there is (the others are
+        # for points inside): the hint's where given, else the point's own
+        single = single | (self.values_at(P) >= 0)
         keep = converged & (single | shallow)
         local = np.flatnonzero(converged & ~keep)
         if local.size and self.convex:
