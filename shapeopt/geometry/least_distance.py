@@ -31,12 +31,15 @@ for an obstacle that is not convex, the value itself (uncertified).
 from __future__ import annotations
 
 from itertools import combinations
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from .._typing import FloatArray, IntArray
 from .primitives import barycentric_lattice, project_to_simplex
+
+if TYPE_CHECKING:  # the obstacle protocol builds on this module
+    from .obstacle import Proximity
 
 __all__ = ["least_signed_distance"]
 
@@ -69,12 +72,12 @@ def _sizes(X):
 def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntArray, convex: bool,
                           curvature_radius: float | None, start: FloatArray | None = None,
                           proximity_hessian: Callable | None = None
-                          ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """``(barycentric (n, k+1), value (n,), lower (n,), closest (n, dim))`` of the least
-    signed distance over each simplex ``X`` ``(n, k+1, dim)`` (``k >= 1``), measured by
-    ``point_proximity(points, parts, hint=None)`` (an obstacle's; see the module docstring);
-    ``closest``: the obstacle's closest point to the attaining point, from which a converged
-    projection of it starts again at once.  ``start``: barycentric coordinates to descend from
+                          ) -> tuple[FloatArray, FloatArray, Proximity]:
+    """``(barycentric (n, k+1), lower (n,), near)`` of the least signed distance over each
+    simplex ``X`` ``(n, k+1, dim)`` (``k >= 1``), measured by ``point_proximity(points,
+    parts, hint=None)`` (an obstacle's; see the module docstring): ``near`` is the point
+    :class:`~shapeopt.geometry.Proximity` of the attaining points (its ``distance`` the
+    least value), as last measured.  ``start``: barycentric coordinates to descend from
     instead of the lattice's best points (the answer for nearby simplices: a moving simplex's
     previous position).  ``proximity_hessian(near)`` (the distance Hessian at the points of a
     point :class:`~shapeopt.geometry.Proximity` just measured): where given, Newton's method
@@ -111,16 +114,16 @@ def least_signed_distance(point_proximity: Callable, X: FloatArray, parts: IntAr
                              np.einsum("nkd,nd->nk", X, normal)[:, None]], axis=1)
     points = np.concatenate([np.broadcast_to(L, (n, s, kp1)), lam[:, None]], axis=1)
     heights = np.concatenate([d, value[:, None]], axis=1) - np.einsum("njk,njk->nj", slopes, points)
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights, final.on_obstacle)
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights, final)
 
 
 def _polished(point_proximity, proximity_hessian, X, parts, lam, value, lower, at):
-    """``(lam, value, lower, closest)`` with the answer (measured as ``at``) polished by
-    :func:`_polish` where a distance Hessian is given (the bound stays: it holds for the
-    minimum, wherever that is)."""
+    """``(lam, lower, at)`` with the answer (measured as ``at``) polished by :func:`_polish`
+    where a distance Hessian is given (the bound stays: it holds for the minimum, wherever
+    that is)."""
     if proximity_hessian is not None:
         lam, value, at = _polish(point_proximity, proximity_hessian, X, parts, lam, value, at)
-    return lam, value, np.minimum(lower, value), at.on_obstacle
+    return lam, np.minimum(lower, value), at
 
 
 def _polished_answer(point_proximity, proximity_hessian, X, parts, lam, value, at):
@@ -172,10 +175,10 @@ def _from_start(point_proximity, X, parts, convex, curvature_radius, lam, proxim
         lam[again], value[again] = la, va
         _assign(at, again, final)
     if not convex:
-        return lam, value, value.copy(), at.on_obstacle
+        return lam, value.copy(), at
     slopes = np.einsum("nkd,nd->nk", X, at.normal)[:, None]
     heights = (value - np.einsum("nk,nk->n", slopes[:, 0], lam))[:, None]
-    return _certified(point_proximity, X, parts, lam, value, slopes, heights, at.on_obstacle)
+    return _certified(point_proximity, X, parts, lam, value, slopes, heights, at)
 
 
 def _is_minimum(X, lam, normal):
@@ -198,9 +201,10 @@ def _is_minimum(X, lam, normal):
     return minimum, release
 
 
-def _certified(point_proximity, X, parts, lam, value, slopes, heights, closest):
+def _certified(point_proximity, X, parts, lam, value, slopes, heights, at):
     """The lower bound of the tangent-plane model, tightened by Kelley's method where it is not
-    yet within tolerance of the best value found: ``(barycentric, value, lower, closest)``."""
+    yet within tolerance of the best value found: ``(barycentric, lower, at)``, ``at`` the
+    proximity of the best points found (updated in place)."""
     n, kp1, _ = X.shape
     lower, at_lower = _model_minimum(slopes, heights)
     tol = TOLERANCE * np.maximum(_sizes(X), np.abs(X).max(axis=(1, 2))) * 1e3
@@ -212,7 +216,7 @@ def _certified(point_proximity, X, parts, lam, value, slopes, heights, closest):
         g = np.einsum("nkd,nd->nk", X[open_], trial.normal)
         better = trial.distance < value[open_]
         value[open_[better]], lam[open_[better]] = trial.distance[better], at_lower[open_[better]]
-        closest[open_[better]] = trial.on_obstacle[better]
+        _assign(at, open_[better], trial.take(np.flatnonzero(better)))
         h = trial.distance - np.einsum("nk,nk->n", g, at_lower[open_])
         sl = np.concatenate([slopes[open_], g[:, None]], axis=1)
         ht = np.concatenate([heights[open_], h[:, None]], axis=1)
@@ -224,7 +228,7 @@ def _certified(point_proximity, X, parts, lam, value, slopes, heights, closest):
         heights = np.concatenate([heights, np.full((n, 1), -np.inf)], axis=1)
         slopes[open_, -1], heights[open_, -1] = g, h
         open_ = open_[keep]
-    return lam, value, np.minimum(lower, value), closest
+    return lam, np.minimum(lower, value), at
 
 
 def _descent_tolerance(proximity_hessian):

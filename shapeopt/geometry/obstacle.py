@@ -301,11 +301,10 @@ class Obstacle:
         parts = _parts(part, n)
         if parts is None:
             parts = np.zeros(n, dtype=np.int64) if self.n_parts == 1 else self._nearest_part_of_simplices(X)
-        lam, value, lower, closest = least_signed_distance(
+        lam, lower, near = least_signed_distance(
             self.point_proximity, X, parts, self.convex, self.curvature_radius,
             None if start is None else np.asarray(start, dtype=float),
             self.proximity_hessian if self.has_distance_hessian else None)
-        near = self.point_proximity(np.einsum("nk,nkd->nd", lam, X), parts, hint=closest)
         near.barycentric, near.lower = lam, np.minimum(lower, near.distance)
         return near
 
@@ -333,7 +332,7 @@ class Obstacle:
         # farther than d(centroid) + reach from its centroid comes closer
         index, parts = self.near(centroids, np.maximum(at_centroids.distance + reach, 0.0))
         if index.size:
-            d = least_signed_distance(self.point_proximity, X[index], parts, self.convex, self.curvature_radius)[1]
+            d = least_signed_distance(self.point_proximity, X[index], parts, self.convex, self.curvature_radius)[2].distance
             order = np.lexsort((d, index))
             first = np.r_[True, index[order][1:] != index[order][:-1]]
             best[index[order][first]] = parts[order][first]
