@@ -69,11 +69,10 @@ def test_the_least_distance_of_a_simplex_has_the_derivatives_of_its_differences(
         assert np.abs(fd_h - hessian[i]).max() < 1e-5 * max(1.0, np.abs(hessian[i]).max())
 
 
-def _gel_among_beads(radius, contact, **newton):
-    """A ball swelling threefold among six beads on the axes, just clear of it; returns the
-    result, the gel, its reference and the beads."""
+def _swelling_ball(hold, **newton):
+    """A ball (h 0.5) swelling threefold, its boundary held by ``hold(problem, boundary)``, its
+    rotation held, solved by Newton: ``(result, gel, reference)``."""
     from shapeopt_hydrogel import Hydrogel, NetworkShear, phi0_for_swelling_ratio
-    from shapeopt_hydrogel.obstacles import Beads
 
     gel = so.meshgen.ball(radius=1.0, h=0.5)
     reference = gel.copy()
@@ -81,12 +80,23 @@ def _gel_among_beads(radius, contact, **newton):
     problem = so.OptimizationProblem(gel)
     problem.add_energy(network)
     problem.add_energy(NetworkShear.for_gel(network))
-    beads = Beads(np.vstack([np.eye(3), -np.eye(3)]) * (1.05 + radius), radius)
-    boundary = so.Selection(gel, boundary=True)
-    problem.add_constraint(beads.constraint(boundary) if contact == "vertices" else SurfaceContact(beads, boundary))
+    hold(problem, so.Selection(gel, boundary=True))
     problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
     result = so.ShapeOptimizer(problem, gel).newton(200, quiet=True, etol=0.0, gtol=1e-10, **newton)
-    return result, gel, reference, beads
+    return result, gel, reference
+
+
+def _gel_among_beads(radius, contact, **newton):
+    """The ball among six beads on the axes, just clear of it; returns the result, the gel,
+    its reference and the beads."""
+    from shapeopt_hydrogel.obstacles import Beads
+
+    beads = Beads(np.vstack([np.eye(3), -np.eye(3)]) * (1.05 + radius), radius)
+
+    def hold(problem, boundary):
+        problem.add_constraint(beads.constraint(boundary) if contact == "vertices" else SurfaceContact(beads, boundary))
+
+    return (*_swelling_ball(hold, **newton), beads)
 
 
 def test_vertex_contact_lets_the_gel_swallow_small_beads_and_surface_contact_does_not():
@@ -143,35 +153,38 @@ def test_a_gel_swelling_in_a_cage_of_generic_level_sets_holds_its_whole_surface_
     (declared convex), a gel ball swelling threefold between them, Newton with the whole
     surface held: ``benchmarks/bench_contact_geometry.py``'s level-set cage, checked."""
     from shapeopt.geometry import check_geometry
-    from shapeopt_hydrogel import Hydrogel, NetworkShear, ScalarPotential, phi0_for_swelling_ratio
+    from shapeopt_hydrogel import ScalarPotential
 
-    gel = so.meshgen.ball(1.0, h=0.5)
-    reference = gel.copy()
-    network = Hydrogel.flory_rehner(reference, chi=0.499, phi_initial=phi0_for_swelling_ratio(3.0), phi_ref=0.0359465)
-    problem = so.OptimizationProblem(gel)
-    problem.add_energy(network)
-    problem.add_energy(NetworkShear.for_gel(network))
-    boundary = so.Selection(gel, boundary=True)
-    r, spheres = 0.2, []
-    for c in 1.25 * np.vstack([np.eye(3), -np.eye(3)]):
-        sphere = ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1,
-                                 convex=True)
-        spheres.append(sphere)
-        problem.add_constraint(SurfaceContact(sphere, boundary))
-    problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
-    result = so.ShapeOptimizer(problem, gel).newton(200, quiet=True, etol=0.0, gtol=1e-10)
+    r = 0.2
+    centres = 1.25 * np.vstack([np.eye(3), -np.eye(3)])  # on the axes: a cage the gel cannot slide out of
+    spheres = [ScalarPotential(lambda x, y, z, c=c: ((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) / r ** 2 - 1,
+                               convex=True) for c in centres]
+
+    def hold(problem, boundary):
+        for sphere in spheres:
+            problem.add_constraint(SurfaceContact(sphere, boundary))
+
+    result, gel, reference = _swelling_ball(hold)
     assert result.converged and result.relative_force < 1e-10
     report = check_geometry(gel, spheres, held="surface")
     assert report.ok and not report.centers_inside
     assert max(c.depth for c in report.obstacles) <= 1e-6 * r  # no point of any face inside a sphere
-    # an independent check: the same spheres as closed forms give the same deepest approach
+    # an independent check: the same spheres as closed forms measure the same faces alike,
+    # and the faces in contact touch them
     from shapeopt_hydrogel.obstacles import Beads
 
-    beads = Beads(1.25 * np.vstack([np.eye(3), -np.eye(3)]), r)
+    beads = Beads(centres, r)
     faces = gel.vertices[gel.cells(2)[gel.boundary(2)]]
-    assert beads.proximity(faces).distance.min() > -1e-6 * r
+    exact = beads.proximity(faces)
+    near = exact.distance < 0.05
+    for i, sphere in enumerate(spheres):
+        mine = near & (exact.part == i)
+        assert mine.any()  # every sphere holds the gel back
+        measured = sphere.proximity(faces[mine]).distance
+        assert np.abs(measured - exact.distance[mine]).max() < 1e-9
+        assert -1e-6 * r < exact.distance[mine].min() < 1e-4 * r  # touching, not inside
     swelling = so.Volume().total(gel) / so.Volume().total(reference)
-    assert 2.3 < swelling < 2.8  # free: about 3 on this mesh; the cage holds it back
+    assert 2.3 < swelling < 2.8  # free, r_sw = 3; the cage holds it back
 
 
 def test_the_surface_contact_keeps_the_constraint_contract():
