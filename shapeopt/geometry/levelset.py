@@ -117,9 +117,10 @@ class LevelSetGeometry(Obstacle):
     def point_proximity(self, points: ArrayLike, part: ArrayLike | None = None,
                         hint: ArrayLike | None = None) -> Proximity:
         P = as_points(points)
-        Q = self._project(P, None if hint is None else np.asarray(hint, dtype=float))
+        f = self.values_at(P)
+        Q = self._project(P, None if hint is None else np.asarray(hint, dtype=float), f)
         g = self.gradient_at(Q)
-        distance = np.sign(self.values_at(P)) * np.linalg.norm(P - Q, axis=1)
+        distance = np.sign(f) * np.linalg.norm(P - Q, axis=1)
         length = np.linalg.norm(g, axis=1, keepdims=True)
         return Proximity.at_points(P, distance, Q, np.divide(g, length, out=np.zeros_like(g), where=length > 0))
 
@@ -149,7 +150,7 @@ class LevelSetGeometry(Obstacle):
         return out
 
     # -- the projection -----------------------------------------------------------------------
-    def _project(self, P: FloatArray, hint: FloatArray | None = None) -> FloatArray:
+    def _project(self, P: FloatArray, hint: FloatArray | None, f: FloatArray) -> FloatArray:
         """Closest points of the surface to ``P``.  The projection starts from ``hint`` when given
         (the closest points of nearby points, e.g. a descent's previous iterate), else
         from the points themselves; its answer is kept where the distance has one
@@ -160,21 +161,21 @@ class LevelSetGeometry(Obstacle):
         less than that), and inside a convex region where the point is shallow for the
         surface's curvature there (:meth:`_locally_single`).  Elsewhere, and where the
         projection does not converge, every start of :meth:`projection_starts` is tried
-        (:meth:`_search`)."""
-        single = self._one_stationary_point(P)
+        (:meth:`_search`).  ``f``: the level set's values at ``P``."""
+        single = self._one_stationary_point(P, f)
         first = P if hint is None else np.array(hint, dtype=float)
         Q, converged = self._stationary_point(P, self._onto_surface(first))
         shallow = np.linalg.norm(P - Q, axis=1) <= _SHALLOW * np.maximum(1.0, np.abs(P).max(axis=1))
         # outside a region not known to be convex one start is all there is (the others are
         # for points inside): the hint's where given, else the point's own
-        single = single | (self.values_at(P) >= 0)
+        single = single | (f >= 0)
         keep = converged & (single | shallow)
         local = np.flatnonzero(converged & ~keep)
         if local.size and self.convex:
             keep[local] = self._locally_single(P[local], Q[local])
         again = ~keep
         if again.any():
-            Q[again] = self._search(P[again], single[again], P.shape[0])
+            Q[again] = self._search(P[again], single[again], f[again], P.shape[0])
         return Q
 
     def _locally_single(self, P, Q):
@@ -195,16 +196,16 @@ class LevelSetGeometry(Obstacle):
         shallow = depth <= _LOCAL_LIMIT * np.maximum(1.0, np.abs(P).max(axis=1))
         return shallow & np.isfinite(curvature) & (depth * curvature <= _LOCAL_DEPTH)
 
-    def _search(self, P, single, asked):
+    def _search(self, P, single, f, asked):
         """Closest points from every start: the points themselves, and where they lie inside
         with other stationary points (not ``single``) those of :meth:`projection_starts`; the
         nearest converged answer is kept, a warning says where none converged (of the
-        ``asked`` points projected)."""
+        ``asked`` points projected).  ``f``: the level set's values at ``P``."""
         best = np.full(P.shape, np.nan)
         best_distance = np.full(P.shape[0], np.inf)
         found = np.zeros(P.shape[0], dtype=bool)
         starts = [(np.arange(P.shape[0]), P)]
-        more = np.flatnonzero(~single & (self.values_at(P) < 0))  # inside, where other stationary points are
+        more = np.flatnonzero(~single & (f < 0))  # inside, where other stationary points are
         if more.size:
             starts += [(more, start) for start in self.projection_starts(P[more])]
         # every start's projection at once, then the nearest converged one per point
@@ -226,13 +227,13 @@ class LevelSetGeometry(Obstacle):
                 f"obstacle with a closed-form distance", ShapeOptWarning, stacklevel=4)
         return best
 
-    def _one_stationary_point(self, P):
+    def _one_stationary_point(self, P, f):
         """The points whose distance to the surface has no stationary point but the closest:
         outside a convex region, and inside it nearer (to first order) than half its smallest
-        radius of curvature, where no point has two closest ones."""
+        radius of curvature, where no point has two closest ones (``f``: the level set's
+        values at ``P``)."""
         if not self.convex:
             return np.zeros(P.shape[0], dtype=bool)
-        f = self.values_at(P)
         single = f > 0
         radius = self.curvature_radius
         if radius is not None and np.isfinite(radius):
