@@ -186,8 +186,11 @@ class Engine:
     :class:`~shapeopt.optimize.target.ProblemTarget`) with the given :class:`Settings`."""
 
     #: the factor a fast-converging stepper's step must cut the force by for an energy change
-    #: below ``etol`` not to stop the run (:attr:`~shapeopt.optimize.stepper.Stepper.fast_local_convergence`)
-    FAST_PROGRESS = 0.1
+    #: below ``etol`` not to stop the run (:attr:`~shapeopt.optimize.stepper.Stepper.fast_local_convergence`).
+    #: Near a minimum the energy changes by about the force squared, below any ``etol`` long
+    #: before the force test holds; a step that halves the force is progress (a tenfold cut
+    #: stopped a gel pressed into beads at a relative force of 4e-5, two steps short of gtol)
+    FAST_PROGRESS = 0.5
 
     def __init__(self, target, settings):
         self.target = target
@@ -393,7 +396,7 @@ class Engine:
                 # a step cut short by invalid trials (elements about to invert) may change the
                 # energy little without being near a minimum
                 strict = s.strict_convergence
-                # a quadratically converging step (the force down tenfold or more) is progress
+                # a fast-converging step (the force halved or more) is progress
                 # however little the energy moved: stopping there left Newton one step short of gtol
                 converging = (getattr(stepper, "fast_local_convergence", False)
                               and point.force_norm < self.FAST_PROGRESS * previous.force_norm)

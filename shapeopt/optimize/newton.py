@@ -143,6 +143,9 @@ class NewtonStepper(Stepper):
     #: the penalty of the rows held by projection in the factored matrix, relative to the
     #: others' (``penalty``, 1e6): 100 times the Hessian's scale (shapeopt.optimize.tangent)
     PROJECTED_PENALTY = 1e-4
+    #: the largest relative shift at which a contact on its bound that the direction pushes
+    #: back in is held and the direction solved again (:meth:`_direction_with_contacts`)
+    RELEASE_SHIFT = 1e-6
 
     def __init__(self, engine, options, fallback=None, carry=None):
         super().__init__(engine, options)
@@ -371,6 +374,16 @@ class NewtonStepper(Stepper):
 
         Without it, a step that swells a gel into obstacles moves the interior freely while
         the reprojection holds the boundary back, and the elements between them invert.
+
+        The rows the last round predicts get no solve of their own: the step's first trial
+        holds them, and the reprojection reaches them (:meth:`_held_rows`).  The exception is a
+        contact already on its bound, which the force's first-order multiplier released and
+        the Newton direction, with the curvature, pushes back in.  Every trial would snap it
+        back (it is reached at once), moving the point back against the step by as much as
+        the step: on surface contact, whose faces tilt about their contacts, that made the
+        steps crawl.  Such a direction is solved once more with those contacts held, as long
+        as the shift is in Newton's range (:attr:`RELEASE_SHIFT`): a direction damped by a large
+        shift is close to the force, whose own multipliers are then the right judge of release.
         """
         rows = point.rows
         active = point.active.copy()
@@ -378,6 +391,7 @@ class NewtonStepper(Stepper):
         tol = self.engine.settings.activetol
         dxf = None
         self.held = active
+        added = np.zeros(0, dtype=int)  # the rows the last round's prediction added
         for _ in range(self.contact_rounds):
             dxf = self._direction(point, active)
             if dxf is None or isinstance(dxf, str) or not rows.onesided.any():
@@ -394,6 +408,9 @@ class NewtonStepper(Stepper):
                 return dxf
             index = np.flatnonzero(candidates)
             active[index[hit]] = True
+            added = index[hit]
+        if self.rel_shift <= self.RELEASE_SHIFT and np.any(rows.residual[added] < tol):
+            dxf = self._direction(point, active)
         return dxf
 
     def _held_rows(self, point, d, alpha0):

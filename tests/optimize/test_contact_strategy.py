@@ -255,3 +255,32 @@ def test_a_start_is_pushed_clear_by_less_where_the_full_push_fails(monkeypatch):
     with pytest.raises(OptimizationError, match="energy infinite"):
         opt.newton(300, etol=0.0, gtol=1e-10, contact="barrier")
     assert len(margins) == len(BarrierContact.CLEAR_FRACTIONS)
+
+
+@pytest.mark.parametrize("rounds", [1, 3])
+def test_a_released_contact_the_step_pushes_back_in_is_held_by_its_direction(monkeypatch, rounds):
+    """A contact on its bound that a Newton step holds is held by its direction too, in every
+    round: snapping it back onto its bound would undo the step to first order at every length
+    (the crawl of surface contact, whose faces tilt about their contacts)."""
+    from shapeopt.optimize import newton
+
+    mismatches, released = [], []
+    direction = newton.NewtonStepper._direction_with_contacts
+    tol = 1e-8  # the engine's activetol
+
+    def on_their_bound(self, point):
+        dxf = direction(self, point)
+        if dxf is not None and not isinstance(dxf, str) and self.rel_shift <= newton.NewtonStepper.RELEASE_SHIFT:
+            rows, free = point.rows, self.engine.target.free
+            held = self.held & rows.onesided & (rows.residual < tol)
+            released.append(int(np.count_nonzero(held & ~point.active)))
+            moved = rows.jacobian[held][:, free] @ dxf + rows.residual[held]
+            mismatches.append(float(np.abs(moved).max(initial=0.0)) / max(float(np.abs(dxf).max()), 1e-300))
+        return dxf
+
+    monkeypatch.setattr(newton.NewtonStepper, "_direction_with_contacts", on_their_bound)
+    _, opt = _gel_beside_a_wall(both_sides=True)
+    result = opt.newton(300, etol=0.0, gtol=1e-10, contact="active-set", contact_rounds=rounds)
+    assert result.converged and result.relative_force <= 1e-10
+    assert max(released) > 0  # released contacts were pushed back in: the case this is about
+    assert max(mismatches) <= 1e-5
