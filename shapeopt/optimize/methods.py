@@ -152,8 +152,11 @@ class NewtonOptions:
         inverting the elements behind its boundary; once the contacts are found they
         over-predict (the linearization puts far more rows in contact than the answer has) and
         cut the steps short, so one solve, with new contacts held by the line search's
-        reprojection, is better.  ``None`` (the default): 12 with ``contact="active-set"``, 1 in
-        the barrier strategy's active-set phase (its contacts come from the barrier).
+        reprojection, is better (and one solve more where the last prediction puts back a
+        contact already on its bound:
+        :meth:`~shapeopt.optimize.newton.NewtonStepper._direction_with_contacts`).  ``None``
+        (the default): 12 with ``contact="active-set"``, 1 in the barrier strategy's
+        active-set phase (its contacts come from the barrier).
     vertex_rows : {"project", "penalty"}
         How held rows that each constrain one vertex (contacts with fixed obstacles) enter
         the Newton system: ``"project"`` (the default) fixes the step's normal part per
