@@ -95,6 +95,12 @@ class LinearSolver:
         enters it for each step): none by default."""
         return contextlib.nullcontext()
 
+    def for_system(self, size: int, penalized_rows: int = 0) -> LinearSolver:
+        """The backend that factors a Newton matrix of order ``size`` in which
+        ``penalized_rows`` constraint rows are held by a large penalty: this one
+        (:class:`Auto` chooses by both)."""
+        return self
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 
@@ -221,13 +227,25 @@ class Auto(LinearSolver):
     :attr:`multigrid_threshold` where pyamg is.  Inside Newton on the default confined case
     PARDISO's exact factor is the cheaper preconditioner on the smaller meshes, multigrid on
     the larger ones (in less memory), and only multigrid solved the finest ones, where
-    PARDISO's fill outgrew the memory (the measurements: docs/speed-accuracy.md)."""
+    PARDISO's fill outgrew the memory (the measurements: docs/speed-accuracy.md).
+
+    A Newton matrix with constraint rows held by a large penalty (contacts on faces and
+    edges: ``rho J^T J``, ``rho`` about 1e6 times the Hessian's scale) is factored by PARDISO
+    up to :attr:`penalized_multigrid_threshold` unknowns instead (:meth:`for_system`): a
+    multigrid V-cycle of such a matrix is no approximate inverse (on the nested level 2 of
+    the 6-bead scene with surface contact, ``|A M r - r| / |r|`` was 5 for random ``r``), and
+    Newton's CG then stops at its cap every step and the solve crawls."""
 
     name = "auto"
     threshold = 3000
     large = "pardiso"  # the backend from the threshold up, where it is registered
     multigrid_threshold = 40_000
     multigrid = "amg"  # the backend from multigrid_threshold up, where it is registered
+    #: where a matrix with penalized rows goes to multigrid after all: PARDISO's run would
+    #: need some 8 GB there (1.8 GB peak measured at 5·10^4 unknowns, and a nested-dissection
+    #: factor of a 3D mesh grows like unknowns^(4/3))
+    penalized_multigrid_threshold = 150_000
+    _warned_penalized = False  # the multigrid warning of for_system is given once per Auto instance
 
     def choose(self, size):
         """The backend used for a matrix of order ``size``.  Where the one this size calls
@@ -245,6 +263,26 @@ class Auto(LinearSolver):
 
     def setup(self, A, low_rank=None):
         return self.choose(A.shape[0]).setup(A, low_rank)
+
+    def for_system(self, size, penalized_rows=0):
+        """:meth:`choose`, except that a matrix with penalized rows is factored by PARDISO
+        below :attr:`penalized_multigrid_threshold` where it is registered; above, multigrid
+        is used and a :class:`~shapeopt.ShapeOptWarning` says, once, what that costs."""
+        backend = self.choose(size)
+        if not penalized_rows or backend is not LINEAR_SOLVERS.get(self.multigrid):
+            return backend
+        if size < self.penalized_multigrid_threshold and self.large in LINEAR_SOLVERS:
+            return LINEAR_SOLVERS[self.large]
+        if not self._warned_penalized:
+            self._warned_penalized = True
+            from .fallbacks import warn_fallback
+
+            warn_fallback(f"linear_solver='auto' preconditions a Newton matrix of {size} unknowns with "
+                          f"{penalized_rows} penalized constraint rows (contacts on faces or edges) by multigrid, "
+                          f"whose V-cycles approximate such a matrix poorly: Newton may take many more iterations. "
+                          f"To avoid this, hold contacts at vertices (contact='vertices'), use a coarser mesh, or "
+                          f"choose linear_solver='pardiso' if the machine has the memory for its factor")
+        return backend
 
     def threads(self):
         """PARDISO's thread settings wherever it is registered (they cost nothing below

@@ -113,10 +113,13 @@ class _System:
         self.sparse = A.tocsr()
         self.Jg = Jg
         self.rho = rho
+        self.penalized_rows = Jl.shape[0]  # in the sparse matrix (the dense rows go by Woodbury)
 
     def factor(self, solver):
-        """The preconditioner: ``solver``'s factorization of this whole matrix."""
-        return solver.setup(self.sparse, low_rank=(self.Jg, self.rho) if self.Jg.shape[0] else None)
+        """The preconditioner: the factorization of this whole matrix by ``solver``'s
+        backend for it (:meth:`~shapeopt.optimize.linalg.LinearSolver.for_system`)."""
+        backend = solver.for_system(self.sparse.shape[0], self.penalized_rows)
+        return backend.setup(self.sparse, low_rank=(self.Jg, self.rho) if self.Jg.shape[0] else None)
 
     def matvec(self, v):
         out = self.sparse @ v

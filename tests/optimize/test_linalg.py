@@ -1,6 +1,8 @@
 """The LinearSolver seam: the backends agree, say when a matrix is indefinite, and Newton
 uses whichever it is given (a registered name or an instance)."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -208,6 +210,50 @@ def test_auto_uses_superlu_below_its_threshold_pardiso_above_and_multigrid_on_th
     # pyamg is a dependency: multigrid is always registered
     assert auto.choose(auto.multigrid_threshold) is LINEAR_SOLVERS["amg"]
     assert so.optimize.methods.NewtonOptions().linear_solver == "auto"
+
+
+def test_auto_factors_a_matrix_with_penalized_rows_where_multigrid_would_take_it(monkeypatch):
+    """A V-cycle of a matrix with rows held by a large penalty is no approximate inverse:
+    such a matrix is factored up to penalized_multigrid_threshold, then multigrid is used
+    with a warning that says what it costs."""
+    auto = Auto()
+    size = auto.multigrid_threshold
+    assert auto.for_system(size) is LINEAR_SOLVERS["amg"]
+    assert auto.for_system(10, penalized_rows=5) is LINEAR_SOLVERS["superlu"]
+    if HAVE_PARDISO:
+        assert auto.for_system(size, penalized_rows=5) is LINEAR_SOLVERS["pardiso"]
+        assert auto.for_system(auto.penalized_multigrid_threshold - 1, penalized_rows=5) is LINEAR_SOLVERS["pardiso"]
+    with pytest.warns(so.ShapeOptWarning, match=r"by multigrid, whose V-cycles approximate such a matrix poorly.*"
+                                                r"contact='vertices'"):
+        assert auto.for_system(auto.penalized_multigrid_threshold, penalized_rows=5) is LINEAR_SOLVERS["amg"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        auto.for_system(auto.penalized_multigrid_threshold, penalized_rows=5)  # said once
+    # a named backend is what it is
+    assert LINEAR_SOLVERS["amg"].for_system(size, penalized_rows=5) is LINEAR_SOLVERS["amg"]
+
+
+def test_newton_asks_its_backend_for_the_matrix_with_its_penalized_rows():
+    """The Newton matrix's factorization goes through for_system with the count of rows held
+    by the large penalty in its sparse part (not the dense rows, not the projected ones)."""
+    from shapeopt.optimize.newton import _System
+
+    seen = []
+
+    class Recording(SuperLU):
+        name = "recording"
+
+        def for_system(self, size, penalized_rows=0):
+            seen.append((size, penalized_rows))
+            return self
+
+    A, _ = spd()
+    n = A.shape[0]
+    rows = sp.csr_matrix(np.eye(n)[:2])
+    dense = np.ones((1, n))
+    system = _System(A, rows, dense, 0.0, 10.0, projected=(sp.csr_matrix(np.eye(n)[2:3]), 1.0))
+    assert system.factor(Recording()).ok
+    assert seen == [(n, 2)]
 
 
 def test_registry_lookup():
