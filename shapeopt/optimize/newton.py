@@ -171,6 +171,7 @@ class NewtonStepper(Stepper):
         self.exact_was_convex = False  # has CG seen the exact matrix without negative curvature?
         self._hessians = {}
         self.held = None
+        self.resolve = None  # the direction solved again, if the step along the first is cut (_resolved_step)
         self.factored_rows = None  # the penalized constraint rows held when the preconditioner was factored
         self._vertex_dofs = None  # (vertex of each free unknown, first free unknown of each vertex)
         self.carry = carry
@@ -386,7 +387,9 @@ class NewtonStepper(Stepper):
         the step: on surface contact, whose faces tilt about their contacts, that made the
         steps crawl.  Such a direction is solved once more with those contacts held, as long
         as the shift is in Newton's range (:attr:`RELEASE_SHIFT`): a direction damped by a large
-        shift is close to the force, whose own multipliers are then the right judge of release.
+        shift is close to the force, whose own multipliers are then usually the right judge of
+        release.  Beyond it the second solve is left in ``resolve``, for :meth:`_resolved_step`
+        to take where the step along the first direction is cut.
         """
         rows = point.rows
         active = point.active.copy()
@@ -394,6 +397,7 @@ class NewtonStepper(Stepper):
         tol = self.engine.settings.activetol
         dxf = None
         self.held = active
+        self.resolve = None
         added = np.zeros(0, dtype=int)  # the rows the last round's prediction added
         for _ in range(self.contact_rounds):
             dxf = self._direction(point, active)
@@ -412,8 +416,11 @@ class NewtonStepper(Stepper):
             index = np.flatnonzero(candidates)
             active[index[hit]] = True
             added = index[hit]
-        if self.rel_shift <= self.RELEASE_SHIFT and np.any(rows.residual[added] < tol):
-            dxf = self._direction(point, active)
+        if np.any(rows.residual[added] < tol):
+            if self.rel_shift <= self.RELEASE_SHIFT:
+                dxf = self._direction(point, active)
+            else:
+                self.resolve = lambda: self._direction(point, active)
         return dxf
 
     def _held_rows(self, point, d, alpha0):
@@ -498,26 +505,12 @@ class NewtonStepper(Stepper):
                 break
             d = np.zeros_like(point.x)
             d[free] = dxf
-            slope = float(point.projected @ d)
-            E0 = point.energy
-            roundoff = 1e-12 * max(abs(E0), 1e-300)
-            if self._at_roundoff(point, d, slope):
+            if self._at_roundoff(point, d, float(point.projected @ d)):
                 self.roundoff = True
                 return None
-
-            def accept(t):
-                if t.energy <= E0 + 1e-4 * t.alpha * slope:
-                    return True
-                # at the limit of double precision the energy cannot decrease measurably:
-                # accept a step that stays within round-off of it and reduces the force
-                return abs(t.energy - E0) <= roundoff and engine.evaluate(t.x, t).force_norm < point.force_norm
-
-            # no vertex moves more than steplimit in one step (a trust radius): far from the
-            # solution, and against obstacles, a full Newton step can be far too long
-            alpha0 = engine.clip_step(d, 1.0)
-            # the contacts this step is computed with stay on their bounds (an active set)
-            hold = self._held_rows(point, d, alpha0)
-            t = engine.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold)
+            t, alpha0 = self._line_search(point, d)
+            if self.resolve is not None and (t is None or t.alpha < 0.5 * alpha0):
+                t, alpha0 = self._resolved_step(point, t, alpha0)
             if t is not None:
                 if t.alpha >= 0.99 * alpha0:
                     self.rel_shift = max(self.rel_shift / 4.0, 1e-12)  # the model is good
@@ -535,6 +528,45 @@ class NewtonStepper(Stepper):
                           "linear_solver='superlu' or 'dense' (small systems), or check the energy's Hessian "
                           "with shapeopt.testing.check_functional")
         return backtrack(engine, point, -point.projected, engine.settings.stepsize)
+
+    def _line_search(self, point, d):
+        """``(trial, alpha0)``: the accepted trial along ``d`` (None if every length was
+        refused) and the length the search started from."""
+        engine = self.engine
+        slope = float(point.projected @ d)
+        E0 = point.energy
+        roundoff = 1e-12 * max(abs(E0), 1e-300)
+
+        def accept(t):
+            if t.energy <= E0 + 1e-4 * t.alpha * slope:
+                return True
+            # at the limit of double precision the energy cannot decrease measurably:
+            # accept a step that stays within round-off of it and reduces the force
+            return abs(t.energy - E0) <= roundoff and engine.evaluate(t.x, t).force_norm < point.force_norm
+
+        # no vertex moves more than steplimit in one step (a trust radius): far from the
+        # solution, and against obstacles, a full Newton step can be far too long
+        alpha0 = engine.clip_step(d, 1.0)
+        # the contacts this step is computed with stay on their bounds (an active set)
+        hold = self._held_rows(point, d, alpha0)
+        return engine.shortened_trial(point, d, alpha0, with_gradient=True, accept=accept, hold=hold), alpha0
+
+    def _resolved_step(self, point, t, alpha0):
+        """The step along the direction solved again with the released contacts it pushes
+        back in held (:meth:`_direction_with_contacts`), taken where the first direction's
+        step was refused or cut below half: the trial of lower energy wins.  ``(trial,
+        alpha0)`` of the winner."""
+        dxf, self.resolve = self.resolve(), None
+        if dxf is None or isinstance(dxf, str):
+            return t, alpha0
+        d = np.zeros_like(point.x)
+        d[self.engine.target.free] = dxf
+        if not float(point.projected @ d) < 0:
+            return t, alpha0
+        t2, alpha2 = self._line_search(point, d)
+        if t2 is not None and (t is None or t2.energy < t.energy):
+            return t2, alpha2
+        return t, alpha0
 
     def _announce_fallback(self, point):
         """Warn that a constraint gave no curvature where it is held, though its

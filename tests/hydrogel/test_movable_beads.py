@@ -270,13 +270,23 @@ def test_the_tethered_beads_example_recovers_the_fixed_beads_and_falls_with_K(tm
     assert (tmp_path / "tethered_beads.png").exists()
 
 
-def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_face():
+def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_face(monkeypatch):
     from shapeopt.geometry import check_geometry
+    from shapeopt.optimize.newton import NewtonStepper
 
     ref, mesh, problem, _, _ = gel_with_beads(None, contact="surface")
     fixed = solve(problem, mesh)
     assert fixed.converged, fixed.message
     out = {}
+    chosen = []  # (first trial, winner) of every cut step that tried the re-solved direction
+    resolved_step = NewtonStepper._resolved_step
+
+    def recording(self, point, t, alpha0):
+        winner = resolved_step(self, point, t, alpha0)
+        chosen.append((t, winner[0]))
+        return winner
+
+    monkeypatch.setattr(NewtonStepper, "_resolved_step", recording)
     for K in (1e4, 0.05):
         ref, start, problem, contacts, beads = gel_with_beads(K, contact="surface")
         start.vertices[:] = mesh.vertices
@@ -290,3 +300,7 @@ def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_fac
     V_fixed = mesh.measures().sum() / ref.measures().sum()
     assert abs(out[1e4][0] - V_fixed) / 2 < 5e-4 and np.all(out[1e4][1] < 1e-4)  # stiff tethers: the fixed beads
     assert out[0.05][0] > V_fixed + 0.01 and np.all(out[0.05][1] > 1e-3)  # soft ones yield
+    # a step cut at a large shift tried the direction that holds the released contacts too, and
+    # kept the trial of lower energy (stiff tethers: 42 iterations with it, 60 without)
+    assert any(winner is not first for first, winner in chosen)
+    assert all(winner is first or first is None or winner.energy < first.energy for first, winner in chosen)
