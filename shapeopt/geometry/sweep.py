@@ -119,24 +119,32 @@ class _StartDistances:
     distances each face's is a minimization (most of a solve's time against a
     superellipsoid).  Kept per simplex of ``cells`` for one start, checked by value; the
     obstacle is held, so its identity cannot be reused.  Closed forms and obstacles of
-    several parts are measured afresh (cheaper than keeping)."""
+    several parts are measured afresh (cheaper than keeping).
+
+    Called, it returns ``(distance, barycentric)``: the attaining points' barycentric
+    coordinates (None for a closed form), where the minimization for the step's end may start
+    (:func:`step_crossing`)."""
 
     def __init__(self):
         self.key = None
         self.distances = None
+        self.barycentric = None
 
     def __call__(self, obstacle, start, cells, rows, part, A):
         if obstacle.exact or obstacle.n_parts != 1:
-            return obstacle.proximity(A, part).distance
+            return obstacle.proximity(A, part).distance, None
         key = self.key
         if not (key is not None and key[0] is obstacle and np.array_equal(key[1], start)
                 and np.array_equal(key[2], cells)):
             self.key = (obstacle, start.copy(), cells.copy())
             self.distances = np.full(cells.shape[0], np.nan)
+            self.barycentric = np.full(cells.shape, np.nan)
         missing = np.isnan(self.distances[rows])
         if missing.any():
-            self.distances[rows[missing]] = obstacle.proximity(A[missing], part[missing]).distance
-        return self.distances[rows]
+            near = obstacle.proximity(A[missing], part[missing])
+            self.distances[rows[missing]] = near.distance
+            self.barycentric[rows[missing]] = near.barycentric
+        return self.distances[rows], self.barycentric[rows]
 
 
 _start_distances = _StartDistances()
@@ -213,8 +221,12 @@ def step_crossing(obstacle: Obstacle, cells: IntArray, start: FloatArray, end: F
     A, B = A[rows], B[rows] - (0.0 if shift is None else shift[part][:, None, :])  # one per pair from here
     travel = np.linalg.norm(B - A, axis=2).max(axis=1)
     pairs = np.arange(rows.size)
-    d_start = _start_distances(obstacle, start, cells, rows, part, A)
-    d_end = obstacle.proximity(B, part).distance
+    d_start, attaining = _start_distances(obstacle, start, cells, rows, part, A)
+    # inside a convex obstacle's reach every local minimum of a face's distance is the least
+    # one, so the end's minimization may start where the start's was attained (a step moves
+    # a face little: a polish where a descent from the lattice would be)
+    warm = attaining if attaining is not None and obstacle.convex else None
+    d_end = obstacle.proximity(B, part, start=warm).distance
     sliding = (d_start <= margin) & (d_end <= margin)
     dip = sagitta(radius, travel)
     tunnel = obstacle.tunnel_depth

@@ -174,3 +174,35 @@ def test_the_start_distances_are_measured_once_per_start(monkeypatch):
         [c and (c.feature, round(c.fraction, 12)) for c in fresh]
     assert sum(kept) < sum(measured)  # the start's faces were minimized once, not per trial
     assert first[0] is not None  # the deepest trial reaches into the obstacle
+
+
+def test_a_steps_end_measured_from_where_its_start_was_attained_crosses_where_a_cold_measure_does(monkeypatch):
+    """Against a convex obstacle of converged distances the end of a step is minimized from
+    the start's attaining points (every local minimum of a face's convex signed distance is
+    the least one): sliding, sinking and rising steps find the crossings, and the fractions,
+    that minimizations from scratch find."""
+    from shapeopt.geometry import sweep
+    from shapeopt_hydrogel.obstacles import Superellipsoid
+
+    obstacle = Superellipsoid([0.0, 0.0, 0.0], [1.0, 0.8, 0.6], n=4)
+    ball = so.meshgen.ball(radius=0.5, h=0.3)
+    start = ball.vertices + [0.1, -0.05, 1.12]  # the lowest faces just above the top
+    cells = held_simplices(ball, None)
+    rng = np.random.default_rng(7)
+    moves = [[0.0, 0.0, -d] for d in (0.3, 0.1, 0.02)] + [[0.4, 0.2, -0.02], [-0.3, 0.1, 0.05]]
+    ends = [start + move + 0.003 * rng.standard_normal(start.shape) for move in moves]
+
+    def crossings():
+        out = []
+        for end in ends:
+            sweep._start_distances.key = None
+            c = step_crossing(obstacle, cells, start, end, size=1.0)
+            out.append(c and (c.feature, round(c.fraction, 9)))
+        return out
+
+    warm = crossings()
+    proximity = type(obstacle).proximity
+    monkeypatch.setattr(type(obstacle), "proximity", lambda self, X, part=None, start=None: proximity(self, X, part))
+    cold = crossings()
+    assert warm == cold
+    assert sum(c is not None for c in warm) >= 2 and any(c is None for c in warm)  # both kinds of step
