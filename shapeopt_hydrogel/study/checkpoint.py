@@ -17,9 +17,10 @@ A resumed run (:meth:`CheckpointOptions.start`, for any case) takes the finished
 from the checkpoint and starts the confined solve from the checkpointed vertices.  Warm
 starts are idempotent (a start at an answer stays there), and the solve from the checkpoint
 converges to the same equilibrium as the uninterrupted run: a checkpoint of the active-set
-phase (contacts on their bounds) continues with the active set (``BarrierContact.resumes``)
-and the saved Newton state, one of a barrier phase finds its contacts again from the
-checkpointed state.  The Newton preconditioner is not saved: the resumed solve factorizes
+phase (contacts on their bounds) whose force is already small against the gradient its
+contacts balance (``BarrierContact.RESUME_FORCE``) continues with the active set
+(``BarrierContact.resumes``) and the saved Newton state; one taken earlier in that phase, or
+in a barrier phase, finds its contacts again from the checkpointed state by the barrier.  The Newton preconditioner is not saved: the resumed solve factorizes
 again at its first step, so it takes other steps than the interrupted solve would have.
 Late in the solve that changes little; from the barrier phase's first iterations a resumed
 run may end in another equilibrium of the contact problem (converged and geometrically
