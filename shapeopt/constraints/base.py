@@ -75,10 +75,11 @@ class Constraint(ABC):
         functional without a Hessian, blocks it cannot differentiate) says so here."""
         return type(self).curvature is not Constraint.curvature
 
-    def snappable(self, m: int) -> BoolArray:
-        """Which of its ``m`` rows a barrier leaves near their bound may be moved onto it before
-        the active set holds them (default: all: each near row is a contact)."""
-        return np.ones(m, dtype=bool)
+    def snappable(self, near: BoolArray) -> BoolArray:
+        """Which of its rows ``near`` their bound (a barrier's contacts, a mask over its rows)
+        are moved onto it before the active set holds them (default: all of them: each near
+        row is a contact of its own)."""
+        return near
 
     def freeze(self, mesh: Mesh) -> None:
         """Fix any target left open (a global constraint's default: its value now)."""

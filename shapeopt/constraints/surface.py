@@ -117,6 +117,22 @@ def _warm_proximity(obstacle, X, parts, start):
                        for name in ("distance", "on_simplex", "on_obstacle", "normal", "barycentric", "part", "lower")))
 
 
+def _sub_features(n_vertices, k):
+    """Local vertex ids ``(n_sub, k)`` of the ``k``-vertex features of a simplex of ``n_vertices``."""
+    from itertools import combinations
+
+    return np.array(list(combinations(range(n_vertices), k)), dtype=np.int64)
+
+
+def _feature_keys(sorted_cells, parts, n_parts, base):
+    """One integer per (feature given by its sorted vertex ids ``(..., k)``, below ``base``;
+    part of the obstacle)."""
+    key = np.zeros(sorted_cells.shape[:-1], dtype=np.int64)
+    for j in range(sorted_cells.shape[-1]):
+        key = key * base + sorted_cells[..., j]
+    return key * n_parts + parts
+
+
 def _residual(pairs, rows, near):
     """Every pair's residual: its least distance where live, :data:`VOID` elsewhere."""
     residual = np.full(pairs.m, VOID)
@@ -318,13 +334,33 @@ class SurfaceContact(Constraint):
         residual = np.concatenate(residuals)
         return ConstraintRows.of(self, residual, self.jacobian(state, layout, entries, start), onesided=True)
 
-    def snappable(self, m: int) -> BoolArray:
-        """The vertex rows (they come first): a vertex, its edges and its faces are all near one
-        contact, and the active set, not the barrier's distances, tells which edges and faces
-        touch."""
-        mask = np.zeros(m, dtype=bool)
-        mask[:self._vertex_rows] = True
-        return mask
+    def snappable(self, near: BoolArray) -> BoolArray:
+        """The rows ``near`` their bound that are contacts of their own: a face near the
+        obstacle, not its edges and vertices, and an edge near it, not its vertices (against
+        the same part).  A face touching at an interior point has its edges and vertices within
+        a narrow barrier's reach too, only farther: moved onto their bounds with it, they would
+        ask a flat face to touch a curved obstacle at several points, which only a face
+        squeezed to a point does.  Moving the vertices alone (as this once did) left the faces
+        that touch off their bounds, and the active set's first directions pushed them in and
+        were cut to 1e-5 of their length (the 20-bead nested level 2 crawled to its cap; with
+        the faces moved it converges).  The active set, not the barrier's distances, then tells
+        which edges and vertices touch as well."""
+        pairs = self._features_cache
+        n_parts = self.obstacle.n_parts
+        starts = np.cumsum([0] + [p.m for p in pairs])
+        base = int(pairs[0].cells.max(initial=0)) + 1  # above every vertex id on the surface
+        out = near.copy()
+        for high in range(1, len(pairs)):
+            rows = np.flatnonzero(near[starts[high]:starts[high + 1]])
+            if rows.size == 0:
+                continue
+            cells, part = pairs[high].cells[rows], pairs[high].parts[rows]
+            for low in range(high):
+                sub = np.sort(cells[:, _sub_features(cells.shape[1], low + 1)], axis=2)  # (r, n_sub, low + 1)
+                keys = _feature_keys(sub, part[:, None], n_parts, base)
+                own = _feature_keys(np.sort(pairs[low].cells, axis=1), pairs[low].parts, n_parts, base)
+                out[starts[low]:starts[low + 1]] &= ~np.isin(own, keys.ravel())
+        return out
 
     def has_curvature(self, layout: DofLayout) -> bool:
         return (layout.vertex_block is not None or self._moves(layout)) and self.obstacle.has_distance_hessian

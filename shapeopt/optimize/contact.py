@@ -261,7 +261,7 @@ class BarrierContact:
             nonlocal near
             rows = target.constraint_rows(y)
             if near is None:
-                near = rows.onesided & (rows.residual < gap) & _snappable(rows)
+                near = _snappable(rows, rows.onesided & (rows.residual < gap))
             rows.onesided = rows.onesided & ~near
             return rows
 
@@ -291,15 +291,15 @@ class BarrierContact:
             target.commit(x1)
 
 
-def _snappable(rows):
-    """The rows whose constraint lets a barrier's contacts be moved onto their bounds
-    (``Constraint.snappable``: a surface's vertices, not its edges and faces, several of which
-    are within a narrow barrier's range of one contact)."""
-    mask = np.ones(rows.m, dtype=bool)
+def _snappable(rows, near):
+    """The rows ``near`` their bound that are moved onto it, as each owner tells
+    (``Constraint.snappable``: on a whole surface a face near an obstacle, not its edges and
+    vertices, which are near only because it is)."""
+    mask = near.copy()
     for owner, lo, hi in rows.owners:
         snappable = getattr(owner, "snappable", None)
         if snappable is not None:
-            mask[lo:hi] = snappable(hi - lo)
+            mask[lo:hi] = snappable(near[lo:hi])
     return mask
 
 

@@ -149,6 +149,9 @@ class NewtonStepper(Stepper):
     #: the largest relative shift at which a contact on its bound that the direction pushes
     #: back in is held and the direction solved again (:meth:`_direction_with_contacts`)
     RELEASE_SHIFT = 1e-6
+    #: the largest relative shift: there the direction is a short gradient step already, and a
+    #: larger one only shortens it further (refused directions once raised it to 1e160)
+    MAX_SHIFT = 1e2
 
     def __init__(self, engine, options, fallback=None, carry=None):
         super().__init__(engine, options)
@@ -516,9 +519,9 @@ class NewtonStepper(Stepper):
                     self.rel_shift = max(self.rel_shift / 4.0, 1e-12)  # the model is good
                 elif t.alpha < 0.25 * alpha0:
                     # a much shortened step: the model trusts its soft modes too far
-                    self.rel_shift = min(max(self.rel_shift * 4.0, 1e-6), 1e2)
+                    self.rel_shift = min(max(self.rel_shift * 4.0, 1e-6), self.MAX_SHIFT)
                 return t
-            self.rel_shift = max(self.rel_shift * 100.0, 1e-6)
+            self.rel_shift = min(max(self.rel_shift * 100.0, 1e-6), self.MAX_SHIFT)
         if self.failure is not None and not self.warned_failure:
             from .fallbacks import warn_fallback
 

@@ -195,9 +195,50 @@ def test_the_surface_contact_keeps_the_constraint_contract():
     check_constraint(SurfaceContact(beads, so.Selection(gel, boundary=True)), gel, n_coords=40)
 
 
-def test_only_the_surfaces_vertices_are_snapped_onto_their_bounds():
-    # near one contact a vertex, its edges and its faces are all within a narrow barrier's
-    # range: the active set, not the barrier's distances, tells which edges and faces touch
+def _tetrahedron_on_a_sphere(gap):
+    """A tetrahedron whose face z = 0 touches a large sphere under it at an interior point,
+    ``gap`` away: that face, its three edges and its three vertices are all within 0.02 of the
+    sphere; every other feature's least distance is on its rim (a void row)."""
+    from shapeopt_hydrogel.obstacles import Sphere
+
+    tet = so.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [[0, 1, 2, 3]])
+    radius = 50.0
+    contact = SurfaceContact(Sphere([0.3, 0.25, -radius - gap], radius), so.Selection(tet, boundary=True))
+    problem = so.OptimizationProblem(tet)
+    problem.add_constraint(contact)
+    return contact, so.ShapeOptimizer(problem, tet).target
+
+
+def test_a_face_touching_at_an_interior_point_is_moved_onto_its_bound_not_its_edges_and_vertices():
+    # the face touches; its edges and vertices are near only because they are near the face:
+    # moved onto their bounds with it they would ask a flat face to touch a sphere at seven
+    # points, which only a face squeezed to a point does
+    from types import SimpleNamespace
+
+    from shapeopt.optimize.contact import BarrierContact
+
+    contact, target = _tetrahedron_on_a_sphere(1e-5)
+    x = target.get()
+    rows = target.constraint_rows(x)
+    near = rows.residual < 0.02
+    assert near.sum() == 7  # the face z = 0, its edges and its vertices
+    snapped = contact.snappable(near)
+    face = [i for i in np.flatnonzero(near) if rows.jacobian[i].nnz == 9]  # a face row: three vertices
+    assert np.flatnonzero(snapped).tolist() == face
+
+    settings = SimpleNamespace(ctol=1e-12, maxconstraintsteps=20)
+    x1 = BarrierContact._contacts_on_bounds(target, settings, x, 0.02)
+    assert x1 is not None
+    moved = target.constraint_rows(x1).residual
+    assert abs(moved[face[0]]) <= 1e-12 and np.all(moved[near] >= -1e-12)
+    assert np.abs(x1 - x).max() <= 2e-5  # a move of about the gap closed
+
+    contact.snappable = lambda near: near  # every near row a contact of its own
+    every = BarrierContact._contacts_on_bounds(target, settings, x, 0.02)
+    assert every is None or np.abs(every - x).max() > 0.1  # no small move: the face is squeezed to a point
+
+
+def test_a_surfaces_vertices_near_an_obstacle_with_no_face_or_edge_near_are_its_contacts():
     from shapeopt_hydrogel.obstacles import Beads
 
     gel = so.meshgen.ball(radius=1.0, h=0.6)
@@ -207,6 +248,9 @@ def test_only_the_surfaces_vertices_are_snapped_onto_their_bounds():
     problem.add_constraint(contact)
     target = so.ShapeOptimizer(problem, gel).target
     rows = target.constraint_rows(target.get())
-    snappable = contact.snappable(rows.m)
-    assert snappable[:n_vertices].all() and not snappable[n_vertices:].any()
     assert rows.m == n_vertices + len(gel.boundary(1)) + len(gel.boundary(2))  # one part: a row per feature
+    vertices_only = np.zeros(rows.m, dtype=bool)
+    vertices_only[:n_vertices] = True
+    assert np.array_equal(contact.snappable(vertices_only), vertices_only)
+    everything = np.ones(rows.m, dtype=bool)
+    assert not contact.snappable(everything)[:n_vertices].any()  # every vertex is on a face

@@ -2,6 +2,8 @@
 every registered method on Rosenbrock's function through minimize_vector (flat vectors, no
 mesh)."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.optimize import rosen, rosen_der, rosen_hess
@@ -159,3 +161,26 @@ def test_newton_claims_round_off_only_with_an_undamped_model():
     assert stepper._at_roundoff(point, zero, 0.0)
     stepper.rel_shift = 1.0
     assert not stepper._at_roundoff(point, zero, 0.0)
+
+
+def test_refused_newton_directions_raise_the_shift_no_higher_than_its_cap():
+    # an energy finite only where it starts: every direction is refused, each refusal raising
+    # the shift a hundredfold; capped, a later step that finds a good model again needs a few
+    # quarterings to come back, not dozens
+    from shapeopt.dofs import DofLayout, Unknowns
+    from shapeopt.optimize import Engine, FunctionTerm
+    from shapeopt.optimize.newton import NewtonStepper
+
+    start = np.array([3.0, -2.0])
+    u = Unknowns(start.copy())
+    prob = so.OptimizationProblem()
+    prob.add_energy(FunctionTerm(u, lambda x: float((x**2).sum()) if np.array_equal(x, start) else np.inf,
+                                 lambda x: 2 * x, lambda x: 2 * np.eye(2)))
+    opt = so.Optimizer(prob, DofLayout([u]))
+    engine = Engine(opt.target, opt.settings())
+    stepper = NewtonStepper(engine, NewtonOptions())
+    stepper.rel_shift = 50.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        stepper.step(engine.evaluate(opt.target.get()))
+    assert stepper.rel_shift == NewtonStepper.MAX_SHIFT
