@@ -124,7 +124,9 @@ def reproject(
 
     Each iteration takes the minimum-norm correction ``dx = -J^T (J J^T)^-1 r`` over the
     equality rows and the one-sided rows that are violated (or were violated earlier in this
-    reprojection: an element pushed back onto its bound stays held there).
+    reprojection: an element pushed back onto its bound stays held there); of the violated
+    rows of one contact only its own feature's (:meth:`ConstraintRows.own_contacts`: a face
+    through an obstacle, not its edges and vertices).
 
     Parameters
     ----------
@@ -167,7 +169,9 @@ def reproject(
         best = min(best, violation)
         if steps >= max_steps or growing >= DIVERGING:
             break
-        held |= rows.onesided & (rows.residual < 0)
+        # a face through an obstacle has its edges and vertices through it too, only less:
+        # held with it they would ask a flat face to meet a curved obstacle at several points
+        held |= rows.own_contacts(rows.onesided & (rows.residual < 0))
         active = ~rows.onesided | held
         Jf = rows.jacobian[active][:, free]
         correction = Jf.T @ gram_solve(Jf, rows.residual[active])

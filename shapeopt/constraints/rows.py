@@ -83,6 +83,19 @@ class ConstraintRows:
                 return slice(lo, hi)
         raise KeyError(f"{owner!r} owns no rows here")
 
+    def own_contacts(self, near: BoolArray) -> BoolArray:
+        """The rows of ``near`` (a mask over these rows: contacts near or past their bound)
+        that are contacts of their own, as each owner tells (``Constraint.snappable``): on a
+        whole surface a face rather than its edges and vertices, which are near or through an
+        obstacle only because the face is.  What is moved onto a bound, or held there, as one
+        contact."""
+        mask = np.array(near, dtype=bool)
+        for owner, lo, hi in self.owners:
+            snappable = getattr(owner, "snappable", None)
+            if snappable is not None:
+                mask[lo:hi] = snappable(mask[lo:hi])
+        return mask
+
     @property
     def dense(self) -> BoolArray:
         """Rows whose owner couples many unknowns at once (``owner.dense``: a global

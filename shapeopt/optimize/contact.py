@@ -261,7 +261,7 @@ class BarrierContact:
             nonlocal near
             rows = target.constraint_rows(y)
             if near is None:
-                near = _snappable(rows, rows.onesided & (rows.residual < gap))
+                near = rows.own_contacts(rows.onesided & (rows.residual < gap))
             rows.onesided = rows.onesided & ~near
             return rows
 
@@ -289,18 +289,6 @@ class BarrierContact:
         x1 = cls._contacts_on_bounds(target, settings, target.get(), gap)
         if x1 is not None:
             target.commit(x1)
-
-
-def _snappable(rows, near):
-    """The rows ``near`` their bound that are moved onto it, as each owner tells
-    (``Constraint.snappable``: on a whole surface a face near an obstacle, not its edges and
-    vertices, which are near only because it is)."""
-    mask = near.copy()
-    for owner, lo, hi in rows.owners:
-        snappable = getattr(owner, "snappable", None)
-        if snappable is not None:
-            mask[lo:hi] = snappable(near[lo:hi])
-    return mask
 
 
 #: a block of unknowns whose RMS force is an order of magnitude below the largest block's does

@@ -254,3 +254,18 @@ def test_a_surfaces_vertices_near_an_obstacle_with_no_face_or_edge_near_are_its_
     assert np.array_equal(contact.snappable(vertices_only), vertices_only)
     everything = np.ones(rows.m, dtype=bool)
     assert not contact.snappable(everything)[:n_vertices].any()  # every vertex is on a face
+
+
+def test_a_face_through_an_obstacle_is_pulled_out_by_a_small_move_its_edges_and_vertices_following():
+    # the face is 1e-2 through a sphere, its edges and vertices through it too, less deep:
+    # the reprojection holds the face alone, and the others come out with it (held with it,
+    # the seven rows ask a flat face to meet the sphere at seven points)
+    from shapeopt.constraints.projection import reproject
+
+    contact, target = _tetrahedron_on_a_sphere(-1e-2)
+    x = target.get()
+    rows = target.constraint_rows(x)
+    assert (rows.residual < 0).sum() == 7 and rows.residual.min() == pytest.approx(-1e-2, rel=1e-6)
+    x1, rows1, violation, steps = reproject(x, target.constraint_rows, target.free, 1e-12, 20, warn=False)
+    assert violation <= 1e-12 and np.all(rows1.residual >= -1e-12)
+    assert np.abs(x1 - x).max() <= 2e-2  # a move of the depth's order (the face tilts back out)

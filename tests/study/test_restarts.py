@@ -145,3 +145,13 @@ def test_restarts_are_an_option_of_confine_and_refused_for_the_paper_protocol():
         ConfinementParameters(restarts=1, protocol="paper")
     with pytest.raises(ParameterError, match="tethered"):
         ConfinementParameters(restarts=1, bead_stiffness=10.0)
+
+
+def test_a_restart_held_on_the_whole_surface_comes_back_to_its_answer():
+    # a push brings faces through the beads with their edges and vertices: pulled back out
+    # face by face (each contact's own feature held), the restart solves and comes back
+    params = ConfinementParameters(restarts=1, contact="surface", **DRAFT)
+    res = run_confinement(params, progress=False, outputs=("summary",))
+    record = res.restarts
+    assert record.verdict == "stable" and [r.outcome for r in record.restarts] == ["same"]
+    assert record.restarts[0].converged and abs(record.restarts[0].energy - record.energy) < 1e-10
