@@ -230,7 +230,6 @@ class SurfaceContact(Constraint):
     ``-n``."""
 
     onesided = True
-    _vertex_rows = 0  # how many rows its vertices have, known once its features are
 
     def __init__(self, obstacle: Obstacle, selection: Selection | None = None, moving: Unknowns | None = None) -> None:
         from ..dofs import Unknowns
@@ -278,7 +277,6 @@ class SurfaceContact(Constraint):
             self._features_cache = [_Pairs(cells, self.obstacle.n_parts, warm)
                                     for cells in _boundary_features(mesh, self.selection, range(mesh.dim))]
             self._features_key = key
-            self._vertex_rows = self._features_cache[0].m
         return self._features_cache
 
     def _positions(self, state):
