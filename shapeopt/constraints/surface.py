@@ -19,7 +19,9 @@ face (:mod:`shapeopt.geometry.sensitivity`).
 
 While the contacts are found, its barrier (:meth:`SurfaceContact.barrier`) sums over the faces
 alone, each face's least distance: that is continuous as contacts slide from a face onto an
-edge or a vertex, which the feature rows are not.
+edge or a vertex, which the feature rows are not.  Against a flat obstacle it sums over the
+vertices: a face's least distance to a plane is its lowest vertex's, and the faces' minimum
+has a kink wherever a face lies flat on the plane.
 """
 
 from __future__ import annotations
@@ -411,7 +413,8 @@ class SurfaceContact(Constraint):
 class _FaceDistances(Constraint):
     """The faces of a :class:`SurfaceContact` alone, each (face, part) a row: the barrier's
     rows (the faces overlap on their edges and vertices, so these rows are redundant where
-    a contact sits on a vertex, which a barrier does not mind)."""
+    a contact sits on a vertex, which a barrier does not mind).  Against a flat obstacle the
+    vertices instead, whose distances are the faces' least ones without their kinks."""
 
     onesided = True
 
@@ -419,7 +422,14 @@ class _FaceDistances(Constraint):
         self.contact = contact
 
     def _pairs(self, mesh):
-        return self.contact._features(mesh)[-1]  # the top grade's: the faces
+        features = self.contact._features(mesh)
+        radius = self.contact.obstacle.curvature_radius
+        if radius is not None and np.isinf(radius):
+            # against a flat obstacle a face's least distance is its lowest vertex's: the
+            # vertices' distances hold the same surface, smoothly, where the faces' minimum
+            # has a kink wherever a face lies flat on it
+            return features[0]
+        return features[-1]  # the top grade's: the faces
 
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         pairs = self._pairs(state.mesh)

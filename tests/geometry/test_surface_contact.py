@@ -269,3 +269,25 @@ def test_a_face_through_an_obstacle_is_pulled_out_by_a_small_move_its_edges_and_
     x1, rows1, violation, steps = reproject(x, target.constraint_rows, target.free, 1e-12, 20, warn=False)
     assert violation <= 1e-12 and np.all(rows1.residual >= -1e-12)
     assert np.abs(x1 - x).max() <= 2e-2  # a move of the depth's order (the face tilts back out)
+
+
+def test_the_barrier_against_a_plane_is_its_vertices_distances_the_faces_least_ones():
+    # a face's least distance to a plane is its lowest vertex's: the barrier holds the
+    # vertices, smooth where the faces' minimum has a kink (a face lying flat on a wall made
+    # the supersphere-and-wall scene stall in its barrier phase on the whole surface)
+    from shapeopt_hydrogel.obstacles import Plane
+
+    gel = so.testing.random_perturbation(so.meshgen.ball(radius=1.0, h=0.6), 0.05, seed=2)
+    plane = Plane([0.2, -0.1, 1.0], -1.2)
+    contact = SurfaceContact(plane, so.Selection(gel, boundary=True))
+    problem = so.OptimizationProblem(gel)
+    problem.add_constraint(contact)
+    target = so.ShapeOptimizer(problem, gel).target
+    state = target.state(target.get())
+    barrier_rows = contact.barrier(0.1, 1.0).constraint.rows(state, target.layout)
+    boundary = np.asarray(gel.boundary(0))
+    assert np.allclose(barrier_rows.residual, plane.signed_distance(gel.vertices[boundary]), atol=1e-14)
+    faces = gel.cells(2)[np.asarray(gel.boundary(2))]
+    least = plane.proximity(gel.vertices[faces], np.zeros(len(faces), dtype=np.int64)).distance
+    at_vertex = dict(zip(boundary.tolist(), barrier_rows.residual))
+    assert np.allclose(least, [min(at_vertex[v] for v in face) for face in faces], atol=1e-14)
