@@ -218,6 +218,13 @@ class _Pairs:
     def m(self):
         return self.cells.shape[0]
 
+    def keys(self, base):
+        """One integer per pair (:func:`_feature_keys` of its sorted vertex ids and its part),
+        kept with the topology: every reprojection with a contact through its bound asks."""
+        if getattr(self, "_keys", None) is None or self._keys[0] != base:
+            self._keys = (base, _feature_keys(np.sort(self.cells, axis=1), self.parts, self.n_parts, base))
+        return self._keys[1]
+
 
 class SurfaceContact(Constraint):
     """Every point of the body's boundary surface in ``selection`` (default: the whole
@@ -261,10 +268,16 @@ class SurfaceContact(Constraint):
         neighbour at the same contact released and dug in by each step); the whole solve,
         default mesh / 12,898 / 38,664 tetrahedra: at 1e-4 56 / 52 / 274 Newton iterations,
         at 1e-5 68 / 67 / 69, at 1e-6 83 / 74 / 90."""
-        radius = self.obstacle.curvature_radius
-        if radius is not None and np.isinf(radius):
+        if self.flat:
             return None
         return CONTACT_DISTANCE * (self.obstacle.scale or 1.0)
+
+    @property
+    def flat(self) -> bool:
+        """Whether the obstacle is flat (a plane): a face's least distance is then its lowest
+        vertex's, linear in the positions."""
+        radius = self.obstacle.curvature_radius
+        return radius is not None and bool(np.isinf(radius))
 
     def faces(self, mesh: Mesh) -> IntArray:
         """The boundary faces held, as vertex-id rows ``(m, dim)``."""
@@ -358,8 +371,7 @@ class SurfaceContact(Constraint):
             for low in range(high):
                 sub = np.sort(cells[:, _sub_features(cells.shape[1], low + 1)], axis=2)  # (r, n_sub, low + 1)
                 keys = _feature_keys(sub, part[:, None], n_parts, base)
-                own = _feature_keys(np.sort(pairs[low].cells, axis=1), pairs[low].parts, n_parts, base)
-                out[starts[low]:starts[low + 1]] &= ~np.isin(own, keys.ravel())
+                out[starts[low]:starts[low + 1]] &= ~np.isin(pairs[low].keys(base), keys.ravel())
         return out
 
     def has_curvature(self, layout: DofLayout) -> bool:
@@ -423,13 +435,10 @@ class _FaceDistances(Constraint):
 
     def _pairs(self, mesh):
         features = self.contact._features(mesh)
-        radius = self.contact.obstacle.curvature_radius
-        if radius is not None and np.isinf(radius):
-            # against a flat obstacle a face's least distance is its lowest vertex's: the
-            # vertices' distances hold the same surface, smoothly, where the faces' minimum
-            # has a kink wherever a face lies flat on it
-            return features[0]
-        return features[-1]  # the top grade's: the faces
+        # against a flat obstacle a face's least distance is its lowest vertex's: the
+        # vertices' distances hold the same surface, smoothly, where the faces' minimum has a
+        # kink wherever a face lies flat on it
+        return features[0] if self.contact.flat else features[-1]
 
     def rows(self, state: State, layout: DofLayout) -> ConstraintRows:
         pairs = self._pairs(state.mesh)
