@@ -66,7 +66,8 @@ def confined_case(params):
 
 def relax_states(reference, gel, obstacles, energies, steps, stepsize, ctol, name="relax", progress=False):
     """Fixed-step ``relax`` from ``reference`` with the gel (plus ``energies``, ``(functional,
-    prefactor)`` pairs) and each obstacle's one-sided constraint, through the study's stage
+    prefactor)`` pairs) and each obstacle's one-sided constraint on the boundary vertices
+    (the paper's model), through the study's stage
     runner, run once for ``max(steps)`` steps with no convergence test.  Returns ``{step:
     (vertices, seconds)}`` for every requested step count (the positions after that many
     steps and the wall time taken to reach them)."""
@@ -80,8 +81,8 @@ def relax_states(reference, gel, obstacles, energies, steps, stepsize, ctol, nam
             states[state.iteration] = (state.x.reshape(reference.vertices.shape).copy(), state.time)
 
     _, stage = confine(reference, gel, obstacles, name=name, progress=progress, extra_energies=energies,
-                       callback=record, method="relax", max_iterations=wanted[-1], gtol=0.0, etol=0.0, ctol=ctol,
-                       stepsize=stepsize)
+                       callback=record, contact="vertices", method="relax", max_iterations=wanted[-1], gtol=0.0,
+                       etol=0.0, ctol=ctol, stepsize=stepsize)
     missing = [n for n in wanted if n not in states]
     if missing:
         raise RuntimeError(f"{name}: relax stopped after {stage.iterations} steps ({stage.message}); "
@@ -147,7 +148,8 @@ def paper_protocol_rows(params=None, steps=DEFAULT_STEPS, progress=False):
     from shapeopt_hydrogel.study import confinement_case
 
     steps = sorted({int(n) for n in steps})
-    params = replace(confined_case(params or ConfinementParameters()), protocol="paper", steps=steps[-1])
+    params = replace(confined_case(params or ConfinementParameters()), protocol="paper", contact="vertices",
+                     steps=steps[-1])
     case, centers = confinement_case(params, outputs=(), progress=progress)
     run = dict(energies=case.energies, steps=steps, stepsize=case.solver.stepsize, ctol=case.solver.ctol,
                progress=progress)

@@ -129,8 +129,9 @@ def _bead_options(p, with_count=True):
                    help="tether each bead to its place by K/2 |c - c0|^2 (a finite confinement; the beads move, "
                         "summary.json reports their displacements and pressures); default: fixed beads")
     p.add_argument("--contact", choices=CONTACTS, default=d["contact"],
-                   help="how the beads hold the gel: 'vertices' (default: its boundary vertices, faces may dip by "
-                        "their chord error) or 'surface' (its whole boundary surface, faces and edges too; slower)")
+                   help="how the beads hold the gel: 'surface' (default: its whole boundary surface, faces and edges "
+                        "too, no part of the gel inside a bead) or 'vertices' (its boundary vertices, faces dip into a "
+                        "bead by their chord error: the paper's model, the default of --protocol paper; faster)")
     p.add_argument("--self-contact", action="store_true", default=d["self_contact"],
                    help="keep the gel's surface from passing through itself in the confined solve (a barrier within "
                         "a hundredth of an edge, every step's collision checked) and check the answer for "

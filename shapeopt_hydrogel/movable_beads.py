@@ -71,12 +71,13 @@ class TetheredBeads(Obstacle):
         return self.unknowns.values
 
     def add_to(self, problem: OptimizationProblem, selection: Selection | None = None,
-               contact: str = "vertices") -> None:
+               contact: str = "surface") -> None:
         """Add the beads to ``problem``: their centres as unknowns, the contacts, the pairwise
-        spacing and the tether.  ``contact``: ``"vertices"``, one row per (vertex of
-        ``selection``, bead) (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`), or
-        ``"surface"``, the whole boundary surface of ``selection`` outside every bead where
-        the beads are (:class:`shapeopt.constraints.SurfaceContact` moving with the centres)."""
+        spacing and the tether.  ``contact``: ``"surface"`` (default), the whole boundary
+        surface of ``selection`` outside every bead where the beads are
+        (:class:`shapeopt.constraints.SurfaceContact` moving with the centres), or
+        ``"vertices"``, one row per (vertex of ``selection``, bead)
+        (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`: the paper's model)."""
         if contact not in ("vertices", "surface"):
             raise ParameterError(f"TetheredBeads contact must be 'vertices' or 'surface', got {contact!r}")
         # fresh unknowns from where the beads are now: a second solve (a restart from an

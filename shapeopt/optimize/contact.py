@@ -91,7 +91,7 @@ class BarrierContact:
         asked = [float(c.contact_distance) for c in onesided if c.contact_distance is not None]
         contact_gap = min([gaps[-1]] + asked)
         softenings = int(np.ceil(np.log10(0.5 * gaps[-1] / contact_gap))) if contact_gap < 0.5 * gaps[-1] else 0
-        if self.resumes(target, settings, x0, contact_gap):
+        if self.resumes(target, settings, x0, contact_gap, gaps[-1]):
             # a previous answer, a checkpoint, a continuation step: its contacts are found
             return optimizer.minimize("newton", n, callback, **settings_of(settings), **newton)
         # just clear of the bounds (the barrier is finite for any positive residual): pushing
@@ -155,11 +155,14 @@ class BarrierContact:
     RESUME_FORCE = 1e-3
 
     @classmethod
-    def resumes(cls, target, settings, x, gap):
+    def resumes(cls, target, settings, x, gap, widest=None):
         """Whether the start ``x`` already has its contacts (then it is committed with them on
         their bounds): with the one-sided rows on their bound (as they are, or those within a
         hundredth of ``gap`` moved onto it) active, the projected force is small against the
-        gradient the contacts balance (:attr:`RESUME_FORCE`)."""
+        gradient the contacts balance (:attr:`RESUME_FORCE`).  Up to a hundredth of
+        ``widest`` (default ``gap``), tenfold wider reaches are tried in turn: an answer
+        nudged off its contacts (a perturbed restart, a neighbouring case) has them a nudge
+        off their bounds, and moving rows that do not touch onto theirs unbalances it."""
         from .engine import Engine
 
         def has_contacts(y):
@@ -170,13 +173,16 @@ class BarrierContact:
         if has_contacts(x):
             return True
         rows = target.constraint_rows(x)
-        if not np.any(rows.onesided & (rows.residual < 0.01 * gap)):
-            return False
-        x1 = cls._contacts_on_bounds(target, settings, x, 0.01 * gap)
-        if x1 is None or not has_contacts(x1):
-            return False
-        target.commit(x1)
-        return True
+        reach = 0.01 * float(gap)
+        widest = 0.01 * float(gap if widest is None else widest)
+        while reach <= widest * (1 + 1e-12):
+            if np.any(rows.onesided & (rows.residual < reach)):
+                x1 = cls._contacts_on_bounds(target, settings, x, reach)
+                if x1 is not None and has_contacts(x1):
+                    target.commit(x1)
+                    return True
+            reach *= 10.0
+        return False
 
     # -- the steps between the phases -----------------------------------------------------
     #: how much closer to its bounds than the first try a start is pushed clear, in turn, when

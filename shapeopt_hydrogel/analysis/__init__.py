@@ -27,6 +27,7 @@ from .contact import (
     ContactPressure,
     ContactProfile,
     HertzFit,
+    bead_torque_fraction,
     boundary_facets,
     contact_forces,
     contact_pressure,
@@ -67,7 +68,7 @@ _FIGURES = (
 __all__ = [
     "CenterInside", "ContactPressure", "ContactProfile", "GeometryError", "GeometryReport",
     "HertzFit", "MeshSlice", "ObstacleCheck", "ProjectionImage", "RadialProfile",
-    "StrainInvariants", "VoxelGrid", "bead_disks", "boundary_facets", "cauchy_green",
+    "StrainInvariants", "VoxelGrid", "bead_disks", "bead_torque_fraction", "boundary_facets", "cauchy_green",
     "check_geometry", "chord_error", "circumradii", "closest_points", "contact_forces", "held_reaction",
     "contact_pressure", "contact_profile", "contact_vertices", "touching_parts", "element_centroids", "fit_hertz",
     "gel_centroid", "gram_matrices", "hertz_pressure", "invariants", "obstacle_normals",

@@ -17,7 +17,7 @@ import numpy as np
 from shapeopt.errors import MeshError, ParameterError
 
 __all__ = [
-    "boundary_facets", "vertex_areas", "vertex_normals", "contact_forces", "contact_pressure",
+    "bead_torque_fraction", "boundary_facets", "vertex_areas", "vertex_normals", "contact_forces", "contact_pressure",
     "ContactPressure", "contact_profile", "ContactProfile", "hertz_pressure", "fit_hertz",
     "HertzFit", "gel_centroid", "held_reaction", "touching_parts",
 ]
@@ -220,6 +220,36 @@ def tangential_fraction(forces, normals):
         return 0.0
     normal = np.einsum("nd,nd->n", forces, normals)
     return float(np.sqrt(np.maximum(magnitude**2 - normal**2, 0.0)).sum()) / total
+
+
+def bead_torque_fraction(points, forces, centers):
+    """How far ``forces`` at ``points`` are from frictionless pushes on spheres centred at
+    ``centers``: each point's force is given to its nearest centre, and the result is the
+    sum over spheres of ``|sum (x - c) x f|`` over the sum of ``|x - c| |f|`` (0: no torque
+    about any centre).
+
+    A frictionless push on a sphere acts along the normal at its contact point, through
+    the centre, so it has no torque about it.  This holds for the vertex forces of a surface
+    held outside the sphere too (:class:`shapeopt.constraints.SurfaceContact`), where
+    :func:`tangential_fraction` does not: a face's push at a point of its interior is shared
+    among its vertices by the point's barycentric weights, each share along the normal at
+    the contact point, not at the vertex, yet the shares' torque about the centre is the
+    push's, zero.  Points that touch two spheres at once make it nonzero."""
+    points, forces = np.asarray(points, dtype=float), np.asarray(forces, dtype=float)
+    centers = np.asarray(centers, dtype=float).reshape(-1, points.shape[1])
+    pushing = np.linalg.norm(forces, axis=1) > 0
+    if not pushing.any() or centers.shape[0] == 0:
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    x, f = points[pushing], forces[pushing]
+    _, nearest = cKDTree(centers).query(x)
+    arm = x - centers[nearest]
+    moment = np.cross(arm, f).reshape(len(x), -1)  # (n, 3) in 3D, (n, 1) in 2D
+    torque = np.zeros((centers.shape[0], moment.shape[1]))
+    np.add.at(torque, nearest, moment)
+    total = float((np.linalg.norm(arm, axis=1) * np.linalg.norm(f, axis=1)).sum())
+    return float(np.linalg.norm(torque, axis=1).sum()) / total if total > 0 else 0.0
 
 
 def contact_forces(functional_or_gradient, mesh, boundary_only=True, contacts=None):

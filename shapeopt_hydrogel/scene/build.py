@@ -68,7 +68,7 @@ def build_case(scene, progress=True):
                 bead_centers=beads[0].interior_points()[0] if beads else None,
                 bead_radius=beads[0].scale if beads else None,
                 solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
-                contact=s.get("contact", "vertices"), self_contact=bool(s.get("self_contact", False)),
+                contact=s.get("contact", "surface"), self_contact=bool(s.get("self_contact", False)),
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
     return case, built

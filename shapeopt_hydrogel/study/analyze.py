@@ -43,6 +43,15 @@ class Analysis:
         The share of the contact forces along the obstacles' surfaces (sum of tangential
         magnitudes over the sum of magnitudes): frictionless contacts push along the normal
         of what they touch, so this is 0 but where a vertex touches two beads at once.
+        Held at the vertices only: a surface held whole (``contact="surface"``) shares each
+        face's push among its vertices, each share along the normal at the contact point,
+        not at the vertex, so there it measures the faceting, not friction.
+    torque_fraction : float
+        With beads: the contact forces' torque about the centres of the beads they push
+        on, over the sum of ``|x - c| |f|``
+        (:func:`~shapeopt_hydrogel.analysis.bead_torque_fraction`): a frictionless push on a
+        sphere passes through its centre, so this is 0 either way the surface is held, but
+        where a vertex touches two beads at once.
     pressure : ContactPressure
     contact_profile : ContactProfile
     hertz : HertzFit
@@ -58,6 +67,7 @@ class Analysis:
     free_surface_force: float | None = None
     held_force: float | None = None
     tangential_fraction: float | None = None
+    torque_fraction: float | None = None
     pressure: object | None = None
     contact_profile: object | None = None
     hertz: object | None = None
@@ -120,6 +130,8 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
         if obstacles:
             # along the obstacles' own normals (a faceted surface's vertex normals differ)
             out.tangential_fraction = an.tangential_fraction(out.forces, an.obstacle_normals(confined, obstacles))
+        if bead_centers is not None and len(bead_centers):
+            out.torque_fraction = an.bead_torque_fraction(confined.vertices, out.forces, bead_centers)
         out.pressure = an.contact_pressure(out.forces, confined)
         if bead_centers is not None and len(bead_centers) and want & {"contact", "summary"}:
             out.contact_profile = an.contact_profile(confined, out.pressure.magnitude, bead_centers, bead_radius)

@@ -166,7 +166,7 @@ def grid_cases(params=None, quality=None, **axes):
         packing = (p.beads, p.bead_radius, p.gel_radius, p.seed)
         shared = (Shared("free", ("free", free_key(p)), free_state, (p,)),
                   Shared("bead_centers", ("beads", packing), bead_packing, packing))
-        cases.append(SweepCase(grid=chosen, hash=parameter_hash(p.as_dict()), identity={"parameters": p.as_dict()},
+        cases.append(SweepCase(grid=chosen, hash=parameter_hash(p.identity()), identity={"parameters": p.as_dict()},
                                build=parameter_case, arguments=(p,), shared=shared, parameters=p))
     return cases
 

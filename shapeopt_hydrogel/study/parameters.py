@@ -5,7 +5,7 @@ the rest are its Fig. 3 case and the study's solver settings.  The command line
 (``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
 """
 
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, fields, replace
 
 import numpy as np
 
@@ -191,12 +191,13 @@ class ConfinementParameters:
         the mesh's own minimum, rotation free.  Not used by the paper's protocol, which runs
         Morpho's problem as it is.
     contact : str
-        How the beads hold the gel: ``"vertices"`` (the default: one-sided rows on its boundary
-        vertices, whose flat faces may dip into a bead by their chord error, the paper's
-        model) or ``"surface"`` (its whole boundary surface outside every bead, faces and
-        edges too: :class:`shapeopt.constraints.SurfaceContact`, moving with tethered beads; its flat
-        faces stand off a bead by up to their chord error where the vertices' dip into it:
-        ``docs/speed-accuracy.md``).
+        How the beads hold the gel: ``"surface"`` (the default: its whole boundary surface
+        outside every bead, faces and edges too, so no part of the gel is inside a bead:
+        :class:`shapeopt.constraints.SurfaceContact`, moving with tethered beads; its flat
+        faces stand off a bead by up to their chord error) or ``"vertices"`` (one-sided rows
+        on its boundary vertices, whose flat faces dip into a bead by their chord error: the
+        paper's model, and the default of ``protocol="paper"``).  The two differ by about the
+        chord error in c (``docs/speed-accuracy.md``).
     self_contact : bool
         Keep the gel's surface from passing through itself in the confined solve
         (:class:`shapeopt.constraints.SelfContact`, a barrier within a hundredth of an edge
@@ -260,7 +261,7 @@ class ConfinementParameters:
     etol: float = 0.0
     ctol: float = 1e-10
     hold_rotation: bool = True
-    contact: str = "vertices"
+    contact: str | None = None  # "surface", or "vertices" under protocol="paper" (__post_init__)
     continuation: str = "auto"
     self_contact: bool = False
     restarts: int = 0
@@ -273,6 +274,8 @@ class ConfinementParameters:
     stepsize: float = 0.1
 
     def __post_init__(self):
+        if self.contact is None:
+            self.contact = "vertices" if self.protocol == "paper" else "surface"
         self.validate()
 
     @classmethod
@@ -286,7 +289,7 @@ class ConfinementParameters:
         given = {k: v for k, v in overrides.items() if v is not None or k not in (*mesh, "surface_mesh_size")}
         params = cls(**{**mesh, **given})
         if given.get("surface_mesh_size") is None and q.surface_cap is not None:
-            params = cls(**{**params.as_dict(), "surface_mesh_size": q.surface_mesh_size(params)})
+            params = replace(params, surface_mesh_size=q.surface_mesh_size(params))
         return params
 
     @classmethod
@@ -378,12 +381,23 @@ class ConfinementParameters:
         return (f"fixed-step protocol (relax, stepsize {self.stepsize:g}, {self.steps} steps, volume-only energy): "
                 "not an equilibrium")
 
+    #: parameters added after records were first written, with the value every earlier record
+    #: had (:meth:`identity` leaves them out there)
+    LATER = (("contact", "vertices"), ("continuation", "auto"), ("self_contact", False))
+
     def as_dict(self):
-        """The parameters as a plain dict (JSON-ready).  ``contact``, ``continuation`` and
-        ``self_contact`` are left out at their defaults, so that the records written before they existed keep
-        their names."""
-        out = {f.name: getattr(self, f.name) for f in fields(self)}
-        for name, default in (("contact", "vertices"), ("continuation", "auto"), ("self_contact", False)):
-            if out[name] == default:
+        """Every parameter by name, as a plain dict (JSON-ready): ``ConfinementParameters(**d)``
+        is this case again.  ``summary.json`` reports it."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def identity(self):
+        """The parameters that name this case's sweep record and checkpoint
+        (:func:`~.records.parameter_hash`): :meth:`as_dict` less those of :attr:`LATER` at
+        the value the records written before them had (``contact`` ``"vertices"``, its
+        default then), so that those records keep their names and are never taken for a
+        case of another contact."""
+        out = self.as_dict()
+        for name, then in self.LATER:
+            if out[name] == then:
                 del out[name]
         return out

@@ -64,8 +64,9 @@ class Case:
         its restarts (:class:`shapeopt.constraints.MeanRotation`: for a reference whose
         rotations the energy does not see, a ball).  Default False.
     contact : str
-        How the obstacles hold the gel: ``"vertices"`` (default) or ``"surface"`` (its whole
-        boundary surface, :class:`shapeopt.constraints.SurfaceContact`).
+        How the obstacles hold the gel: ``"surface"`` (default: its whole boundary surface,
+        :class:`shapeopt.constraints.SurfaceContact`) or ``"vertices"`` (each obstacle's
+        one-sided rows on its boundary vertices, the paper's model).
     self_contact : bool
         Keep the gel's surface from itself in the confined solves
         (:class:`shapeopt.constraints.SelfContact`) and check their states for
@@ -105,7 +106,7 @@ class Case:
     free_geometry: object | None = None
     confined_start: object | None = None
     hold_rotation: bool = False
-    contact: str = "vertices"
+    contact: str = "surface"
     continuation: object | None = None
     self_contact: bool = False
     restarts: int = 0

@@ -107,7 +107,7 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
     params = params or ConfinementParameters()
     started = time.perf_counter()
     timings = {}
-    checkpoint = CheckpointOptions.of(out_dir, params.as_dict(), checkpoint_every, resume)
+    checkpoint = CheckpointOptions.of(out_dir, params.identity(), checkpoint_every, resume)
     key = free_key(params) if free is None and reuse_free else None
     kept = None if key is None else kept_free_state(key)
     free_geometry = None

@@ -45,7 +45,7 @@ def package_version():
 
 def parameter_hash(parameters, version=None):
     """The name of a case's record: the SHA-256 (first 20 hex digits) of its fully resolved
-    parameters (a dict, e.g. ``ConfinementParameters.as_dict()``) as JSON-ready data
+    parameters (a dict, e.g. ``ConfinementParameters.identity()``) as JSON-ready data
     (:func:`~.record.jsonable`: numpy scalars as Python numbers, so equal parameters always
     hash alike), serialised with sorted keys, together with the package version (a new
     version runs every case again)."""

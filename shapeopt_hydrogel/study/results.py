@@ -153,7 +153,8 @@ class ConfinementResult(StagedRun):
                               "contact_vertices": int(np.count_nonzero(a.contacts)),
                               "free_surface_force_max": a.free_surface_force,
                               "held_rotation_force_max": a.held_force,
-                              "tangential_fraction": a.tangential_fraction}
+                              "tangential_fraction": a.tangential_fraction,
+                              "torque_fraction": a.torque_fraction}
         if a.hertz is not None:
             out["hertz"] = a.hertz_summary()
         return jsonable(out)

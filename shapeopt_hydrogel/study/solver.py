@@ -111,16 +111,16 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            hold_rotation=False, checkpointer=None, contact="vertices", self_contact=False, **solver):
+            hold_rotation=False, checkpointer=None, contact="surface", self_contact=False, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
-    pairs) with each obstacle's one-sided constraint on the boundary vertices, started from
+    pairs) with its boundary held outside each obstacle, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
     a neighbouring case); without obstacles, the free equilibrium.  ``hold_rotation``: with
     obstacles, the gel's mean rotation against ``reference`` is held at zero
-    (:class:`shapeopt.constraints.MeanRotation`).  ``contact``: ``"vertices"`` (each
-    obstacle's own constraint on the boundary vertices) or ``"surface"`` (the whole boundary
-    surface held outside it: :class:`shapeopt.constraints.SurfaceContact`, moving with
-    tethered beads).  ``self_contact``: with obstacles, the gel's surface is kept from passing through
+    (:class:`shapeopt.constraints.MeanRotation`).  ``contact``: ``"surface"`` (the whole
+    boundary surface held outside each obstacle: :class:`shapeopt.constraints.SurfaceContact`,
+    moving with tethered beads) or ``"vertices"`` (each obstacle's own one-sided constraint
+    on the boundary vertices, the paper's model).  ``self_contact``: with obstacles, the gel's surface is kept from passing through
     itself (:class:`shapeopt.constraints.SelfContact`).  ``solver``: the keyword arguments of
     :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
     ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import shapeopt as so
+from shapeopt_hydrogel import analysis as an
 from shapeopt_hydrogel.analysis import (
     boundary_facets,
     contact_forces,
@@ -185,3 +186,28 @@ def test_held_reaction_recovers_the_multipliers_of_rows_balanced_beside_contacts
     reaction, fitted = held_reaction(gradient, J, contacts)
     np.testing.assert_allclose(fitted, multipliers, rtol=1e-10)
     np.testing.assert_allclose(gradient - reaction, pushes, atol=1e-12 * np.abs(gradient).max())
+
+
+def test_pushes_through_a_beads_centre_have_no_torque_about_it_and_tangential_ones_all():
+    """A face's push at an interior point, shared among its vertices by barycentric weights,
+    each share along the normal at the contact point (not at the vertex): no torque about the
+    bead's centre, although each share is tangential at its own vertex."""
+    rng = np.random.default_rng(3)
+    centre, radius = np.array([0.2, -0.1, 0.4]), 0.7
+    triangle = centre + np.array([[0.8, 0.1, 0.0], [0.75, -0.2, 0.15], [0.78, 0.05, -0.25]])
+    weights = np.array([0.5, 0.3, 0.2])
+    point = weights @ triangle
+    push = 2.5 * (point - centre) / np.linalg.norm(point - centre)
+    forces = weights[:, None] * push
+    assert an.bead_torque_fraction(triangle, forces, [centre]) < 1e-15
+    normals = (triangle - centre) / np.linalg.norm(triangle - centre, axis=1, keepdims=True)
+    assert an.tangential_fraction(forces, normals) > 1e-2  # per vertex it reads as friction
+    # a push along the sphere's surface is all torque: |(x - c) x f| = |x - c| |f|
+    x = centre + radius * np.array([[1.0, 0.0, 0.0]])
+    assert an.bead_torque_fraction(x, np.array([[0.0, 0.0, 3.0]]), [centre]) == pytest.approx(1.0)
+    # each force is given to its nearest centre: two beads each pushed through its own centre
+    other = centre + np.array([3.0, 0.0, 0.0])
+    x2 = np.vstack([centre + radius * rng.normal(size=(4, 3)) / 2, other + radius * np.eye(3)])
+    f2 = np.vstack([x2[:4] - centre, x2[4:] - other])
+    assert an.bead_torque_fraction(x2, f2, [centre, other]) < 1e-15
+    assert an.bead_torque_fraction(x2, np.zeros_like(f2), [centre, other]) == 0.0

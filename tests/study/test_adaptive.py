@@ -43,9 +43,12 @@ def test_graded_reference_is_fine_on_the_patches_facing_the_beads():
 @pytest.fixture(scope="module")
 def runs():
     outputs = ("summary", "profiles")  # the profiles need the Cauchy-Green maps
-    uniform = run_confinement(ConfinementParameters(**SMALL), progress=False, outputs=outputs)
-    graded = run_confinement(ConfinementParameters(**SMALL, contact_mesh_size=CONTACT_H), progress=False,
-                             outputs=outputs)
+    # held at the vertices: held on the whole surface the coarse uniform mesh's faces stand off
+    # the beads by their chord error (43.02 against 38.09 % graded; docs/speed-accuracy.md),
+    # which is the chord, not the grading, this test is about
+    uniform = run_confinement(ConfinementParameters(**SMALL, contact="vertices"), progress=False, outputs=outputs)
+    graded = run_confinement(ConfinementParameters(**SMALL, contact_mesh_size=CONTACT_H, contact="vertices"),
+                             progress=False, outputs=outputs)
     return uniform, graded
 
 

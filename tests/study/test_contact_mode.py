@@ -25,9 +25,17 @@ def test_beads_smaller_than_the_faces_are_solved_when_the_whole_surface_is_held(
     assert summary["parameters"]["contact"] == "surface" and summary["geometry"]["confined"]["held"] == "surface"
 
 
-def test_the_contact_mode_is_checked_and_left_out_of_the_records_at_its_default():
-    assert "contact" not in ConfinementParameters().as_dict()  # the records written before it keep their names
-    assert ConfinementParameters(contact="surface").as_dict()["contact"] == "surface"
+def test_the_contact_mode_is_checked_and_left_out_of_the_records_at_its_earlier_default():
+    # the whole surface by default; the paper's vertices under its own protocol
+    assert ConfinementParameters().contact == "surface"
+    assert ConfinementParameters(protocol="paper").contact == "vertices"
+    assert ConfinementParameters(protocol="paper", contact="surface").contact == "surface"
+    # the records written before it existed held the vertices: theirs keep their names
+    assert "contact" not in ConfinementParameters(contact="vertices").identity()
+    assert ConfinementParameters().identity()["contact"] == "surface"
+    # a summary's parameters are the whole case: built again, it is the same case
+    held = ConfinementParameters(contact="vertices")
+    assert held.as_dict()["contact"] == "vertices" and ConfinementParameters(**held.as_dict()) == held
     with pytest.raises(ParameterError, match="contact must be one of vertices, surface"):
         ConfinementParameters(contact="faces")
 

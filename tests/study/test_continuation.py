@@ -27,8 +27,8 @@ def test_the_schedule_grows_from_the_direct_range_by_at_most_the_step_factor():
 
 def test_the_option_its_validation_and_its_record():
     assert ConfinementParameters().continuation == "auto"
-    assert "continuation" not in ConfinementParameters().as_dict()  # records before it keep their names
-    assert ConfinementParameters(continuation="off").as_dict()["continuation"] == "off"
+    assert "continuation" not in ConfinementParameters().identity()  # records before it keep their names
+    assert ConfinementParameters(continuation="off").identity()["continuation"] == "off"
     with pytest.raises(ParameterError, match="continuation must be one of auto, off"):
         ConfinementParameters(continuation="always")
     args = build_parser().parse_args(["confine", "--swelling-ratio", "5", "--continuation", "off"])

@@ -148,8 +148,11 @@ def test_cli_defaults_are_the_parameter_defaults():
         args = vars(parsed)
         assert set(defaults) - set(args) == absent
         resolved = cli_parameters(parsed)  # the mesh options are None until a --quality resolves them
+        # (and the contact until the protocol does: the whole surface, the paper's vertices)
+        plain = ConfinementParameters()
         for name in set(defaults) & set(args):
-            assert getattr(resolved, name) == defaults[name], (command, name)
+            assert getattr(resolved, name) == getattr(plain, name), (command, name)
+    assert cli_parameters(parser.parse_args(["confine", "--protocol", "paper"])).contact == "vertices"
 
 
 def test_a_quality_preset_sets_the_mesh_and_explicit_options_win():

@@ -77,9 +77,10 @@ def test_one_conversion_to_json_ready_data():
 
 
 def test_the_record_names_of_earlier_sweeps_are_kept():
-    # the hash of the default parameters, as the records written before name them
-    assert parameter_hash(ConfinementParameters().as_dict(), version="0.1.0") == "5fd33d58e5902aa0cd85"
-    numpy_valued = {**ConfinementParameters().as_dict(), "beads": np.int64(20), "bead_radius": np.float64(0.7)}
+    # the hash of the default parameters of then (held at the vertices), as the records written before name them
+    then = ConfinementParameters(contact="vertices").identity()
+    assert parameter_hash(then, version="0.1.0") == "5fd33d58e5902aa0cd85"
+    numpy_valued = {**then, "beads": np.int64(20), "bead_radius": np.float64(0.7)}
     assert parameter_hash(numpy_valued, version="0.1.0") == "5fd33d58e5902aa0cd85"
     scene = {"scene": {"gel": {"mesh_size": 0.5}, "beads": {"count": 4, "radius": 0.7}}}
     assert parameter_hash(scene, version="0.1.0") == "628c2d3afc543608f953"

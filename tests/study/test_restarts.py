@@ -102,8 +102,9 @@ def test_an_unusable_push_is_halved_and_a_failed_check_recorded():
 
 
 def test_the_draft_answer_comes_back_to_itself():
-    # measured: both restarts end at the first equilibrium to 1e-12 in energy and to 1.7e-8
-    # points in c (2e-10 of it: answers converged to a force of 1e-10 of its scale)
+    # held on the whole surface (the default): a push brings faces through the beads with
+    # their edges and vertices, pulled back out face by face (each contact's own feature
+    # held), and each restart solves and comes back to the first equilibrium
     res = run_confinement(ConfinementParameters(restarts=2, **DRAFT), progress=False, outputs=("summary",))
     record = res.restarts
     assert record.verdict == "stable" and record.adopted is None
@@ -118,8 +119,10 @@ def test_the_draft_answer_comes_back_to_itself():
 def test_a_lower_equilibrium_next_to_the_answer_is_found_and_adopted():
     # h = 0.3 with the rotation free: the first solve stops at E = -0.9971135 (c 76.16 %); a
     # push of a quarter edge finds the equilibrium 5.4e-6 lower (c 76.15 %), which passes every
-    # check (with the rotation held, the default, this mesh's answer comes back to itself)
-    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16, hold_rotation=False)
+    # check (with the rotation held, the default, this mesh's answer comes back to itself).
+    # Held at the vertices: on the whole surface this mesh's answer comes back to itself
+    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16, hold_rotation=False,
+                                   contact="vertices")
     res = run_confinement(params, progress=False, outputs=("summary",))
     record = res.restarts
     assert record.verdict == "lower equilibrium found" and record.adopted == 0
@@ -146,12 +149,3 @@ def test_restarts_are_an_option_of_confine_and_refused_for_the_paper_protocol():
     with pytest.raises(ParameterError, match="tethered"):
         ConfinementParameters(restarts=1, bead_stiffness=10.0)
 
-
-def test_a_restart_held_on_the_whole_surface_comes_back_to_its_answer():
-    # a push brings faces through the beads with their edges and vertices: pulled back out
-    # face by face (each contact's own feature held), the restart solves and comes back
-    params = ConfinementParameters(restarts=1, contact="surface", **DRAFT)
-    res = run_confinement(params, progress=False, outputs=("summary",))
-    record = res.restarts
-    assert record.verdict == "stable" and [r.outcome for r in record.restarts] == ["same"]
-    assert record.restarts[0].converged and abs(record.restarts[0].energy - record.energy) < 1e-10

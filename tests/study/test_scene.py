@@ -95,7 +95,9 @@ def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
 
     held = GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "surface"')
     case, _ = build_case(parse_scene(held))
-    assert case.contact == "surface" and build_case(parse_scene(GOOD))[0].contact == "vertices"
+    assert case.contact == "surface" and build_case(parse_scene(GOOD))[0].contact == "surface"  # the default
+    at_vertices = GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "vertices"')
+    assert build_case(parse_scene(at_vertices))[0].contact == "vertices"
     scene = tmp_path / "held.toml"
     scene.write_text(held)
     out = tmp_path / "out"

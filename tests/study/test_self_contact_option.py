@@ -23,7 +23,7 @@ def test_a_run_with_self_contact_is_checked_and_says_so(tmp_path):
     assert summary["parameters"]["self_contact"] is True
     assert summary["geometry"]["confined"]["self_intersecting"] is False
     assert "no self-intersection" in result.table()
-    assert "self_contact" not in ConfinementParameters().as_dict()  # records before it keep their names
+    assert "self_contact" not in ConfinementParameters().identity()  # records before it keep their names
     assert parameters_from_args(build_parser().parse_args(["confine", "--self-contact"])).self_contact is True
 
 

@@ -73,11 +73,14 @@ def test_strain_is_localized_at_the_surface():
 
 def test_few_separated_beads_press_a_hertzian_contact():
     """Four beads of R_b = 0.5 (well apart) on a gel swelling to r_sw = 2: over the whole
-    contact the bead-averaged pressure (from the whole energy) follows p = a sqrt(1 - (d/d0)^2)."""
+    contact the bead-averaged pressure (from the whole energy) follows p = a sqrt(1 - (d/d0)^2).
+    Held at the vertices, where each vertex's force is its own push: held on the whole
+    surface a face's push is shared among its vertices, which on this coarse surface scatters
+    the binned pressure (R^2 0.858; 0.94-0.98 on the default mesh, the Fig. 4 cases below)."""
     from shapeopt_hydrogel.analysis import fit_hertz
 
     res = run_confinement(ConfinementParameters(beads=4, bead_radius=0.5, swelling_ratio=2.0, mesh_size=0.4,
-                                                surface_mesh_size=0.2, image_resolution=24),
+                                                surface_mesh_size=0.2, image_resolution=24, contact="vertices"),
                           progress=False, outputs=("summary", "contact"))
     assert res.stages["confined"].converged
     profile = res.analysis.contact_profile
@@ -87,16 +90,19 @@ def test_few_separated_beads_press_a_hertzian_contact():
     assert fit.a > 0 and 0.4 < fit.d0 < 1.0  # measured d0 = 0.66 R_b
 
 
-def test_a_solve_restarted_at_its_answer_keeps_it():
+@pytest.mark.parametrize("contact, resumed_iterations", [("vertices", 6), ("surface", 12)])
+def test_a_solve_restarted_at_its_answer_keeps_it(contact, resumed_iterations):
     """Warm starts are idempotent: from the converged state the solve recognises its contacts
     and stops at once; from a state a little off it, it resumes with the active set (no
-    barrier phases) and comes back to the same answer."""
+    barrier phases) and comes back to the same answer.  On the whole surface the nudge
+    moves the faces a nudge off their bounds, which the resumption must reach out to
+    (measured: 11 iterations; it had restarted the barrier, 100)."""
     from shapeopt_hydrogel.study import confinement_case
     from shapeopt_hydrogel.study.solver import confine
 
     params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16)
     case, _ = confinement_case(params, outputs=(), progress=False)
-    solve = dict(progress=False, extra_energies=case.energies, **case.solver.as_dict())
+    solve = dict(progress=False, extra_energies=case.energies, contact=contact, **case.solver.as_dict())
     first, stage = confine(case.reference, case.gel, case.obstacles, **solve)
     assert stage.converged and stage.active_contacts > 0 and stage.relative_force < 1e-10
     again, restart = confine(case.reference, case.gel, case.obstacles, start=first.vertices, **solve)
@@ -105,20 +111,22 @@ def test_a_solve_restarted_at_its_answer_keeps_it():
     nudged = first.vertices + 1e-6 * np.random.default_rng(0).normal(size=first.vertices.shape)
     near, resumed = confine(case.reference, case.gel, case.obstacles, start=nudged, **solve)
     # (a few iterations: Newton's first steps are damped, by 1e-3 of the Hessian's scale)
-    assert resumed.converged and resumed.iterations <= 6 and resumed.method == "newton"
+    assert resumed.converged and resumed.iterations <= resumed_iterations and resumed.method == "newton"
     # the first answer met the force test at 5.8e-11, the resumed one at 1e-13: they differ
     # by what the first one's residual allows (1.8e-10 here), not by another equilibrium
     assert np.abs(near.vertices - first.vertices).max() < 1e-9
 
 
-def test_contact_forces_come_from_the_whole_energy():
+@pytest.mark.parametrize("contact", ["vertices", "surface"])
+def test_contact_forces_come_from_the_whole_energy(contact):
     """At the confined equilibrium minus the gradient of the *whole* energy (gel and network
-    shear) pushes along the beads' normals at the contacts and vanishes on the free surface;
-    the gel's part alone does neither (the network shear carries part of the load)."""
+    shear) pushes through the beads' centres (held at the vertices: along their normals at
+    each vertex) and vanishes on the free surface; the gel's part alone does neither (the
+    network shear carries part of the load)."""
     from shapeopt_hydrogel import analysis as an
 
-    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16),
-                          progress=False, outputs=("summary", "forces"))
+    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16,
+                                                contact=contact), progress=False, outputs=("summary", "forces"))
     a = res.analysis
     assert res.stages["confined"].converged and a.contacts.sum() > 10
     peak = np.linalg.norm(a.forces, axis=1).max()
@@ -126,7 +134,14 @@ def test_contact_forces_come_from_the_whole_energy():
     # free surface would carry it, a few thousandths of the peak
     assert res.parameters.hold_rotation and 0 < a.held_force < 1e-2 * peak
     assert a.free_surface_force < 1e-9 * peak
-    assert a.tangential_fraction < 1e-6
+    # no torque about the centres (measured 9e-15 at the vertices, 1.2e-13 on the surface);
+    # per vertex, the shares of a face's push are along the normal at its contact point, not
+    # at the vertex (measured 0.11 on the surface)
+    assert a.torque_fraction < 1e-9
+    if contact == "vertices":
+        assert a.tangential_fraction < 1e-6
+    else:
+        assert a.tangential_fraction > 1e-3
     assert np.all(np.linalg.norm(a.forces[~a.contacts], axis=1) == 0)
     # the gel's gradient alone, on the same state: tangential at the contacts, and nonzero on
     # the free surface, where the network shear balances it
@@ -141,13 +156,15 @@ def test_contact_forces_come_from_the_whole_energy():
 
 
 @pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
-    (20, 0.7, 3.0, 75.77), (20, 0.5, 2.4, 64.73), (40, 0.3, 3.0, 78.93), (30, 0.7, 2.4, 79.99)],
+    (20, 0.7, 3.0, 78.66), (20, 0.5, 2.4, 69.69), (40, 0.3, 3.0, 81.76), (30, 0.7, 2.4, 83.02)],
     ids=["default", "20x0.5", "40x0.3", "30x0.7"])
 def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
-    """The default case and the paper's three Fig. 4 cases at the default resolution:
-    converged by the force test, every geometric check passed (faces within the chord error,
-    no bead centre inside, no inverted element), forces normal, and a Hertzian pressure at
-    the contacts (R^2 measured 0.979, 0.982, 0.990, 0.984; the gel's rotation held, the default)."""
+    """The default case and the paper's three Fig. 4 cases at the default resolution, held on
+    the whole surface (the default): converged by the force test, every geometric check
+    passed (no face inside a bead, no bead centre inside, no inverted element), forces
+    through the beads' centres, and a Hertzian pressure at the contacts (R^2 measured 0.975,
+    0.958, 0.940, 0.974; the gel's rotation held, the default).  Held at the vertices c was
+    75.77, 64.73, 78.93 and 79.99 % (docs/speed-accuracy.md)."""
     res = run_confinement(ConfinementParameters(beads=beads, bead_radius=bead_radius, swelling_ratio=swelling_ratio,
                                                 image_resolution=16), progress=False, outputs=("summary",))
     st = res.stages["confined"]
@@ -155,5 +172,7 @@ def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius,
     assert res.geometry["confined"].ok and not res.geometry["confined"].centers_inside
     assert 0 < res.c < 100 and res.c == pytest.approx(c_measured, abs=0.05)
     a = res.analysis
-    assert a.tangential_fraction < 1e-6 and a.free_surface_force < 1e-9 * np.abs(a.forces).max()
-    assert a.hertz is not None and a.hertz.r_squared > 0.95
+    assert a.torque_fraction < 1e-9 and a.free_surface_force < 1e-9 * np.abs(a.forces).max()
+    assert all(c.held == "surface" for c in res.geometry["confined"].obstacles)
+    assert res.geometry["confined"].deepest_face <= 1e-6 * bead_radius
+    assert a.hertz is not None and a.hertz.r_squared > 0.93

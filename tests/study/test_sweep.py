@@ -19,8 +19,10 @@ from shapeopt_hydrogel.study.grid import grid_cases, parse_values
 from shapeopt_hydrogel.study.record import RunRecord
 from shapeopt_hydrogel.study.records import check_sweep_directory, parameter_hash, read_records, write_record
 
-TINY = dict(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16)
-TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--quiet"]
+TINY = dict(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16, contact="vertices")
+# the sweep's machinery, not the contact: held at the vertices, the faster model on this coarse mesh
+TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
+             "--quiet"]
 # 6 cases: 3 bead counts x 2 seeds (two meshes, so two free equilibria; six packings)
 GRID_ARGS = ["--bead-counts", "4:6:1", "--seeds", "0,1"]
 
@@ -41,8 +43,8 @@ def test_values_ranges_and_the_grid():
     assert len({c.hash for c in cases}) == 6
     # the hash is of every resolved parameter (and the version): the same case, the same name
     again = grid_cases(ConfinementParameters(**TINY), beads=[4], seed=[0])[0]
-    assert again.hash == cases[0].hash == parameter_hash(cases[0].parameters.as_dict())
-    assert parameter_hash(cases[0].parameters.as_dict(), version="0.0.0") != cases[0].hash
+    assert again.hash == cases[0].hash == parameter_hash(cases[0].parameters.identity())
+    assert parameter_hash(cases[0].parameters.identity(), version="0.0.0") != cases[0].hash
     with pytest.raises(ParameterError, match="--networks"):
         grid_cases(ConfinementParameters(**TINY), network=["rubber"])
 

@@ -65,7 +65,7 @@ def test_a_run_interrupted_and_resumed_ends_where_the_uninterrupted_run_ends(tmp
         run_confinement(params, out_dir=out, checkpoint_every="1", outputs=("summary",), progress=False)
     monkeypatch.undo()
     assert not out.exists()  # nothing written, only the checkpoint beside it
-    saved = load_checkpoint(checkpoint_path(out), params.as_dict())
+    saved = load_checkpoint(checkpoint_path(out), params.identity())
     assert (saved.stage, saved.iteration, saved.meta["phase"]) == ("confined", stop, phase)
     assert "free" in saved.finished and saved.x.shape == (uninterrupted.confined.vertices.size,)
     result = run_confinement(params, out_dir=out, checkpoint_every="1", resume=True, outputs=("summary",),
@@ -109,7 +109,7 @@ def test_hydrogel_confine_killed_outright_resumes_to_the_uninterrupted_answer(tm
         while process.poll() is None and time.monotonic() < deadline:
             if path.exists():
                 try:
-                    stage = load_checkpoint(path, ConfinementParameters(**TINY).as_dict())
+                    stage = load_checkpoint(path, ConfinementParameters(**TINY).identity())
                 except CheckpointError:  # np.load of a file replaced while it reads
                     stage = None
                 # (past the barrier phase's first ten iterations, a resume from which could

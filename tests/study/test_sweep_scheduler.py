@@ -12,7 +12,9 @@ import pytest
 from shapeopt_hydrogel.cli import main
 from shapeopt_hydrogel.study.records import read_records
 
-TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--quiet"]
+# the sweep's machinery, not the contact: held at the vertices, the faster model on this coarse mesh
+TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
+             "--quiet"]
 
 
 def _free_port():

@@ -53,7 +53,7 @@ def test_soft_tethers_converge_from_the_reference_state():
                              outputs=("summary",))
     stage = result.stages["confined"]
     assert stage.converged, stage.message
-    assert stage.iterations < 60
+    assert stage.iterations < 120  # measured 94 held on the whole surface (28 at the vertices)
     stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1.0), progress=False,
                             outputs=("summary",))
     assert result.c < stiff.c - 20  # softer tethers, far less suppression

@@ -21,11 +21,12 @@ def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
     # R_b = 0.3 < 2 h: on a surface of edge 0.5 every bead slips between the vertices (this
     # used to come back "converged" with c < 0, the gel covering the beads); held at its
     # vertices, the gel is kept from closing over them by the step filter, and its faces,
-    # larger than the beads, cut into them or cannot resolve the contact
+    # larger than the beads, cut into them or cannot resolve the contact.  Held on the whole
+    # surface (the default) these beads are solved (tests/study/test_contact_mode.py)
     out = tmp_path / "never"
     with pytest.raises(GeometryError) as error:
-        run_confinement(ConfinementParameters(surface_mesh_size=0.5, max_iterations=40, **SMALL_BEADS), out_dir=out,
-                        progress=False)
+        run_confinement(ConfinementParameters(surface_mesh_size=0.5, max_iterations=40, contact="vertices",
+                                              **SMALL_BEADS), out_dir=out, progress=False)
     report = error.value.report
     assert not report.ok and any(c.unresolved or c.faces_beyond for c in report.obstacles)
     assert re.search(r"bead \d+ \(radius 0.3\)", str(error.value)) and "--surface-mesh-size" in str(error.value)
@@ -50,7 +51,9 @@ def test_small_beads_hold_on_the_default_surface():
     assert st.converged and st.relative_force < 1e-10 and st.active_contacts > 0
     report = res.geometry["confined"]
     assert report.ok and not report.centers_inside and report.faces_beyond == 0
-    assert res.c == pytest.approx(25.341, abs=0.01)  # 6310 tetrahedra (rotation free: 25.146)
+    # 6310 tetrahedra, held on the whole surface (at the vertices 25.341; rotation free 25.146)
+    assert res.c == pytest.approx(28.014, abs=0.01)
+    assert report.deepest_face <= 1e-6 * 0.3
     summary = res.summary()
     assert summary["converged"] is True and summary["geometry"]["confined"]["ok"]
     assert summary["solver"]["confined"]["relative_force"] < 1e-10
@@ -82,10 +85,10 @@ def test_the_volume_only_energy_is_not_told_to_raise_its_iterations(tmp_path, ca
 
 def test_a_failed_check_exits_4(tmp_path, capsys):
     # (40 iterations: held at its vertices the solve stalls on the step filter, and is refused
-    # at its check the same way after 500)
+    # at its check the same way after 500; held on the whole surface it is solved)
     status = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
                    "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
-                   "--out", str(tmp_path / "x"), "--quiet"])
+                   "--contact", "vertices", "--out", str(tmp_path / "x"), "--quiet"])
     err = capsys.readouterr().err
     assert status == 4 and "geometric checks" in err
     # the CLI names what it kept for inspection; no result
@@ -94,14 +97,16 @@ def test_a_failed_check_exits_4(tmp_path, capsys):
     # a refused run's directory is a run's: the next run may replace it
     again = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
                   "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
-                  "--out", str(tmp_path / "x"), "--quiet"])
+                  "--contact", "vertices", "--out", str(tmp_path / "x"), "--quiet"])
     assert again == 4 and "which no run writes" not in capsys.readouterr().err
 
 
 def test_a_refused_volume_only_gel_is_told_its_premise_not_to_refine(tmp_path, capsys):
     # the volume-only energy has no isolated confined minimum: its faces stretch past the beads
+    # (held at the vertices, the paper's model; held on the whole surface the faces cannot
+    # pass and the solve does not converge, which test_the_volume_only_energy_is_not_told_to_raise_its_iterations covers)
     status = main(["confine", "--quality", "draft", "--network", "isotropic", "--max-iterations", "100",
-                   "--image-resolution", "16", "--out", str(tmp_path / "iso"), "--quiet"])
+                   "--contact", "vertices", "--image-resolution", "16", "--out", str(tmp_path / "iso"), "--quiet"])
     err = capsys.readouterr().err
     assert status == 4 and "geometric checks" in err
     assert "no isolated minimum" in err and "use the default network" in err
