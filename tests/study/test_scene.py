@@ -140,9 +140,14 @@ def test_a_scene_reaches_a_large_swelling_through_smaller_ones(tmp_path):
 
 
 EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "scenes").glob("*.toml"))
+#: scenes whose solve is a slow study: held on the whole surface, the default, the
+#: supersphere-and-wall scene takes 88 iterations and about 90 s, the path samples of its
+#: barrier against the superellipsoid most of it (docs/speed-accuracy.md); run with -m benchmark
+SLOW_SCENES = {"supersphere_wall"}
 
 
-@pytest.mark.parametrize("path", EXAMPLE_SCENES, ids=[p.stem for p in EXAMPLE_SCENES])
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.benchmark) if p.stem in SLOW_SCENES else p
+                                  for p in EXAMPLE_SCENES], ids=[p.stem for p in EXAMPLE_SCENES])
 def test_every_example_scene_confines_what_it_names(path, tmp_path):
     from shapeopt_hydrogel.scene import load_scene, run_scene
 
