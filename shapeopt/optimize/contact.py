@@ -175,8 +175,11 @@ class BarrierContact:
         rows = target.constraint_rows(x)
         reach = 0.01 * float(gap)
         widest = 0.01 * float(gap if widest is None else widest)
+        tried = 0
         while reach <= widest * (1 + 1e-12):
-            if np.any(rows.onesided & (rows.residual < reach)):
+            near = int(np.count_nonzero(rows.onesided & (rows.residual < reach)))
+            if near > tried:  # a wider reach that nears no new row would move the same ones
+                tried = near
                 x1 = cls._contacts_on_bounds(target, settings, x, reach)
                 if x1 is not None and has_contacts(x1):
                     target.commit(x1)

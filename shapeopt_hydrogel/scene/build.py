@@ -11,7 +11,7 @@ import numpy as np
 from shapeopt.errors import ShapeOptError
 
 from ..study.model import reference_ball
-from ..study.parameters import DEFAULT_MESH_SIZE, QUALITY_PRESETS, ConfinementParameters
+from ..study.parameters import DEFAULT_CONTACT, DEFAULT_MESH_SIZE, QUALITY_PRESETS, ConfinementParameters
 from ..study.pipeline import Case
 from ..study.solver import SolverSettings
 from .document import key_text
@@ -68,7 +68,7 @@ def build_case(scene, progress=True):
                 bead_centers=beads[0].interior_points()[0] if beads else None,
                 bead_radius=beads[0].scale if beads else None,
                 solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
-                contact=s.get("contact", "surface"), self_contact=bool(s.get("self_contact", False)),
+                contact=s.get("contact", DEFAULT_CONTACT), self_contact=bool(s.get("self_contact", False)),
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
     return case, built

@@ -97,6 +97,9 @@ NETWORKS = ("neo-hookean", "isotropic")
 PROTOCOLS = ("equilibrium", "paper")
 #: how the beads hold the gel: at its boundary vertices, or on its whole boundary surface
 CONTACTS = ("vertices", "surface")
+#: how the beads hold the gel unless told: its whole surface (no part of it inside a bead);
+#: the paper's protocol holds its boundary vertices, as the paper did
+DEFAULT_CONTACT, PAPER_CONTACT = "surface", "vertices"
 #: how the confined solve of a large swelling ratio starts (:mod:`~.continuation`)
 CONTINUATIONS = ("auto", "off")
 
@@ -197,7 +200,9 @@ class ConfinementParameters:
         faces stand off a bead by up to their chord error) or ``"vertices"`` (one-sided rows
         on its boundary vertices, whose flat faces dip into a bead by their chord error: the
         paper's model, and the default of ``protocol="paper"``).  The two differ by about the
-        chord error in c (``docs/speed-accuracy.md``).
+        chord error in c (``docs/speed-accuracy.md``).  Left ``None`` it is resolved once,
+        when the parameters are made: ``dataclasses.replace(p, protocol="paper")`` keeps
+        ``p``'s contact (pass ``contact`` too to change it).
     self_contact : bool
         Keep the gel's surface from passing through itself in the confined solve
         (:class:`shapeopt.constraints.SelfContact`, a barrier within a hundredth of an edge
@@ -275,7 +280,7 @@ class ConfinementParameters:
 
     def __post_init__(self):
         if self.contact is None:
-            self.contact = "vertices" if self.protocol == "paper" else "surface"
+            self.contact = PAPER_CONTACT if self.protocol == "paper" else DEFAULT_CONTACT
         self.validate()
 
     @classmethod

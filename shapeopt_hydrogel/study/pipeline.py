@@ -20,6 +20,7 @@ from .continuation import continue_in_swelling
 from .output_dir import check_output_directory, staged_directory
 from .outputs import OUTPUTS, write_outputs, write_summary
 from .record import RunRecord
+from .parameters import DEFAULT_CONTACT
 from .solver import SolverSettings, confine
 
 __all__ = ["Case", "CaseRun", "run_case"]
@@ -106,7 +107,7 @@ class Case:
     free_geometry: object | None = None
     confined_start: object | None = None
     hold_rotation: bool = False
-    contact: str = "surface"
+    contact: str = DEFAULT_CONTACT
     continuation: object | None = None
     self_contact: bool = False
     restarts: int = 0

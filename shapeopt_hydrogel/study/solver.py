@@ -9,7 +9,7 @@ from shapeopt.errors import ParameterError
 
 from ..movable_beads import TetheredBeads
 from ..progress import StageProgress
-from .parameters import ConfinementParameters, check_method
+from .parameters import DEFAULT_CONTACT, ConfinementParameters, check_method
 from .record import StageResult
 
 __all__ = ["SolverSettings", "solve_equilibrium", "confine"]
@@ -111,7 +111,7 @@ def solve_equilibrium(problem, mesh, name, method=_DEFAULTS["method"], max_itera
 
 
 def confine(reference, gel, obstacles, name="confined", progress=True, extra_energies=(), start=None, callback=None,
-            hold_rotation=False, checkpointer=None, contact="surface", self_contact=False, **solver):
+            hold_rotation=False, checkpointer=None, contact=DEFAULT_CONTACT, self_contact=False, **solver):
     """The equilibrium of ``gel`` (plus ``extra_energies``: ``(functional, prefactor)``
     pairs) with its boundary held outside each obstacle, started from
     ``reference`` (or from the vertex positions ``start``: a previous answer, a checkpoint,
