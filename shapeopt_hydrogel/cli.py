@@ -116,8 +116,8 @@ def _gel_options(p, out_default):
     o.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _bead_options(p, with_count=True):
-    from .study.parameters import CONTACTS, CONTINUATIONS
+def _bead_options(p, with_count=True, with_error_estimate=True):
+    from .study.parameters import CONTACTS, CONTINUATIONS, ERROR_ESTIMATES
 
     d = _defaults()
     if with_count:
@@ -147,6 +147,11 @@ def _bead_options(p, with_count=True):
                         "meshes)")
     p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
                    help=f"voxels across the simulated image (default {d['image_resolution']})")
+    if not with_error_estimate:  # (converge: its levels are each other's estimate)
+        return
+    p.add_argument("--error-estimate", choices=ERROR_ESTIMATES, default=d["error_estimate"],
+                   help="the error bar of c: 'pair' (default: the case solved again on a mesh twice as coarse, "
+                        "its c against this one's giving c_error, about a fifth more time) or 'none' (no estimate)")
 
 
 def _version():
@@ -181,7 +186,7 @@ def build_parser():
     converge = sub.add_parser("converge", help="c on nested meshes (each level halves every edge), extrapolated")
     converge.add_argument("--levels", type=int, default=3, metavar="N",
                           help="mesh levels: the base and N-1 refinements (default 3; 3 give a Richardson limit)")
-    _bead_options(converge)
+    _bead_options(converge, with_error_estimate=False)
     _gel_options(converge, "results/converge")
     run = sub.add_parser("run", help="run a scene file (TOML)")
     run.add_argument("scene", metavar="SCENE.toml")
@@ -364,6 +369,7 @@ def main(argv=None):
             _say_resumed(result.resumed)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
+            print(result.answer())
             stages = result.stages
         elif args.command == "free":
             from .study import run_free
@@ -395,6 +401,7 @@ def main(argv=None):
             _say_resumed(result.resumed)
             print(result.table())
             print(f"wrote {len(result.files)} files to {result.out_dir}")
+            print(result.answer())
             stages = result.stages
             network = result.built.get("network")
     except GeometryError as err:

@@ -3,6 +3,9 @@ the reference mesh, the gel (with its spatially varying fields), the obstacles, 
 energies, the solver settings and the outputs.  Only what the scene names is built, and
 every error names its key before anything is written."""
 
+import copy
+from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -10,7 +13,7 @@ import numpy as np
 
 from shapeopt.errors import ShapeOptError
 
-from ..study.model import reference_ball
+from ..study.model import reference_ball, surface_mesh_size
 from ..study.parameters import DEFAULT_CONTACT, DEFAULT_MESH_SIZE, QUALITY_PRESETS, ConfinementParameters
 from ..study.pipeline import Case
 from ..study.solver import SolverSettings
@@ -71,7 +74,43 @@ def build_case(scene, progress=True):
                 contact=s.get("contact", DEFAULT_CONTACT), self_contact=bool(s.get("self_contact", False)),
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
                 label=scene.name)
+    if need_free and obstacles and scene.get("output", "error_estimate", default=_DEFAULTS["error_estimate"]) == "pair":
+        partner, method, edge, reason = _partner_scene(scene)
+        case = replace(case, coarse=None if partner is None else partial(_partner_case, partner), coarse_method=method,
+                       coarse_edge_length=edge, no_estimate_reason=reason)
     return case, built
+
+
+def _partner_scene(scene):
+    """The scene on the partner mesh of its error estimate (:mod:`~shapeopt_hydrogel.study.mesh_error`):
+    ``(scene, method, edge_length, None)``, or ``(None, "none", None, reason)`` for a mesh
+    read from a file that refines nothing (no coarser mesh of it exists)."""
+    from ..study.mesh_error import coarser_parameters
+
+    data = copy.deepcopy(scene.data)
+    gel = data["gel"]
+    data["output"] = {**data.get("output", {}), "error_estimate": "none", "write": [], "free_reference": True}
+    if "mesh" in gel:
+        refinements = int(gel.get("refinements", 0))
+        if refinements < 1:
+            return None, "none", None, ("a mesh read from a file has no coarser partner: give [gel] refinements = 1 "
+                                        "(the file's mesh refined once) for a nested pair")
+        gel["refinements"] = refinements - 1
+        return replace(scene, data=data), "nested pair", None, None
+    spec = _mesh_spec(scene)
+    coarse, method = coarser_parameters(ConfinementParameters(
+        mesh_size=spec.mesh_size, refinements=spec.refinements, surface_mesh_size=surface_mesh_size(spec),
+        gel_radius=spec.gel_radius, contact_mesh_size=getattr(spec, "contact_mesh_size", None)))
+    gel.pop("quality", None)
+    gel.update(mesh_size=coarse.mesh_size, refinements=coarse.refinements, surface_mesh_size=coarse.surface_mesh_size)
+    if coarse.contact_mesh_size is not None:
+        gel["contact_mesh_size"] = coarse.contact_mesh_size
+    return replace(scene, data=data), method, coarse.edge_length, None
+
+
+def _partner_case(scene):
+    """The case of a partner scene (:func:`_partner_scene`), built quietly."""
+    return build_case(scene, progress=False)[0]
 
 
 def _continuation(scene, reference, network, obstacles):
@@ -122,19 +161,30 @@ def _reference_mesh(scene):
     import shapeopt as so
 
     gel = scene.data["gel"]
-    if "mesh" in gel:
-        mesh_path = Path(gel["mesh"])
-        if not mesh_path.is_absolute() and scene.path is not None:
-            mesh_path = scene.path.parent / mesh_path
+    if "mesh" not in gel:
+        spec = _mesh_spec(scene)
         try:
-            reference = so.read(mesh_path)
-        except (OSError, ShapeOptError) as err:
-            raise scene.error(("gel", "mesh"), f"cannot read {mesh_path}: {err}") from None
-        if reference.max_grade != 3 or reference.dim != 3:
-            raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
-                                               f"{reference.max_grade} in {reference.dim}D")
-        # the file's surface is all there is to follow: new vertices stay on its faces
-        return so.meshgen.refine(reference, times=int(gel.get("refinements", 0)))
+            return reference_ball(spec, seed=int(gel.get("seed", _DEFAULTS["seed"])), bead_centers=spec.bead_centers)
+        except ShapeOptError as err:
+            raise scene.error(("gel", "mesh_size"), str(err)) from None
+    mesh_path = Path(gel["mesh"])
+    if not mesh_path.is_absolute() and scene.path is not None:
+        mesh_path = scene.path.parent / mesh_path
+    try:
+        reference = so.read(mesh_path)
+    except (OSError, ShapeOptError) as err:
+        raise scene.error(("gel", "mesh"), f"cannot read {mesh_path}: {err}") from None
+    if reference.max_grade != 3 or reference.dim != 3:
+        raise scene.error(("gel", "mesh"), f"needs a tetrahedral 3D mesh; {mesh_path} has top grade "
+                                           f"{reference.max_grade} in {reference.dim}D")
+    # the file's surface is all there is to follow: new vertices stay on its faces
+    return so.meshgen.refine(reference, times=int(gel.get("refinements", 0)))
+
+
+def _mesh_spec(scene):
+    """The generated ball's sizes of ``scene`` (what :func:`~shapeopt_hydrogel.study.model.reference_ball`
+    reads): the scene's keys, its quality preset's, the study's rule for the surface."""
+    gel = scene.data["gel"]
     # the study's rule for the surface: fine enough for the smallest curved obstacle named
     radii = [kind.size(kind.values(scene, path, table)) for kind in OBSTACLE_KINDS.values() if kind.size
              for path, table in kind.tables(scene)]
@@ -151,17 +201,14 @@ def _reference_mesh(scene):
         spec.refinements = int(gel.get("refinements", preset.refinements))
         if "surface_mesh_size" not in gel:
             spec.surface_mesh_size = preset.surface_mesh_size(spec)
-    centers = None
+    spec.contact_mesh_size = spec.bead_centers = None
     if "contact_mesh_size" in gel:
         # graded towards the beads: the surface points facing them are known before the mesh
-        centers, bead_radius = _bead_centers(scene, spec.gel_radius)
+        spec.bead_centers, bead_radius = _bead_centers(scene, spec.gel_radius)
         spec.contact_mesh_size = float(gel["contact_mesh_size"])
         spec.contact_patch_radius = float(gel.get("contact_patch_radius",
                                                   bead_radius / spec.swelling_ratio ** (1.0 / 3.0)))
-    try:
-        return reference_ball(spec, seed=int(gel.get("seed", _DEFAULTS["seed"])), bead_centers=centers)
-    except ShapeOptError as err:
-        raise scene.error(("gel", "mesh_size"), str(err)) from None
+    return spec
 
 
 def _bead_centers(scene, gel_radius):

@@ -80,7 +80,7 @@ class Scene:
     """
 
     data: dict
-    path: Path = None
+    path: Path | None = None
     text: str = ""
 
     @property

@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 from ..study.outputs import OUTPUTS
-from ..study.parameters import CONTACTS, CONTINUATIONS, NETWORKS, QUALITY_PRESETS, check_method
+from ..study.parameters import CONTACTS, CONTINUATIONS, ERROR_ESTIMATES, NETWORKS, QUALITY_PRESETS, check_method
 from .document import Scene, SceneError, toml_module
 from .obstacle_kinds import OBSTACLE_KINDS
 from .values import check_field_value, check_keys, check_number, check_tables, did_you_mean
@@ -23,7 +23,7 @@ SCENE_KEYS = {
     "energy": {"functional", "prefactor", "parameters"},
     "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact", "self_contact",
                "continuation"},
-    "output": {"dir", "write", "free_reference", "image_resolution"},
+    "output": {"dir", "write", "free_reference", "image_resolution", "error_estimate"},
 }
 
 
@@ -211,3 +211,7 @@ def _validate_output(scene):
         raise scene.error(("output", "free_reference"), f"must be true or false, got {o['free_reference']!r}")
     if "image_resolution" in o:
         check_number(scene, ("output", "image_resolution"), o["image_resolution"], low=8, low_open=False, integer=True)
+    if "error_estimate" in o and o["error_estimate"] not in ERROR_ESTIMATES:
+        raise scene.error(("output", "error_estimate"), f"must be one of {', '.join(map(repr, ERROR_ESTIMATES))}, "
+                                                        f"got {o['error_estimate']!r}"
+                                                        f"{did_you_mean(str(o['error_estimate']), ERROR_ESTIMATES)}")

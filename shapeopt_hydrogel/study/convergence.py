@@ -141,7 +141,8 @@ def run_convergence(params, levels=3, progress=False):
         raise ParameterError(f"levels must be >= 1, got {levels}")
     rows, results = [], []
     for level in range(levels):
-        p = replace(params, refinements=params.refinements + level)
+        # the levels are each other's nested pairs: no partner of their own
+        p = replace(params, refinements=params.refinements + level, error_estimate="none")
         result = run_confinement(p, progress=progress)
         confined = result.stages["confined"]
         rows.append(dict(refinements=p.refinements, edge_length=p.edge_length,

@@ -102,6 +102,9 @@ CONTACTS = ("vertices", "surface")
 DEFAULT_CONTACT, PAPER_CONTACT = "surface", "vertices"
 #: how the confined solve of a large swelling ratio starts (:mod:`~.continuation`)
 CONTINUATIONS = ("auto", "off")
+#: how a run estimates the discretization error of its c (:mod:`~.mesh_error`): ``"pair"``
+#: (the case solved again on a mesh twice as coarse) or ``"none"`` (no error bar)
+ERROR_ESTIMATES = ("pair", "none")
 
 
 def method_names():
@@ -243,6 +246,12 @@ class ConfinementParameters:
         Fixed steps of the paper's protocol (the paper ran 100,000).
     stepsize : float
         Its step (the paper's 0.1).
+    error_estimate : str
+        ``"pair"`` (default): the run also solves its case on a mesh twice as coarse (the
+        mesh it refines, or the ball generated at twice its edge lengths) and reports the
+        estimated discretization error of ``c`` (``c_error``, :mod:`~.mesh_error`), at about
+        a fifth of the run's time more.  ``"none"``: no estimate (``c`` without an error bar).
+        What a run reports, not what it solves: it does not name sweep records or checkpoints.
     """
 
     beads: int = 20
@@ -277,6 +286,7 @@ class ConfinementParameters:
     protocol: str = PROTOCOLS[0]
     steps: int = 2000
     stepsize: float = 0.1
+    error_estimate: str = "pair"
 
     def __post_init__(self):
         if self.contact is None:
@@ -362,6 +372,9 @@ class ConfinementParameters:
         number("network_scale", 0.0, low_open=False)
         if self.network_scale > 1.0:
             raise ParameterError(f"parameter network_scale must be between 0 and 1, got {self.network_scale!r}")
+        if self.error_estimate not in ERROR_ESTIMATES:
+            raise ParameterError(f"parameter error_estimate must be one of {', '.join(ERROR_ESTIMATES)}, "
+                                 f"got {self.error_estimate!r}")
         number("steps", 1, low_open=False, integer=True)
         number("stepsize", 0.0)
         complaint = check_method(self.method)
@@ -389,6 +402,8 @@ class ConfinementParameters:
     #: parameters added after records were first written, with the value every earlier record
     #: had (:meth:`identity` leaves them out there)
     LATER = (("contact", "vertices"), ("continuation", "auto"), ("self_contact", False))
+    #: parameters that change what a run reports, not the case it solves
+    REPORTING = ("error_estimate",)
 
     def as_dict(self):
         """Every parameter by name, as a plain dict (JSON-ready): ``ConfinementParameters(**d)``
@@ -400,8 +415,11 @@ class ConfinementParameters:
         (:func:`~.records.parameter_hash`): :meth:`as_dict` less those of :attr:`LATER` at
         the value the records written before them had (``contact`` ``"vertices"``, its
         default then), so that those records keep their names and are never taken for a
-        case of another contact."""
+        case of another contact, and less the :attr:`REPORTING` ones (the same case, however
+        reported, has one name)."""
         out = self.as_dict()
+        for name in self.REPORTING:
+            del out[name]
         for name, then in self.LATER:
             if out[name] == then:
                 del out[name]

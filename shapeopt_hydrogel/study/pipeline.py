@@ -19,7 +19,8 @@ from .analyze import Analysis, analyze
 from .continuation import continue_in_swelling
 from .output_dir import check_output_directory, staged_directory
 from .outputs import OUTPUTS, write_outputs, write_summary
-from .record import RunRecord
+from .mesh_error import estimate, no_estimate
+from .record import RunRecord, swelling_suppression
 from .parameters import DEFAULT_CONTACT
 from .solver import SolverSettings, confine
 
@@ -86,6 +87,15 @@ class Case:
         Seed of the pushes.
     image_resolution : int
         Voxels across the simulated image.
+    coarse : callable, optional
+        ``coarse()`` -> the same case on the partner mesh (:mod:`~.mesh_error`), whose ``c``
+        against this one's estimates the discretization error; None: no estimate.
+    coarse_method : str
+        What the pair is: ``"nested pair"`` or ``"coarser-mesh pair"``.
+    coarse_edge_length : float, optional
+        The partner's nominal edge length.
+    no_estimate_reason : str, optional
+        Why a case that would estimate its error has no partner (reported in its place).
     label : str, optional
         What the figures' titles call the run.
     note : str, optional
@@ -114,6 +124,10 @@ class Case:
     restart_amplitude: float = 0.0
     restart_seed: int = 0
     image_resolution: int = 128
+    coarse: object | None = None
+    coarse_method: str = "coarser-mesh pair"
+    coarse_edge_length: float | None = None
+    no_estimate_reason: str | None = None
     label: str | None = None
     note: str | None = None
 
@@ -127,7 +141,8 @@ class CaseRun:
     :class:`~.restarts.RestartCheck` of the confined answer (None without restarts),
     ``continuation`` the :class:`~.continuation.SwellingContinuation` that led to it (None
     without), ``resumed`` the :class:`~.checkpoint.Checkpoint` the run resumed from (None: started
-    afresh)."""
+    afresh), ``mesh_error`` the :class:`~.mesh_error.MeshError` of its ``c`` (None: the case
+    has no partner mesh)."""
 
     case: Case
     free: object
@@ -146,10 +161,23 @@ class CaseRun:
     restarts: object | None = None
     continuation: object | None = None
     resumed: object | None = None
+    mesh_error: object | None = None
 
     def record(self):
         """The run as data: its :class:`~.record.RunRecord`."""
         return RunRecord.of_run(self)
+
+
+def _mesh_error(case, c):
+    """The :class:`~.mesh_error.MeshError` of ``c``: ``case``'s partner solved by this
+    pipeline, quietly and without outputs."""
+    def partner():
+        coarse = case.coarse()
+        run = run_case(coarse, progress=False)
+        converged = all(stage.converged for stage in run.stages.values())
+        return run.record().c, int(coarse.reference.count(coarse.reference.dim)), converged
+
+    return estimate(c, partner, case.coarse_method, case.coarse_edge_length)
 
 
 def solved_bead_centers(case):
@@ -339,9 +367,19 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
+    mesh_error, label = None, case.label
+    if (case.coarse is not None or case.no_estimate_reason) and V_conf is not None and V_free > V_i:
+        c = swelling_suppression(V_i, V_free, V_conf)
+        if case.coarse is None:
+            mesh_error = no_estimate(c, case.no_estimate_reason)
+        else:
+            with StageProgress("mesh error", None, progress) as bar:
+                mesh_error = _mesh_error(case, c)
+            timings["mesh_error"] = bar.seconds
+        label = mesh_error.short() if label is None else f"{label}, {mesh_error.short()}"
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
                   untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts,
-                  continuation=continuation, resumed=resumed)
+                  continuation=continuation, resumed=resumed, mesh_error=mesh_error)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is None:
@@ -350,7 +388,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         with staged_directory(out_dir) as staging:
             with StageProgress("output", None, progress) as bar:
                 files = write_outputs(staging, [o for o in case.outputs if o != "summary"], case.gel, free, confined,
-                                      bead_centers, case.bead_radius, analysis, history=stages, label=case.label,
+                                      bead_centers, case.bead_radius, analysis, history=stages, label=label,
                                       note=case.note, bead_displacements=_displacements(beads))
             timings["output"] = bar.seconds
             timings["total"] = time.perf_counter() - started

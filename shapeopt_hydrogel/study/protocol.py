@@ -4,6 +4,7 @@ pipeline.  (A sweep over any of the parameters: :mod:`~.sweep`.)"""
 
 import time
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -13,6 +14,7 @@ from ..progress import StageProgress
 from .checkpoint import CheckpointOptions
 from .continuation import continuation_steps
 from .free_states import free_key, keep_free_state, kept_free_state
+from .mesh_error import coarser_parameters
 from .model import gel_functional, network_energies, reference_ball
 from .outputs import OUTPUTS
 from .parameters import ConfinementParameters
@@ -32,7 +34,9 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
     ``free``: ``(reference, free_equilibrium, stage)`` solved before (see
     :func:`run_confinement`).  The wall times of the mesh and bead stages go into ``timings``.
     ``bead_centers``: the packing of ``params`` placed before (a sweep shares one per
-    ``(N_b, R_b, seed)``), instead of placing it again.
+    ``(N_b, R_b, seed)``), instead of placing it again.  With ``params.error_estimate``
+    ``"pair"`` and beads, the case carries its partner on a mesh twice as coarse
+    (:func:`~.mesh_error.coarser_parameters`), built when the pipeline solves it.
     Returns ``(case, bead_centers)`` (``bead_centers`` of shape ``(0, 3)`` without beads).
     """
     from ..beads import place_beads
@@ -62,7 +66,17 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
         label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
         note=params.protocol_note)
+    if params.error_estimate == "pair" and params.beads:
+        coarse, method = coarser_parameters(params)
+        case = replace(case, coarse=partial(_partner_case, coarse, centers), coarse_method=method,
+                       coarse_edge_length=coarse.edge_length)
     return case, centers
+
+
+def _partner_case(params, bead_centers):
+    """The case of ``params`` (a partner mesh's) with the beads ``bead_centers``, quietly,
+    without outputs."""
+    return confinement_case(params, outputs=(), progress=False, bead_centers=bead_centers)[0]
 
 
 def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, free=None, start=None,

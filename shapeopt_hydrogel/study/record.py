@@ -180,6 +180,10 @@ class RunRecord:
         Volumes of the reference, free and confined states (None for a state not solved).
     c : float or None
         Swelling suppression in percent (None without both equilibria).
+    mesh_error : dict or None
+        The estimated discretization error of ``c``
+        (:meth:`~.mesh_error.MeshError.as_dict`: ``c_error`` in points of ``c``, the
+        method, the partner mesh); None for a run that made no estimate.
     stages : dict
         ``{name: StageResult}`` in the order they were solved.
     timings : dict
@@ -212,6 +216,7 @@ class RunRecord:
     V_free: float | None = None
     V_conf: float | None = None
     c: float | None = None
+    mesh_error: dict | None = None
     stages: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
@@ -241,7 +246,9 @@ class RunRecord:
         placed = run.case.bead_centers
         moved = {"placed": np.asarray(placed).tolist(), **run.beads} if run.beads else {}
         spacing = None if run.bead_centers is None else closest_distance(run.bead_centers)
-        return cls(V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf, c=c, stages=run.stages, timings=run.timings,
+        mesh_error = None if run.mesh_error is None else run.mesh_error.as_dict()
+        return cls(V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf, c=c, mesh_error=mesh_error,
+                   stages=run.stages, timings=run.timings,
                    geometry={name: geometry_summary(report) for name, report in run.geometry.items()},
                    untouched=list(run.untouched), moved_beads=moved, closest_distance=spacing)
 
@@ -259,6 +266,11 @@ class RunRecord:
         if "confined" in self.stages:
             return self.stages["confined"]
         return next(reversed(self.stages.values()), None)
+
+    @property
+    def c_error(self):
+        """The estimated discretization error of ``c`` in points (None: no estimate)."""
+        return None if not self.mesh_error else self.mesh_error.get("c_error")
 
     @property
     def converged(self):
@@ -284,7 +296,7 @@ class RunRecord:
         bookkeeping where it is set."""
         last = self.last_stage
         data = {"status": self.status, "V_i": self.V_i, "V_free": self.V_free, "V_conf": self.V_conf, "c": self.c,
-                "converged": self.converged, "criterion": self.criterion,
+                "c_error": self.c_error, "mesh_error": self.mesh_error, "converged": self.converged, "criterion": self.criterion,
                 "relative_force": None if last is None else last.relative_force,
                 "iterations": None if last is None else last.iterations, "closest_distance": self.closest_distance,
                 "solver": {name: st.to_json(histories) for name, st in self.stages.items()},
@@ -301,7 +313,7 @@ class RunRecord:
         lacks keep their defaults)."""
         status = data.get("status", "done")
         return cls(status=status, V_i=data.get("V_i"), V_free=data.get("V_free"), V_conf=data.get("V_conf"),
-                   c=data.get("c"),
+                   c=data.get("c"), mesh_error=data.get("mesh_error"),
                    stages={name: StageResult.from_json(st) for name, st in (data.get("solver") or {}).items()},
                    timings=dict(data.get("timings") or {}), geometry=dict(data.get("geometry") or {}),
                    untouched=list(data.get("untouched_obstacles") or []),

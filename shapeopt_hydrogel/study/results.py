@@ -11,6 +11,7 @@ import numpy as np
 
 from ..beads import closest_distance
 from .analyze import Analysis
+from .mesh_error import MeshError
 from .model import initial_phi
 from .parameters import ConfinementParameters
 from .record import RunRecord, jsonable, swelling_suppression
@@ -52,6 +53,29 @@ class StagedRun:
     def converged(self):
         """Whether every stage converged (its force test held)."""
         return all(st.converged for st in self.stages.values())
+
+    @property
+    def mesh_error(self):
+        """The :class:`~.mesh_error.MeshError` of ``c`` (None without ``c`` or without an estimate)."""
+        if self.c is None or not self.record.mesh_error:
+            return None
+        return MeshError.from_dict(self.c, self.record.mesh_error)
+
+    @property
+    def c_error(self):
+        """The estimated discretization error of ``c`` in points (None: no estimate)."""
+        return self.record.c_error
+
+    def answer(self):
+        """The run's answer in one line: ``c`` with its error bar and how it was estimated,
+        and the residual the last solve stopped at (the CLI's last line)."""
+        stage = self.record.last_stage
+        solved = "" if stage is None else (f"; {'converged' if stage.converged else 'NOT CONVERGED'}, force "
+                                           f"{stage.relative_force:.1e} of its scale")
+        if self.c is None:
+            return f"no c{solved}"
+        error = self.mesh_error
+        return f"c = {self.c:.2f} % (no mesh error estimate){solved}" if error is None else f"c = {error.text()}{solved}"
 
 
 @dataclass
@@ -129,6 +153,9 @@ class ConfinementResult(StagedRun):
             **entries(record, "V_i", "V_free", "V_conf"),
             "free_swelling_ratio": self.V_free / self.V_i, "confined_swelling_ratio": self.V_conf / self.V_i,
             "c": record["c"],
+            "c_error": record["c_error"],
+            "mesh_error": record["mesh_error"],
+            "solver_residual": record["relative_force"],
             "beads": {"count": int(len(self.bead_centers)), "radius": p.bead_radius,
                       "shell_radius": p.gel_radius + p.bead_radius,
                       "closest_distance": record["closest_distance"],
@@ -164,7 +191,7 @@ class ConfinementResult(StagedRun):
         rows = [("V_i", f"{self.V_i:.6f}"),
                 ("V_free", f"{self.V_free:.6f}  (V/V_i = {self.V_free / self.V_i:.4f})"),
                 ("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"),
-                ("c", f"{self.c:.2f} %"),
+                ("c", f"{self.c:.2f} %" if self.mesh_error is None else self.mesh_error.text()),
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
         if self.continuation is not None:
             rows.append(self.continuation.row())

@@ -18,7 +18,7 @@ from .results import format_table, package_versions
 __all__ = ["SWEEP_TABLE_COLUMNS", "GridSweepResult", "write_sweep_tables"]
 
 #: the columns of ``sweep.csv`` after the grid's (the varied parameters come first)
-SWEEP_TABLE_COLUMNS = ("status", "c", "V_i", "V_free", "V_conf", "converged", "criterion", "relative_force",
+SWEEP_TABLE_COLUMNS = ("status", "c", "c_error", "V_i", "V_free", "V_conf", "converged", "criterion", "relative_force",
                        "iterations", "seconds", "closest_distance", "error", "hash")
 
 
@@ -96,6 +96,8 @@ class GridSweepResult:
                 return f"FAILED ({r['criterion']}): {r['error']}"
             flag = "" if r["converged"] else f"  NOT CONVERGED ({r['criterion']})"
             c = "c = n/a" if r["c"] is None else f"c = {r['c']:6.2f} %"
+            if r["c"] is not None and r.get("c_error") is not None:
+                c = f"c = {r['c']:6.2f} % +- {r['c_error']:.2f}"
             return f"{c}   {r['iterations']} it  {r['seconds']:.1f} s{flag}"
 
         def name(case):
@@ -119,8 +121,9 @@ def _group_label(key, names):
 
 
 def _plot_against(rows, x_name, group_names, path, xlabel):
-    """``c`` against ``x_name``, one curve per value of ``group_names``, the mean over seeds
-    with their standard deviation as error bars."""
+    """``c`` against ``x_name``, one curve per value of ``group_names``, the mean over seeds;
+    the error bars join the cases' mesh errors (``c_error``, their mean over seeds) and the
+    seeds' standard deviation in quadrature."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -128,24 +131,33 @@ def _plot_against(rows, x_name, group_names, path, xlabel):
 
     fig = Figure(figsize=(5.5, 4), dpi=150)
     ax = fig.add_subplot()
-    groups = {}
+    groups, errors = {}, {}
     for r in rows:
-        groups.setdefault(tuple(r[n] for n in group_names), {}).setdefault(r[x_name], []).append(
-            np.nan if r["c"] is None else r["c"])
+        key = tuple(r[n] for n in group_names)
+        groups.setdefault(key, {}).setdefault(r[x_name], []).append(np.nan if r["c"] is None else r["c"])
+        errors.setdefault(key, {}).setdefault(r[x_name], []).append(
+            np.nan if r.get("c_error") is None else r["c_error"])
     for key, by_x in sorted(groups.items(), key=lambda kv: str(kv[0])):
         xs = np.array(sorted(by_x))
         values = [np.array(by_x[x], dtype=float) for x in xs]
         mean = np.array([np.nanmean(v) if np.isfinite(v).any() else np.nan for v in values])
         spread = np.array([np.nanstd(v) if np.isfinite(v).sum() > 1 else 0.0 for v in values])
-        ax.errorbar(xs, mean, yerr=spread if spread.any() else None, marker="o", capsize=3,
+        mesh = np.array([np.nanmean(e) if np.isfinite(e).any() else 0.0
+                         for e in (np.array(errors[key][x], dtype=float) for x in xs)])
+        bars = np.hypot(spread, mesh)
+        ax.errorbar(xs, mean, yerr=bars if bars.any() else None, marker="o", capsize=3,
                     label=_group_label(key, group_names) or None)
     if x_name == "bead_stiffness":
         ax.set_xscale("log")  # tethers span decades
     ax.set_xlabel(xlabel)
     ax.set_ylabel(r"swelling suppression $c$ (%)")
     seeds = {r["seed"] for r in rows}
+    meshed = any(r.get("c_error") is not None for r in rows)
     if len(seeds) > 1:
-        ax.set_title(f"mean over {len(seeds)} seeds (error bars: standard deviation)", fontsize=9)
+        bars = "mesh error and seeds' standard deviation" if meshed else "standard deviation"
+        ax.set_title(f"mean over {len(seeds)} seeds (error bars: {bars})", fontsize=9)
+    elif meshed:
+        ax.set_title("error bars: the estimated mesh error of c", fontsize=9)
     if groups and any(group_names):
         ax.legend(fontsize=8)
     ax.set_ylim(bottom=0)
@@ -163,6 +175,7 @@ def _figure_rows(result):
         p = case.parameters
         rows.append({"beads": p.beads, "bead_radius": p.bead_radius, "swelling_ratio": p.swelling_ratio,
                      "mesh_size": p.mesh_size, "network": p.network, "seed": p.seed, "c": record.c,
+                     "c_error": record.c_error,
                      # fixed beads (None) sort and plot as an infinitely stiff tether
                      "bead_stiffness": np.inf if p.bead_stiffness is None else p.bead_stiffness,
                      "converged": record.converged, "status": record.status, "criterion": record.criterion})

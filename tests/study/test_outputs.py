@@ -21,7 +21,7 @@ from shapeopt_hydrogel.study.output_dir import OutputDirectoryError, check_outpu
 
 # a coarse ball whose surface still resolves beads of radius 0.7 (as in test_cli); the
 # outputs' machinery, not the contact: held at the vertices, the faster model on this mesh
-TINY = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "24", "--contact", "vertices",
+TINY = ["--error-estimate", "none", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "24", "--contact", "vertices",
         "--quiet"]
 TINY_FREE = dict(mesh_size=0.6, surface_mesh_size=0.6)
 

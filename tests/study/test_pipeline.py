@@ -25,7 +25,7 @@ from shapeopt_hydrogel.study import pipeline
 from shapeopt_hydrogel.study.model import initial_phi
 from shapeopt_hydrogel.study.parameters import QUALITY_PRESETS
 
-TINY = dict(beads=5, mesh_size=0.5, max_iterations=15)
+TINY = dict(beads=5, mesh_size=0.5, max_iterations=15, error_estimate="none")
 
 
 @pytest.fixture
@@ -43,9 +43,9 @@ def stages_run(monkeypatch):
 
 
 def test_scene_and_parameters_give_identical_c_through_the_one_pipeline(tmp_path, stages_run):
-    params = ConfinementParameters(**TINY)
+    params = ConfinementParameters(**{**TINY, "error_estimate": "pair"})
     res = run_confinement(params, progress=False, outputs=())
-    assert stages_run == ["free", "confined"]
+    assert stages_run == ["free", "confined"] * 2  # the case, then its partner on the coarser mesh
     centers = ", ".join("[" + ", ".join(repr(float(v)) for v in c) + "]" for c in res.bead_centers)
     scene = parse_scene(f"""
 [gel]
@@ -63,10 +63,13 @@ free_reference = true
 write = []
 """)
     out = run_scene(scene, out_dir=tmp_path / "scene", progress=False)
-    assert stages_run == ["free", "confined"] * 2
+    assert stages_run == ["free", "confined"] * 4
     assert np.array_equal(out.bead_centers, res.bead_centers)
     assert (out.V_i, out.V_free, out.V_conf) == (res.V_i, res.V_free, res.V_conf)
     assert out.c == res.c
+    assert res.mesh_error.method == "coarser-mesh pair" and res.c_error > 0
+    same = ("error", "c_coarse", "method", "coarse_tetrahedra")
+    assert [getattr(out.mesh_error, k) for k in same] == [getattr(res.mesh_error, k) for k in same]
     assert out.stages["confined"].iterations == res.stages["confined"].iterations
 
 
@@ -142,8 +145,8 @@ def test_cli_defaults_are_the_parameter_defaults():
     # (restarts check one confined answer: an option of confine alone)
     for command, absent in (("confine", set()),
                             ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact",
-                                      "continuation", "self_contact", "restarts"}),
-                            ("sweep", {"beads", "restarts"}), ("converge", {"restarts"})):
+                                      "continuation", "self_contact", "restarts", "error_estimate"}),
+                            ("sweep", {"beads", "restarts"}), ("converge", {"restarts", "error_estimate"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
         assert set(defaults) - set(args) == absent

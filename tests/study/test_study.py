@@ -7,7 +7,7 @@ from shapeopt.errors import ParameterError
 from shapeopt_hydrogel import analysis as an
 from shapeopt_hydrogel.study import ConfinementParameters, run_confinement, run_free, swelling_suppression
 
-TINY = dict(mesh_size=0.5, surface_mesh_size=0.5, image_resolution=24)
+TINY = dict(mesh_size=0.5, surface_mesh_size=0.5, image_resolution=24, error_estimate="none")
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from shapeopt_hydrogel.cli import main
 from shapeopt_hydrogel.study.records import read_records
 
 # the sweep's machinery, not the contact: held at the vertices, the faster model on this coarse mesh
-TINY_ARGS = ["--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
+TINY_ARGS = ["--error-estimate", "none", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
              "--quiet"]
 
 
