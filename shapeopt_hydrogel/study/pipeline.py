@@ -1,6 +1,7 @@
 """The one pipeline every run goes through: a :class:`Case` (what to solve and what to
-write) run as the stages free -> confined -> analysis -> outputs, checkpointed and resumed
-when asked (:class:`~.checkpoint.CheckpointOptions`).
+write) run as the stages free -> confined -> analysis -> mesh error (the case's partner on a
+coarser mesh, :mod:`~.mesh_error`) -> outputs, checkpointed and resumed when asked
+(:class:`~.checkpoint.CheckpointOptions`).
 
 :func:`~shapeopt_hydrogel.study.run_confinement`, :func:`~shapeopt_hydrogel.study.run_free`,
 the cases of :func:`~shapeopt_hydrogel.study.sweep.sweep` and the run of a scene file
@@ -268,7 +269,9 @@ def keep_refused(out_dir, case, free, stages, confined, report):
 
 
 def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None, checkpoint=None):
-    """Run ``case`` as the stages free -> confined -> analysis -> outputs.
+    """Run ``case`` as the stages free -> confined -> analysis -> mesh error -> outputs (the
+    mesh error: ``case.coarse``, the partner, solved by this same pipeline without outputs;
+    its ``c`` against this one's is the answer's error bar, :mod:`~.mesh_error`).
 
     Parameters
     ----------

@@ -77,7 +77,7 @@ def test_the_largest_swelling_converges_held_on_the_whole_surface():
     reference it stopped unconverged at 500 iterations.  Checked on its residual, its
     geometry (no face in a bead) and against another path, 3 -> 5 -> 7 -> 9.9, which gave
     91.68 % too."""
-    result = run_confinement(ConfinementParameters(swelling_ratio=9.9, contact="surface"), progress=False,
+    result = run_confinement(ConfinementParameters(swelling_ratio=9.9, contact="surface", error_estimate="none"), progress=False,
                              outputs=("summary",))
     stage = result.stages["confined"]
     assert stage.converged and stage.relative_force < 1e-10

@@ -87,7 +87,7 @@ CONFINED = [
 @pytest.mark.parametrize("setting", CONFINED)
 def test_a_confined_extreme_converges_or_says_why_not(setting):
     if "mesh_size" in setting:
-        params = ConfinementParameters(image_resolution=16, **setting)
+        params = ConfinementParameters(image_resolution=16, error_estimate="none", **setting)
         case = "confined, " + ", ".join(f"{k} {v:g}" for k, v in setting.items())
     else:
         params = ConfinementParameters.preset("draft", image_resolution=16, **setting)

@@ -115,3 +115,21 @@ def test_the_estimate_of_a_nested_level_holds_its_true_error_within_a_factor_two
     # held on the whole surface c falls with refinement: the extrapolation goes the same way
     assert reference.limit < finest.c < level.c < level.mesh_error.c_coarse
     assert level.mesh_error.extrapolated == pytest.approx(level.c - level.c_error)
+
+
+def test_a_sweep_records_each_case_with_its_error_bar(tmp_path):
+    import csv
+
+    from shapeopt_hydrogel.study import run_sweep
+
+    out = tmp_path / "sweep"
+    params = ConfinementParameters(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16)
+    result = run_sweep([4, 6], params=params, jobs=1, out_dir=out, progress=False)
+    rows = result.rows
+    assert all(r["status"] == "done" and r["c_error"] > 0 for r in rows)
+    for record in result.records:
+        assert record.mesh_error["method"] == "coarser-mesh pair" and record.c_error == record.mesh_error["c_error"]
+    with open(out / "sweep.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert [float(r["c_error"]) for r in table] == pytest.approx([r["c_error"] for r in rows])
+    assert "+- " in result.table() and (out / "sweep.png").exists()

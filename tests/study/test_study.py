@@ -49,7 +49,8 @@ def test_suppression_increases_with_bead_count(suppression):
 
 
 def test_strain_is_localized_at_the_surface():
-    res = run_confinement(ConfinementParameters(beads=10, max_iterations=200, mesh_size=0.4, surface_mesh_size=0.3),
+    res = run_confinement(ConfinementParameters(beads=10, max_iterations=200, mesh_size=0.4, surface_mesh_size=0.3,
+                                                error_estimate="none"),
                           progress=False, outputs=("summary",))
     assert res.stages["confined"].converged
     I1, I3 = res.analysis.I1, res.analysis.I3
@@ -80,7 +81,8 @@ def test_few_separated_beads_press_a_hertzian_contact():
     from shapeopt_hydrogel.analysis import fit_hertz
 
     res = run_confinement(ConfinementParameters(beads=4, bead_radius=0.5, swelling_ratio=2.0, mesh_size=0.4,
-                                                surface_mesh_size=0.2, image_resolution=24, contact="vertices"),
+                                                surface_mesh_size=0.2, image_resolution=24, contact="vertices",
+                                                error_estimate="none"),
                           progress=False, outputs=("summary", "contact"))
     assert res.stages["confined"].converged
     profile = res.analysis.contact_profile
@@ -156,7 +158,10 @@ def test_contact_forces_come_from_the_whole_energy(contact):
 
 
 @pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
-    (20, 0.7, 3.0, 78.66), (20, 0.5, 2.4, 69.69), (40, 0.3, 3.0, 81.76), (30, 0.7, 2.4, 83.02)],
+    (20, 0.7, 3.0, 78.66), (20, 0.5, 2.4, 69.69),
+    # the slowest (47 s on 2 cores): small beads on the default surface are also held by
+    # tests/study/test_trust.py::test_small_beads_hold_on_the_default_surface
+    pytest.param(40, 0.3, 3.0, 81.76, marks=pytest.mark.benchmark), (30, 0.7, 2.4, 83.02)],
     ids=["default", "20x0.5", "40x0.3", "30x0.7"])
 def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
     """The default case and the paper's three Fig. 4 cases at the default resolution, held on
@@ -176,3 +181,8 @@ def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius,
     assert all(c.held == "surface" for c in res.geometry["confined"].obstacles)
     assert res.geometry["confined"].deepest_face <= 1e-6 * bead_radius
     assert a.hertz is not None and a.hertz.r_squared > 0.93
+    # its error bar, from the same case on the ball of twice the edge lengths: c falls as the
+    # mesh is refined (the whole surface held), so the coarser mesh's c lies above
+    error = res.mesh_error
+    assert error.method == "coarser-mesh pair" and error.coarse_converged
+    assert error.c_coarse > res.c and 0.5 < res.c_error < 10 and error.extrapolated == pytest.approx(res.c - res.c_error)

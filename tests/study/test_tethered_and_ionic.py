@@ -49,12 +49,12 @@ def test_soft_tethers_converge_from_the_reference_state():
     that finds the contacts must be as stiff as the gel's push, not as weak as the idle
     tethers' force (it was 1e-3 of it, and Newton ran into the beads until the line search cut
     every step: 500 iterations, force ~1 of its scale)."""
-    result = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=0.05), progress=False,
+    result = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=0.05, error_estimate="none"), progress=False,
                              outputs=("summary",))
     stage = result.stages["confined"]
     assert stage.converged, stage.message
     assert stage.iterations < 120  # measured 94 held on the whole surface (28 at the vertices)
-    stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1.0), progress=False,
+    stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1.0, error_estimate="none"), progress=False,
                             outputs=("summary",))
     assert result.c < stiff.c - 20  # softer tethers, far less suppression
     assert np.all(np.linalg.norm(result.moved_beads["displacements"], axis=1) > 0.1)
@@ -75,7 +75,7 @@ def test_an_ionic_gel_swells_freely_to_its_ratio():
 
 @pytest.mark.benchmark
 def test_stiff_tethers_give_the_fixed_beads_c():
-    fixed = run_confinement(ConfinementParameters.preset("draft"), progress=False, outputs=("summary",))
+    fixed = run_confinement(ConfinementParameters.preset("draft", error_estimate="none"), progress=False, outputs=("summary",))
     stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1e3), progress=False,
                             outputs=("summary",))
     assert abs(stiff.c - fixed.c) < 0.5
