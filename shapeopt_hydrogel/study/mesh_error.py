@@ -16,13 +16,16 @@ lengths (interior, surface and contact patches): a *coarser-mesh* pair, whose tw
 not nested, so the difference also carries the meshes' scatter.
 
 The order :data:`MESH_ERROR_ORDER` is measured, not assumed from theory: on nested families
-of the default 20-bead case and of a 6-bead case held on their whole surface, ``c`` falls
-monotonically with observed orders 1.07 and 1.61 (docs/speed-accuracy.md, "The error
-bar"); the P1 error of the deformation at the contact line, which dominates, converges at
-about 1.3.  With ``p = 1.3`` the estimate's effectivity (estimate over true error) is
-``(2^p_true - 1) / (2^1.3 - 1)``: 0.75 at the lower measured order, 1.4 at the higher, inside
-the 0.5-2 a trustworthy estimator must keep.  The partner costs about an eighth of the run's
-elements and a fifth of its time; ``error_estimate="none"`` leaves it out (no error bar).
+of the 20-bead case and of a 6-bead case held on their whole surface, ``c`` falls
+monotonically with observed orders 1.07 and 1.61 (``ball(h = 0.4, surface_h = 0.24)``) and
+1.20 (the default mesh refined twice); the P1 error of the deformation at the contact line,
+which dominates, converges at about 1.3.  With ``p = 1.3`` the estimate's effectivity
+(estimate over true error) is ``(2^p_true - 1) / (2^1.3 - 1)``: 0.75 at the lowest measured
+order, 1.4 at the highest, inside the 0.5-2 a trustworthy estimator must keep; measured on
+the default case against its family's limit, 0.69 / 0.80 / 0.89 for the draft, default and
+publication presets (docs/speed-accuracy.md, "The error bar on every answer").  The partner
+costs about an eighth of the run's elements and a fifth of its time
+(``error_estimate="none"`` leaves it out: no error bar).
 """
 
 import math

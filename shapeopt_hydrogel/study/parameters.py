@@ -34,13 +34,12 @@ def bead_surface_bound(params):
         return None
     return params.bead_radius / (FACES_PER_BEAD_RADIUS * params.swelling_ratio ** (1.0 / 3.0))
 
-# measured on the default case (20 beads, R_b 0.7, r_sw 3) on a 2-core machine by
-# benchmarks/bench_speed_accuracy.py (docs/speed-accuracy.md)
-DRAFT_SUMMARY = "1,390 tetrahedra, ~2 s, c 75.21 %"
-DEFAULT_SUMMARY = "4,833 tetrahedra, ~3 s, c 75.77 %"
-PUBLICATION_SUMMARY = ("the default mesh refined once: 38,664 tetrahedra, ~17 s, 0.9 GB, c 75.47 % "
-                       "(0.30 from the default); the meshes' c scatter by +-0.4 points around a fall "
-                       "to c_inf 74.0 +- 0.8 % (docs/speed-accuracy.md)")
+# measured on the default case (20 beads, R_b 0.7, r_sw 3, the whole surface held) on a
+# 2-core machine by benchmarks/bench_mesh_error.py, each with its error bar (the partner's
+# solve included in the time; docs/speed-accuracy.md)
+DRAFT_SUMMARY = "1,390 tetrahedra, ~10 s, c 80.61 +- 4.40 %"
+DEFAULT_SUMMARY = "4,833 tetrahedra, ~16 s, c 78.66 +- 3.49 %"
+PUBLICATION_SUMMARY = "the default mesh refined once: 38,664 tetrahedra, ~2 min, 1.0 GB, c 76.18 +- 1.70 %"
 
 
 @dataclass(frozen=True)

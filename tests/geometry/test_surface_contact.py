@@ -99,19 +99,13 @@ def _gel_among_beads(radius, contact, **newton):
     return (*_swelling_ball(hold, **newton), beads)
 
 
-def test_vertex_contact_lets_the_gel_swallow_small_beads_and_surface_contact_does_not():
+def test_surface_contact_holds_beads_smaller_than_the_faces():
+    # held at its vertices the same gel cannot be held at all (its solve's own check finds
+    # faces cut deep into the beads and says it did not converge): the example of
+    # docs/optimization.md ("Contact on the whole surface") asserts that half
     from shapeopt_hydrogel.analysis import check_geometry
 
     R = 0.15  # smaller than the gel's faces: the beads slip between the vertices
-    swallowed, gel, reference, beads = _gel_among_beads(R, "vertices")
-    # held at its vertices the gel cannot be held at all: the step filter keeps its faces
-    # from crossing the beads further than their chord errors explain, and the solve's own
-    # geometric check finds faces cut deep into most beads and says the run did not converge
-    assert not swallowed.converged and swallowed.criterion == "geometry"
-    vertex_report = check_geometry(gel, [beads], reference=reference)
-    assert not vertex_report.ok and sum(not c.ok for c in vertex_report.obstacles) >= 3
-    assert swallowed.geometry.deepest_face > 0.1 * R
-
     held, gel, reference, beads = _gel_among_beads(R, "surface")
     assert held.converged and held.relative_force < 1e-10
     assert held.geometry.ok and held.geometry.obstacles[0].held == "surface"

@@ -270,6 +270,8 @@ def test_the_tethered_beads_example_recovers_the_fixed_beads_and_falls_with_K(tm
     assert (tmp_path / "tethered_beads.png").exists()
 
 
+@pytest.mark.benchmark  # 41 s on 2 cores: tethered beads on the whole surface are also solved by
+# tests/study/test_contact_mode.py and the tethered scene of tests/study/test_sweep_checkpoint.py
 def test_tethered_beads_held_on_the_whole_surface_move_and_stay_out_of_every_face(monkeypatch):
     from shapeopt.geometry import check_geometry
     from shapeopt.optimize.newton import NewtonStepper

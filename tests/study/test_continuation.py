@@ -36,7 +36,7 @@ def test_the_option_its_validation_and_its_record():
 
 
 def test_a_large_swelling_is_reached_through_smaller_ones(tmp_path):
-    params = ConfinementParameters.preset("draft", swelling_ratio=4.5)
+    params = ConfinementParameters.preset("draft", swelling_ratio=4.5, error_estimate="none")
     result = run_confinement(params, out_dir=tmp_path / "run", progress=False, outputs=("summary",))
     steps = result.continuation.steps
     assert [s.swelling_ratio for s in steps] == [3.0] and all(s.stage.converged for s in steps)
@@ -47,12 +47,12 @@ def test_a_large_swelling_is_reached_through_smaller_ones(tmp_path):
     assert "continuation" in result.table() and "r_sw 3 -> 4.5" in result.table()
     # the same equilibrium as straight from the reference (here; contact problems may have
     # several, and then the path picks one)
-    direct = run_confinement(ConfinementParameters.preset("draft", swelling_ratio=4.5, continuation="off"),
+    direct = run_confinement(ConfinementParameters.preset("draft", swelling_ratio=4.5, continuation="off", error_estimate="none"),
                              progress=False, outputs=("summary",))
     assert direct.continuation is None and direct.stages["confined"].converged
     assert result.c == pytest.approx(direct.c, abs=0.01)
     # the paper's swelling ratio needs none
-    assert run_confinement(ConfinementParameters.preset("draft", beads=4), progress=False,
+    assert run_confinement(ConfinementParameters.preset("draft", beads=4, error_estimate="none"), progress=False,
                            outputs=("summary",)).continuation is None
 
 

@@ -1,5 +1,6 @@
 """Scene files: validation with key and line, restricted expressions, nothing written on error."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -89,8 +90,6 @@ def test_good_scene_runs_and_builds_only_what_it_names(tmp_path):
 
 
 def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
-    import json
-
     from shapeopt_hydrogel.scene import build_case
 
     held = GOOD.replace("max_iterations = 60", 'max_iterations = 60\ncontact = "surface"')
@@ -113,8 +112,6 @@ def test_a_scene_may_hold_the_gels_whole_surface(tmp_path):
 
 
 def test_a_scene_reaches_a_large_swelling_through_smaller_ones(tmp_path):
-    import json
-
     from shapeopt_hydrogel.scene import build_case
 
     far = GOOD.replace("swelling_ratio = 3.0", "swelling_ratio = 4.5")
@@ -144,6 +141,8 @@ EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "sce
 #: supersphere-and-wall scene takes 88 iterations and about 90 s, the path samples of its
 #: barrier against the superellipsoid most of it (docs/speed-accuracy.md); run with -m benchmark
 SLOW_SCENES = {"supersphere_wall"}
+#: the example scene whose run also solves its partner for the error bar (the others leave it out)
+ESTIMATED_SCENE = "fig3_nb10"
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.benchmark) if p.stem in SLOW_SCENES else p
@@ -152,9 +151,16 @@ def test_every_example_scene_confines_what_it_names(path, tmp_path):
     from shapeopt_hydrogel.scene import load_scene, run_scene
 
     scene = load_scene(path)
-    scene.data.setdefault("output", {})["write"] = ["summary"]  # the solve and its checks, no figures
+    output = scene.data.setdefault("output", {})
+    output["write"] = ["summary"]  # the solve and its checks, no figures
+    if path.stem != ESTIMATED_SCENE:
+        output["error_estimate"] = "none"  # (the partner's solve is measured on one scene)
     res = run_scene(scene, out_dir=tmp_path, progress=False)
     assert res.converged and all(r.ok for r in res.geometry.values())
+    if path.stem == ESTIMATED_SCENE:
+        error = res.mesh_error
+        assert error.method == "coarser-mesh pair" and error.coarse_converged and error.c_coarse > res.c > 0
+        assert json.loads((tmp_path / "summary.json").read_text())["c_error"] == error.error
     assert res.untouched == []  # every obstacle it names touches the gel
     free_volume = 3.0 * res.V_i  # every example swells threefold when free
     assert res.V_conf < 0.95 * free_volume
