@@ -35,11 +35,10 @@ from dataclasses import dataclass, replace
 
 from shapeopt.errors import ShapeOptWarning
 
-__all__ = ["MESH_ERROR_ORDER", "MeshError", "pair_estimate", "coarser_parameters",
-           "no_estimate"]
+__all__ = ["MESH_ERROR_ORDER", "MeshError", "pair_estimate", "coarser_parameters", "estimate", "no_estimate"]
 
 #: The order in h of the discretization error of c that the pair estimate assumes (measured:
-#: 1.07 and 1.61 on the nested 20- and 6-bead families; see the module docstring).
+#: 1.07, 1.20 and 1.61 on nested 20- and 6-bead families; see the module docstring).
 MESH_ERROR_ORDER = 1.3
 
 #: the ratio of edge lengths between a run's mesh and its partner
@@ -134,7 +133,8 @@ def pair_estimate(c, c_coarse, order=MESH_ERROR_ORDER, ratio=_RATIO):
 def coarser_parameters(params):
     """The partner of ``params`` (a :class:`~.parameters.ConfinementParameters`) and the
     pair's method: the mesh it refines (``"nested pair"``), or the ball generated at twice
-    its edge lengths (``"coarser-mesh pair"``).  The partner estimates nothing itself."""
+    its edge lengths (``"coarser-mesh pair"``).  Everything else is the same case, restarts
+    included; the partner estimates nothing itself."""
     from .model import surface_mesh_size
 
     if params.refinements >= 1:
@@ -144,7 +144,7 @@ def coarser_parameters(params):
         grading = dict(contact_mesh_size=_RATIO * params.contact_mesh_size)
     return replace(params, mesh_size=_RATIO * params.mesh_size,
                    surface_mesh_size=_RATIO * surface_mesh_size(params), error_estimate="none",
-                   restarts=0, **grading), "coarser-mesh pair"
+                   **grading), "coarser-mesh pair"
 
 
 def no_estimate(c, reason):
@@ -169,8 +169,9 @@ def estimate(c, run_partner, method, edge_length):
         return replace(no_estimate(c, "the partner mesh has no c"), seconds=time.perf_counter() - started)
     error, extrapolated = pair_estimate(c, c_coarse)
     if not converged:
-        warnings.warn("the case on the mesh twice as coarse did not converge: the error bar of c is rough",
-                      ShapeOptWarning, stacklevel=3)
+        warnings.warn("the case on the mesh twice as coarse did not converge, so the error bar of c is rough: "
+                      "raise max_iterations (--max-iterations), which both solves share", ShapeOptWarning,
+                      stacklevel=3)
     return MeshError(c=c, error=error, extrapolated=extrapolated, c_coarse=c_coarse, method=method,
                      coarse_tetrahedra=tetrahedra, coarse_edge_length=edge_length, coarse_converged=bool(converged),
                      seconds=time.perf_counter() - started)

@@ -62,6 +62,8 @@ def test_refinements_give_the_nested_mesh_and_its_edge_length():
 
 
 SMALL = dict(beads=4, bead_radius=1.2, mesh_size=0.8, surface_mesh_size=0.4, max_iterations=300, image_resolution=16)
+#: the same case for a single run, its partner left out (the levels of a nested run are each other's)
+SINGLE = dict(SMALL, error_estimate="none")
 
 
 def test_a_nested_run_reports_every_level_and_claims_no_limit_from_two(tmp_path):
@@ -97,8 +99,8 @@ def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
     from shapeopt_hydrogel.study import clear_free_states, run_confinement
 
     clear_free_states()
-    first = run_confinement(ConfinementParameters(**SMALL), progress=False, outputs=("summary",))
-    other = dict(SMALL, beads=6)
+    first = run_confinement(ConfinementParameters(**SINGLE), progress=False, outputs=("summary",))
+    other = dict(SINGLE, beads=6)
     second = run_confinement(ConfinementParameters(**other), progress=False, outputs=("summary",))
     assert second.stages["free"] is first.stages["free"]  # not solved again
     assert np.array_equal(second.free.vertices, first.free.vertices) and second.free is not first.free
@@ -107,7 +109,7 @@ def test_a_later_run_of_the_same_gel_takes_the_kept_free_state():
     assert fresh.stages["free"] is not first.stages["free"]
     assert fresh.c == pytest.approx(second.c, abs=1e-9)
     # another gel is another free state
-    third = run_confinement(ConfinementParameters(**dict(SMALL, chi=0.45)), progress=False, outputs=("summary",))
+    third = run_confinement(ConfinementParameters(**dict(SINGLE, chi=0.45)), progress=False, outputs=("summary",))
     assert third.stages["free"] is not first.stages["free"]
     clear_free_states()
 

@@ -43,10 +43,10 @@ def test_the_partner_of_a_generated_mesh_has_twice_its_every_edge_length():
     assert coarse.mesh_size == pytest.approx(0.4)
     assert coarse.surface_mesh_size == pytest.approx(2 * surface_mesh_size(params))  # the study's rule, doubled
     assert coarse.contact_mesh_size == pytest.approx(0.1)
-    assert coarse.error_estimate == "none" and coarse.restarts == 0
+    assert coarse.error_estimate == "none"
     # everything else is the same case
     same = {k: v for k, v in params.as_dict().items()
-            if k not in ("mesh_size", "surface_mesh_size", "contact_mesh_size", "error_estimate", "restarts")}
+            if k not in ("mesh_size", "surface_mesh_size", "contact_mesh_size", "error_estimate")}
     assert {k: coarse.as_dict()[k] for k in same} == same
 
 
@@ -133,3 +133,35 @@ def test_a_sweep_records_each_case_with_its_error_bar(tmp_path):
         table = list(csv.DictReader(fh))
     assert [float(r["c_error"]) for r in table] == pytest.approx([r["c_error"] for r in rows])
     assert "+- " in result.table() and (out / "sweep.png").exists()
+
+
+def test_a_scene_gets_the_partner_its_mesh_allows(tmp_path):
+    import shapeopt as so
+    from shapeopt_hydrogel.scene import build_case, parse_scene
+
+    beads = "[beads]\ncount = 4\nradius = 1.2\n[output]\nfree_reference = true\nwrite = []\n"
+    generated, _ = build_case(parse_scene("[gel]\nmesh_size = 0.8\nsurface_mesh_size = 0.4\n" + beads), progress=False)
+    assert generated.coarse_method == "coarser-mesh pair" and generated.coarse_edge_length == pytest.approx(1.6)
+    partner = generated.coarse()
+    assert partner.coarse is None and partner.free and partner.outputs == ()
+    assert partner.reference.count(3) < generated.reference.count(3) / 4
+    preset, _ = build_case(parse_scene("[gel]\nquality = \"publication\"\n" + beads), progress=False)
+    assert preset.coarse_method == "nested pair" and preset.coarse().reference.count(3) * 8 == preset.reference.count(3)
+    so.write(tmp_path / "ball.vtu", so.meshgen.ball(radius=1.0, h=0.6))
+    filed, _ = build_case(parse_scene(f"[gel]\nmesh = \"{tmp_path / 'ball.vtu'}\"\n" + beads), progress=False)
+    assert filed.coarse is None and "refinements = 1" in filed.no_estimate_reason
+    refined, _ = build_case(parse_scene(f"[gel]\nmesh = \"{tmp_path / 'ball.vtu'}\"\nrefinements = 1\n" + beads),
+                            progress=False)
+    assert refined.coarse_method == "nested pair"
+    assert refined.coarse().reference.count(3) * 8 == refined.reference.count(3)
+    quiet, _ = build_case(parse_scene("[gel]\nmesh_size = 0.8\n" + beads.replace("write = []", "write = []\n"
+                                                                                "error_estimate = \"none\"")),
+                          progress=False)
+    assert quiet.coarse is None and quiet.no_estimate_reason is None
+
+
+def test_a_scene_names_its_error_estimate_or_is_told_what_it_may_be():
+    from shapeopt_hydrogel.scene import SceneError, parse_scene
+
+    with pytest.raises(SceneError, match=r"output.error_estimate: must be one of 'pair', 'none', got 'pairs'.*'pair'"):
+        parse_scene("[gel]\nmesh_size = 0.8\n[output]\nerror_estimate = \"pairs\"\n")

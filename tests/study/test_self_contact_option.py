@@ -13,8 +13,8 @@ from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 
 
 def test_a_run_with_self_contact_is_checked_and_says_so(tmp_path):
-    plain = run_confinement(ConfinementParameters.preset("draft", beads=6), progress=False, outputs=("summary",))
-    params = ConfinementParameters.preset("draft", beads=6, self_contact=True)
+    plain = run_confinement(ConfinementParameters.preset("draft", beads=6, error_estimate="none"), progress=False, outputs=("summary",))
+    params = ConfinementParameters.preset("draft", beads=6, self_contact=True, error_estimate="none")
     result = run_confinement(params, out_dir=tmp_path / "run", progress=False, outputs=("summary",))
     assert result.stages["confined"].converged
     # far from touching itself, the surface is where it is without the barrier

@@ -102,7 +102,7 @@ def test_a_solve_restarted_at_its_answer_keeps_it(contact, resumed_iterations):
     from shapeopt_hydrogel.study import confinement_case
     from shapeopt_hydrogel.study.solver import confine
 
-    params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16)
+    params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none")
     case, _ = confinement_case(params, outputs=(), progress=False)
     solve = dict(progress=False, extra_energies=case.energies, contact=contact, **case.solver.as_dict())
     first, stage = confine(case.reference, case.gel, case.obstacles, **solve)
@@ -127,7 +127,7 @@ def test_contact_forces_come_from_the_whole_energy(contact):
     network shear carries part of the load)."""
     from shapeopt_hydrogel import analysis as an
 
-    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16,
+    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none",
                                                 contact=contact), progress=False, outputs=("summary", "forces"))
     a = res.analysis
     assert res.stages["confined"].converged and a.contacts.sum() > 10

@@ -76,6 +76,6 @@ def test_an_ionic_gel_swells_freely_to_its_ratio():
 @pytest.mark.benchmark
 def test_stiff_tethers_give_the_fixed_beads_c():
     fixed = run_confinement(ConfinementParameters.preset("draft", error_estimate="none"), progress=False, outputs=("summary",))
-    stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1e3), progress=False,
+    stiff = run_confinement(ConfinementParameters.preset("draft", bead_stiffness=1e3, error_estimate="none"), progress=False,
                             outputs=("summary",))
     assert abs(stiff.c - fixed.c) < 0.5
