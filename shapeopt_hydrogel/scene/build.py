@@ -85,7 +85,7 @@ def _partner_scene(scene):
     """The scene on the partner mesh of its error estimate (:mod:`~shapeopt_hydrogel.study.mesh_error`):
     ``(scene, method, edge_length, None)``, or ``(None, "none", None, reason)`` for a mesh
     read from a file that refines nothing (no coarser mesh of it exists)."""
-    from ..study.mesh_error import coarser_parameters
+    from ..study.mesh_error import coarser_mesh
 
     data = copy.deepcopy(scene.data)
     gel = data["gel"]
@@ -98,14 +98,10 @@ def _partner_scene(scene):
         gel["refinements"] = refinements - 1
         return replace(scene, data=data), "nested pair", None, None
     spec = _mesh_spec(scene)
-    coarse, method = coarser_parameters(ConfinementParameters(
-        mesh_size=spec.mesh_size, refinements=spec.refinements, surface_mesh_size=surface_mesh_size(spec),
-        gel_radius=spec.gel_radius, contact_mesh_size=getattr(spec, "contact_mesh_size", None)))
-    gel.pop("quality", None)
-    gel.update(mesh_size=coarse.mesh_size, refinements=coarse.refinements, surface_mesh_size=coarse.surface_mesh_size)
-    if coarse.contact_mesh_size is not None:
-        gel["contact_mesh_size"] = coarse.contact_mesh_size
-    return replace(scene, data=data), method, coarse.edge_length, None
+    sizes, method = coarser_mesh(spec.mesh_size, spec.refinements, surface_mesh_size(spec), spec.contact_mesh_size)
+    gel.pop("quality", None)  # its sizes are resolved in sizes
+    gel.update({key: value for key, value in sizes.items() if value is not None})
+    return replace(scene, data=data), method, sizes["mesh_size"] / 2 ** sizes["refinements"], None
 
 
 def _partner_case(scene):

@@ -35,7 +35,8 @@ from dataclasses import dataclass, replace
 
 from shapeopt.errors import ShapeOptWarning
 
-__all__ = ["MESH_ERROR_ORDER", "MeshError", "pair_estimate", "coarser_parameters", "estimate", "no_estimate"]
+__all__ = ["MESH_ERROR_ORDER", "MeshError", "pair_estimate", "coarser_mesh", "coarser_parameters", "estimate",
+           "no_estimate"]
 
 #: The order in h of the discretization error of c that the pair estimate assumes (measured:
 #: 1.07, 1.20 and 1.61 on nested 20- and 6-bead families; see the module docstring).
@@ -130,21 +131,40 @@ def pair_estimate(c, c_coarse, order=MESH_ERROR_ORDER, ratio=_RATIO):
     return abs(step), float(c) + step
 
 
+def coarser_mesh(mesh_size, refinements, surface_mesh_size, contact_mesh_size=None):
+    """The partner of a generated ball's mesh and the pair's method: ``(sizes, method)``,
+    ``sizes`` the ``mesh_size``, ``refinements``, ``surface_mesh_size`` and
+    ``contact_mesh_size`` to generate it with.  A refined mesh's partner is the mesh it
+    refines (``"nested pair"``); otherwise it is the ball generated at twice every edge
+    length (``"coarser-mesh pair"``).  ``surface_mesh_size`` is the one the mesh was
+    generated with (the study's rule resolved).
+
+    Examples
+    --------
+    >>> coarser_mesh(0.2, 0, 0.18)
+    ({'mesh_size': 0.4, 'refinements': 0, 'surface_mesh_size': 0.36, 'contact_mesh_size': None}, 'coarser-mesh pair')
+    >>> coarser_mesh(0.2, 1, 0.18)[1]
+    'nested pair'
+    """
+    if refinements >= 1:
+        return dict(mesh_size=mesh_size, refinements=refinements - 1, surface_mesh_size=surface_mesh_size,
+                    contact_mesh_size=contact_mesh_size), "nested pair"
+    return dict(mesh_size=_RATIO * mesh_size, refinements=0, surface_mesh_size=_RATIO * surface_mesh_size,
+                contact_mesh_size=None if contact_mesh_size is None else _RATIO * contact_mesh_size), \
+        "coarser-mesh pair"
+
+
 def coarser_parameters(params):
     """The partner of ``params`` (a :class:`~.parameters.ConfinementParameters`) and the
-    pair's method: the mesh it refines (``"nested pair"``), or the ball generated at twice
-    its edge lengths (``"coarser-mesh pair"``).  Everything else is the same case, restarts
+    pair's method (:func:`coarser_mesh`).  Everything but the mesh is the same case, restarts
     included; the partner estimates nothing itself."""
     from .model import surface_mesh_size
 
-    if params.refinements >= 1:
+    if params.refinements >= 1:  # the same generated ball, refined once less
         return replace(params, refinements=params.refinements - 1, error_estimate="none"), "nested pair"
-    grading = {}
-    if params.contact_mesh_size is not None:
-        grading = dict(contact_mesh_size=_RATIO * params.contact_mesh_size)
-    return replace(params, mesh_size=_RATIO * params.mesh_size,
-                   surface_mesh_size=_RATIO * surface_mesh_size(params), error_estimate="none",
-                   **grading), "coarser-mesh pair"
+    sizes, method = coarser_mesh(params.mesh_size, params.refinements, surface_mesh_size(params),
+                                 params.contact_mesh_size)
+    return replace(params, **sizes, error_estimate="none"), method
 
 
 def no_estimate(c, reason):
