@@ -186,3 +186,7 @@ def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius,
     error = res.mesh_error
     assert error.method == "coarser-mesh pair" and error.coarse_converged
     assert error.c_coarse > res.c and 0.5 < res.c_error < 10 and error.extrapolated == pytest.approx(res.c - res.c_error)
+    if beads == 20 and bead_radius == 0.7:
+        # measured: 78.66 +- 3.49 %, against c_inf 74.27 +- 0.83 % of the default mesh refined
+        # twice (an effectivity of 0.80: benchmarks/bench_mesh_error.py, docs/speed-accuracy.md)
+        assert res.c_error == pytest.approx(3.494, abs=0.01) and error.coarse_tetrahedra < res.mesh_stats["tetrahedra"] / 4
