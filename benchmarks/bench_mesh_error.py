@@ -16,8 +16,10 @@ with the range that error bar allows.  Scenes:
 * ``tethered``: the default case with its beads tethered, K = 1.
 
 Writes ``mesh_error.csv`` (one row per run: scene, run, tetrahedra, c, c_error, method,
-c_coarse, seconds, the reference and the effectivity) and ``machine.json``, and prints the
-table.  Each run is a fresh process (its memory its own).  Above the auto linear solver's
+c_coarse, seconds, the reference and the effectivity), ``machine.json`` and ``trade.png``
+(each run's true error ``|c - c_inf|`` against its wall time and its peak memory, with its
+own estimate ``c_error`` beside it and the reference's error bar as a band), and prints the
+table.  ``--plot CSV[,CSV...]`` draws ``trade.png`` again from finished runs' tables.  Each run is a fresh process (its memory its own).  Above the auto linear solver's
 threshold for penalized contact rows the finest levels are factored by PARDISO (multigrid
 preconditions them poorly: ``shapeopt.optimize.linalg``).
 """
@@ -51,8 +53,10 @@ def run_one(spec):
     if spec["kind"] == "preset":
         params = ConfinementParameters.preset(spec["preset"], image_resolution=16, **scene)
     else:
+        # (the reference's finest levels report c alone: no partner, no sensitivities)
         params = ConfinementParameters(image_resolution=16, refinements=spec["level"],
-                                       error_estimate="pair" if spec["level"] < 2 else "none", **scene)
+                                       error_estimate="pair" if spec["level"] < 2 else "none",
+                                       sensitivities=spec["level"] < 2, **scene)
     t = time.perf_counter()
     result = run_confinement(params, progress=False, outputs=())
     total = time.perf_counter() - t
@@ -87,15 +91,81 @@ def effectivities(rows, reference):
     return out
 
 
+def read_rows(paths):
+    """The rows of finished ``mesh_error.csv`` tables, numbers as numbers."""
+    rows = []
+    for path in paths:
+        with open(path, newline="") as fh:
+            for row in csv.DictReader(fh):
+                rows.append({k: (v if k in ("scene", "label", "method") else None if v in ("", "None") else
+                                 v == "True" if v in ("True", "False") else float(v)) for k, v in row.items()})
+    return rows
+
+
+def plot_trade(rows, path):
+    """``trade.png``: per scene, each run's true error against its wall time (left) and its peak
+    memory (right), the estimate ``c_error`` as an open marker beside it, the reference's own
+    error bar as a grey band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.2), sharey=True)
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    errors = [r[k] for r in rows for k in ("true_error", "c_error", "c_ref_error") if r.get(k)]
+    low = 0.3 * min(errors + [0.1])
+    for color, scene in zip(("C0", "C1", "C2", "C3"), scenes):
+        mine = [r for r in rows if r["scene"] == scene and r.get("true_error") is not None]
+        finest = [r for r in rows if r["scene"] == scene and r.get("true_error") is None and r.get("c_ref_error")]
+        if not mine:
+            continue
+        for ax, key in zip(axes, ("seconds", "peak_gb")):
+            ax.plot([r[key] for r in mine], [r["true_error"] for r in mine], "o-", color=color,
+                    label=f"{scene}: |c - c_inf| (c_inf {mine[0]['c_ref']:.2f} +- {mine[0]['c_ref_error']:.2f} %)")
+            ax.plot([r[key] for r in mine], [r["c_error"] for r in mine], "o", mfc="none", color=color,
+                    label=f"{scene}: its estimate c_error")
+            # the finest level: its distance from the limit is the limit's own error bar
+            ax.plot([r[key] for r in finest], [r["c_ref_error"] for r in finest], "s", color=color, alpha=0.5,
+                    label=f"{scene}: the finest level of the reference")
+            for r in mine + finest:
+                ax.annotate(r["label"], (r[key], r.get("true_error") or r["c_ref_error"]), fontsize=7,
+                            xytext=(4, 3), textcoords="offset points")
+            ax.axhspan(low, mine[0]["c_ref_error"], color=color, alpha=0.08, lw=0)
+    # the targets the presets are held to (docs/speed-accuracy.md)
+    axes[0].plot([10, 60], [0.5, 0.1], "k*", ms=9, label="targets: default 0.5 in 10 s, publication 0.1 in 60 s")
+    axes[0].set_ylim(bottom=low)
+    for ax, label in zip(axes, ("wall time of the run, estimate included [s]", "peak memory [GB]")):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel(label)
+        ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    axes[0].set_ylabel("error of c [points]")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("The speed-accuracy trade against each scene's Richardson limit (band: the limit's own error bar)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=os.path.join(HERE, "results"))
     parser.add_argument("--scenes", default="default,six,small,tethered")
     parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--plot", metavar="CSV[,CSV...]", help="draw trade.png from finished mesh_error.csv tables")
     parser.add_argument("--one", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.one:
         print(json.dumps(run_one(json.loads(args.one))))
+        return 0
+    if args.plot:
+        os.makedirs(args.out, exist_ok=True)
+        plot_trade(read_rows(args.plot.split(",")), os.path.join(args.out, "trade.png"))
+        print(f"wrote {args.out}/trade.png")
         return 0
     sys.path.insert(0, HERE)
     from _isolated import run_each
@@ -136,6 +206,7 @@ def main(argv=None):
         w.writerows(table)
     with open(os.path.join(args.out, "machine.json"), "w") as fh:
         json.dump(machine_info(), fh, indent=2)
+    plot_trade(table, os.path.join(args.out, "trade.png"))
     return 0
 
 

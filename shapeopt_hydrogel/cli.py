@@ -147,8 +147,12 @@ def _bead_options(p, with_count=True, with_error_estimate=True):
                         "meshes)")
     p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
                    help=f"voxels across the simulated image (default {d['image_resolution']})")
-    if not with_error_estimate:  # (converge: its levels are each other's estimate)
+    if not with_error_estimate:  # (converge: its levels are each other's estimate, and report c alone)
         return
+    p.add_argument("--no-sensitivities", dest="sensitivities", action="store_false", default=d["sensitivities"],
+                   help="leave out the derivatives of c with respect to chi, the elastic strength, the swelling ratio, "
+                        "the bead radius and each bead's centre (default: reported in summary.json and the table, "
+                        "from one adjoint solve per equilibrium)")
     p.add_argument("--error-estimate", choices=ERROR_ESTIMATES, default=d["error_estimate"],
                    help="the error bar of c: 'pair' (default: the case solved again on a mesh twice as coarse, "
                         "its c against this one's giving c_error, about a fifth more time) or 'none' (no estimate)")

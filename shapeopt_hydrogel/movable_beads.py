@@ -71,18 +71,20 @@ class TetheredBeads(Obstacle):
         return self.unknowns.values
 
     def add_to(self, problem: OptimizationProblem, selection: Selection | None = None,
-               contact: str = "surface") -> None:
+               contact: str = "surface", unknowns: so.Unknowns | None = None) -> None:
         """Add the beads to ``problem``: their centres as unknowns, the contacts, the pairwise
         spacing and the tether.  ``contact``: ``"surface"`` (default), the whole boundary
         surface of ``selection`` outside every bead where the beads are
         (:class:`shapeopt.constraints.SurfaceContact` moving with the centres), or
         ``"vertices"``, one row per (vertex of ``selection``, bead)
-        (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`: the paper's model)."""
+        (:class:`~shapeopt_hydrogel.bead_contacts.BeadContacts`: the paper's model).
+        ``unknowns``: the centres' block to use (problems rebuilt around one solved state, as
+        a sensitivity's are, share it); default fresh ones from where the beads are now."""
         if contact not in ("vertices", "surface"):
             raise ParameterError(f"TetheredBeads contact must be 'vertices' or 'surface', got {contact!r}")
         # fresh unknowns from where the beads are now: a second solve (a restart from an
         # answer) continues from the solved centres and never shares a block with the first
-        self.unknowns = so.Unknowns(self.centers.copy(), name="bead centres")
+        self.unknowns = so.Unknowns(self.centers.copy(), name="bead centres") if unknowns is None else unknowns
         problem.add_unknowns(self.unknowns)
         if contact == "surface":
             self.contacts = so.constraints.SurfaceContact(self, selection, moving=self.unknowns)

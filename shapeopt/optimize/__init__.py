@@ -21,6 +21,7 @@ from ..dofs import DofLayout, FieldBlock, Unknowns, VertexBlock
 from ..errors import ParameterError
 from ..field import Field
 from ..mesh import Mesh
+from .adjoint import Adjoint, adjoint
 from .allocator import retain_freed_memory
 from .contact import BarrierContact
 from .driver import Optimizer
@@ -38,7 +39,8 @@ if TYPE_CHECKING:
 __all__ = ["ShapeOptimizer", "FieldOptimizer", "Optimizer", "OptimizeResult", "OptimizeState", "MESSAGES",
            "METHODS", "Method", "register_method", "get_method", "Stepper", "Engine", "Settings",
            "LINEAR_SOLVERS", "LinearSolver", "register_linear_solver", "get_linear_solver",
-           "ProblemTarget", "BarrierContact", "minimize_vector", "FunctionTerm", "retain_freed_memory"]
+           "ProblemTarget", "BarrierContact", "minimize_vector", "FunctionTerm", "retain_freed_memory",
+           "Adjoint", "adjoint"]
 
 
 class ShapeOptimizer(Optimizer):

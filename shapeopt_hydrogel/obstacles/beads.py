@@ -56,6 +56,16 @@ class Beads(Obstacle):
         self._tree = cKDTree(C)
         super().__init__()
 
+    def placed(self, positions: ArrayLike) -> Beads:
+        """The same beads with their centres at ``positions`` ``(n_beads, dim)`` (kept until
+        other positions are asked): what a constraint whose parts move, or whose positions are
+        parameters of a sensitivity, measures against."""
+        P = np.asarray(positions, dtype=float)
+        key = P.tobytes()
+        if getattr(self, "_placed_key", None) != key:
+            self._placed, self._placed_key = Beads(P, self.radius), key
+        return self._placed
+
     def nearest(self, points: ArrayLike) -> NDArray[np.int_]:
         """Index of the nearest bead of each point ``(n,)``."""
         P = self._points(points)

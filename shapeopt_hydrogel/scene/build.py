@@ -73,7 +73,9 @@ def build_case(scene, progress=True):
                 solver=solver, outputs=outputs, free=need_free, hold_rotation=hold_rotation,
                 contact=s.get("contact", DEFAULT_CONTACT), self_contact=bool(s.get("self_contact", False)),
                 image_resolution=int(scene.get("output", "image_resolution", default=_DEFAULTS["image_resolution"])),
-                label=scene.name)
+                label=scene.name, sensitivities=need_free and bool(obstacles) and bool(
+                    scene.get("output", "sensitivities", default=_DEFAULTS["sensitivities"])),
+                **_gel_builder(scene, reference, network))
     if need_free and obstacles and scene.get("output", "error_estimate", default=_DEFAULTS["error_estimate"]) == "pair":
         partner, method, edge, reason = _partner_scene(scene)
         case = replace(case, coarse=None if partner is None else partial(_partner_case, partner), coarse_method=method,
@@ -107,6 +109,31 @@ def _partner_scene(scene):
 def _partner_case(scene):
     """The case of a partner scene (:func:`_partner_scene`), built quietly."""
     return build_case(scene, progress=False)[0]
+
+
+def _gel_builder(scene, reference, network):
+    """The case's ``gel_at`` and ``gel_parameters`` (:mod:`~..study.sensitivities`): the gel
+    rebuilt with ``chi``, ``elastic`` or ``swelling_ratio`` changed, for a gel given by a
+    uniform swelling ratio and elastic strength; none for a gel given by ``phi_initial`` or
+    with regions (its sensitivities then say so)."""
+    import copy
+
+    from ..study.sensitivities import GEL_PARAMETERS
+    from .document import Scene
+
+    gel = scene.data["gel"]
+    if "phi_initial" in gel or gel.get("region") or not isinstance(gel.get("elastic", 1.0), (int, float)):
+        return {}
+    values = {name: float(gel.get(name, _DEFAULTS[name])) for name in GEL_PARAMETERS}
+
+    def gel_at(**changes):
+        data = copy.deepcopy(scene.data)
+        data["gel"].update(changes)
+        at = Scene(data, scene.path, scene.text)
+        changed, _ = _gel(at, reference)
+        return changed, _energies(at, changed, network, [])
+
+    return {"gel_at": gel_at, "gel_parameters": values}
 
 
 def _continuation(scene, reference, network, obstacles):

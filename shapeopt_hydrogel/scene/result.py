@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..study.record import RunRecord, jsonable
+from ..study.sensitivities import sensitivity_rows
 from ..study.results import (
     TRUST_KEYS,
     StagedRun,
@@ -69,7 +70,8 @@ class SceneResult(StagedRun):
         record = self.record.to_json()
         out = {"scene": self.scene.data, "scene_file": str(self.scene.path) if self.scene.path else None,
                "built": self.built, "mesh": mesh_statistics(self.reference),
-               **entries(record, "V_i", "V_free", "V_conf", "c", "c_error", "mesh_error", *TRUST_KEYS, "timings"),
+               **entries(record, "V_i", "V_free", "V_conf", "c", "c_error", "mesh_error", "sensitivities", *TRUST_KEYS,
+                         "timings"),
                "solver_residual": record["relative_force"],
                "versions": package_versions()}
         if self.bead_centers is not None:
@@ -89,6 +91,7 @@ class SceneResult(StagedRun):
         rows.append(("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"))
         if self.c is not None:
             rows.append(("c", f"{self.c:.2f} %" if self.mesh_error is None else self.mesh_error.text()))
+        rows += sensitivity_rows(self.record.sensitivities)
         if self.continuation is not None:
             rows.append(self.continuation.row())
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]

@@ -23,7 +23,7 @@ SCENE_KEYS = {
     "energy": {"functional", "prefactor", "parameters"},
     "solver": {"method", "max_iterations", "gtol", "etol", "ctol", "hold_rotation", "contact", "self_contact",
                "continuation"},
-    "output": {"dir", "write", "free_reference", "image_resolution", "error_estimate"},
+    "output": {"dir", "write", "free_reference", "image_resolution", "error_estimate", "sensitivities"},
 }
 
 
@@ -211,6 +211,8 @@ def _validate_output(scene):
         raise scene.error(("output", "free_reference"), f"must be true or false, got {o['free_reference']!r}")
     if "image_resolution" in o:
         check_number(scene, ("output", "image_resolution"), o["image_resolution"], low=8, low_open=False, integer=True)
+    if "sensitivities" in o and not isinstance(o["sensitivities"], bool):
+        raise scene.error(("output", "sensitivities"), f"must be true or false, got {o['sensitivities']!r}")
     if "error_estimate" in o and o["error_estimate"] not in ERROR_ESTIMATES:
         raise scene.error(("output", "error_estimate"), f"must be one of {', '.join(map(repr, ERROR_ESTIMATES))}, "
                                                         f"got {o['error_estimate']!r}"

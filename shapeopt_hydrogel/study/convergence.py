@@ -142,7 +142,8 @@ def run_convergence(params, levels=3, progress=False):
     rows, results = [], []
     for level in range(levels):
         # the levels are each other's nested pairs: no partner of their own
-        p = replace(params, refinements=params.refinements + level, error_estimate="none")
+        p = replace(params, refinements=params.refinements + level, error_estimate="none",
+                    sensitivities=False)
         result = run_confinement(p, progress=progress)
         confined = result.stages["confined"]
         rows.append(dict(refinements=p.refinements, edge_length=p.edge_length,

@@ -251,6 +251,11 @@ class ConfinementParameters:
         estimated discretization error of ``c`` (``c_error``, :mod:`~.mesh_error`), at about
         a fifth of the run's time more.  ``"none"``: no estimate (``c`` without an error bar).
         What a run reports, not what it solves: it does not name sweep records or checkpoints.
+    sensitivities : bool
+        ``True`` (default): the run also reports the derivatives of ``c`` with respect to
+        ``chi``, ``elastic``, ``swelling_ratio``, ``bead_radius`` and every bead's centre, from
+        one adjoint solve per equilibrium (:mod:`~.sensitivities`, ``sensitivities`` in
+        summary.json).  A reporting parameter, like ``error_estimate``.
     """
 
     beads: int = 20
@@ -286,6 +291,7 @@ class ConfinementParameters:
     steps: int = 2000
     stepsize: float = 0.1
     error_estimate: str = "pair"
+    sensitivities: bool = True
 
     def __post_init__(self):
         if self.contact is None:
@@ -371,6 +377,8 @@ class ConfinementParameters:
         number("network_scale", 0.0, low_open=False)
         if self.network_scale > 1.0:
             raise ParameterError(f"parameter network_scale must be between 0 and 1, got {self.network_scale!r}")
+        if not isinstance(self.sensitivities, (bool, np.bool_)):
+            raise ParameterError(f"parameter sensitivities must be True or False, got {self.sensitivities!r}")
         if self.error_estimate not in ERROR_ESTIMATES:
             raise ParameterError(f"parameter error_estimate must be one of {', '.join(ERROR_ESTIMATES)}, "
                                  f"got {self.error_estimate!r}")
@@ -402,7 +410,7 @@ class ConfinementParameters:
     #: had (:meth:`identity` leaves them out there)
     LATER = (("contact", "vertices"), ("continuation", "auto"), ("self_contact", False))
     #: parameters that change what a run reports, not the case it solves
-    REPORTING = ("error_estimate",)
+    REPORTING = ("error_estimate", "sensitivities")
 
     def as_dict(self):
         """Every parameter by name, as a plain dict (JSON-ready): ``ConfinementParameters(**d)``

@@ -1,6 +1,7 @@
 """The one pipeline every run goes through: a :class:`Case` (what to solve and what to
-write) run as the stages free -> confined -> analysis -> mesh error (the case's partner on a
-coarser mesh, :mod:`~.mesh_error`) -> outputs, checkpointed and resumed when asked
+write) run as the stages free -> confined -> analysis -> sensitivities (the derivatives of
+``c``, :mod:`~.sensitivities`) -> mesh error (the case's partner on a coarser mesh,
+:mod:`~.mesh_error`) -> outputs, checkpointed and resumed when asked
 (:class:`~.checkpoint.CheckpointOptions`).
 
 :func:`~shapeopt_hydrogel.study.run_confinement`, :func:`~shapeopt_hydrogel.study.run_free`,
@@ -9,7 +10,7 @@ differ only in how they build their case and which result they make of it.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +98,16 @@ class Case:
         The partner's nominal edge length.
     no_estimate_reason : str, optional
         Why a case that would estimate its error has no partner (reported in its place).
+    sensitivities : bool
+        Compute the derivatives of ``c`` with respect to the model's parameters after the
+        analysis (:mod:`~.sensitivities`; where the case does not support them, the reason
+        is reported in their place).
+    gel_at : callable, optional
+        ``gel_at(**changes)`` -> ``(gel, energies)`` rebuilt with parameters changed (the
+        sensitivities of the gel's parameters); None: the gel cannot be rebuilt.
+    gel_parameters : dict
+        The values of the parameters ``gel_at`` changes
+        (:data:`~.sensitivities.GEL_PARAMETERS`).
     label : str, optional
         What the figures' titles call the run.
     note : str, optional
@@ -129,6 +140,9 @@ class Case:
     coarse_method: str = "coarser-mesh pair"
     coarse_edge_length: float | None = None
     no_estimate_reason: str | None = None
+    sensitivities: bool = False
+    gel_at: object | None = None
+    gel_parameters: dict = field(default_factory=dict)
     label: str | None = None
     note: str | None = None
 
@@ -143,7 +157,8 @@ class CaseRun:
     ``continuation`` the :class:`~.continuation.SwellingContinuation` that led to it (None
     without), ``resumed`` the :class:`~.checkpoint.Checkpoint` the run resumed from (None: started
     afresh), ``mesh_error`` the :class:`~.mesh_error.MeshError` of its ``c`` (None: the case
-    has no partner mesh)."""
+    has no partner mesh), ``sensitivities`` the :class:`~.sensitivities.Sensitivities` of its
+    ``c``, or the reason it has none (a str; None: not asked for)."""
 
     case: Case
     free: object
@@ -163,6 +178,7 @@ class CaseRun:
     continuation: object | None = None
     resumed: object | None = None
     mesh_error: object | None = None
+    sensitivities: object | None = None
 
     def record(self):
         """The run as data: its :class:`~.record.RunRecord`."""
@@ -173,12 +189,24 @@ def _mesh_error(case, c):
     """The :class:`~.mesh_error.MeshError` of ``c``: ``case``'s partner solved by this
     pipeline, quietly and without outputs."""
     def partner():
-        coarse = case.coarse()
+        coarse = replace(case.coarse(), sensitivities=False)
         run = run_case(coarse, progress=False)
         converged = all(stage.converged for stage in run.stages.values())
         return run.record().c, int(coarse.reference.count(coarse.reference.dim)), converged
 
     return estimate(c, partner, case.coarse_method, case.coarse_edge_length)
+
+
+def _sensitivities(case, free, confined, stages, V_i, V_free, V_conf):
+    """The :class:`~.sensitivities.Sensitivities` of the run's ``c``, or why it has none."""
+    from .sensitivities import sensitivities, unsupported_reason
+
+    reason = unsupported_reason(case)
+    if reason is None and case.note is not None:
+        reason = f"the run is not an equilibrium ({case.note})"
+    if reason is None and not all(stage.converged for stage in stages.values()):
+        reason = "a solve did not converge: the derivatives are an equilibrium's"
+    return reason if reason is not None else sensitivities(case, free, confined, V_i, V_free, V_conf)
 
 
 def solved_bead_centers(case):
@@ -269,8 +297,8 @@ def keep_refused(out_dir, case, free, stages, confined, report):
 
 
 def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, started=None, checkpoint=None):
-    """Run ``case`` as the stages free -> confined -> analysis -> mesh error -> outputs (the
-    mesh error: ``case.coarse``, the partner, solved by this same pipeline without outputs;
+    """Run ``case`` as the stages free -> confined -> analysis -> sensitivities -> mesh error
+    -> outputs (the mesh error: ``case.coarse``, the partner, solved by this same pipeline without outputs;
     its ``c`` against this one's is the answer's error bar, :mod:`~.mesh_error`).
 
     Parameters
@@ -370,6 +398,11 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         timings["analysis"] = bar.seconds
     vol = so.Volume()
     V_i, V_free, V_conf = (None if m is None else float(vol.total(m)) for m in (case.reference, free, confined))
+    sensitivities = None
+    if case.sensitivities and V_conf is not None and V_free is not None and V_free > V_i:
+        with StageProgress("sensitivities", None, progress) as bar:
+            sensitivities = _sensitivities(case, free, confined, stages, V_i, V_free, V_conf)
+        timings["sensitivities"] = bar.seconds
     mesh_error, label = None, case.label
     if (case.coarse is not None or case.no_estimate_reason) and V_conf is not None and V_free > V_i:
         c = swelling_suppression(V_i, V_free, V_conf)
@@ -382,7 +415,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
         label = mesh_error.short() if label is None else f"{label}, {mesh_error.short()}"
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,
                   untouched=untouched, bead_centers=bead_centers, beads=beads, restarts=restarts,
-                  continuation=continuation, resumed=resumed, mesh_error=mesh_error)
+                  continuation=continuation, resumed=resumed, mesh_error=mesh_error, sensitivities=sensitivities)
     result = run if make_result is None else make_result(run)
     result.files = []
     if out_dir is None:

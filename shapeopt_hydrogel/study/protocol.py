@@ -15,6 +15,7 @@ from .checkpoint import CheckpointOptions
 from .continuation import continuation_steps
 from .free_states import free_key, keep_free_state, kept_free_state
 from .mesh_error import coarser_parameters
+from .sensitivities import GEL_PARAMETERS, gel_builder
 from .model import gel_functional, network_energies, reference_ball
 from .outputs import OUTPUTS
 from .parameters import ConfinementParameters
@@ -65,7 +66,8 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         continuation=continuation_steps(params, reference), self_contact=params.self_contact,
         restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
         label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
-        note=params.protocol_note)
+        note=params.protocol_note, sensitivities=params.sensitivities and bool(params.beads),
+        gel_at=gel_builder(reference, params), gel_parameters={name: getattr(params, name) for name in GEL_PARAMETERS})
     if params.error_estimate == "pair" and params.beads:
         coarse, method = coarser_parameters(params)
         case = replace(case, coarse=partial(_partner_case, coarse, centers), coarse_method=method,

@@ -184,6 +184,10 @@ class RunRecord:
         The estimated discretization error of ``c``
         (:meth:`~.mesh_error.MeshError.as_dict`: ``c_error`` in points of ``c``, the
         method, the partner mesh); None for a run that made no estimate.
+    sensitivities : dict or None
+        The derivatives of ``c`` with respect to the model's parameters
+        (:meth:`~.sensitivities.Sensitivities.as_dict`), ``{"reason": ...}`` where the run
+        could not have them, None where they were not asked for.
     stages : dict
         ``{name: StageResult}`` in the order they were solved.
     timings : dict
@@ -217,6 +221,7 @@ class RunRecord:
     V_conf: float | None = None
     c: float | None = None
     mesh_error: dict | None = None
+    sensitivities: dict | None = None
     stages: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     geometry: dict = field(default_factory=dict)
@@ -247,7 +252,10 @@ class RunRecord:
         moved = {"placed": np.asarray(placed).tolist(), **run.beads} if run.beads else {}
         spacing = None if run.bead_centers is None else closest_distance(run.bead_centers)
         mesh_error = None if run.mesh_error is None else run.mesh_error.as_dict()
+        sensitivities = (None if run.sensitivities is None else {"reason": run.sensitivities}
+                         if isinstance(run.sensitivities, str) else run.sensitivities.as_dict())
         return cls(V_i=run.V_i, V_free=run.V_free, V_conf=run.V_conf, c=c, mesh_error=mesh_error,
+                   sensitivities=sensitivities,
                    stages=run.stages, timings=run.timings,
                    geometry={name: geometry_summary(report) for name, report in run.geometry.items()},
                    untouched=list(run.untouched), moved_beads=moved, closest_distance=spacing)
@@ -296,7 +304,8 @@ class RunRecord:
         bookkeeping where it is set."""
         last = self.last_stage
         data = {"status": self.status, "V_i": self.V_i, "V_free": self.V_free, "V_conf": self.V_conf, "c": self.c,
-                "c_error": self.c_error, "mesh_error": self.mesh_error, "converged": self.converged, "criterion": self.criterion,
+                "c_error": self.c_error, "mesh_error": self.mesh_error, "sensitivities": self.sensitivities,
+                "converged": self.converged, "criterion": self.criterion,
                 "relative_force": None if last is None else last.relative_force,
                 "iterations": None if last is None else last.iterations, "closest_distance": self.closest_distance,
                 "solver": {name: st.to_json(histories) for name, st in self.stages.items()},
@@ -313,7 +322,7 @@ class RunRecord:
         lacks keep their defaults)."""
         status = data.get("status", "done")
         return cls(status=status, V_i=data.get("V_i"), V_free=data.get("V_free"), V_conf=data.get("V_conf"),
-                   c=data.get("c"), mesh_error=data.get("mesh_error"),
+                   c=data.get("c"), mesh_error=data.get("mesh_error"), sensitivities=data.get("sensitivities"),
                    stages={name: StageResult.from_json(st) for name, st in (data.get("solver") or {}).items()},
                    timings=dict(data.get("timings") or {}), geometry=dict(data.get("geometry") or {}),
                    untouched=list(data.get("untouched_obstacles") or []),

@@ -12,6 +12,7 @@ import numpy as np
 from ..beads import closest_distance
 from .analyze import Analysis
 from .mesh_error import MeshError
+from .sensitivities import sensitivity_rows
 from .model import initial_phi
 from .parameters import ConfinementParameters
 from .record import RunRecord, jsonable, swelling_suppression
@@ -156,6 +157,7 @@ class ConfinementResult(StagedRun):
             "c_error": record["c_error"],
             "mesh_error": record["mesh_error"],
             "solver_residual": record["relative_force"],
+            "sensitivities": record["sensitivities"],
             "beads": {"count": int(len(self.bead_centers)), "radius": p.bead_radius,
                       "shell_radius": p.gel_radius + p.bead_radius,
                       "closest_distance": record["closest_distance"],
@@ -193,6 +195,7 @@ class ConfinementResult(StagedRun):
                 ("V_conf", f"{self.V_conf:.6f}  (V/V_i = {self.V_conf / self.V_i:.4f})"),
                 ("c", f"{self.c:.2f} %" if self.mesh_error is None else self.mesh_error.text()),
                 ("closest beads", f"{self.closest_bead_distance:.4f}  (2 R_b = {2 * self.parameters.bead_radius:g})")]
+        rows += sensitivity_rows(self.record.sensitivities)
         if self.continuation is not None:
             rows.append(self.continuation.row())
         rows += [(f"{name} solve", st.status()) for name, st in self.stages.items()]

@@ -12,7 +12,7 @@ from ..progress import StageProgress
 from .parameters import DEFAULT_CONTACT, ConfinementParameters, check_method
 from .record import StageResult
 
-__all__ = ["SolverSettings", "solve_equilibrium", "confine"]
+__all__ = ["SolverSettings", "solve_equilibrium", "confine", "confined_problem"]
 
 _DEFAULTS = ConfinementParameters.defaults()
 
@@ -124,9 +124,22 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     itself (:class:`shapeopt.constraints.SelfContact`).  ``solver``: the keyword arguments of
     :func:`solve_equilibrium`; ``callback(state)`` sees every accepted iteration, and
     ``checkpointer`` the solve (see :func:`solve_equilibrium`).  Returns ``(mesh, StageResult)``."""
+    mesh = reference.copy() if start is None else reference.with_vertices(start)
+    problem = confined_problem(mesh, reference, gel, obstacles, extra_energies=extra_energies,
+                               hold_rotation=hold_rotation, contact=contact, self_contact=self_contact)
+    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback,
+                                   checkpointer=checkpointer, **solver)
+
+
+def confined_problem(mesh, reference, gel, obstacles, extra_energies=(), hold_rotation=False,
+                     contact=DEFAULT_CONTACT, self_contact=False, moving=None):
+    """The problem :func:`confine` solves on ``mesh`` (see there for the arguments).
+    ``moving``: ``{id(obstacle): Unknowns}``, fixed obstacles held on the whole surface with
+    their parts' positions as unknowns of the problem (the parameters of a sensitivity,
+    :mod:`~.sensitivities`; the caller holds them fixed), and tethered beads with these
+    unknowns as their centres (problems rebuilt around one solved state share them)."""
     import shapeopt as so
 
-    mesh = reference.copy() if start is None else reference.with_vertices(start)
     problem = so.OptimizationProblem(mesh)
     problem.add_energy(gel)
     for functional, prefactor in extra_energies:
@@ -134,15 +147,17 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
     if obstacles:
         boundary = so.Selection(mesh, boundary=True)
         for obstacle in obstacles:  # its constraint; movable beads add their unknowns and energies too
+            parts = None if moving is None else moving.get(id(obstacle))
             if isinstance(obstacle, TetheredBeads):
-                obstacle.add_to(problem, boundary, contact=contact)
+                obstacle.add_to(problem, boundary, contact=contact, unknowns=parts)
             elif contact == "surface":
-                problem.add_constraint(so.constraints.SurfaceContact(obstacle, boundary))
+                if parts is not None:
+                    problem.add_unknowns(parts)
+                problem.add_constraint(so.constraints.SurfaceContact(obstacle, boundary, moving=parts))
             else:
                 obstacle.add_to(problem, boundary)
         if hold_rotation:
             problem.add_constraint(so.constraints.MeanRotation(reference.vertices))
         if self_contact:
             problem.add_energy(so.constraints.SelfContact(mesh))
-    return mesh, solve_equilibrium(problem, mesh, name, progress=progress, callback=callback,
-                                   checkpointer=checkpointer, **solver)
+    return problem

@@ -148,8 +148,10 @@ def test_surface_contact_moving_with_the_beads_keeps_the_constraint_contract():
     np.testing.assert_allclose(contacts.rows(layout.load(shifted), layout).residual, rows.residual, atol=1e-12)
     with pytest.raises(ParameterError, match="n_parts"):
         so.constraints.SurfaceContact(Beads(beads.values, BEAD_RADIUS), moving=so.Unknowns(np.zeros((2, 3))))
-    with pytest.raises(ParameterError, match="placed"):
-        so.constraints.SurfaceContact(Beads(beads.values, BEAD_RADIUS), moving=beads)
+    with pytest.raises(ParameterError, match="placed"):  # an obstacle that cannot say where its parts go
+        from shapeopt_hydrogel.obstacles import Sphere
+
+        so.constraints.SurfaceContact(Sphere([0.0, 0.0, 3.0], 1.0), moving=so.Unknowns(np.zeros((1, 3))))
 
 
 def test_bead_barrier_and_spacing_barrier_derivatives_with_movable_beads():

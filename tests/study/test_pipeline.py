@@ -71,6 +71,9 @@ write = []
     same = ("error", "c_coarse", "method", "coarse_tetrahedra")
     assert [getattr(out.mesh_error, k) for k in same] == [getattr(res.mesh_error, k) for k in same]
     assert out.stages["confined"].iterations == res.stages["confined"].iterations
+    # (15 iterations: neither path has derivatives of c, and both say why)
+    assert out.record.sensitivities == res.record.sensitivities
+    assert "did not converge" in res.record.sensitivities["reason"]
 
 
 def test_a_scene_without_a_free_state_solves_the_confined_stage_only(tmp_path, stages_run):
@@ -145,8 +148,8 @@ def test_cli_defaults_are_the_parameter_defaults():
     # (restarts check one confined answer: an option of confine alone)
     for command, absent in (("confine", set()),
                             ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact",
-                                      "continuation", "self_contact", "restarts", "error_estimate"}),
-                            ("sweep", {"beads", "restarts"}), ("converge", {"restarts", "error_estimate"})):
+                                      "continuation", "self_contact", "restarts", "error_estimate", "sensitivities"}),
+                            ("sweep", {"beads", "restarts"}), ("converge", {"restarts", "error_estimate", "sensitivities"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
         assert set(defaults) - set(args) == absent
