@@ -24,6 +24,7 @@ from .outputs import OUTPUTS, write_outputs, write_summary
 from .mesh_error import estimate, no_estimate
 from .record import RunRecord, swelling_suppression
 from .parameters import DEFAULT_CONTACT
+from .sensitivities import Sensitivities
 from .solver import SolverSettings, confine
 
 __all__ = ["Case", "CaseRun", "run_case"]
@@ -185,13 +186,17 @@ class CaseRun:
         return RunRecord.of_run(self)
 
 
-def _mesh_error(case, c):
+def _mesh_error(case, c, sensitivities=None):
     """The :class:`~.mesh_error.MeshError` of ``c``: ``case``'s partner solved by this
-    pipeline, quietly and without outputs."""
+    pipeline, quietly and without outputs.  With the run's ``sensitivities`` (a
+    :class:`~.sensitivities.Sensitivities`) the partner computes its own, which become their
+    error bars (:meth:`~.sensitivities.Sensitivities.with_partner`)."""
     def partner():
-        coarse = replace(case.coarse(), sensitivities=False)
+        coarse = replace(case.coarse(), sensitivities=isinstance(sensitivities, Sensitivities))
         run = run_case(coarse, progress=False)
         converged = all(stage.converged for stage in run.stages.values())
+        if isinstance(sensitivities, Sensitivities) and isinstance(run.sensitivities, Sensitivities):
+            sensitivities.with_partner(run.sensitivities)
         return run.record().c, int(coarse.reference.count(coarse.reference.dim)), converged
 
     return estimate(c, partner, case.coarse_method, case.coarse_edge_length)
@@ -410,7 +415,7 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
             mesh_error = no_estimate(c, case.no_estimate_reason)
         else:
             with StageProgress("mesh error", None, progress) as bar:
-                mesh_error = _mesh_error(case, c)
+                mesh_error = _mesh_error(case, c, sensitivities)
             timings["mesh_error"] = bar.seconds
         label = mesh_error.short() if label is None else f"{label}, {mesh_error.short()}"
     run = CaseRun(case, free, confined, stages, analysis, V_i, V_free, V_conf, timings, geometry=geometry,

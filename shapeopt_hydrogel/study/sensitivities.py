@@ -62,6 +62,24 @@ class Sensitivities:
     adjoint_residual: float
     weakest_multiplier: float
     seconds: float
+    coarse_values: dict | None = None
+
+    def with_partner(self, coarse):
+        """Take the partner mesh's :class:`Sensitivities` (the run's error-estimate pair,
+        :mod:`~.mesh_error`): each ``dc/dp`` then carries the pair's error bar."""
+        self.coarse_values = dict(coarse.values)
+        return self
+
+    def errors(self):
+        """``{name: error}`` of each ``dc/dp`` from the pair, at the order assumed for ``c``
+        (:data:`~.mesh_error.MESH_ERROR_ORDER`; not measured for derivatives); None without
+        a partner."""
+        from .mesh_error import pair_estimate
+
+        if self.coarse_values is None:
+            return None
+        return {name: pair_estimate(value, self.coarse_values[name])[0] for name, value in self.values.items()
+                if name in self.coarse_values}
 
     def relative(self):
         """``p dc/dp`` per parameter: the points of ``c`` a 100 % change would give at this
@@ -79,6 +97,7 @@ class Sensitivities:
         """JSON-ready: ``dc_dp`` and ``p_dc_dp`` per parameter, the bead centres' gradients and
         their radial parts, and the solves' quality."""
         return {"method": "adjoint", "dc_dp": dict(self.values), "p_dc_dp": self.relative(),
+                "dc_dp_error": self.errors(), "dc_dp_coarse": self.coarse_values,
                 "bead_centers": self.bead_centers.tolist(), "bead_centers_radial": self.radial().tolist(),
                 "adjoint_residual": self.adjoint_residual, "weakest_multiplier": self.weakest_multiplier,
                 "seconds": self.seconds}
@@ -92,7 +111,14 @@ def sensitivity_rows(data):
         return []
     if "reason" in data:
         return [("sensitivities", f"none: {data['reason']}")]
-    names = ", ".join(f"{name} {value:+.3g}" for name, value in data["p_dc_dp"].items())
+    errors = data.get("dc_dp_error") or {}
+    p = {name: data["p_dc_dp"][name] / value if value else 0.0 for name, value in data["dc_dp"].items()}
+
+    def entry(name, value):
+        bar = "" if name not in errors else f" +- {abs(errors[name] * p[name]):.2g}"
+        return f"{name} {value:+.3g}{bar}"
+
+    names = ", ".join(entry(name, value) for name, value in data["p_dc_dp"].items())
     rows = [("p dc/dp", f"{names}  (points of c per 100 % change of p)")]
     radial = np.asarray(data["bead_centers_radial"], dtype=float)
     if radial.size:

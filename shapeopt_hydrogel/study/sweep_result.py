@@ -15,11 +15,14 @@ from .outputs import write_csv, write_json
 from .record import jsonable
 from .results import format_table, package_versions
 
-__all__ = ["SWEEP_TABLE_COLUMNS", "GridSweepResult", "write_sweep_tables"]
+__all__ = ["SWEEP_TABLE_COLUMNS", "SWEEP_SENSITIVITY_COLUMNS", "GridSweepResult", "write_sweep_tables"]
 
 #: the columns of ``sweep.csv`` after the grid's (the varied parameters come first)
 SWEEP_TABLE_COLUMNS = ("status", "c", "c_error", "V_i", "V_free", "V_conf", "converged", "criterion", "relative_force",
                        "iterations", "seconds", "closest_distance", "error", "hash")
+#: the derivatives of ``c`` (:mod:`~.sensitivities`) after those, ``dc_d<name>``: empty for a
+#: case without them
+SWEEP_SENSITIVITY_COLUMNS = ("chi", "elastic", "swelling_ratio", "bead_radius", "bead_stiffness")
 
 
 @dataclass
@@ -53,7 +56,8 @@ class GridSweepResult:
     @property
     def rows(self):
         """One dict per finished case: the grid values, then :data:`SWEEP_TABLE_COLUMNS`
-        (and ``beads``, as a sweep over bead counts always had)."""
+        and the derivatives of c (``dc_d<name>``, :data:`SWEEP_SENSITIVITY_COLUMNS`; None
+        without them), and ``beads``, as a sweep over bead counts always had."""
         out = []
         for case, record in zip(self.cases, self.records):
             if record is None:
@@ -63,6 +67,8 @@ class GridSweepResult:
                 row.setdefault("beads", case.parameters.beads)
             data = record.to_json()
             row.update({k: data.get(k) for k in SWEEP_TABLE_COLUMNS})
+            rates = (data.get("sensitivities") or {}).get("dc_dp", {})
+            row.update({f"dc_d{name}": rates.get(name) for name in SWEEP_SENSITIVITY_COLUMNS})
             out.append(row)
         return out
 
@@ -195,7 +201,7 @@ def write_sweep_tables(result, out_dir):
     staging = Path(tempfile.mkdtemp(prefix=".tables-", suffix=".tmp", dir=out))
     try:
         columns = list(dict.fromkeys([*result.axes, *(["beads"] if result.parameters is not None else []),
-                                      *SWEEP_TABLE_COLUMNS]))
+                                      *SWEEP_TABLE_COLUMNS, *(f"dc_d{n}" for n in SWEEP_SENSITIVITY_COLUMNS)]))
         files = [write_csv(staging / "sweep.csv", columns, [[r.get(k) for r in rows] for k in columns])]
         figure_rows = _figure_rows(result) if result.parameters is not None else []
         if figure_rows:

@@ -15,7 +15,7 @@ from shapeopt_hydrogel.study.model import contact_patch_radius
 # 6 beads: c falls monotonically as the mesh is refined (the 20-bead case has several nearby
 # equilibria); a coarse ball whose surface still resolves beads of radius 0.7
 SMALL = dict(beads=6, bead_radius=0.7, mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16,
-             error_estimate="none")
+             error_estimate="none", sensitivities=False)
 CONTACT_H = 0.2
 
 

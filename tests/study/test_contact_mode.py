@@ -6,7 +6,7 @@ from shapeopt.errors import ParameterError
 from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 
 SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, surface_mesh_size=0.5,
-                   image_resolution=16, error_estimate="none")
+                   image_resolution=16, error_estimate="none", sensitivities=False)
 
 
 def test_beads_smaller_than_the_faces_are_solved_when_the_whole_surface_is_held():
@@ -57,7 +57,7 @@ def test_the_whole_surface_is_held_at_a_finer_mesh_where_the_active_set_used_to_
     # 12,898 tetrahedra: from a barrier's contacts at a thousandth of R_b the active set took
     # 446 iterations and stopped unconverged (each step tilting a face held at its contact
     # dug its released neighbour in); softened until they are within 1e-5 it converges
-    res = run_confinement(ConfinementParameters(contact="surface", mesh_size=0.14, error_estimate="none"), progress=False,
+    res = run_confinement(ConfinementParameters(contact="surface", mesh_size=0.14, error_estimate="none", sensitivities=False), progress=False,
                           outputs=("summary",))
     stage = res.stages["confined"]
     assert stage.converged and stage.iterations < 120 and stage.relative_force < 1e-10

@@ -36,7 +36,7 @@ def test_the_option_its_validation_and_its_record():
 
 
 def test_a_large_swelling_is_reached_through_smaller_ones(tmp_path):
-    params = ConfinementParameters.preset("draft", swelling_ratio=4.5, error_estimate="none")
+    params = ConfinementParameters.preset("draft", swelling_ratio=4.5, error_estimate="none", sensitivities=False)
     result = run_confinement(params, out_dir=tmp_path / "run", progress=False, outputs=("summary",))
     steps = result.continuation.steps
     assert [s.swelling_ratio for s in steps] == [3.0] and all(s.stage.converged for s in steps)
@@ -47,12 +47,12 @@ def test_a_large_swelling_is_reached_through_smaller_ones(tmp_path):
     assert "continuation" in result.table() and "r_sw 3 -> 4.5" in result.table()
     # the same equilibrium as straight from the reference (here; contact problems may have
     # several, and then the path picks one)
-    direct = run_confinement(ConfinementParameters.preset("draft", swelling_ratio=4.5, continuation="off", error_estimate="none"),
+    direct = run_confinement(ConfinementParameters.preset("draft", swelling_ratio=4.5, continuation="off", error_estimate="none", sensitivities=False),
                              progress=False, outputs=("summary",))
     assert direct.continuation is None and direct.stages["confined"].converged
     assert result.c == pytest.approx(direct.c, abs=0.01)
     # the paper's swelling ratio needs none
-    assert run_confinement(ConfinementParameters.preset("draft", beads=4, error_estimate="none"), progress=False,
+    assert run_confinement(ConfinementParameters.preset("draft", beads=4, error_estimate="none", sensitivities=False), progress=False,
                            outputs=("summary",)).continuation is None
 
 
@@ -77,7 +77,7 @@ def test_the_largest_swelling_converges_held_on_the_whole_surface():
     reference it stopped unconverged at 500 iterations.  Checked on its residual, its
     geometry (no face in a bead) and against another path, 3 -> 5 -> 7 -> 9.9, which gave
     91.68 % too."""
-    result = run_confinement(ConfinementParameters(swelling_ratio=9.9, contact="surface", error_estimate="none"), progress=False,
+    result = run_confinement(ConfinementParameters(swelling_ratio=9.9, contact="surface", error_estimate="none", sensitivities=False), progress=False,
                              outputs=("summary",))
     stage = result.stages["confined"]
     assert stage.converged and stage.relative_force < 1e-10

@@ -70,7 +70,7 @@ def test_the_error_estimate_is_checked():
 
 
 def test_the_estimate_names_no_case_it_only_reports():
-    with_bar, without = ConfinementParameters(), ConfinementParameters(error_estimate="none")
+    with_bar, without = ConfinementParameters(), ConfinementParameters(error_estimate="none", sensitivities=False)
     assert with_bar.identity() == without.identity()
     assert "error_estimate" in with_bar.as_dict()
 
@@ -103,7 +103,7 @@ def test_the_estimate_of_a_nested_level_holds_its_true_error_within_a_factor_two
     (observed order 1.21), estimate 6.43 against a true error of 7.15: effectivity 0.90."""
     family = dict(beads=4, bead_radius=1.2, mesh_size=1.0, surface_mesh_size=0.5, image_resolution=16)
     level = run_confinement(ConfinementParameters(**family, refinements=1), progress=False, outputs=())
-    finest = run_confinement(ConfinementParameters(**family, refinements=2, error_estimate="none"), progress=False,
+    finest = run_confinement(ConfinementParameters(**family, refinements=2, error_estimate="none", sensitivities=False), progress=False,
                              outputs=())
     assert level.converged and finest.converged and level.mesh_error.coarse_converged
     assert level.mesh_error.method == "nested pair" and finest.mesh_error is None
@@ -133,6 +133,10 @@ def test_a_sweep_records_each_case_with_its_error_bar(tmp_path):
         table = list(csv.DictReader(fh))
     assert [float(r["c_error"]) for r in table] == pytest.approx([r["c_error"] for r in rows])
     assert "+- " in result.table() and (out / "sweep.png").exists()
+    # and the derivatives of c, one column per parameter (empty where the case has none)
+    assert [float(r["dc_dbead_radius"]) for r in table] == pytest.approx(
+        [record.sensitivities["dc_dp"]["bead_radius"] for record in result.records])
+    assert all(r["dc_dbead_stiffness"] == "" for r in table)
 
 
 def test_a_scene_gets_the_partner_its_mesh_allows(tmp_path):

@@ -105,7 +105,7 @@ def test_the_draft_answer_comes_back_to_itself():
     # held on the whole surface (the default): a push brings faces through the beads with
     # their edges and vertices, pulled back out face by face (each contact's own feature
     # held), and each restart solves and comes back to the first equilibrium
-    res = run_confinement(ConfinementParameters(restarts=2, error_estimate="none", **DRAFT), progress=False, outputs=("summary",))
+    res = run_confinement(ConfinementParameters(restarts=2, error_estimate="none", sensitivities=False, **DRAFT), progress=False, outputs=("summary",))
     record = res.restarts
     assert record.verdict == "stable" and record.adopted is None
     assert [r.outcome for r in record.restarts] == ["same", "same"]
@@ -121,7 +121,7 @@ def test_a_lower_equilibrium_next_to_the_answer_is_found_and_adopted():
     # push of a quarter edge finds the equilibrium 5.4e-6 lower (c 76.15 %), which passes every
     # check (with the rotation held, the default, this mesh's answer comes back to itself).
     # Held at the vertices: on the whole surface this mesh's answer comes back to itself
-    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16, hold_rotation=False, error_estimate="none",
+    params = ConfinementParameters(mesh_size=0.3, restarts=1, image_resolution=16, hold_rotation=False, error_estimate="none", sensitivities=False,
                                    contact="vertices")
     res = run_confinement(params, progress=False, outputs=("summary",))
     record = res.restarts

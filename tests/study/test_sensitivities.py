@@ -89,16 +89,22 @@ def test_the_adjoint_solves_are_accurate_and_every_contact_pushes(solved):
     assert S.values["bead_radius"] > 0
 
 
-def test_summary_and_table_carry_them(tmp_path):
-    result = run_confinement(ConfinementParameters(**SMALL), out_dir=tmp_path / "run", progress=False,
-                             outputs=("summary",))
+def test_summary_and_table_carry_them_with_the_pairs_error_bars(tmp_path):
+    from shapeopt_hydrogel.study.mesh_error import pair_estimate
+
+    params = ConfinementParameters(**{**SMALL, "mesh_size": 0.8, "surface_mesh_size": 0.4, "error_estimate": "pair"})
+    result = run_confinement(params, out_dir=tmp_path / "run", progress=False, outputs=("summary",))
     data = json.loads((tmp_path / "run" / "summary.json").read_text())["sensitivities"]
     assert data["method"] == "adjoint"
     assert set(data["dc_dp"]) == {"chi", "elastic", "swelling_ratio", "bead_radius"}
     assert np.shape(data["bead_centers"]) == (4, 3)
     assert data["p_dc_dp"]["bead_radius"] == pytest.approx(data["dc_dp"]["bead_radius"] * SMALL["bead_radius"])
+    # the partner mesh of c's error bar computes its own derivatives: theirs against ours is their error bar
+    for name, value in data["dc_dp"].items():
+        assert data["dc_dp_error"][name] == pytest.approx(pair_estimate(value, data["dc_dp_coarse"][name])[0])
+    assert data["dc_dp_coarse"]["bead_radius"] != data["dc_dp"]["bead_radius"]
     table = result.table()
-    assert "p dc/dp" in table and "most sensitive bead" in table
+    assert "p dc/dp" in table and "most sensitive bead" in table and "bead_radius +" in table and " +- " in table
 
 
 def test_a_scene_has_the_same_derivatives_as_its_parameters(solved, tmp_path):

@@ -7,7 +7,7 @@ from shapeopt.errors import ParameterError
 from shapeopt_hydrogel import analysis as an
 from shapeopt_hydrogel.study import ConfinementParameters, run_confinement, run_free, swelling_suppression
 
-TINY = dict(mesh_size=0.5, surface_mesh_size=0.5, image_resolution=24, error_estimate="none")
+TINY = dict(mesh_size=0.5, surface_mesh_size=0.5, image_resolution=24, error_estimate="none", sensitivities=False)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,7 @@ def test_suppression_increases_with_bead_count(suppression):
 
 def test_strain_is_localized_at_the_surface():
     res = run_confinement(ConfinementParameters(beads=10, max_iterations=200, mesh_size=0.4, surface_mesh_size=0.3,
-                                                error_estimate="none"),
+                                                error_estimate="none", sensitivities=False),
                           progress=False, outputs=("summary",))
     assert res.stages["confined"].converged
     I1, I3 = res.analysis.I1, res.analysis.I3
@@ -82,7 +82,7 @@ def test_few_separated_beads_press_a_hertzian_contact():
 
     res = run_confinement(ConfinementParameters(beads=4, bead_radius=0.5, swelling_ratio=2.0, mesh_size=0.4,
                                                 surface_mesh_size=0.2, image_resolution=24, contact="vertices",
-                                                error_estimate="none"),
+                                                error_estimate="none", sensitivities=False),
                           progress=False, outputs=("summary", "contact"))
     assert res.stages["confined"].converged
     profile = res.analysis.contact_profile
@@ -102,7 +102,7 @@ def test_a_solve_restarted_at_its_answer_keeps_it(contact, resumed_iterations):
     from shapeopt_hydrogel.study import confinement_case
     from shapeopt_hydrogel.study.solver import confine
 
-    params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none")
+    params = ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none", sensitivities=False)
     case, _ = confinement_case(params, outputs=(), progress=False)
     solve = dict(progress=False, extra_energies=case.energies, contact=contact, **case.solver.as_dict())
     first, stage = confine(case.reference, case.gel, case.obstacles, **solve)
@@ -127,7 +127,7 @@ def test_contact_forces_come_from_the_whole_energy(contact):
     network shear carries part of the load)."""
     from shapeopt_hydrogel import analysis as an
 
-    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none",
+    res = run_confinement(ConfinementParameters(beads=6, bead_radius=0.6, mesh_size=0.4, image_resolution=16, error_estimate="none", sensitivities=False,
                                                 contact=contact), progress=False, outputs=("summary", "forces"))
     a = res.analysis
     assert res.stages["confined"].converged and a.contacts.sum() > 10

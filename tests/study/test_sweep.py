@@ -19,9 +19,9 @@ from shapeopt_hydrogel.study.grid import grid_cases, parse_values
 from shapeopt_hydrogel.study.record import RunRecord
 from shapeopt_hydrogel.study.records import check_sweep_directory, parameter_hash, read_records, write_record
 
-TINY = dict(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16, contact="vertices", error_estimate="none")
+TINY = dict(mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16, contact="vertices", error_estimate="none", sensitivities=False)
 # the sweep's machinery, not the contact: held at the vertices, the faster model on this coarse mesh
-TINY_ARGS = ["--error-estimate", "none", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
+TINY_ARGS = ["--error-estimate", "none", "--no-sensitivities", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16", "--contact", "vertices",
              "--quiet"]
 # 6 cases: 3 bead counts x 2 seeds (two meshes, so two free equilibria; six packings)
 GRID_ARGS = ["--bead-counts", "4:6:1", "--seeds", "0,1"]

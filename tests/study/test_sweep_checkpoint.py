@@ -19,8 +19,8 @@ from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 from shapeopt_hydrogel.study import checkpoint as checkpoint_module
 from shapeopt_hydrogel.study.checkpoint import CheckpointError, CheckpointPolicy, checkpoint_path, load_checkpoint
 
-TINY = dict(beads=5, mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16, error_estimate="none")
-TINY_ARGS = ["--error-estimate", "none", "--beads", "5", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16",
+TINY = dict(beads=5, mesh_size=0.5, surface_mesh_size=0.3, image_resolution=16, error_estimate="none", sensitivities=False)
+TINY_ARGS = ["--error-estimate", "none", "--no-sensitivities", "--beads", "5", "--mesh-size", "0.5", "--surface-mesh-size", "0.3", "--image-resolution", "16",
              "--quiet"]
 
 

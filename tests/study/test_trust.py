@@ -15,7 +15,7 @@ from shapeopt_hydrogel.study import ConfinementParameters, run_confinement
 from shapeopt_hydrogel.study.pipeline import REFUSED_FILES
 
 SMALL_BEADS = dict(beads=8, bead_radius=0.3, swelling_ratio=2.0, mesh_size=0.5, image_resolution=16,
-                   error_estimate="none")
+                   error_estimate="none", sensitivities=False)
 
 
 def test_a_bead_smaller_than_the_faces_is_refused_not_returned(tmp_path):
