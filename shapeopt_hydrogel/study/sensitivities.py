@@ -133,8 +133,6 @@ def unsupported_reason(case):
         return "the gel is not given by a uniform swelling ratio and elastic strength (phi_initial or regions)"
     if not case.obstacles or case.bead_centers is None:
         return "the run has no beads"
-    if case.contact != "surface":
-        return "the beads hold the gel at its vertices (contact 'vertices'): sensitivities need contact 'surface'"
     if case.self_contact:
         return "self-contact's barrier has no sensitivities"
     if len(case.obstacles) != 1 or not callable(getattr(case.obstacles[0], "placed", None)):
@@ -203,7 +201,7 @@ def sensitivities(case, free, confined, V_i, V_free, V_conf):
     def confined_at(gel, energies, obstacle):
         mesh = confined.copy()
         return confined_problem(mesh, case.reference, gel, [obstacle], extra_energies=energies,
-                                hold_rotation=case.hold_rotation, contact="surface",
+                                hold_rotation=case.hold_rotation, contact=case.contact,
                                 moving={id(obstacle): beads.unknowns}), mesh
 
     def free_at(gel, energies):

@@ -7,6 +7,7 @@ import numpy as np
 
 from shapeopt.errors import ParameterError
 
+from ..bead_contacts import BeadContacts
 from ..movable_beads import TetheredBeads
 from ..progress import StageProgress
 from .parameters import DEFAULT_CONTACT, ConfinementParameters, check_method
@@ -134,10 +135,11 @@ def confine(reference, gel, obstacles, name="confined", progress=True, extra_ene
 def confined_problem(mesh, reference, gel, obstacles, extra_energies=(), hold_rotation=False,
                      contact=DEFAULT_CONTACT, self_contact=False, moving=None):
     """The problem :func:`confine` solves on ``mesh`` (see there for the arguments).
-    ``moving``: ``{id(obstacle): Unknowns}``, fixed obstacles held on the whole surface with
-    their parts' positions as unknowns of the problem (the parameters of a sensitivity,
-    :mod:`~.sensitivities`; the caller holds them fixed), and tethered beads with these
-    unknowns as their centres (problems rebuilt around one solved state share them)."""
+    ``moving``: ``{id(obstacle): Unknowns}``, fixed obstacles (on the whole surface, or fixed
+    beads at the vertices) with their parts' positions as unknowns of the problem (the
+    parameters of a sensitivity, :mod:`~.sensitivities`; the caller holds them fixed), and
+    tethered beads with these unknowns as their centres (problems rebuilt around one solved
+    state share them)."""
     import shapeopt as so
 
     problem = so.OptimizationProblem(mesh)
@@ -154,6 +156,9 @@ def confined_problem(mesh, reference, gel, obstacles, extra_energies=(), hold_ro
                 if parts is not None:
                     problem.add_unknowns(parts)
                 problem.add_constraint(so.constraints.SurfaceContact(obstacle, boundary, moving=parts))
+            elif parts is not None:  # fixed beads at the vertices, their centres a parameter block
+                problem.add_unknowns(parts)
+                problem.add_constraint(BeadContacts(parts, obstacle.radius, boundary))
             else:
                 obstacle.add_to(problem, boundary)
         if hold_rotation:

@@ -134,10 +134,26 @@ error_estimate = "none"
     assert np.allclose(theirs["bead_centers"], ours["bead_centers"], rtol=1e-6)
 
 
+def test_beads_at_the_vertices_move_c_as_re_solved_runs_say():
+    params = ConfinementParameters(**SMALL, contact="vertices")
+    case, centers = confinement_case(params, outputs=(), progress=False)
+    run = run_case(case, progress=False)
+    S, R, h = run.sensitivities, params.bead_radius, 1e-4
+
+    def c_with(C, radius):
+        return _c(replace(case, obstacles=[Beads(C, radius)], bead_radius=radius), run.confined.vertices)
+
+    assert S.values["bead_radius"] == pytest.approx((c_with(centers, R + h) - c_with(centers, R - h)) / (2 * h), rel=1e-5)
+    moved = [centers.copy(), centers.copy()]
+    moved[0][2, 1] += h
+    moved[1][2, 1] -= h
+    assert S.bead_centers[2, 1] == pytest.approx((c_with(moved[0], R) - c_with(moved[1], R)) / (2 * h), rel=1e-5)
+
+
 def test_a_run_that_cannot_have_them_says_why():
-    vertices = run_confinement(ConfinementParameters(**SMALL, contact="vertices"), progress=False, outputs=())
-    assert "contact 'surface'" in vertices.record.sensitivities["reason"]
-    assert "sensitivities" in vertices.table()
+    capped = run_confinement(ConfinementParameters(**SMALL, max_iterations=3), progress=False, outputs=())
+    assert "did not converge" in capped.record.sensitivities["reason"]
+    assert "sensitivities" in capped.table()
     off = run_confinement(ConfinementParameters(**SMALL, sensitivities=False), progress=False, outputs=())
     assert off.record.sensitivities is None
     assert "timings" in off.summary() and "sensitivities" not in off.timings
