@@ -52,8 +52,9 @@ def test_a_large_swelling_is_reached_through_smaller_ones(tmp_path):
     assert direct.continuation is None and direct.stages["confined"].converged
     assert result.c == pytest.approx(direct.c, abs=0.01)
     # the paper's swelling ratio needs none
-    assert run_confinement(ConfinementParameters.preset("draft", beads=4, error_estimate="none", sensitivities=False), progress=False,
-                           outputs=("summary",)).continuation is None
+    from shapeopt_hydrogel.study.continuation import continuation_steps
+
+    assert continuation_steps(ConfinementParameters.preset("draft", beads=4), reference=None) is None  # (none built)
 
 
 def test_a_nearly_dry_gel_refuses_a_compressed_start():

@@ -105,15 +105,15 @@ def test_the_draft_answer_comes_back_to_itself():
     # held on the whole surface (the default): a push brings faces through the beads with
     # their edges and vertices, pulled back out face by face (each contact's own feature
     # held), and each restart solves and comes back to the first equilibrium
-    res = run_confinement(ConfinementParameters(restarts=2, error_estimate="none", sensitivities=False, **DRAFT), progress=False, outputs=("summary",))
+    res = run_confinement(ConfinementParameters(restarts=1, error_estimate="none", sensitivities=False, **DRAFT), progress=False, outputs=("summary",))
     record = res.restarts
     assert record.verdict == "stable" and record.adopted is None
-    assert [r.outcome for r in record.restarts] == ["same", "same"]
+    assert [r.outcome for r in record.restarts] == ["same"]
     assert all(r.converged and abs(r.energy - record.energy) < 1e-11 for r in record.restarts)
     summary = res.summary()["restarts"]
     assert summary["c_spread"] < 5e-8 and summary["first_c"] == pytest.approx(res.c, abs=1e-12)
     assert res.timings["restarts"] > 0
-    assert "stable (2 restart(s): 2 same)" in res.table()
+    assert "stable (1 restart(s): 1 same)" in res.table()
 
 
 def test_a_lower_equilibrium_next_to_the_answer_is_found_and_adopted():

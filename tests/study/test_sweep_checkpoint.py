@@ -143,6 +143,8 @@ radius = 0.7
 [output]
 free_reference = true
 write = ["summary", "beads"]
+error_estimate = "none"
+sensitivities = false
 """
 
 
