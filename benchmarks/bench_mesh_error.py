@@ -129,7 +129,7 @@ def plot_trade(rows, path):
             # the finest level: its distance from the limit is the limit's own error bar
             ax.plot([r[key] for r in finest], [r["c_ref_error"] for r in finest], "s", color=color, alpha=0.5,
                     label=f"{scene}: the finest level of the reference")
-            for r in mine + finest:
+            for r in (mine if scene == scenes[0] else []) + finest:  # (the presets named once)
                 ax.annotate(r["label"], (r[key], r.get("true_error") or r["c_ref_error"]), fontsize=7,
                             xytext=(4, 3), textcoords="offset points")
             ax.axhspan(low, mine[0]["c_ref_error"], color=color, alpha=0.08, lw=0)
@@ -143,7 +143,8 @@ def plot_trade(rows, path):
         ax.set_xlabel(label)
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
     axes[0].set_ylabel("error of c [points]")
-    axes[0].legend(fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[1].legend(handles, labels, fontsize=7, loc="lower left")
     fig.suptitle("The speed-accuracy trade against each scene's Richardson limit (band: the limit's own error bar)",
                  fontsize=9)
     fig.tight_layout()

@@ -94,9 +94,11 @@ class Sensitivities:
         return np.sum(self.bead_centers * n, axis=1)
 
     def as_dict(self):
-        """JSON-ready: ``dc_dp`` and ``p_dc_dp`` per parameter, the bead centres' gradients and
-        their radial parts, and the solves' quality."""
+        """JSON-ready: ``dc_dp``, ``p_dc_dp``, the parameters' values and the pair's error bars
+        (``dc_dp_error``, ``dc_dp_coarse``; None without a partner) per parameter, the bead
+        centres' gradients and their radial parts, and the solves' quality."""
         return {"method": "adjoint", "dc_dp": dict(self.values), "p_dc_dp": self.relative(),
+                "parameters": {name: float(self.parameters[name]) for name in self.values},
                 "dc_dp_error": self.errors(), "dc_dp_coarse": self.coarse_values,
                 "bead_centers": self.bead_centers.tolist(), "bead_centers_radial": self.radial().tolist(),
                 "adjoint_residual": self.adjoint_residual, "weakest_multiplier": self.weakest_multiplier,
@@ -111,8 +113,7 @@ def sensitivity_rows(data):
         return []
     if "reason" in data:
         return [("sensitivities", f"none: {data['reason']}")]
-    errors = data.get("dc_dp_error") or {}
-    p = {name: data["p_dc_dp"][name] / value if value else 0.0 for name, value in data["dc_dp"].items()}
+    errors, p = data.get("dc_dp_error") or {}, data["parameters"]
 
     def entry(name, value):
         bar = "" if name not in errors else f" +- {abs(errors[name] * p[name]):.2g}"

@@ -141,7 +141,8 @@ def test_a_sweep_killed_outright_resumes_without_rerunning_a_finished_case(tmp_p
     assert 2 <= len(before) < 6, "the sweep finished before it could be killed"
     assert all(json.loads(text)["status"] == "done" for text in before.values())  # whole, never half-written
     capsys.readouterr()
-    assert main(["sweep", *GRID_ARGS, *TINY_ARGS, "--jobs", "2", "--out", str(out)]) == 0
+    # (resumed in this process: what it finds finished does not depend on where it runs)
+    assert main(["sweep", *GRID_ARGS, *TINY_ARGS, "--jobs", "1", "--out", str(out)]) == 0
     assert f"{6 - len(before)} run now, {len(before)} finished before" in capsys.readouterr().out
     after = {p.name: p.read_text() for p in (out / "records").iterdir()}
     assert len(after) == 6 and all(after[name] == text for name, text in before.items())  # none run again

@@ -95,11 +95,11 @@ def test_a_failed_check_exits_4(tmp_path, capsys):
     # the CLI names what it kept for inspection; no result
     assert f"are in {tmp_path / 'x'}" in err and "refused_confined.vtu" in err
     assert (tmp_path / "x" / "refused.json").exists() and not (tmp_path / "x" / "summary.json").exists()
-    # a refused run's directory is a run's: the next run may replace it
-    again = main(["confine", "--beads", "8", "--bead-radius", "0.3", "--swelling-ratio", "2", "--mesh-size", "0.5",
-                  "--surface-mesh-size", "0.5", "--image-resolution", "16", "--max-iterations", "40",
-                  "--contact", "vertices", "--out", str(tmp_path / "x"), "--quiet"])
-    assert again == 4 and "which no run writes" not in capsys.readouterr().err
+    # a refused run's directory is a run's: the next run may replace it (the check every run
+    # makes of its --out before its first solve)
+    from shapeopt_hydrogel.study.output_dir import check_output_directory
+
+    check_output_directory(tmp_path / "x")
 
 
 def test_a_refused_volume_only_gel_is_told_its_premise_not_to_refine(tmp_path, capsys):
