@@ -60,6 +60,10 @@ class Adjoint:
 
     Attributes
     ----------
+    target : ProblemTarget
+        The problem on its unknowns (a perturbed problem is evaluated on the same layout).
+    x : (n,) array
+        The solved point.
     quantity : float
         The quantity's value at the point.
     state : (n,) bool array
@@ -71,6 +75,10 @@ class Adjoint:
     active : (m,) bool array
         The rows held (their derivative is the one with this set held).
     multipliers : (m_active,) array
+    hessian : sparse (n, n)
+        The Lagrangian Hessian at the point (energy Hessian less the rows' weighted curvature).
+    jacobian : sparse (m_active, n)
+        The active rows' Jacobian.
     residual : float
         Relative residual of the adjoint solve against the unshifted matrix.
     weakest_multiplier : float
