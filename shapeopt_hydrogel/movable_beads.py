@@ -114,12 +114,12 @@ class TetheredBeads(Obstacle):
 
     def placed(self, positions: ArrayLike) -> Beads:
         """The beads with their centres at ``positions`` ``(n_beads, dim)``, as fixed beads (a
-        trial point of a solve moves them; the last one asked is kept)."""
-        P = np.asarray(positions, dtype=float)
-        key = P.tobytes()
-        if getattr(self, "_placed_key", None) != key:
-            self._placed, self._placed_key = Beads(P, self.radius), key
-        return self._placed
+        trial point of a solve moves them; the last one asked is kept:
+        :meth:`Beads.placed <shapeopt_hydrogel.obstacles.Beads.placed>` of the beads at their
+        anchors)."""
+        if getattr(self, "_at_anchors", None) is None:
+            self._at_anchors = Beads(self.anchors, self.radius)
+        return self._at_anchors.placed(positions)
 
     def values_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """The level set of the beads where they are now (``>= 0`` outside every bead)."""
