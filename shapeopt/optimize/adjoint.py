@@ -103,9 +103,12 @@ class Adjoint:
     def layout(self) -> DofLayout:
         return self.target.layout
 
-    def _lagrangian(self, target):
-        """``(grad_x L on the state, r_A)`` of ``target`` at this point with these multipliers."""
+    def _lagrangian(self, target, rows=True):
+        """``(grad_x L on the state, r_A)`` of ``target`` at this point with these multipliers
+        (``rows=False``: the energy's gradient alone, and no residuals)."""
         _, g = target.energy_and_gradient(self.x)
+        if not rows:
+            return g[self.state], np.zeros(self.w_rows.shape[0])
         rows = target.constraint_rows(self.x)
         if rows.m != self.active.shape[0]:
             raise ParameterError(f"a perturbed problem has {rows.m} constraint rows where the solved one has "
@@ -116,15 +119,17 @@ class Adjoint:
         return g[self.state], rows.residual[self.active]
 
     def derivative(self, problem_at: Callable[[float], OptimizationProblem], step: float,
-                   explicit: float = 0.0) -> float:
+                   explicit: float = 0.0, rows: bool = True) -> float:
         """``dQ/dp`` for a parameter the problem is built from: ``problem_at(t)`` is the
         problem with ``p`` moved by ``t`` (the same unknowns and the same constraint rows, in
         the same order), ``step`` the difference's half-width, ``explicit`` the quantity's own
-        ``dQ/dp`` at fixed unknowns."""
+        ``dQ/dp`` at fixed unknowns.  ``rows=False`` says the parameter does not enter the
+        constraints (a material constant): their rows are not evaluated, and the energy's
+        gradient alone is differenced (``J^T lambda`` cancels)."""
         from .target import ProblemTarget
 
-        plus = self._lagrangian(ProblemTarget(problem_at(step), self.layout))
-        minus = self._lagrangian(ProblemTarget(problem_at(-step), self.layout))
+        plus = self._lagrangian(ProblemTarget(problem_at(step), self.layout), rows)
+        minus = self._lagrangian(ProblemTarget(problem_at(-step), self.layout), rows)
         a = (plus[0] - minus[0]) / (2.0 * step)
         s = (plus[1] - minus[1]) / (2.0 * step)
         return float(explicit - (self.w[self.state] @ a + self.w_rows @ s))

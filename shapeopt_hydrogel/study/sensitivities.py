@@ -192,29 +192,24 @@ class _Beads:
 def sensitivities(case, free, confined, V_i, V_free, V_conf):
     """The :class:`Sensitivities` of ``c`` for ``case``'s solved ``free`` and ``confined``
     meshes (``unsupported_reason(case)`` must be None)."""
-    import shapeopt as so
-
     from .solver import confined_problem
 
     started = time.perf_counter()
     beads = _Beads(case.obstacles[0])
+    # one mesh per state: every problem rebuilt at p +- h is evaluated at the solved point
+    confined_mesh, free_mesh = confined.copy(), free.copy()
 
     def confined_at(gel, energies, obstacle):
-        mesh = confined.copy()
-        return confined_problem(mesh, case.reference, gel, [obstacle], extra_energies=energies,
+        return confined_problem(confined_mesh, case.reference, gel, [obstacle], extra_energies=energies,
                                 hold_rotation=case.hold_rotation, contact=case.contact,
-                                moving={id(obstacle): beads.unknowns}), mesh
+                                moving={id(obstacle): beads.unknowns})
 
     def free_at(gel, energies):
-        mesh = free.copy()
-        problem = so.OptimizationProblem(mesh)
-        problem.add_energy(gel)
-        for functional, prefactor in energies:
-            problem.add_energy(functional, prefactor=prefactor)
-        return problem, mesh
+        return confined_problem(free_mesh, case.reference, gel, (), extra_energies=energies)
 
-    conf = _volume_adjoint(*confined_at(case.gel, case.energies, beads.obstacle()), parameters=beads.parameters)
-    free_adjoint = _volume_adjoint(*free_at(case.gel, case.energies))
+    conf = _volume_adjoint(confined_at(case.gel, case.energies, beads.obstacle()), confined_mesh,
+                           parameters=beads.parameters)
+    free_adjoint = _volume_adjoint(free_at(case.gel, case.energies), free_mesh)
     dV_free, dV_conf = V_free - V_i, V_conf - V_i
 
     def dc(free_rate, conf_rate):
@@ -228,8 +223,9 @@ def sensitivities(case, free, confined, V_i, V_free, V_conf):
             return case.gel_at(**{name: p + t})
 
         h = RELATIVE_STEP * max(abs(p), 1e-3)
-        conf_rate = conf.derivative(lambda t: confined_at(*gel_at(t), beads.obstacle())[0], h)
-        free_rate = free_adjoint.derivative(lambda t: free_at(*gel_at(t))[0], h)
+        # (the gel's parameters do not enter the contacts: their rows are not evaluated again)
+        conf_rate = conf.derivative(lambda t: confined_at(*gel_at(t), beads.obstacle()), h, rows=False)
+        free_rate = free_adjoint.derivative(lambda t: free_at(*gel_at(t)), h, rows=False)
         values[name] = float(dc(free_rate, conf_rate))
     bead_parameters = {"bead_radius": beads.radius}
     if beads.tethered:
@@ -238,7 +234,7 @@ def sensitivities(case, free, confined, V_i, V_free, V_conf):
         def obstacle_at(t, name=name, p=p):
             return beads.obstacle(**{name.removeprefix("bead_"): p + t})
 
-        rate = conf.derivative(lambda t: confined_at(case.gel, case.energies, obstacle_at(t))[0], RELATIVE_STEP * p)
+        rate = conf.derivative(lambda t: confined_at(case.gel, case.energies, obstacle_at(t)), RELATIVE_STEP * p)
         values[name] = float(dc(0.0, rate))
     parameters.update(bead_parameters, bead_centers=beads.placed.tolist())
     return Sensitivities(values=values, bead_centers=dc(0.0, beads.center_rates(conf)), parameters=parameters,
