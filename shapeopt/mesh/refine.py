@@ -53,12 +53,19 @@ class Refinement:
         Per grade given, ``(n_fine,)`` the coarse element each fine element lies in.
     edges : ndarray ``(m, 2)``
         The coarse edges, in the order of the new vertices ``coarse.nv + i``.
+    nodes : dict
+        Per grade given (2 or 3), ``(n_coarse, 6)`` or ``(n_coarse, 10)``: each coarse
+        element's vertices, then the fine vertices at its edges' midpoints (for a
+        tetrahedron in the order 01, 02, 03, 12, 13, 23): the nodes of its quadratic element
+        (:mod:`shapeopt.mesh.quadratic`).
     """
 
-    def __init__(self, mesh: Mesh, parents: dict[int, IntArray], edges: IntArray) -> None:
+    def __init__(self, mesh: Mesh, parents: dict[int, IntArray], edges: IntArray,
+                 nodes: dict[int, IntArray] | None = None) -> None:
         self.mesh: Mesh = mesh
         self.parents: dict[int, IntArray] = parents
         self.edges: IntArray = edges
+        self.nodes: dict[int, IntArray] = {} if nodes is None else nodes
 
     def prolong(self, values: ArrayLike) -> NDArray[Any]:
         """Vertex values (positions of a deformed state, a vertex field) of the coarse mesh
@@ -181,10 +188,12 @@ def _refine_once(mesh, project):
             raise MeshError("project must return finite points of the shape it was given")
         midpoints[moving] = moved
     fine_V = np.vstack([V, midpoints])
-    cells, parents = {}, {}
+    cells, parents, nodes = {}, {}, {}
     for g in grades:
         coarse = mesh.cells(g)
         local = np.concatenate([coarse, nv + _edge_index(coarse, nv, edge_keys)], axis=1)
+        if g >= 2:
+            nodes[g] = local
         if g == 1:
             children = local[:, [[0, 2], [2, 1]]].reshape(-1, 2)
         elif g == 2:
@@ -195,4 +204,4 @@ def _refine_once(mesh, project):
         parent = np.repeat(np.arange(coarse.shape[0]), per)
         cells[g] = _orient_like(fine_V, children, parent, coarse, V)
         parents[g] = parent
-    return Refinement(Mesh(fine_V, cells), parents, edges)
+    return Refinement(Mesh(fine_V, cells), parents, edges, nodes)
