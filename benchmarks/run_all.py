@@ -29,6 +29,7 @@ RUNS = {
     "bench_adaptive": (["--out", "{out}"], ["--out", "{out}", "--quick"]),
     "bench_mesh_error": (["--out", "{out}"], ["--out", "{out}", "--scenes", "six", "--levels", "2"]),
     "bench_sensitivities": (["--finite"], ["--presets", "draft,default"]),
+    "bench_quadratic": ([], ["--presets", "draft"]),
     "bench_free_swelling": (["--budget", "120"], ["--budget", "20"]),
     "bench_morpho_methods": (["--csv", "{out}/morpho_methods.csv"],
                              ["--budget", "30", "--sizes", "1e4", "1e5", "--csv", "{out}/morpho_methods.csv"]),

@@ -26,6 +26,8 @@ from .._typing import BoolArray, FloatArray
 from ..errors import ParameterError
 
 if TYPE_CHECKING:  # annotations only: the layout, the terms and the problem build on constraints
+    from typing import Callable
+
     import scipy.sparse as sp
 
     from ..dofs import DofLayout, State
@@ -106,6 +108,12 @@ class Constraint(ABC):
         """Boolean mask of the rows whose element is *through* the bound, not merely on or
         near it (a vertex carried across an obstacle).  Default: none (no geometry known)."""
         return np.zeros(self.rows(state, state.layout).m, dtype=bool)
+
+    def step_reason(self, path: Callable[[float], State]) -> str | None:
+        """Why the straight step ``path`` (``path(t)``: the state at fraction ``t``) is refused
+        by this constraint's own geometry, for what :meth:`held_obstacle`'s sweep of flat
+        simplices cannot follow (curved faces); None: it is not.  Default: None."""
+        return None
 
     def held_obstacle(self, state: State) -> Measured | None:
         """The obstacle this constraint keeps the body out of at ``state``, how it holds the

@@ -72,6 +72,10 @@ def crossing_reason(constraints: Iterable[Constraint], path: Callable[[float], S
     constraints = [c for c in constraints if c.onesided]
     if not constraints:
         return None
+    for constraint in constraints:
+        reason = constraint.step_reason(path)
+        if reason is not None:
+            return reason
     old = path(0.0)
     if old.mesh is None:
         return None

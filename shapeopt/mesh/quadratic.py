@@ -32,7 +32,7 @@ import scipy.sparse as sp
 from ..errors import MeshError, ParameterError
 from .._typing import FloatArray, IntArray
 
-__all__ = ["QuadraticTetrahedra", "quadratic_shape_gradients", "det3", "cofactor3", "det3_hessian"]
+__all__ = ["QuadraticTetrahedra", "quadratic_boundary", "quadratic_shape_gradients", "det3", "cofactor3", "det3_hessian"]
 
 #: the local edges of a tetrahedron whose vertices are nodes 4..9 (the order of
 #: :func:`~shapeopt.mesh.refine.refine`'s midpoints)
@@ -195,3 +195,22 @@ class QuadraticTetrahedra:
         from ..functionals.assemble import scatter_hessian
 
         return scatter_hessian(self.nodes, blocks, self.nv, dim=3)
+
+
+def quadratic_boundary(elements: QuadraticTetrahedra) -> tuple[IntArray, IntArray, IntArray]:
+    """The curved boundary of quadratic tetrahedra as its features: ``(corners (c,),
+    edges (e, 3), faces (f, 6))`` node ids — a corner node; an edge's two corner nodes and its
+    middle node; a face's corners ``0, 1, 2`` and its edge nodes ``01, 12, 02`` (the order of
+    :mod:`shapeopt.geometry.quadratic_distance`)."""
+    nodes = elements.nodes
+    local = {(0, 1): 4, (0, 2): 5, (0, 3): 6, (1, 2): 7, (1, 3): 8, (2, 3): 9}
+    faces = np.concatenate([nodes[:, [i, j, k, local[(i, j)], local[(j, k)], local[(i, k)]]]
+                            for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3))])
+    _, inverse, counts = np.unique(np.sort(faces[:, :3], axis=1), axis=0, return_inverse=True, return_counts=True)
+    faces = faces[counts[inverse.ravel()] == 1]
+    edges = np.concatenate([faces[:, [0, 1, 3]], faces[:, [1, 2, 4]], faces[:, [0, 2, 5]]])
+    ends = np.sort(edges[:, :2], axis=1)
+    _, first = np.unique(ends, axis=0, return_index=True)
+    edges = edges[np.sort(first)]
+    corners = np.unique(faces[:, :3])
+    return corners, edges, faces
