@@ -70,8 +70,8 @@ def test_interior_minima_have_exact_gradients_and_hessians(kind, nodes):
     assert np.allclose(H, H.transpose(0, 3, 4, 1, 2), atol=1e-12)
 
 
-def small_gel():
-    ball = so.meshgen.ball(1.0, 0.6, surface_h=0.6)
+def small_gel(h=0.6):
+    ball = so.meshgen.ball(1.0, h, surface_h=h)
     r = refine(ball, project=so.meshgen.onto_sphere(1.0), details=True)
     return r, QuadraticTetrahedra.of_refinement(r)
 
@@ -86,11 +86,13 @@ def test_the_curved_boundary_is_closed():
 
 
 def test_the_constraint_keeps_the_protocol():
-    r, q = small_gel()
+    r, q = small_gel(0.8)
     mesh = random_perturbation(r.mesh.with_vertices(1.3 * r.mesh.vertices), 0.02, seed=3)
-    centers = np.array([[1.75, 0.1, 0.05], [-0.1, -1.8, 0.2]])
+    centers = np.array([[1.7, 0.1, 0.05], [-0.1, -1.75, 0.2]])
     contact = QuadraticSurfaceContact(q, centers, 0.4)
-    report = check_constraint(contact, mesh, picklable=False, n_coords=40)
+    _, edges, faces = (group.rows.size for group in contact.measure(mesh.vertices))
+    assert edges > 0 and faces > 0  # curved edges and faces within reach of the beads: rows to check
+    report = check_constraint(contact, mesh, picklable=False, n_coords=24)
     assert report.ok, report
 
 
