@@ -126,3 +126,35 @@ def test_has_curvature_follows_from_what_a_constraint_implements():
     assert spacing.has_curvature(with_beads) and not spacing.has_curvature(vertices_only)
     assert LocalConstraint(Sphere((0, 0, 3), 1.0), onesided=True).has_curvature(vertices_only)
     assert not LocalConstraint(so.EquiElement()).has_curvature(vertices_only)  # its functional has no Hessian
+
+
+class KeepsOutOfAStripe(Constraint):
+    """One-sided rows ``x >= -1`` per vertex whose own step check refuses any step that
+    carries a vertex across the stripe ``0.2 < x < 0.3`` (its path, not its ends)."""
+
+    onesided = True
+
+    def rows(self, state, layout):
+        V = state.mesh.vertices
+        nv, dim = V.shape
+        J = sp.csr_matrix((np.ones(nv), (np.arange(nv), np.arange(nv) * dim)), shape=(nv, nv * dim))
+        return ConstraintRows.of(self, V[:, 0] + 1.0, layout.place_columns([(layout.vertex_block, J)], nv), onesided=True)
+
+    def step_reason(self, path):
+        before, after = path(0.0).mesh.vertices[:, 0], path(1.0).mesh.vertices[:, 0]
+        if np.any((before < 0.2) & (after > 0.3)):
+            return "the step would carry a vertex across the stripe"
+        return None
+
+
+def test_a_constraint_of_our_own_refuses_a_step_by_its_own_check():
+    mesh = ellipse(shift=(0.0, 0.0))
+    prob = so.OptimizationProblem(mesh)
+    prob.add_constraint(KeepsOutOfAStripe())
+    target = so.ShapeOptimizer(prob, mesh).target
+    x = mesh.vertices.ravel().copy()
+    across, along = x.copy(), x.copy()
+    across[0::2] += 0.5  # every vertex half a unit in +x: those left of the stripe cross it
+    along[1::2] += 0.5
+    assert target.invalid_reason(across, x) == "the step would carry a vertex across the stripe"
+    assert target.invalid_reason(along, x) is None
