@@ -85,7 +85,7 @@ class QuadraticHydrogel(QuadraticFunctional):
         ok = (V > 0) & (phi < 1.0)
         return cof, detG, V, phi, ok
 
-    def _shear_parts(self, G, detG, V):
+    def _shear_parts(self, G, V):
         with np.errstate(divide="ignore", invalid="ignore"):
             F = np.einsum("nqij,nqjk->nqik", G, self._G0inv)
             J23 = np.cbrt(V / self._V0) ** 2
@@ -99,7 +99,7 @@ class QuadraticHydrogel(QuadraticFunctional):
         dW = (P * self._signed_weights)[:, :, None, None] * cof
         mu = self.shear_modulus
         if mu:
-            F, J23 = self._shear_parts(G, detG, V)
+            F, J23 = self._shear_parts(G, V)
             with np.errstate(divide="ignore", invalid="ignore"):
                 E = E + mu * self._V0 * (np.einsum("nqij,nqij->nq", F, F) / 3.0 - J23)
                 GinvT = cof / detG[:, :, None, None]
@@ -118,7 +118,7 @@ class QuadraticHydrogel(QuadraticFunctional):
         H += (P * w)[:, :, None, None, None, None] * det3_hessian(G)
         mu = self.shear_modulus
         if mu:
-            F, J23 = self._shear_parts(G, detG, V)
+            F, J23 = self._shear_parts(G, V)
             with np.errstate(divide="ignore", invalid="ignore"):
                 Ginv = np.swapaxes(cof, -1, -2) / detG[:, :, None, None]
             m = mu * self._V0

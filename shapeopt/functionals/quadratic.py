@@ -16,6 +16,7 @@ not supported (the functional covers every element).
 
 from __future__ import annotations
 
+from abc import ABCMeta, abstractmethod
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,7 +34,7 @@ if TYPE_CHECKING:
 __all__ = ["QuadraticFunctional", "QuadraticVolume"]
 
 
-class QuadraticFunctional(Functional):
+class QuadraticFunctional(Functional, metaclass=ABCMeta):
     """Base class of a functional summed over the quadrature points of quadratic tetrahedra
     (see the module docstring).
 
@@ -52,13 +53,16 @@ class QuadraticFunctional(Functional):
 
     # -- the kernels a subclass writes --------------------------------------------------
     def point_values(self, G: FloatArray) -> FloatArray:
+        """``W (n, q)``; by default the values of :meth:`point_gradients`."""
         return self.point_gradients(G)[0]
 
+    @abstractmethod
     def point_gradients(self, G: FloatArray) -> tuple[FloatArray, FloatArray]:
-        raise NotImplementedError
+        """``(W (n, q), dW/dG (n, q, 3, 3))`` at the points' Jacobians ``G``."""
 
+    @abstractmethod
     def point_hessians(self, G: FloatArray) -> FloatArray:
-        raise NotImplementedError
+        """``d2W / dG_ij dG_kl`` ``(n, q, 3, 3, 3, 3)`` at the points' Jacobians ``G``."""
 
     # -- the functional -------------------------------------------------------------------
     def _jacobians(self, mesh: Mesh, selection: Selection | None) -> FloatArray:

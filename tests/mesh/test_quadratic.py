@@ -119,3 +119,14 @@ def test_bad_inputs_say_what_is_wrong():
         QuadraticVolume(q).total(r.mesh, so.Selection(r.mesh, boundary=True))
     with pytest.raises(MeshError, match="live on"):
         QuadraticVolume(q).total(so.meshgen.ball(1.0, 0.8))
+
+
+def test_a_quadratic_functional_without_its_kernels_cannot_be_made():
+    from shapeopt.functionals.quadratic import QuadraticFunctional
+
+    class OnlyValues(QuadraticFunctional):
+        def point_values(self, G):
+            return np.zeros(G.shape[:2])
+
+    with pytest.raises(TypeError, match="point_gradients"):
+        OnlyValues(QuadraticTetrahedra.of_refinement(curved_ball(0.8)))
