@@ -77,7 +77,8 @@ def droplet(aspect=1.3, method="newton", iterations=300, gravity=0.0, floor=None
         # keeps interior triangles well shaped when the boundary moves far (no Hessian: no newton)
         prob.add_energy(so.EquiElement(), prefactor=regularize)
     if gravity:
-        prob.add_energy(so.Gravity(density=1.0, g=gravity))
+        # a liquid: its triangles are not material, so its density is per current area
+        prob.add_energy(so.Gravity(density=1.0, g=gravity, per="current"))
     prob.add_constraint(so.Area())
     if floor is not None:
         prob.add_local_constraint(Floor(floor), onesided=True)

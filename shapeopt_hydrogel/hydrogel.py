@@ -52,6 +52,7 @@ from .thermodynamics import (
 )
 
 if TYPE_CHECKING:
+    from shapeopt.functionals.physics import Gravity
     from shapeopt.mesh import Mesh
     from shapeopt.selection import Selection
 
@@ -188,6 +189,22 @@ class Hydrogel(Functional):
             d = -check_parameter("elastic", elastic, low=0.0, low_open=False, valid="[0, inf)")
         return cls(reference, a=0.0, b=1.0, c=check_parameter("chi", chi), d=d, phiref=phi_ref, phi0=phi_initial,
                    grade=grade, charge_fraction=charge_fraction, salt=salt)
+
+    def polymer_weight(self, buoyant_density: float, g: float | ArrayLike = 9.81) -> Gravity:
+        """The gel's weight in its solvent: a :class:`shapeopt.Gravity` whose mass is the
+        polymer's, ``buoyant_density * phi0 * V_reference`` per element.
+
+        ``buoyant_density`` is the polymer's density minus the solvent's (mass per polymer
+        volume).  The solvent the gel takes up is neutrally buoyant, so the weight is fixed by
+        the reference state however far the gel swells, and where the origin is does not
+        change the answer.  ``g`` is :class:`shapeopt.Gravity`'s.
+        """
+        from shapeopt.functionals.physics import Gravity
+
+        rho = check_parameter("buoyant_density", buoyant_density)
+        phi0 = self.phi0.values if isinstance(self.phi0, Field) else self.phi0
+        return Gravity(rho * np.asarray(phi0, dtype=float) * np.ones(self.reference.count(self.element_grade(self.reference))), g,
+                          reference=self.reference)
 
     def _coefficient(self, name, value, mesh, low=None, high=None):
         if isinstance(value, Field):

@@ -95,7 +95,7 @@ LEVITATION = textwrap.dedent('''
     problem = so.OptimizationProblem(gel)
     problem.add_energy(network)
     problem.add_energy(NetworkShear.for_gel(network))
-    problem.add_energy(Gravity(density=weight_density, g=1.0))
+    problem.add_energy(Gravity(density=weight_density, g=1.0, reference=reference))
     problem.add_energy(magnet)
     result = so.ShapeOptimizer(problem, gel).newton(40, quiet=True, etol=0.0, gtol=1e-9)
 
@@ -108,12 +108,13 @@ LEVITATION = textwrap.dedent('''
         "converged": bool(result.converged),
         "iterations": int(result.iterations),
         "centroid": centroid.tolist(),
-        # the force density is affine, so its integral is V f(centroid): the weight must balance it
-        "levitation_height": weight_density / (susceptibility * gradient**2),
+        # the force density is affine, so its integral is V f(centroid): the weight, fixed by the
+        # reference volume, must balance it
+        "levitation_height": weight_density * so.Volume().total(reference) / (susceptibility * gradient**2 * sizes.sum()),
         "swelling": float(sizes.sum() / so.Volume().total(reference)),
         "free_swelling": float(network.free_swelling_ratio()),
         "net_magnetic_force": (sizes.sum() * magnet.force_density(centroid)).tolist(),
-        "weight": float(weight_density * sizes.sum()),
+        "weight": float(weight_density * so.Volume().total(reference)),
     }))
 ''')
 
@@ -127,7 +128,7 @@ def test_the_installed_functional_is_found_by_name_and_levitates_a_gel(installed
     # the gel's centroid sits where the diamagnetic push up balances its weight
     x, y, z = out["centroid"]
     assert abs(x) < 1e-8 and abs(y) < 1e-8
-    assert out["levitation_height"] == pytest.approx(-0.5)
+    assert out["levitation_height"] == pytest.approx(-0.5 / out["swelling"])
     assert z == pytest.approx(out["levitation_height"], abs=1e-8)
     assert out["net_magnetic_force"][2] == pytest.approx(out["weight"], rel=1e-7)
     # the trap squeezes the gel a little: it swells less than the free gel's threefold

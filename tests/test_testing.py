@@ -172,9 +172,10 @@ def test_what_does_not_apply_is_skipped_on_request():
 
 
 def test_rigid_motion_is_checked_where_the_energy_is_invariant():
-    message = failures(so.Gravity(1.0, 9.81), square_mesh(), invariant=True)
+    gravity = so.Gravity(1.0, 9.81, reference=square_mesh())
+    message = failures(gravity, square_mesh(), invariant=True)
     assert "rigid motion: total unchanged" in message
-    assert check_functional(so.Gravity(1.0, 9.81), square_mesh()).skipped["rigid motion"]
+    assert check_functional(gravity, square_mesh()).skipped["rigid motion"]
 
 
 # -- constraints -----------------------------------------------------------------------------

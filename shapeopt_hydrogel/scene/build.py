@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from shapeopt.errors import ShapeOptError
+from shapeopt.errors import ParameterError, ShapeOptError
 
 from ..study.model import reference_ball, surface_mesh_size
 from ..study.parameters import DEFAULT_CONTACT, DEFAULT_MESH_SIZE, QUALITY_PRESETS, ConfinementParameters
@@ -329,6 +329,29 @@ def _obstacles(scene, reference, progress, labels):
     return obstacles
 
 
+def _scene_energy(cls, params, gel):
+    """``cls(**params)`` of a scene's ``[[energy]]`` table.  A functional that takes a
+    ``reference`` gets the gel's reference mesh unless the table gives one (a scene cannot
+    give a mesh).  ``Gravity`` also takes ``buoyant_density``, the polymer's density minus the
+    solvent's: the gel's weight in its solvent, :meth:`Hydrogel.polymer_weight`."""
+    import inspect
+
+    import shapeopt as so
+
+    if issubclass(cls, so.Gravity) and "buoyant_density" in params:
+        if "density" in params or params.get("per", "reference") != "reference":
+            raise ParameterError("give Gravity either buoyant_density (the polymer's weight in its solvent) "
+                                 "or density (mass per reference or current volume of gel), not both")
+        extra = sorted(set(params) - {"buoyant_density", "g", "per"})
+        if extra:
+            raise TypeError(f"unexpected parameters {extra} beside buoyant_density")
+        return gel.polymer_weight(params["buoyant_density"], params.get("g", 9.81))
+    if "reference" in inspect.signature(cls).parameters and "reference" not in params \
+            and params.get("per", "reference") == "reference":
+        params = {**params, "reference": gel.reference}
+    return cls(**params)
+
+
 def _energies(scene, gel, network, names):
     """The energies besides the gel: its network's, then the scene's ``[[energy]]`` tables,
     as ``(functional, prefactor)`` pairs; their names are appended to ``names``."""
@@ -343,7 +366,7 @@ def _energies(scene, gel, network, names):
         params = {k: (np.array(v, dtype=float) if isinstance(v, list) else v)
                   for k, v in e.get("parameters", {}).items()}
         try:
-            functional = cls(**params)
+            functional = _scene_energy(cls, params, gel)
         except TypeError as err:
             raise scene.error(("energy", i, "parameters"),
                               f"{e['functional']} does not take these parameters: {err}") from None

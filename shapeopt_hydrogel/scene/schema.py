@@ -2,6 +2,7 @@
 applied to the whole file before anything is built (:func:`parse_scene`, :func:`load_scene`)."""
 
 import math
+import re
 from pathlib import Path
 
 from ..study.outputs import OUTPUTS
@@ -25,6 +26,10 @@ SCENE_KEYS = {
                "continuation"},
     "output": {"dir", "write", "free_reference", "image_resolution", "error_estimate", "sensitivities"},
 }
+
+
+#: a string parameter of an [[energy]] table: a bare option name, never an expression
+_OPTION_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def load_scene(path):
@@ -160,10 +165,13 @@ def _validate_energies(scene):
             raise scene.error(("energy", i, "parameters"), "must be a table of name = value")
         for k, v in params.items():
             ok = (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)) or (
-                isinstance(v, list) and all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in v))
+                isinstance(v, list) and all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in v)) or (
+                isinstance(v, str) and _OPTION_NAME.fullmatch(v) is not None)
             if not ok:
-                # strings could reach a functional's own (sympy) parser: numbers only
-                raise scene.error(("energy", i, "parameters", k), f"must be a number or a list of numbers, got {v!r}")
+                # an expression string could reach a functional's own (sympy) parser: numbers, and
+                # option names (per = "current") only
+                raise scene.error(("energy", i, "parameters", k),
+                                  f"must be a number, a list of numbers or an option name, got {v!r}")
 
 
 def _validate_solver(scene):

@@ -90,7 +90,7 @@ def _cases():
         "AreaEnclosed": Case(lambda m: so.AreaEnclosed(), loop_mesh, False),
         "VolumeEnclosed": Case(lambda m: so.VolumeEnclosed(), surface_mesh, False),
         "SurfaceTension": Case(lambda m: so.SurfaceTension(0.3), cube_mesh, True),
-        "Gravity": Case(lambda m: so.Gravity(2.0, 9.81), cube_mesh, False),
+        "Gravity": Case(lambda m: so.Gravity(2.0, 9.81, reference=_deformed(m)), cube_mesh, False),
         "LineIntegral": Case(integral(so.LineIntegral), loop_mesh, False),
         "AreaIntegral": Case(integral(so.AreaIntegral), surface_mesh, False),
         "VolumeIntegral": Case(integral(so.VolumeIntegral), cube_mesh, False),
@@ -164,6 +164,60 @@ def test_a_hessian_wherever_one_is_known(case):
     name, f, _, _ = case
     if not f.has_hessian:
         assert name in {"EquiElement", "LineCurvatureSq", "MeanCurvatureSq"}
+
+
+#: what a translation of the mesh (and of everything built from it: references, fields) does
+#: to each registered functional, by physics.  Absent: the energy is unchanged.  "constant":
+#: it changes by a constant that does not depend on the state (a uniform field's potential:
+#: the forces, hence every answer, are unchanged).  "position": it depends on where the body
+#: is by design (an explicit function of the coordinates, or a measure of cones from the
+#: origin).
+TRANSLATION = {
+    "Gravity": "constant",                 # mass per reference measure: - M g . shift
+    "LineIntegral": "position",            # integrands of x, y, z
+    "AreaIntegral": "position",
+    "VolumeIntegral": "position",
+    "ScalarPotential": "position",         # a potential of x, y, z
+    # unsigned cones from the origin (Morpho's definition): the enclosed measure only for a
+    # curve or surface star-shaped about the origin
+    "AreaEnclosed": "position",
+    "VolumeEnclosed": "position",
+}
+
+
+def test_translation_changes_no_energy_that_physics_keeps(case):
+    """Translate the mesh and what the functional was built from (its reference, its fields):
+    the energy and the forces must not change unless the functional depends on position by
+    design (TRANSLATION); a uniform field's potential changes by a constant only."""
+    name, f, m, spec = case
+    shift = np.array([3.0, -7.0, 11.0])[: m.dim]
+    moved = m.with_vertices(m.vertices + shift)
+    g = spec.factory(moved)  # its reference and fields built from the translated mesh
+    state = random_perturbation(m, 0.05, seed=11)
+    moved_state = state.with_vertices(state.vertices + shift)
+    kind = TRANSLATION.get(name, "invariant")
+    if kind == "position":
+        return
+    assert np.allclose(g.gradient(moved_state), f.gradient(state), rtol=1e-9, atol=1e-9), name
+    if kind == "invariant":
+        assert g.total(moved_state) == pytest.approx(f.total(state), rel=1e-9, abs=1e-12), name
+    else:  # the same constant at every state
+        assert g.total(moved_state) - f.total(state) == pytest.approx(g.total(moved) - f.total(m), rel=1e-9), name
+
+
+def test_position_dependent_functionals_do_depend_on_position():
+    """TRANSLATION names only functionals whose forces really change under a translation, so
+    the test above cannot excuse one that should be invariant."""
+    for name, kind in TRANSLATION.items():
+        spec = CASES[name]
+        m = spec.mesh()
+        shift = np.array([3.0, -7.0, 11.0])[: m.dim]
+        moved = m.with_vertices(m.vertices + shift)
+        f, g = spec.factory(m), spec.factory(moved)
+        same_forces = np.allclose(g.gradient(moved), f.gradient(m), rtol=1e-9, atol=1e-9)
+        assert same_forces == (kind == "constant"), name
+        if kind == "constant":
+            assert g.total(moved) != pytest.approx(f.total(m)), name
 
 
 def test_rigid_motion_leaves_position_dependent_energies_finite(case):

@@ -348,3 +348,17 @@ def test_a_mesh_with_another_topology_is_refused():
 
 def test_registered_as_a_plugin():
     assert so.functionals.get("Hydrogel") is Hydrogel
+
+
+def test_the_polymer_weight_is_fixed_by_the_reference():
+    import shapeopt as so
+    from shapeopt_hydrogel import Hydrogel
+
+    ref = so.meshgen.box([0.0, 0.0, 0.0], [1.0, 2.0, 1.0], 0.5)
+    phi0 = so.Field(ref, np.linspace(0.2, 0.4, ref.count(3)), grade=3)
+    gel = Hydrogel.flory_rehner(ref, chi=0.499, phi_initial=phi0, phi_ref=0.0359465)
+    weight = gel.polymer_weight(0.3, g=2.0)
+    assert weight.mass == pytest.approx(0.3 * float(phi0.values @ ref.measures(3)))
+    swollen = ref.with_vertices(1.5 * ref.vertices)  # swelling takes up solvent: the weight is unchanged
+    heights = swollen.vertices[swollen.cells(3)].mean(axis=1)[:, 2]
+    assert weight.total(swollen) == pytest.approx(2.0 * 0.3 * float((phi0.values * ref.measures(3)) @ heights))

@@ -109,10 +109,9 @@ def test_surface_tension_laplace_balance(dim, sigma):
 # gel + gravity on a wall
 # ---------------------------------------------------------------------------------------
 def test_gravity_settles_the_gel_on_a_wall_and_heavier_sits_lower():
-    # Gravity integrates density * g * z over the current volume, so the gel is put above the
-    # wall z >= 0 (below it, more volume would lower the energy without bound).  The Hydrogel
-    # energy has no shear stiffness (element volumes only): a LinearElasticity term gives the
-    # gel a shape, otherwise it would spread into a flat puddle.
+    # Gravity's mass is per reference volume (fixed as the gel swells).  The Hydrogel energy
+    # has no shear stiffness (element volumes only): a LinearElasticity term gives the gel a
+    # shape, otherwise it would spread into a flat puddle.
     ref = coarse_ball(3, center=(0.0, 0.0, 1.0))
     gel = Hydrogel(ref, phi0=0.3, **PAPER)
     wall = Plane((0, 0, 1), 0.0)
@@ -125,7 +124,7 @@ def test_gravity_settles_the_gel_on_a_wall_and_heavier_sits_lower():
 
         mesh, result = optimize(
             ref,
-            [(gel, 1.0), (so.Gravity(density, 1.0), 1.0), (so.LinearElasticity(ref), 0.1)],
+            [(gel, 1.0), (so.Gravity(density, 1.0, reference=ref), 1.0), (so.LinearElasticity(ref), 0.1)],
             obstacles=[wall],
             iterations=300,
             callback=record,
@@ -140,6 +139,51 @@ def test_gravity_settles_the_gel_on_a_wall_and_heavier_sits_lower():
         w = mesh.measures(3)
         centres.append(float(w @ mesh.vertices[mesh.cells(3)].mean(axis=1)[:, 2] / w.sum()))
     assert centres[0] > centres[1] > centres[2] > 0.0
+
+
+def test_where_the_origin_is_does_not_change_the_gel_on_a_wall():
+    """The same gel on the same wall, both lifted by 5: the same swelling and the same shape,
+    lifted.  (With a density per current volume the lifted gel is charged for swelling in
+    proportion to its height and swells less.)"""
+    states = []
+    for height in (0.0, 5.0):
+        ref = coarse_ball(3, center=(0.0, 0.0, 1.0 + height))
+        gel = Hydrogel(ref, phi0=0.3, **PAPER)
+        mesh, result = optimize(ref, [(gel, 1.0), (so.Gravity(0.1, 1.0, reference=ref), 1.0),
+                                      (so.LinearElasticity(ref), 0.1)],
+                                obstacles=[Plane((0, 0, 1), height)], iterations=300)
+        assert result.converged
+        states.append((mesh.vertices - [0.0, 0.0, height], so.Volume().total(mesh) / so.Volume().total(ref)))
+    (grounded, swelling), (lifted, lifted_swelling) = states
+    assert lifted_swelling == pytest.approx(swelling, rel=1e-8)
+    assert np.allclose(lifted, grounded, atol=1e-7)
+    assert 1.5 < swelling < gel.free_swelling_ratio()
+
+
+def test_a_caged_gel_and_its_beads_translated_give_the_same_answer():
+    """Six beads around the gel, held on the whole surface, everything moved by (5, -3, 2): the
+    same confined volume and the same shape, moved."""
+    from shapeopt.constraints import MeanRotation, SurfaceContact
+    from shapeopt_hydrogel.obstacles import Beads
+
+    directions = np.vstack([np.eye(3), -np.eye(3)])
+    states = []
+    for shift in (np.zeros(3), np.array([5.0, -3.0, 2.0])):
+        ref = coarse_ball(3, h=0.8, center=shift)
+        mesh = ref.copy()
+        gel = Hydrogel(ref, phi0=0.3, **PAPER)
+        problem = so.OptimizationProblem(mesh)
+        problem.add_energy(gel)
+        problem.add_energy(NetworkShear(ref, 0.05))
+        problem.add_constraint(SurfaceContact(Beads(shift + 2.0 * directions, 0.9), so.Selection(mesh, boundary=True)))
+        problem.add_constraint(MeanRotation(ref.vertices))
+        result = so.ShapeOptimizer(problem, mesh).newton(200, quiet=True, etol=0.0, gtol=1e-10)
+        assert result.converged
+        states.append((mesh.vertices - shift, volume(mesh) / volume(ref)))
+    (at_origin, swelling), (moved, moved_swelling) = states
+    assert moved_swelling == pytest.approx(swelling, rel=1e-8)
+    assert np.allclose(moved, at_origin, atol=1e-7)
+    assert swelling < 0.9 * gel.free_swelling_ratio()  # the beads do confine it
 
 
 # ---------------------------------------------------------------------------------------

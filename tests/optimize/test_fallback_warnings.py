@@ -86,7 +86,7 @@ def falling_loop(floor):
     mesh = ellipse(shift=(0.0, -0.2))
     prob = so.OptimizationProblem(mesh)
     prob.add_energy(so.Length())
-    prob.add_energy(so.Gravity(density=1.0, g=2.0))
+    prob.add_energy(so.Gravity(density=1.0, g=2.0, reference=mesh.copy()))
     prob.add_constraint(so.AreaEnclosed())
     if isinstance(floor, Constraint):
         prob.add_constraint(floor)

@@ -17,7 +17,7 @@ PAPER = dict(a=0.0, b=1.0, c=0.499, d=-1.0, phiref=0.0359465, phi0=0.3)
 def _problem(prefactors=(1.0, 0.7, 0.2), selection=None):
     ref = so.meshgen.box([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 0.5)
     mesh = random_perturbation(ref.with_vertices(1.4 * ref.vertices), 0.15, seed=3)
-    gel, shear, gravity = Hydrogel(ref, **PAPER), NetworkShear(ref, 1.0), so.Gravity(density=1.0)
+    gel, shear, gravity = Hydrogel(ref, **PAPER), NetworkShear(ref, 1.0), so.Gravity(density=1.0, reference=ref)
     problem = so.OptimizationProblem()
     problem.add_energy(gel, prefactor=prefactors[0])
     problem.add_energy(shear, prefactor=prefactors[1], selection=selection)

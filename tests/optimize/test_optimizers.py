@@ -114,7 +114,7 @@ def test_inverting_steps_are_rejected():
     m = so.Mesh([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]], [[0, 1, 2], [1, 3, 2]])
     prob = so.OptimizationProblem(m)
     prob.add_energy(so.Area(), prefactor=-1.0)
-    prob.add_energy(so.Gravity(density=1.0, g=[-50.0, 0.0]))  # drags everything towards +x
+    prob.add_energy(so.Gravity(density=1.0, g=[-50.0, 0.0], reference=m.copy()))  # drags everything towards +x
     prob.fix([0, 1, 2])
     opt = optimizer(m, prob)
     opt.stepsize = 10.0  # a huge step would push vertex 3 through the triangle
@@ -170,7 +170,7 @@ def test_several_global_constraints_hold_together():
     prob = loop_problem(m)
     c2 = prob.add_constraint(so.Length(), target=so.Length().total(m))  # length and area both fixed
     prob.energies.clear()
-    prob.add_energy(so.Gravity(density=1.0, g=[0.0, -1.0]))
+    prob.add_energy(so.Gravity(density=1.0, g=[0.0, -1.0], reference=m.copy()))
     opt = optimizer(m, prob)
     opt.lbfgs(20)
     assert so.Length().total(m) == pytest.approx(c2.target, abs=1e-9)

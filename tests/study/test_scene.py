@@ -164,3 +164,30 @@ def test_every_example_scene_confines_what_it_names(path, tmp_path):
     assert res.untouched == []  # every obstacle it names touches the gel
     free_volume = 3.0 * res.V_i  # every example swells threefold when free
     assert res.V_conf < 0.95 * free_volume
+
+
+def test_a_scenes_gravity_is_the_gels_weight_fixed_by_its_reference():
+    """Gravity in a scene gets the gel's reference (a mass per reference volume), and
+    ``buoyant_density`` makes it the polymer's weight in its solvent."""
+    import shapeopt as so
+    from shapeopt_hydrogel.scene import build_case
+
+    def gravity(parameters):
+        case, _ = build_case(parse_scene(GOOD + f'\n[[energy]]\nfunctional = "Gravity"\nparameters = {parameters}\n'))
+        (weight,) = [f for f, _ in case.energies if isinstance(f, so.Gravity)]
+        return case, weight
+
+    case, weight = gravity("{ density = 0.5, g = 2.0 }")
+    assert weight.reference is case.reference
+    assert weight.mass == pytest.approx(0.5 * so.Volume().total(case.reference))
+    case, weight = gravity("{ buoyant_density = 0.5, g = 2.0 }")
+    phi0 = case.gel.phi0 if isinstance(case.gel.phi0, float) else case.gel.phi0.values
+    assert weight.mass == pytest.approx(0.5 * float(np.sum(phi0 * case.reference.measures(3))))
+    _, current = gravity('{ density = 0.5, per = "current" }')
+    assert current.reference is None
+    with pytest.raises(SceneError, match="either buoyant_density .* or density"):
+        gravity("{ buoyant_density = 0.5, density = 1.0 }")
+    with pytest.raises(SceneError, match="does not take these parameters"):
+        gravity("{ buoyant_density = 0.5, sigma = 1.0 }")
+    with pytest.raises(SceneError, match="an option name, got 'z [+] 1'"):  # never an expression
+        gravity('{ density = "z + 1" }')
