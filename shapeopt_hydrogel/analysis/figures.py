@@ -4,6 +4,13 @@ Each function draws one figure, writes it to ``path`` and returns the path.  Plo
 matplotlib's object API on an Agg canvas (no pyplot state, no display needed); 3D renders
 use pyvista off-screen.  Both are imported inside the functions, so importing this module
 is cheap.
+
+Every figure says what it shows: a title, lengths in :data:`LENGTH_UNIT` (the unit the
+gel's reference radius is given in: axes with ticks on the 3D renders, labelled axes on the
+plots), colour bars with the quantity and its unit.  The boundary forces are drawn as a
+pressure (force per boundary area), which does not depend on the mesh, and the strain slice
+as a smooth field, with its colour bar saying how it was smoothed.  The ``*_scene`` and
+``*_figure`` functions build a figure without writing it, for a caller or a test to inspect.
 """
 
 import re
@@ -18,8 +25,18 @@ from .imaging import ProjectionImage, bead_disks
 
 __all__ = [
     "render_gel", "plot_projection", "plot_slice", "plot_radial_profiles",
-    "render_force_field", "plot_contact_profile",
+    "render_force_field", "plot_contact_profile", "gel_scene", "force_field_scene", "projection_figure",
+    "slice_figure", "LENGTH_UNIT", "LENGTH_NOTE", "PRESSURE_UNIT", "PRESSURE_LABEL",
 ]
+
+#: the length unit of every figure: the unit the gel's reference radius is given in
+LENGTH_UNIT = "L"
+#: the note on every figure with lengths, saying what the unit is
+LENGTH_NOTE = "lengths in L, the unit of the gel's reference radius"
+#: the unit of a contact pressure: energy density, k_B T per solvent-molecule volume nu_s
+PRESSURE_UNIT = "k_B T / nu_s"
+#: the colour-bar title of the contact pressure (force per boundary area)
+PRESSURE_LABEL = f"contact pressure = force / area ({PRESSURE_UNIT})"
 
 _AXIS_NAMES = "xyz"
 _GEL_COLOR = "#6fa8dc"
@@ -103,16 +120,12 @@ def _add_beads(pyvista, plotter, centers, radii, opacity):
 
 def _plain(text):
     """Matplotlib mathtext (``$r_{sw}$``) as the plain text a 3D render's title can show."""
+    text = text.replace(r"\pm", "\u00b1").replace(r"\,", " ")
+    text = re.sub(r"\\math[a-z]+", "", text)  # \mathrm{tr} -> tr
     return re.sub(r"\\([A-Za-z]+)", r"\1", text).replace("$", "").replace("{", "").replace("}", "")
 
 
-def _finish_render(plotter, path, view):
-    if view == "iso":
-        plotter.camera_position = "iso"
-    else:
-        getattr(plotter, f"view_{view}")()
-    plotter.reset_camera()
-    plotter.camera.zoom(1.1)
+def _finish_render(plotter, path):
     plotter.screenshot(str(path))
     plotter.close()
     return path
@@ -121,8 +134,108 @@ def _finish_render(plotter, path, view):
 # ---------------------------------------------------------------------------------------
 # 3D renders
 # ---------------------------------------------------------------------------------------
-def render_gel(mesh, path, bead_centers=None, bead_radius=None, *, bead_opacity=0.35,
-               window_size=(900, 900), view="iso"):
+def _default_title(what, centers, radii):
+    """``what`` and the beads the render shows (their number and radius), for a render
+    drawn without a title of the case."""
+    if len(centers) == 0:
+        return what
+    radius = f"{radii[0]:g}" if np.all(radii == radii[0]) else f"{radii.min():g}-{radii.max():g}"
+    return f"{what} and its {len(centers)} beads, R_b = {radius}"
+
+
+def _nice_length(limit):
+    """The largest of 1, 2, 5 times a power of ten not above ``limit`` (> 0)."""
+    power = 10.0 ** np.floor(np.log10(limit))
+    return float(max(m for m in (1.0, 2.0, 5.0) if m * power <= limit * (1 + 1e-12)) * power)
+
+
+def _frame(plotter, view, scale):
+    """Point the camera (``view``) at the scene and, with ``scale``, draw a scale bar.
+
+    The bar needs the camera fixed: it projects in parallel, so one length on the screen is
+    one length in the scene wherever it is, ``window height / (2 parallel_scale)`` pixels
+    per unit.  The bar is the longest 1, 2 or 5 times a power of ten of :data:`LENGTH_UNIT`
+    that fits in a fifth of the width, drawn at the lower right with its length written
+    above it, and a note at the lower left says what the unit is.  Returns the bar's caption
+    (None without a bar)."""
+    if scale:
+        plotter.enable_parallel_projection()
+    if view == "iso":
+        plotter.camera_position = "iso"
+    else:
+        getattr(plotter, f"view_{view}")()
+    plotter.reset_camera()
+    plotter.camera.zoom(1.1)
+    if not scale:
+        return None
+    from vtkmodules.vtkRenderingCore import vtkActor2D, vtkPolyDataMapper2D
+
+    import pyvista
+
+    width, height = plotter.window_size
+    per_unit = height / (2.0 * plotter.camera.parallel_scale)
+    length = _nice_length(0.2 * width / per_unit)
+    right, bottom = 0.93 * width, 0.06 * height
+    bar = pyvista.PolyData(np.array([[right - length * per_unit, bottom, 0.0], [right, bottom, 0.0]]),
+                           lines=np.array([2, 0, 1]))
+    mapper = vtkPolyDataMapper2D()
+    mapper.SetInputData(bar)
+    actor = vtkActor2D()
+    actor.SetMapper(mapper)
+    actor.GetProperty().SetColor(0.0, 0.0, 0.0)
+    actor.GetProperty().SetLineWidth(max(3.0, height / 200))
+    plotter.add_actor(actor, reset_camera=False, name="scale bar")
+    caption = f"{length:g} {LENGTH_UNIT}"
+    plotter.add_text(caption, position=(int(right - 0.5 * length * per_unit - 6 * len(caption)), int(bottom + 8)),
+                     font_size=11, color="black", name="scale bar length")
+    plotter.add_text(LENGTH_NOTE, position="lower_left", font_size=8, color="black", name="length unit")
+    return f"scale bar {caption} ({LENGTH_NOTE})"
+
+
+def _wrap(text, width=60):
+    """A title broken at its commas into lines of at most about ``width`` characters (a
+    render's text does not wrap itself and is cut at the window's edge)."""
+    lines, line = [], ""
+    for part in text.split(", "):
+        candidate = f"{line}, {part}" if line else part
+        if line and len(candidate) > width:
+            lines.append(line + ",")
+            line = part
+        else:
+            line = candidate
+    return "\n".join(lines + [line])
+
+
+def _add_title(plotter, title):
+    text = _wrap(_plain(title))
+    plotter.add_text(text, position="upper_edge", font_size=11, color="black")
+    return text
+
+
+def gel_scene(mesh, bead_centers=None, bead_radius=None, *, title=None, bead_opacity=0.35,
+              window_size=(900, 900), view="iso", scale=True):
+    """The scene of :func:`render_gel`, not yet written: an off-screen pyvista plotter with
+    the gel's surface, its beads, a title and (``scale``) a scale bar in the length unit.
+
+    Returned with what it says, so that a caller (or a test) can add to it or check it.
+
+    Returns
+    -------
+    (pyvista.Plotter, dict)
+        The plotter and ``{"title": ..., "scale": the scale bar's caption (None without)}``.
+    """
+    centers, radii = _bead_arrays(bead_centers, bead_radius)
+    pyvista, plotter = _plotter(window_size)
+    surface = _surface(pyvista, mesh)
+    plotter.add_mesh(surface, color=_GEL_COLOR, show_edges=True, edge_color="#2b5d8a", line_width=0.5)
+    _add_beads(pyvista, plotter, centers, radii, bead_opacity)
+    shown = {"title": _add_title(plotter, title or _default_title("swollen gel", centers, radii))}
+    shown["scale"] = _frame(plotter, view, scale)
+    return plotter, shown
+
+
+def render_gel(mesh, path, bead_centers=None, bead_radius=None, *, title=None, bead_opacity=0.35,
+               window_size=(900, 900), view="iso", scale=True):
     """3D render of the gel's surface with translucent beads (cf. the paper's Fig. 1B).
 
     Parameters
@@ -133,115 +246,143 @@ def render_gel(mesh, path, bead_centers=None, bead_radius=None, *, bead_opacity=
         The PNG file to write.
     bead_centers : array_like (n, 3), optional
     bead_radius : float or array_like (n,), optional
+    title : str, optional
+        Written above the render: say what the case is (the study passes the confined gel,
+        its beads, fixed or tethered, R_b, r_sw and c).  Default: the number of beads and
+        their radius, all the render knows.  Matplotlib mathtext (``$N_b$``) is shown as
+        plain text.
     bead_opacity : float
     window_size : (int, int)
         Image size in pixels.
     view : {'iso', 'xy', 'xz', 'yz'}
         Camera direction.
+    scale : bool
+        A scale bar in the length unit :data:`LENGTH_UNIT` (the camera then projects in
+        parallel, so the bar holds everywhere in the picture); a render without it has no
+        size.
 
     Returns
     -------
     Path
     """
     path = _output_path(path)
+    plotter, _ = gel_scene(mesh, bead_centers, bead_radius, title=title, bead_opacity=bead_opacity,
+                           window_size=window_size, view=view, scale=scale)
+    return _finish_render(plotter, path)
+
+
+def force_field_scene(mesh, forces, bead_centers=None, bead_radius=None, *, values=None, label=None,
+                      title=None, bead_opacity=0.15, window_size=(900, 900), view="iso", cmap="inferno",
+                      scale=True):
+    """The scene of :func:`render_force_field`, not yet written (see :func:`gel_scene`).
+
+    Returns
+    -------
+    (pyvista.Plotter, dict)
+        The plotter and ``{"title", "colorbar", "scale", "values"}``: the texts shown (the
+        colour bar's title broken into lines) and the per-vertex values the surface is
+        coloured by.
+    """
+    F = np.asarray(forces, dtype=float)
+    if F.shape != mesh.vertices.shape:
+        raise ParameterError(f"forces must have the shape of the vertices {mesh.vertices.shape}, got {F.shape}")
+    if values is None:
+        from .contact import contact_pressure
+
+        shown_values = contact_pressure(F, mesh).magnitude
+        label = PRESSURE_LABEL
+    else:
+        shown_values = np.asarray(values, dtype=float).ravel()
+        if label is None:
+            raise ParameterError("render_force_field needs label= (what the values are, with their unit) "
+                                 "to colour by values of your own")
+    if shown_values.shape != (mesh.nv,):
+        raise ParameterError(f"values must have one entry per vertex ({mesh.nv}), got {shown_values.size}")
     centers, radii = _bead_arrays(bead_centers, bead_radius)
     pyvista, plotter = _plotter(window_size)
-    plotter.add_mesh(_surface(pyvista, mesh), color=_GEL_COLOR, show_edges=True,
-                     edge_color="#2b5d8a", line_width=0.5)
+    surface = _surface(pyvista, mesh, shown_values)
+    # the colour bar's title on lines of its own (a render's text is cut at the window's edge)
+    bar_title = _plain(label).replace(" = ", "\n= ", 1).replace(" (", "\n(", 1)
+    plotter.add_mesh(surface, scalars="values", cmap=cmap, smooth_shading=True,
+                     scalar_bar_args={"title": bar_title, "color": "black", "vertical": True,
+                                      "position_x": 0.8, "position_y": 0.18, "height": 0.65,
+                                      "title_font_size": 14, "label_font_size": 14})
     _add_beads(pyvista, plotter, centers, radii, bead_opacity)
-    return _finish_render(plotter, path, view)
+    shown = {"title": _add_title(plotter, title or _default_title("contact pressure on the gel", centers, radii)),
+             "colorbar": bar_title, "values": shown_values}
+    shown["scale"] = _frame(plotter, view, scale)
+    return plotter, shown
 
 
 def render_force_field(mesh, forces, path, bead_centers=None, bead_radius=None, *,
-                       values=None, label="force magnitude", title=None, bead_opacity=0.15,
-                       window_size=(900, 900), view="iso", cmap="inferno"):
-    """The boundary force field coloured on the gel's surface (cf. the paper's Fig. 4A–C).
+                       values=None, label=None, title=None, bead_opacity=0.15,
+                       window_size=(900, 900), view="iso", cmap="inferno", scale=True):
+    """The contact traction on the gel's surface, from its boundary forces (cf. the paper's
+    Fig. 4A–C).
+
+    A per-vertex force is the push on the boundary area the vertex represents, so it
+    shrinks with the mesh: halve the edge length and every force is about four times
+    smaller.  The surface is coloured by the force per area instead, the contact pressure
+    ``|f| / A`` (:func:`~shapeopt_hydrogel.analysis.contact_pressure`: ``A`` a third of the
+    area of the boundary triangles around the vertex), which a finer mesh resolves but does
+    not change; its unit is :data:`PRESSURE_UNIT`.
 
     Parameters
     ----------
     mesh : shapeopt.Mesh
     forces : array_like (nv, dim)
-        Per-vertex forces (e.g. :func:`~shapeopt_hydrogel.analysis.contact_forces`); their
-        magnitude colours the surface.
+        Per-vertex forces (e.g. :func:`~shapeopt_hydrogel.analysis.contact_forces`).
     path : str or Path
     bead_centers, bead_radius : optional
         Beads drawn as faint translucent spheres.
     values : array_like (nv,), optional
-        Colour by these per-vertex values instead (e.g. a contact pressure); ``label`` names
-        them on the colour bar.
-    label : str
-        Colour-bar title (with the unit of the values).
+        Colour by these per-vertex values instead of the pressure; ``label`` must then say
+        what they are, with their unit.
+    label : str, optional
+        The colour-bar title of ``values``.  Without ``values`` the colour bar is always
+        :data:`PRESSURE_LABEL` (what the surface then shows), whatever ``label`` says.
     title : str, optional
         Written above the render (mathtext such as ``$N_b$`` is shown as plain text).
+    scale : bool
+        A scale bar in the length unit, as in :func:`render_gel`.
 
     Returns
     -------
     Path
     """
     path = _output_path(path)
-    F = np.asarray(forces, dtype=float)
-    if F.shape != mesh.vertices.shape:
-        raise ParameterError(f"forces must have the shape of the vertices {mesh.vertices.shape}, got {F.shape}")
-    shown = np.linalg.norm(F, axis=1) if values is None else np.asarray(values, dtype=float).ravel()
-    if shown.shape != (mesh.nv,):
-        raise ParameterError(f"values must have one entry per vertex ({mesh.nv}), got {shown.size}")
-    centers, radii = _bead_arrays(bead_centers, bead_radius)
-    pyvista, plotter = _plotter(window_size)
-    surface = _surface(pyvista, mesh, shown)
-    plotter.add_mesh(surface, scalars="values", cmap=cmap, smooth_shading=True,
-                     scalar_bar_args={"title": label, "color": "black", "vertical": True,
-                                      "position_x": 0.8, "position_y": 0.1, "height": 0.75,
-                                      "title_font_size": 16, "label_font_size": 14})
-    _add_beads(pyvista, plotter, centers, radii, bead_opacity)
-    if title:
-        plotter.add_text(_plain(title), position="upper_edge", font_size=10, color="black")
-    return _finish_render(plotter, path, view)
+    plotter, _ = force_field_scene(mesh, forces, bead_centers, bead_radius, values=values,
+                                   label=label if values is not None else None, title=title,
+                                   bead_opacity=bead_opacity, window_size=window_size, view=view, cmap=cmap,
+                                   scale=scale)
+    return _finish_render(plotter, path)
 
 
 # ---------------------------------------------------------------------------------------
 # 2D plots
 # ---------------------------------------------------------------------------------------
-def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, axis=None,
-                    title=None, cmap="Blues"):
-    """The simulated camera image (cf. the paper's Fig. 1C).
-
-    Parameters
-    ----------
-    image : ProjectionImage or array_like (rows, cols)
-        From :func:`~shapeopt_hydrogel.analysis.projection_image`; a plain array needs
-        ``extent``.
-    path : str or Path
-    extent : (left, right, bottom, top), optional
-        Taken from a ProjectionImage by default.
-    beads : array_like (n, 3), optional
-        Bead centres, drawn as circle outlines (the gel stays visible beneath them); needs
-        ``bead_radius``.
-    axis : {'x', 'y', 'z'}, optional
-        The viewing axis (taken from a ProjectionImage by default, else 'z').
-    title : str, optional
-
-    Returns
-    -------
-    Path
-    """
+def projection_figure(image, *, extent=None, beads=None, bead_radius=None, axis=None, title=None, cmap="Blues"):
+    """The figure of :func:`plot_projection`, not yet written: a matplotlib Figure (Agg)
+    whose one image Axes and colour bar a caller can inspect or add to."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    path = _output_path(path)
+    from .profiles import axis_index
+
     if isinstance(image, ProjectionImage):
         data = image.thickness
         extent = image.extent if extent is None else extent
         axis = image.axis if axis is None else axis
-        bar_label = "gel thickness along the view"
     else:
         data = np.asarray(image, dtype=float)
         if extent is None:
             raise ParameterError("plot_projection needs extent for a plain image array")
-        bar_label = "projected gel"
-    from .profiles import axis_index
-
     k = axis_index("z" if axis is None else axis)
     a, b = (i for i in range(3) if i != k)
+    if isinstance(image, ProjectionImage):
+        bar_label = f"gel thickness along {_AXIS_NAMES[k]} ({LENGTH_UNIT})"
+    else:
+        bar_label = "projected gel (the array's own unit)"
     fig = _figure((6.0, 5.0))
     ax = fig.add_subplot()
     import matplotlib
@@ -263,17 +404,120 @@ def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, a
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
-    ax.set_xlabel(_AXIS_NAMES[a])
-    ax.set_ylabel(_AXIS_NAMES[b])
+    ax.set_xlabel(f"{_AXIS_NAMES[a]} ({LENGTH_UNIT})")
+    ax.set_ylabel(f"{_AXIS_NAMES[b]} ({LENGTH_UNIT})")
     ax.set_title(title or f"simulated image (view along {_AXIS_NAMES[k]})")
     fig.colorbar(shown, ax=ax, label=bar_label, shrink=0.85)
-    fig.savefig(path)
+    fig.text(0.01, 0.005, LENGTH_NOTE, fontsize="x-small", color="0.3")
+    return fig
+
+
+def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, axis=None,
+                    title=None, cmap="Blues"):
+    """The simulated camera image (cf. the paper's Fig. 1C).
+
+    Parameters
+    ----------
+    image : ProjectionImage or array_like (rows, cols)
+        From :func:`~shapeopt_hydrogel.analysis.projection_image` (drawn as the gel's
+        thickness along the line of sight, in :data:`LENGTH_UNIT`); a plain array needs
+        ``extent`` and is drawn as it is.
+    path : str or Path
+    extent : (left, right, bottom, top), optional
+        Taken from a ProjectionImage by default.
+    beads : array_like (n, 3), optional
+        Bead centres, drawn as circle outlines (the gel stays visible beneath them); needs
+        ``bead_radius``.
+    axis : {'x', 'y', 'z'}, optional
+        The viewing axis (taken from a ProjectionImage by default, else 'z').
+    title : str, optional
+
+    Returns
+    -------
+    Path
+    """
+    path = _output_path(path)
+    projection_figure(image, extent=extent, beads=beads, bead_radius=bead_radius, axis=axis, title=title,
+                      cmap=cmap).savefig(path)
     return path
 
 
-def plot_slice(mesh_slice, path, *, label=r"$\mathrm{tr}\,\mathbf{CG}$", cmap="viridis",
-               vmin=None, vmax=None, title=None):
-    """A per-element quantity on a planar cross-section (cf. the paper's Fig. 3D–F).
+def _slice_corners(mesh_slice, mesh, element_values, smooth):
+    """``(corner values (m, 3) or None, what they are)`` for :func:`slice_figure`."""
+    if (mesh is None) != (element_values is None):
+        raise ParameterError("plot_slice smooths over the whole mesh with both mesh= and element_values= "
+                             "(one value per tetrahedron); give both, or neither")
+    if not smooth:
+        return None, "per element"
+    if mesh is not None:
+        from .strain import slice_values, vertex_average
+
+        return (slice_values(mesh, mesh_slice, vertex_average(mesh, element_values)),
+                "volume-weighted vertex means, linear in each element")
+    from .strain import slice_corner_average
+
+    return slice_corner_average(mesh_slice), "area-weighted means at the slice's nodes, linear between them"
+
+
+def slice_figure(mesh_slice, *, mesh=None, element_values=None, smooth=True, label=r"$\mathrm{tr}\,\mathbf{CG}$",
+                 cmap="viridis", vmin=None, vmax=None, title=None):
+    """The figure of :func:`plot_slice`, not yet written: a matplotlib Figure (Agg) whose
+    one Axes and colour bar a caller can inspect or add to; its ``shown_values`` are the
+    values drawn (per triangle, or ``(m, 3)`` per corner when smoothed)."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.tri import Triangulation
+
+    values = np.asarray(mesh_slice.values, dtype=float)
+    if values.ndim != 1:
+        raise ParameterError(f"plot_slice needs one scalar per element, got values of shape {values.shape}")
+    if values.size == 0:
+        raise ParameterError(f"the plane {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset} does not cut the mesh")
+    corners, how = _slice_corners(mesh_slice, mesh, element_values, smooth)
+    a, b = mesh_slice.plane_axes
+    fig = _figure((6.0, 5.0))
+    ax = fig.add_subplot()
+    shown_values = values if corners is None else corners
+    lo_v = float(shown_values.min()) if vmin is None else vmin
+    hi_v = float(shown_values.max()) if vmax is None else vmax
+    if corners is None:
+        shown = PolyCollection(mesh_slice.coords, array=values, cmap=cmap, edgecolors="face", linewidths=0.2)
+        shown.set_clim(lo_v, hi_v)
+        ax.add_collection(shown)
+    else:
+        # every triangle its own three points: Gouraud shading between its corner values
+        xy = mesh_slice.coords.reshape(-1, 2)
+        tri = Triangulation(xy[:, 0], xy[:, 1], np.arange(xy.shape[0]).reshape(-1, 3))
+        shown = ax.tripcolor(tri, corners.ravel(), shading="gouraud", cmap=cmap, vmin=lo_v, vmax=hi_v)
+    lo = mesh_slice.coords.reshape(-1, 2).min(axis=0)
+    hi = mesh_slice.coords.reshape(-1, 2).max(axis=0)
+    pad = 0.03 * float(np.max(hi - lo))
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{_AXIS_NAMES[a]} ({LENGTH_UNIT})")
+    ax.set_ylabel(f"{_AXIS_NAMES[b]} ({LENGTH_UNIT})")
+    ax.set_title(title or f"slice {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset:g}")
+    fig.colorbar(shown, ax=ax, label=f"{label}\n({how})", shrink=0.85)
+    fig.text(0.01, 0.005, LENGTH_NOTE, fontsize="x-small", color="0.3")
+    fig.shown_values = shown_values  # what was drawn, for a caller to check
+    return fig
+
+
+def plot_slice(mesh_slice, path, *, mesh=None, element_values=None, smooth=True,
+               label=r"$\mathrm{tr}\,\mathbf{CG}$", cmap="viridis", vmin=None, vmax=None, title=None):
+    """A per-element quantity on a planar cross-section, drawn as a smooth field (cf. the
+    paper's Fig. 3D–F).
+
+    Per-element values are piecewise constant: drawn as they are, the slice shows every
+    element's own value, noise of the mesh more than the strain.  By default the field is
+    smoothed into a continuous, piecewise-linear one and drawn with linear (Gouraud)
+    shading: with ``mesh`` and ``element_values`` (every tetrahedron's value), the
+    volume-weighted vertex means of the whole mesh
+    (:func:`~shapeopt_hydrogel.analysis.strain.vertex_average`) interpolated at the slice
+    (:func:`~shapeopt_hydrogel.analysis.strain.slice_values`); with the slice alone, its
+    triangles' values averaged at the corners they share
+    (:func:`~shapeopt_hydrogel.analysis.strain.slice_corner_average`).  A uniform field is
+    drawn unchanged either way.  The colour bar says which.
 
     Parameters
     ----------
@@ -281,40 +525,22 @@ def plot_slice(mesh_slice, path, *, label=r"$\mathrm{tr}\,\mathbf{CG}$", cmap="v
         From :func:`~shapeopt_hydrogel.analysis.slice_elements` with scalar values (e.g.
         ``I1``).
     path : str or Path
+    mesh, element_values : shapeopt.Mesh and array_like (n_tets,), optional
+        The mesh the slice was cut from and every element's value: smooth over the volume.
+    smooth : bool
+        False: draw each element's own value (flat per element).
     label : str
-        Colour-bar label.
+        Colour-bar label (what the values are); the smoothing used is added beneath.
     vmin, vmax : float, optional
-        Colour range (default: the values' range), to compare several slices.
+        Colour range (default: the drawn values' range), to compare several slices.
 
     Returns
     -------
     Path
     """
-    from matplotlib.collections import PolyCollection
-
     path = _output_path(path)
-    values = np.asarray(mesh_slice.values, dtype=float)
-    if values.ndim != 1:
-        raise ParameterError(f"plot_slice needs one scalar per element, got values of shape {values.shape}")
-    if values.size == 0:
-        raise ParameterError(f"the plane {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset} does not cut the mesh")
-    a, b = mesh_slice.plane_axes
-    fig = _figure((6.0, 5.0))
-    ax = fig.add_subplot()
-    polys = PolyCollection(mesh_slice.coords, array=values, cmap=cmap, edgecolors="face", linewidths=0.2)
-    polys.set_clim(values.min() if vmin is None else vmin, values.max() if vmax is None else vmax)
-    ax.add_collection(polys)
-    lo = mesh_slice.coords.reshape(-1, 2).min(axis=0)
-    hi = mesh_slice.coords.reshape(-1, 2).max(axis=0)
-    pad = 0.03 * float(np.max(hi - lo))
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel(_AXIS_NAMES[a])
-    ax.set_ylabel(_AXIS_NAMES[b])
-    ax.set_title(title or f"slice {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset:g}")
-    fig.colorbar(polys, ax=ax, label=label, shrink=0.85)
-    fig.savefig(path)
+    slice_figure(mesh_slice, mesh=mesh, element_values=element_values, smooth=smooth, label=label, cmap=cmap,
+                 vmin=vmin, vmax=vmax, title=title).savefig(path)
     return path
 
 

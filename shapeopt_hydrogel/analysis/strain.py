@@ -12,6 +12,13 @@ gradient (``S = F S_ref``), then ``CG = (S_ref^T S_ref)^-1 S_ref^T F^T F S_ref``
 similar to the right Cauchy–Green tensor ``F^T F`` restricted to the element.  Its
 invariants (trace, determinant, second invariant) are therefore those of ``F^T F``:
 independent of the vertex numbering and of rigid motions of either state.
+
+The per-element values are piecewise constant, so a picture of them shows the mesh as much
+as the strain.  :func:`vertex_average` turns them into a continuous piecewise-linear field
+(each vertex gets the volume-weighted mean of the elements around it) and
+:func:`slice_values` evaluates such a field on the corners of a planar cross-section, which
+is how the strain slice is drawn smooth; :func:`slice_corner_average` does the same with
+only the cross-section at hand.
 """
 
 from typing import NamedTuple
@@ -20,7 +27,8 @@ import numpy as np
 
 from shapeopt.errors import MeshError
 
-__all__ = ["cauchy_green", "invariants", "strain_invariants", "gram_matrices", "StrainInvariants"]
+__all__ = ["cauchy_green", "invariants", "strain_invariants", "gram_matrices", "StrainInvariants",
+           "vertex_average", "slice_values", "slice_corner_average"]
 
 
 class StrainInvariants(NamedTuple):
@@ -161,3 +169,110 @@ def invariants(CG):
 def strain_invariants(reference_mesh, deformed_mesh, grade=None):
     """``invariants(cauchy_green(reference_mesh, deformed_mesh, grade))`` in one call."""
     return invariants(cauchy_green(reference_mesh, deformed_mesh, grade))
+
+
+def vertex_average(mesh, element_values, grade=None):
+    """Per-element values averaged to the vertices, each element weighted by its measure.
+
+    ``value[v] = sum_e |e| value_e / sum_e |e|`` over the grade-``grade`` elements ``e``
+    holding vertex ``v`` (volumes of tetrahedra by default).  Interpolated linearly inside
+    each element, the result is a continuous field; a field that is uniform over the
+    elements stays that uniform value.  Vertices in no element get NaN.
+
+    Parameters
+    ----------
+    mesh : shapeopt.Mesh
+    element_values : array_like (n_elements,)
+        One value per element, in the order of ``mesh.cells(grade)`` (e.g. ``I1``).
+    grade : int, optional
+        Element grade (default: the top grade).
+
+    Returns
+    -------
+    ndarray (nv,)
+
+    Examples
+    --------
+    >>> import numpy as np, shapeopt as so
+    >>> m = so.meshgen.ball(1.0, h=0.4)
+    >>> np.allclose(vertex_average(m, np.full(m.count(3), 3.0)), 3.0)
+    True
+    """
+    grade, cells = _grade_cells(mesh, grade)
+    values = np.asarray(element_values, dtype=float)
+    if values.shape != (cells.shape[0],):
+        raise MeshError(f"element_values must hold one value per grade-{grade} element ({cells.shape[0]}), "
+                        f"got shape {values.shape}")
+    weights = np.abs(mesh.measures(grade))
+    k = cells.shape[1]
+    total = np.bincount(cells.ravel(), weights=np.repeat(weights * values, k), minlength=mesh.nv)
+    weight = np.bincount(cells.ravel(), weights=np.repeat(weights, k), minlength=mesh.nv)
+    return np.divide(total, weight, out=np.full(mesh.nv, np.nan), where=weight > 0)
+
+
+def slice_values(mesh, mesh_slice, vertex_values):
+    """A per-vertex field interpolated linearly at the corners of a cross-section.
+
+    Each corner of a slice triangle lies in the tetrahedron the triangle was cut from; its
+    value is the linear (barycentric) interpolation of ``vertex_values`` at the tetrahedron's
+    vertices.  A corner shared by neighbouring triangles lies on a shared face, where both
+    tetrahedra interpolate the same three vertices, so the field drawn is continuous.
+
+    Parameters
+    ----------
+    mesh : shapeopt.Mesh
+        The tetrahedral mesh the slice was cut from
+        (:func:`~shapeopt_hydrogel.analysis.slice_elements`).
+    mesh_slice : MeshSlice
+    vertex_values : array_like (nv,)
+        E.g. :func:`vertex_average` of the element values.
+
+    Returns
+    -------
+    ndarray (m, 3)
+        The value at each corner of each slice triangle.
+    """
+    v = np.asarray(vertex_values, dtype=float)
+    if v.shape != (mesh.nv,):
+        raise MeshError(f"vertex_values must hold one value per vertex ({mesh.nv}), got shape {v.shape}")
+    tets = mesh.cells(3)[mesh_slice.element_ids]
+    X = mesh.vertices[tets]  # (m, 4, 3)
+    E = np.transpose(X[:, 1:] - X[:, :1], (0, 2, 1))  # columns: the edge vectors
+    rhs = np.transpose(mesh_slice.points - X[:, :1], (0, 2, 1))  # columns: the corners
+    lam = np.linalg.solve(E, rhs)  # (m, 3 barycentrics 1..3, 3 corners)
+    lam = np.concatenate([1.0 - lam.sum(axis=1, keepdims=True), lam], axis=1)  # (m, 4, 3)
+    return np.einsum("mjc,mj->mc", lam, v[tets])
+
+
+def slice_corner_average(mesh_slice, tolerance=1e-9):
+    """The slice's per-triangle values averaged at the corners they share, weighted by the
+    triangles' areas: a continuous field over the cross-section from the slice alone (where
+    the mesh is not at hand for :func:`vertex_average` and :func:`slice_values`).
+
+    Corners closer than ``tolerance`` times the slice's extent are one point (neighbouring
+    triangles compute a shared corner from the same mesh edge).  A uniform value stays that
+    value.
+
+    Returns
+    -------
+    ndarray (m, 3)
+        The value at each corner of each slice triangle.
+    """
+    values = np.asarray(mesh_slice.values, dtype=float)
+    coords = np.asarray(mesh_slice.coords, dtype=float)
+    if values.shape != coords.shape[:1]:
+        raise MeshError(f"the slice needs one scalar per triangle, got values of shape {values.shape}")
+    flat = coords.reshape(-1, 2)
+    scale = float(np.ptp(flat, axis=0).max()) if flat.size else 1.0
+    keys = np.round(flat / (tolerance * (scale or 1.0))).astype(np.int64)
+    _, point = np.unique(keys, axis=0, return_inverse=True)
+    point = point.ravel()
+    e1, e2 = coords[:, 1] - coords[:, 0], coords[:, 2] - coords[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    weight = np.repeat(area, 3)
+    total = np.bincount(point, weights=weight * np.repeat(values, 3))
+    norm = np.bincount(point, weights=weight)
+    # a corner of degenerate (zero-area) triangles only: their plain mean
+    plain = np.bincount(point, weights=np.repeat(values, 3)) / np.bincount(point)
+    mean = np.divide(total, norm, out=plain.copy(), where=norm > 0)
+    return mean[point].reshape(-1, 3)

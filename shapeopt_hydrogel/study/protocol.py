@@ -65,7 +65,7 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         hold_rotation=params.hold_rotation and params.protocol != "paper", contact=params.contact,
         continuation=continuation_steps(params, reference), self_contact=params.self_contact,
         restarts=params.restarts, restart_amplitude=RESTART_AMPLITUDE * params.edge_length, restart_seed=params.seed,
-        label=f"$N_b$ = {params.beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}",
+        label=case_label(params),
         note=params.protocol_note, sensitivities=params.sensitivities and bool(params.beads),
         gel_at=gel_builder(reference, params), gel_parameters={name: getattr(params, name) for name in GEL_PARAMETERS})
     if params.error_estimate == "pair" and params.beads:
@@ -73,6 +73,13 @@ def confinement_case(params, outputs=OUTPUTS, free=None, progress=True, timings=
         case = replace(case, coarse=partial(_partner_case, coarse, centers), coarse_method=method,
                        coarse_edge_length=coarse.edge_length)
     return case, centers
+
+
+def case_label(params):
+    """The case as every figure's title names it: the beads (how many, fixed or tethered
+    with their stiffness), their radius and the swelling ratio, in matplotlib mathtext."""
+    beads = "fixed beads" if params.bead_stiffness is None else f"tethered beads ($K$ = {params.bead_stiffness:g})"
+    return f"$N_b$ = {params.beads} {beads}, $R_b$ = {params.bead_radius:g}, $r_{{sw}}$ = {params.swelling_ratio:g}"
 
 
 def _partner_case(params, bead_centers):
