@@ -406,7 +406,7 @@ def projection_figure(image, *, extent=None, beads=None, bead_radius=None, axis=
     ax.set_aspect("equal")
     ax.set_xlabel(f"{_AXIS_NAMES[a]} ({LENGTH_UNIT})")
     ax.set_ylabel(f"{_AXIS_NAMES[b]} ({LENGTH_UNIT})")
-    ax.set_title(title or f"simulated image (view along {_AXIS_NAMES[k]})")
+    ax.set_title(title or f"simulated image (view along {_AXIS_NAMES[k]})", wrap=True)
     fig.colorbar(shown, ax=ax, label=bar_label, shrink=0.85)
     fig.text(0.01, 0.005, LENGTH_NOTE, fontsize="x-small", color="0.3")
     return fig
@@ -453,10 +453,10 @@ def _slice_corners(mesh_slice, mesh, element_values, smooth):
         from .strain import slice_values, vertex_average
 
         return (slice_values(mesh, mesh_slice, vertex_average(mesh, element_values)),
-                "volume-weighted vertex means, linear in each element")
+                "volume-weighted vertex means, linear")
     from .strain import slice_corner_average
 
-    return slice_corner_average(mesh_slice), "area-weighted means at the slice's nodes, linear between them"
+    return slice_corner_average(mesh_slice), "means at the slice's nodes, linear"
 
 
 def slice_figure(mesh_slice, *, mesh=None, element_values=None, smooth=True, label=r"$\mathrm{tr}\,\mathbf{CG}$",
@@ -496,7 +496,7 @@ def slice_figure(mesh_slice, *, mesh=None, element_values=None, smooth=True, lab
     ax.set_aspect("equal")
     ax.set_xlabel(f"{_AXIS_NAMES[a]} ({LENGTH_UNIT})")
     ax.set_ylabel(f"{_AXIS_NAMES[b]} ({LENGTH_UNIT})")
-    ax.set_title(title or f"slice {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset:g}")
+    ax.set_title(title or f"slice {_AXIS_NAMES[mesh_slice.axis]} = {mesh_slice.offset:g}", wrap=True)
     fig.colorbar(shown, ax=ax, label=f"{label}\n({how})", shrink=0.85)
     fig.text(0.01, 0.005, LENGTH_NOTE, fontsize="x-small", color="0.3")
     fig.shown_values = shown_values  # what was drawn, for a caller to check
@@ -640,6 +640,6 @@ def plot_contact_profile(profile, path, fit=None, *, label=None, show_samples=Tr
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
-    ax.set_title(title or "contact pressure profile")
+    ax.set_title(title or "contact pressure profile", wrap=True)
     fig.savefig(path)
     return path
