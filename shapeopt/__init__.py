@@ -7,11 +7,12 @@ minimize it with a :class:`ShapeOptimizer`::
     m = so.meshgen.ball(radius=1.0, h=0.3)
     print(so.Volume().total(m))
 
-Names from modules with heavy or optional dependencies load on first use.
+Everything but the errors loads on first use (``so.Mesh`` imports the mesh module then),
+so that ``import shapeopt`` alone costs next to nothing.
 """
 
 import importlib
-from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
 from .errors import (
     FieldError,
@@ -25,21 +26,21 @@ from .errors import (
     ShapeOptError,
     ShapeOptWarning,
 )
-from .field import Field
-from .functionals import Functional
-from .functionals.geometry import Area, AreaEnclosed, Length, Volume, VolumeEnclosed
-from .functionals.physics import Gravity, SurfaceTension
-from .mesh import Mesh
-from .selection import Selection
-from .testing import check_field_gradient, check_field_hessian, check_gradient, check_hessian
-
-try:  # the installed distribution's version: one number, in pyproject.toml
-    __version__ = _metadata.version("shapeopt")
-except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
-    __version__ = "0+unknown"
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
+    from .field import Field
+    from .functionals import Functional
+    from .functionals.geometry import Area, AreaEnclosed, Length, Volume, VolumeEnclosed
+    from .functionals.physics import Gravity, SurfaceTension
+    from .mesh import Mesh
+    from .selection import Selection
+    from .testing import check_field_gradient, check_field_hessian, check_gradient, check_hessian
 
 # modules reachable as attributes, imported on first access
 _LAZY_MODULES = {
+    "field": "shapeopt.field",
+    "mesh": "shapeopt.mesh",
+    "selection": "shapeopt.selection",
+    "testing": "shapeopt.testing",
     "functionals": "shapeopt.functionals",
     "meshgen": "shapeopt.meshgen",
     "io": "shapeopt.io",
@@ -48,8 +49,24 @@ _LAZY_MODULES = {
     "dofs": "shapeopt.dofs",
 }
 
-# name -> module that defines it (imported on first attribute access)
+# name -> module that defines it (imported on first attribute access: ``import shapeopt``
+# loads the errors alone, so a command that only reports bad input never loads numpy or scipy)
 _LAZY = {
+    "Field": "shapeopt.field",
+    "Functional": "shapeopt.functionals",
+    "Area": "shapeopt.functionals.geometry",
+    "AreaEnclosed": "shapeopt.functionals.geometry",
+    "Length": "shapeopt.functionals.geometry",
+    "Volume": "shapeopt.functionals.geometry",
+    "VolumeEnclosed": "shapeopt.functionals.geometry",
+    "Gravity": "shapeopt.functionals.physics",
+    "SurfaceTension": "shapeopt.functionals.physics",
+    "Mesh": "shapeopt.mesh",
+    "Selection": "shapeopt.selection",
+    "check_gradient": "shapeopt.testing",
+    "check_hessian": "shapeopt.testing",
+    "check_field_gradient": "shapeopt.testing",
+    "check_field_hessian": "shapeopt.testing",
     "read": "shapeopt.io",
     "write": "shapeopt.io",
     "LineIntegral": "shapeopt.functionals.integrals",
@@ -75,16 +92,27 @@ _LAZY = {
 }
 
 __all__ = [
-    "Area", "AreaEnclosed", "Field", "FieldError", "Functional", "FunctionalError", "Gravity",
-    "Length", "Mesh", "MeshError", "MeshFormatError", "OptimizationError", "ParameterError",
-    "PluginError", "Selection", "SelectionError", "ShapeOptError", "ShapeOptWarning",
-    "SurfaceTension", "Volume", "VolumeEnclosed", "check_field_gradient", "check_field_hessian",
-    "check_gradient", "check_hessian",
+    "FieldError", "FunctionalError", "MeshError", "MeshFormatError", "OptimizationError", "ParameterError",
+    "PluginError", "SelectionError", "ShapeOptError", "ShapeOptWarning",
 ] + sorted(_LAZY) + sorted(_LAZY_MODULES)
 
 
+def _version():
+    """The installed distribution's version: one number, in pyproject.toml (looked up on first
+    use of ``__version__``: reading the distribution's metadata costs more than the rest of
+    ``import shapeopt``)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("shapeopt")
+    except metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name):
-    if name in _LAZY_MODULES:
+    if name == "__version__":
+        value = _version()
+    elif name in _LAZY_MODULES:
         value = importlib.import_module(_LAZY_MODULES[name])
     elif name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)

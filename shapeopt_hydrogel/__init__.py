@@ -7,31 +7,36 @@ one-sided constraints): :class:`Sphere`, :class:`Ellipsoid`, :class:`Superellips
 :class:`Plane`, :class:`Beads`; bead placement: :func:`place_beads`; and the scalar swelling
 physics: :func:`equilibrium_phi`, :func:`phi0_for_swelling_ratio`, :func:`swelling_ratio`,
 :func:`osmotic_pressure`, :func:`free_swelling_phi`.
+
+Every name loads on first use, so that ``import shapeopt_hydrogel`` (which the ``hydrogel``
+command's every start pays) imports neither numpy nor scipy.
 """
 
 import importlib
-from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
-from .hydrogel import Hydrogel
-from .thermodynamics import (
-    PAPER_PARAMETERS,
-    NoEquilibriumError,
-    element_pressure_of_phi,
-    energy_per_reference_measure,
-    equilibrium_phi,
-    free_swelling_phi,
-    osmotic_pressure,
-    phi0_for_swelling_ratio,
-    swelling_ratio,
-)
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
+    from .hydrogel import Hydrogel
+    from .thermodynamics import (
+        PAPER_PARAMETERS,
+        NoEquilibriumError,
+        element_pressure_of_phi,
+        energy_per_reference_measure,
+        equilibrium_phi,
+        free_swelling_phi,
+        osmotic_pressure,
+        phi0_for_swelling_ratio,
+        swelling_ratio,
+    )
 
-try:  # shipped in the shapeopt distribution, so its version
-    __version__ = _metadata.version("shapeopt")
-except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
-    __version__ = "0+unknown"
+_THERMODYNAMICS = ("PAPER_PARAMETERS", "NoEquilibriumError", "element_pressure_of_phi",
+                   "energy_per_reference_measure", "equilibrium_phi", "free_swelling_phi", "osmotic_pressure",
+                   "phi0_for_swelling_ratio", "swelling_ratio")
 
 # name -> module (loaded on first use, so `import shapeopt_hydrogel` stays light)
 _LAZY = {
+    "Hydrogel": "shapeopt_hydrogel.hydrogel",
+    **{name: "shapeopt_hydrogel.thermodynamics" for name in _THERMODYNAMICS},
     "ScalarPotential": "shapeopt_hydrogel.potentials",
     "PairwisePotential": "shapeopt_hydrogel.potentials",
     "Sphere": "shapeopt_hydrogel.obstacles",
@@ -44,21 +49,30 @@ _LAZY = {
     "bead_overlap": "shapeopt_hydrogel.beads",
 }
 
+# modules that importing the package made attributes before its names were lazy
+_LAZY_MODULES = {"hydrogel": "shapeopt_hydrogel.hydrogel", "thermodynamics": "shapeopt_hydrogel.thermodynamics"}
+
 __all__ = [
     "Hydrogel", "NoEquilibriumError", "PAPER_PARAMETERS", "element_pressure_of_phi",
     "energy_per_reference_measure", "equilibrium_phi", "free_swelling_phi", "osmotic_pressure",
     "phi0_for_swelling_ratio", "swelling_ratio",
-] + sorted(_LAZY)
+] + sorted(set(_LAZY) - {"Hydrogel", *_THERMODYNAMICS})
 
 
 def __getattr__(name):
-    module = _LAZY.get(name)
-    if module is None:
+    if name == "__version__":  # shipped in the shapeopt distribution, so its version
+        import shapeopt
+
+        value = shapeopt.__version__
+    elif name in _LAZY_MODULES:
+        value = importlib.import_module(_LAZY_MODULES[name])
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
         raise AttributeError(f"module 'shapeopt_hydrogel' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_LAZY_MODULES))

@@ -9,6 +9,13 @@ Subcommands::
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
 Every run prints a table at the end; progress bars go to stderr (``--quiet`` turns them off).
+``confine`` and ``free`` write what ``--outputs`` names (default: everything they can write),
+and compute only the analyses those outputs need.
+
+Starting is cheap: this module imports argparse-level things alone, the parser is built from
+the light :mod:`~.study.parameters` and :mod:`~.study.output_kinds`, and the options are
+checked before the solvers (numpy, scipy) load, so ``--help``, ``--version`` and a bad
+option's error take a fraction of a second (``benchmarks/bench_startup.py``).
 
 Exit status (:data:`EXIT_CODES`): 0 when every solve converged and every state passed its
 geometric checks; 3 when a solve stopped before converging (the results are written and
@@ -45,14 +52,17 @@ def _defaults():
 def _method_help():
     from .study.parameters import method_names
 
-    names = method_names()
+    names = method_names()  # the static list: the optimizers stay unloaded
     default = _defaults()["method"]
     listed = ", ".join(f"{n} (default)" if n == default else n for n in names)
     return f"optimizer: {listed}, or several joined by '+'"
 
 
-def _gel_options(p, out_default):
-    from .study.parameters import CONTACTS, NETWORKS, PROTOCOLS, QUALITY_PRESETS
+def _gel_options(p, out_default, beads=True):
+    """The gel's, the solver's and the output's options (``beads``: the gel is confined by
+    beads, so its mesh options include the patches facing them); returns the argument groups
+    by title, for a subcommand to add its own options to."""
+    from .study.parameters import NETWORKS, PROTOCOLS, QUALITY_PRESETS
 
     d = _defaults()
     g = p.add_argument_group("gel")
@@ -84,13 +94,15 @@ def _gel_options(p, out_default):
                    help="uniform refinements of the generated ball, each halving every edge: nested meshes "
                         f"(default {d['refinements']})")
     g.add_argument("--surface-mesh-size", type=float, default=d["surface_mesh_size"], metavar="H",
-                   help="edge length on the ball's surface (default min(H, 0.18 R), finer where beads need "
-                        "it: two swollen edges per bead radius)")
-    g.add_argument("--contact-mesh-size", type=float, default=d["contact_mesh_size"], metavar="H",
-                   help="grade the ball: this edge length on the surface patches facing the beads, coarser "
-                        "elsewhere (default: an ungraded ball)")
-    g.add_argument("--contact-patch-radius", type=float, default=d["contact_patch_radius"], metavar="R",
-                   help="radius of those patches on the initial ball (default R_b / r_sw^(1/3))")
+                   help="edge length on the ball's surface (default min(H, 0.18 R)"
+                        + (", finer where beads need it: two swollen edges per bead radius)" if beads else
+                           ", and the confined study's surface edge: the same mesh as hydrogel confine's)"))
+    if beads:
+        g.add_argument("--contact-mesh-size", type=float, default=d["contact_mesh_size"], metavar="H",
+                       help="grade the ball: this edge length on the surface patches facing the beads, coarser "
+                            "elsewhere (default: an ungraded ball)")
+        g.add_argument("--contact-patch-radius", type=float, default=d["contact_patch_radius"], metavar="R",
+                       help="radius of those patches on the initial ball (default R_b / r_sw^(1/3))")
     s = p.add_argument_group("solver")
     s.add_argument("--protocol", choices=PROTOCOLS, default=d["protocol"],
                    help="equilibrium: solved to the force test (default); paper: the paper's fixed-step protocol "
@@ -111,12 +123,33 @@ def _gel_options(p, out_default):
     s.add_argument("--ctol", type=float, default=d["ctol"], help=f"constraint tolerance (default {d['ctol']:g})")
     o = p.add_argument_group("output")
     o.add_argument("--seed", type=int, default=d["seed"],
-                   help=f"seed of the bead placement and the mesh (default {d['seed']})")
+                   help=f"seed of {'the bead placement and ' if beads else ''}the mesh (default {d['seed']})")
     o.add_argument("--out", default=out_default, metavar="DIR", help=f"output directory (default {out_default})")
     o.add_argument("--quiet", action="store_true", help="no progress bars")
+    return {"gel": g, "solver": s, "output": o}
 
 
-def _bead_options(p, with_count=True, with_error_estimate=True):
+def _outputs_option(group, allowed, default):
+    """``--outputs LIST``: which of ``allowed`` (output names) the run computes and writes;
+    ``default`` when not given (the names are checked by :func:`_chosen_outputs`)."""
+    from .study.output_kinds import OUTPUT_KINDS
+
+    listed = "; ".join(f"{name}: {OUTPUT_KINDS[name].files}" for name in allowed)
+    shown = "all" if tuple(default) == tuple(allowed) else ",".join(default)
+    group.add_argument("--outputs", default=None, metavar="LIST",
+                       help=f"what to compute and write, comma-separated (default {shown}): {listed}. Only the "
+                            "analyses they need run: --outputs summary renders nothing")
+
+
+def _chosen_outputs(args, allowed, default):
+    """The output names of ``args.outputs`` (``default`` without the option), checked."""
+    from .study.output_kinds import select_outputs
+
+    return tuple(default) if args.outputs is None else select_outputs(args.outputs, allowed)
+
+
+def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True):
+    """The beads' options (``with_image``: the run can write the simulated image)."""
     from .study.parameters import CONTACTS, CONTINUATIONS, ERROR_ESTIMATES
 
     d = _defaults()
@@ -145,8 +178,9 @@ def _bead_options(p, with_count=True, with_error_estimate=True):
                         "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "
                         "breaks only weakly: the same c to a few hundredths of a point, far fewer iterations on fine "
                         "meshes)")
-    p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
-                   help=f"voxels across the simulated image (default {d['image_resolution']})")
+    if with_image:
+        p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
+                       help=f"voxels across the simulated image (default {d['image_resolution']})")
     if not with_error_estimate:  # (converge: its levels are each other's estimate, and report c alone)
         return
     p.add_argument("--no-sensitivities", dest="sensitivities", action="store_false", default=d["sensitivities"],
@@ -164,33 +198,48 @@ def _version():
     return __version__
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: argparse's, with the version looked up when asked for (reading the
+    distribution's metadata costs more than building the parser)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"{parser.prog} (shapeopt) {_version()}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser():
     """The argument parser of ``hydrogel`` (one subparser per subcommand)."""
     from .study.parameters import DEFAULT_BEAD_COUNTS
 
     parser = argparse.ArgumentParser(prog="hydrogel", description="Hydrogel swelling under confinement "
                                      "(the paper's confined-bead study).")
-    parser.add_argument("--version", action="version", version=f"%(prog)s (shapeopt) {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,converge,run}")
     confine = sub.add_parser("confine", help="unconfined and confined equilibria, analysis and figures")
+    from .study.output_kinds import FREE_DEFAULT_OUTPUTS, FREE_OUTPUTS, OUTPUTS
+
     _bead_options(confine)
-    _gel_options(confine, "results/confine")
-    confine.add_argument_group("solver").add_argument(
+    groups = _gel_options(confine, "results/confine")
+    _outputs_option(groups["output"], OUTPUTS, OUTPUTS)
+    groups["solver"].add_argument(
         "--restarts", type=int, default=_defaults()["restarts"], metavar="N",
         help="check the confined answer: solve again N times from it pushed by a smooth random displacement of a "
              "quarter edge; reports whether each came back to the same equilibrium, and a lower one found becomes "
              "the answer (default 0: no check)")
     _checkpoint_options(confine)
     free = sub.add_parser("free", help="the unconfined equilibrium alone")
-    _gel_options(free, "results/free")
+    _outputs_option(_gel_options(free, "results/free", beads=False)["output"], FREE_OUTPUTS, FREE_DEFAULT_OUTPUTS)
     sweep = sub.add_parser("sweep", help="swelling suppression c over a grid of cases (Fig. 3G), on dask")
     _sweep_options(sweep, DEFAULT_BEAD_COUNTS)
-    _bead_options(sweep, with_count=False)
+    _bead_options(sweep, with_count=False, with_image=False)  # (its cases write records, not images)
     _gel_options(sweep, "results/sweep")
     converge = sub.add_parser("converge", help="c on nested meshes (each level halves every edge), extrapolated")
     converge.add_argument("--levels", type=int, default=3, metavar="N",
                           help="mesh levels: the base and N-1 refinements (default 3; 3 give a Richardson limit)")
-    _bead_options(converge, with_error_estimate=False)
+    _bead_options(converge, with_error_estimate=False, with_image=False)
     _gel_options(converge, "results/converge")
     run = sub.add_parser("run", help="run a scene file (TOML)")
     run.add_argument("scene", metavar="SCENE.toml")
@@ -349,16 +398,28 @@ _AXIS_DESTS = {"beads": "bead_counts", "bead_radius": "bead_radii", "swelling_ra
                "bead_stiffness": "bead_stiffnesses"}
 
 
-def main(argv=None):
-    """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`)."""
-    from .analysis import GeometryError
-    from .study.pipeline import REFUSED_FILES
-
-    args = build_parser().parse_args(argv)
-    progress = not args.quiet
+def _start_run():
+    """Set up this process for a run, once its options are checked (the optimizers load here,
+    not before: a bad option fails without them)."""
     from shapeopt.optimize import retain_freed_memory
 
     retain_freed_memory()  # this process is the run: large temporaries reuse their pages
+
+
+def _geometry_error(err):
+    """Whether ``err`` is a :class:`~shapeopt.geometry.check_report.GeometryError`, without
+    importing the geometry checks (no such error exists unless their module is loaded)."""
+    report = sys.modules.get("shapeopt.geometry.check_report")
+    return report is not None and isinstance(err, report.GeometryError)
+
+
+def main(argv=None):
+    """Entry point of ``hydrogel``; returns the exit status (:data:`EXIT_CODES`).
+
+    The options are checked (parameters, output names, the output directory, a scene file)
+    before the solvers load, so that bad input fails at once."""
+    args = build_parser().parse_args(argv)
+    progress = not args.quiet
     network = getattr(args, "network", None)
     try:
         if args.command not in ("run", "sweep"):  # a sweep's directory accumulates records: it checks its own
@@ -366,9 +427,13 @@ def main(argv=None):
 
             check_output_directory(args.out)  # before any work: a bad --out fails now, not after the solve
         if args.command == "confine":
-            from .study import run_confinement
+            from .study.output_kinds import OUTPUTS
 
-            result = run_confinement(parameters_from_args(args), out_dir=args.out, progress=progress,
+            params, outputs = parameters_from_args(args), _chosen_outputs(args, OUTPUTS, OUTPUTS)
+            _start_run()
+            from .study.protocol import run_confinement
+
+            result = run_confinement(params, out_dir=args.out, progress=progress, outputs=outputs,
                                      checkpoint_every=args.checkpoint_every, resume=args.resume)
             _say_resumed(result.resumed)
             print(result.table())
@@ -376,29 +441,39 @@ def main(argv=None):
             print(result.answer())
             stages = result.stages
         elif args.command == "free":
-            from .study import run_free
+            from .study.output_kinds import FREE_DEFAULT_OUTPUTS, FREE_OUTPUTS
 
-            result = run_free(parameters_from_args(args), out_dir=args.out, progress=progress)
+            params, outputs = parameters_from_args(args), _chosen_outputs(args, FREE_OUTPUTS, FREE_DEFAULT_OUTPUTS)
+            _start_run()
+            from .study.protocol import run_free
+
+            result = run_free(params, out_dir=args.out, progress=progress, outputs=outputs)
             print(result.table())
             print(f"wrote {len(result.files)} files to {args.out}")
             stages = {"free": result.stage}
         elif args.command == "sweep":
-            return sweep_command(args, parameters_from_args(args), progress)
+            params = parameters_from_args(args)
+            _start_run()
+            return sweep_command(args, params, progress)
         elif args.command == "converge":
+            params = parameters_from_args(args)
+            _start_run()
             from .study.convergence import run_convergence
 
-            result = run_convergence(parameters_from_args(args), levels=args.levels, progress=progress)
+            result = run_convergence(params, levels=args.levels, progress=progress, outputs=())  # c alone
             print(result.table())
             path = result.write_csv(args.out)
             print(f"wrote {path}")
             stages = {f"level {row['refinements']} confined": r.stages["confined"]
                       for row, r in zip(result.levels, result.results)}
         else:
-            from .scene import load_scene, run_scene
-            from .scene.run import output_directory
+            from .scene.schema import load_scene
             from .study.output_dir import check_output_directory
 
             scene = load_scene(args.scene)
+            _start_run()
+            from .scene.run import output_directory, run_scene
+
             check_output_directory(output_directory(scene, args.out), "--out" if args.out else "output.dir")
             result = run_scene(scene, out_dir=args.out, progress=progress, checkpoint_every=args.checkpoint_every,
                                resume=args.resume)
@@ -408,7 +483,12 @@ def main(argv=None):
             print(result.answer())
             stages = result.stages
             network = result.built.get("network")
-    except GeometryError as err:
+    except ShapeOptError as err:
+        if not _geometry_error(err):
+            print(f"hydrogel {args.command}: error: {err}", file=sys.stderr)
+            return 2
+        from .study.pipeline import REFUSED_FILES
+
         print(f"hydrogel {args.command}: the solved state fails its geometric checks: {err}", file=sys.stderr)
         if getattr(args, "network", None) == "isotropic":
             # refining does not help: the premise fails (the mesh distorts without resistance)
@@ -419,9 +499,6 @@ def main(argv=None):
             print(f"hydrogel {args.command}: the free equilibrium and the refused state (for inspection, not a "
                   f"result) are in {kept}: {', '.join(REFUSED_FILES)}", file=sys.stderr)
         return 4
-    except ShapeOptError as err:
-        print(f"hydrogel {args.command}: error: {err}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(f"hydrogel {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -21,14 +21,48 @@ one table of obstacle kinds), :mod:`.schema` (the allowed keys and the validatio
 See docs/study.md for the reference of every key and a complete example.
 """
 
-from .build import build_case
-from .document import Scene, SceneError
-from .expression import Expression
-from .grid import scene_cases
-from .obstacle_kinds import OBSTACLE_KINDS, ObstacleKind
-from .result import SceneResult
-from .run import run_scene
-from .schema import SCENE_KEYS, load_scene, parse_scene
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
+    from .build import build_case
+    from .document import Scene, SceneError
+    from .expression import Expression
+    from .grid import scene_cases
+    from .obstacle_kinds import OBSTACLE_KINDS, ObstacleKind
+    from .result import SceneResult
+    from .run import run_scene
+    from .schema import SCENE_KEYS, load_scene, parse_scene
+
+# name -> the module defining it, imported on first use: ``hydrogel run`` reads and checks
+# a scene (:mod:`.schema`) before the study's solvers load, so a typo fails at once
+_LAZY = {
+    "build_case": "build",
+    "Scene": "document",
+    "SceneError": "document",
+    "Expression": "expression",
+    "scene_cases": "grid",
+    "OBSTACLE_KINDS": "obstacle_kinds",
+    "ObstacleKind": "obstacle_kinds",
+    "SceneResult": "result",
+    "run_scene": "run",
+    "SCENE_KEYS": "schema",
+    "load_scene": "schema",
+    "parse_scene": "schema",
+}
 
 __all__ = ["SceneError", "Scene", "SceneResult", "Expression", "load_scene", "parse_scene", "run_scene",
            "SCENE_KEYS", "OBSTACLE_KINDS", "ObstacleKind", "build_case", "scene_cases"]
+
+
+def __getattr__(name):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shapeopt_hydrogel.scene' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -43,20 +43,67 @@ they write), :mod:`.grid` (a sweep's cases), :mod:`.sweep` (running them, on das
 :mod:`.convergence` (the case on nested meshes, extrapolated).
 """
 
-from .analyze import Analysis, analyze, closest_distance
-from .convergence import ConvergenceResult, Extrapolation, richardson, run_convergence
-from .free_states import clear_free_states
-from .grid import grid_cases
-from .model import gel_functional, network_energies, reference_ball
-from .outputs import FIGURES, OUTPUTS, write_outputs
-from .parameters import DEFAULT_MESH_SIZE, NETWORKS, ConfinementParameters
-from .pipeline import Case, run_case
-from .protocol import confinement_case, run_confinement, run_free
-from .record import RunRecord, StageResult, swelling_suppression
-from .results import ConfinementResult, FreeResult, mesh_statistics, package_versions
-from .solver import SolverSettings, confine, solve_equilibrium
-from .sweep import run_sweep
-from .sweep_result import GridSweepResult
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
+    from .analyze import Analysis, analyze, closest_distance
+    from .convergence import ConvergenceResult, Extrapolation, richardson, run_convergence
+    from .free_states import clear_free_states
+    from .grid import grid_cases
+    from .model import gel_functional, network_energies, reference_ball
+    from .outputs import FIGURES, OUTPUTS, write_outputs
+    from .parameters import DEFAULT_MESH_SIZE, NETWORKS, ConfinementParameters
+    from .pipeline import Case, run_case
+    from .protocol import confinement_case, run_confinement, run_free
+    from .record import RunRecord, StageResult, swelling_suppression
+    from .results import ConfinementResult, FreeResult, mesh_statistics, package_versions
+    from .solver import SolverSettings, confine, solve_equilibrium
+    from .sweep import run_sweep
+    from .sweep_result import GridSweepResult
+
+# name -> the module defining it, imported on first use: the command line imports
+# ``study.parameters`` (the defaults) to build its parser, which must not cost the whole
+# study (numpy, scipy, the solvers)
+_LAZY = {
+    "Analysis": "analyze",
+    "analyze": "analyze",
+    "closest_distance": "analyze",
+    "ConvergenceResult": "convergence",
+    "Extrapolation": "convergence",
+    "richardson": "convergence",
+    "run_convergence": "convergence",
+    "clear_free_states": "free_states",
+    "grid_cases": "grid",
+    "gel_functional": "model",
+    "network_energies": "model",
+    "reference_ball": "model",
+    "FIGURES": "outputs",
+    "OUTPUTS": "outputs",
+    "write_outputs": "outputs",
+    "DEFAULT_MESH_SIZE": "parameters",
+    "NETWORKS": "parameters",
+    "ConfinementParameters": "parameters",
+    "Case": "pipeline",
+    "run_case": "pipeline",
+    "confinement_case": "protocol",
+    "run_confinement": "protocol",
+    "run_free": "protocol",
+    "RunRecord": "record",
+    "StageResult": "record",
+    "swelling_suppression": "record",
+    "ConfinementResult": "results",
+    "FreeResult": "results",
+    "mesh_statistics": "results",
+    "package_versions": "results",
+    "SolverSettings": "solver",
+    "confine": "solver",
+    "solve_equilibrium": "solver",
+    "run_sweep": "sweep",
+    "GridSweepResult": "sweep_result",
+}
 
 __all__ = [
     "DEFAULT_MESH_SIZE", "FIGURES", "ConfinementParameters", "StageResult", "RunRecord", "ConfinementResult",
@@ -66,3 +113,30 @@ __all__ = [
     "clear_free_states", "package_versions", "OUTPUTS", "NETWORKS", "Analysis", "Case", "run_case",
     "SolverSettings", "network_energies", "run_convergence", "richardson", "ConvergenceResult", "Extrapolation",
 ]
+
+
+class _StudyPackage(types.ModuleType):
+    """The package's module type: ``analyze`` names both a submodule and its function, and
+    importing the submodule sets the package's attribute to the module; the package keeps
+    the function under that name (as the eager ``from .analyze import analyze`` did)."""
+
+    def __setattr__(self, name, value):
+        if name == "analyze" and isinstance(value, types.ModuleType):
+            value = value.analyze
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _StudyPackage
+
+
+def __getattr__(name):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shapeopt_hydrogel.study' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

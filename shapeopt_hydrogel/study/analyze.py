@@ -9,7 +9,7 @@ import numpy as np
 from shapeopt.errors import ParameterError
 
 from ..beads import closest_distance
-from .outputs import OUTPUTS
+from .output_kinds import OUTPUTS, needed_analyses
 
 __all__ = ["Analysis", "closest_distance", "analyze"]
 
@@ -84,8 +84,9 @@ class Analysis:
 
 def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OUTPUTS, image_resolution=128,
             energies=(), obstacles=(), held=()):
-    """Compute the analyses that ``outputs`` need (all by default) and return an
-    :class:`Analysis`.
+    """Compute the analyses that ``outputs`` need (all by default; what each output needs:
+    :data:`~.output_kinds.OUTPUT_KINDS`) and return an :class:`Analysis`.  The others stay
+    ``None``: a run that writes no figure computes no slice, no profiles and no image.
 
     ``free`` may be ``None`` (no strain analysis then).  Strain needs ``free``; the contact
     profile and Hertz fit need beads.  The contact forces are minus the gradient of the whole
@@ -98,21 +99,21 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
     """
     from .. import analysis as an
 
-    want = set(outputs)
+    need = needed_analyses(outputs)
     out = Analysis()
-    if free is not None and want & {"meshes", "slice", "profiles", "summary"}:
+    if free is not None and "strain" in need:
         inv = an.strain_invariants(free, confined)
         out.I1, out.I3 = inv.I1, inv.I3
-        if want & {"profiles", "summary"}:
+        if "profiles" in need:
             centres = an.element_centroids(confined)
             w = confined.measures()
             centre = an.gel_centroid(confined)
             # 20 bins, the empty ones (near the centre on a coarse mesh) merged outwards
             out.profiles = {q: an.radial_profile(v, centres, center=centre, bins=20, weights=w, merge_empty=True)
                             for q, v in (("I1", inv.I1), ("I3", inv.I3))}
-        if "slice" in want:
+        if "slice" in need:
             out.strain_slice = an.slice_elements(confined, inv.I1, axis="z", offset=0.0)
-    if want & {"meshes", "forces", "contact", "summary"}:
+    if "forces" in need:
         everything = [(gel, 1.0)] + list(energies)
         gradient = an.total_gradient(everything, confined)
         touching = an.contact_vertices(confined, obstacles)
@@ -133,7 +134,7 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
         if bead_centers is not None and len(bead_centers):
             out.torque_fraction = an.bead_torque_fraction(confined.vertices, out.forces, bead_centers)
         out.pressure = an.contact_pressure(out.forces, confined)
-        if bead_centers is not None and len(bead_centers) and want & {"contact", "summary"}:
+        if bead_centers is not None and len(bead_centers) and "contact_profile" in need:
             out.contact_profile = an.contact_profile(confined, out.pressure.magnitude, bead_centers, bead_radius)
             ok = np.isfinite(out.contact_profile.mean)
             if np.count_nonzero(ok) >= 3:
@@ -141,6 +142,6 @@ def analyze(free, confined, gel, bead_centers=None, bead_radius=None, outputs=OU
                     out.hertz = an.fit_hertz(out.contact_profile.d, out.contact_profile.mean)
                 except (RuntimeError, ValueError, ParameterError):
                     out.hertz = None  # too few contacts for a fit: reported as null
-    if "image" in want:
+    if "image" in need:
         out.image = an.projection_image(confined, axis="z", resolution=image_resolution)
     return out

@@ -131,9 +131,14 @@ class ConvergenceResult:
         return Path(out_dir) / "convergence.csv"
 
 
-def run_convergence(params, levels=3, progress=False):
+def run_convergence(params, levels=3, progress=False, outputs=None):
     """Run the confined case of ``params`` on ``levels`` nested meshes (``params.refinements``
-    is the coarsest level's) and extrapolate ``c``.  Returns a :class:`ConvergenceResult`."""
+    is the coarsest level's) and extrapolate ``c``.  Returns a :class:`ConvergenceResult`.
+
+    ``outputs``: the output names whose analyses each level's result carries (nothing is
+    written; default all, :data:`~.output_kinds.OUTPUTS`); ``()`` computes ``c`` alone, as
+    ``hydrogel converge`` does."""
+    from .output_kinds import OUTPUTS
     from .protocol import run_confinement
 
     levels = int(levels)
@@ -144,7 +149,7 @@ def run_convergence(params, levels=3, progress=False):
         # the levels are each other's nested pairs: no partner of their own
         p = replace(params, refinements=params.refinements + level, error_estimate="none",
                     sensitivities=False)
-        result = run_confinement(p, progress=progress)
+        result = run_confinement(p, progress=progress, outputs=OUTPUTS if outputs is None else outputs)
         confined = result.stages["confined"]
         rows.append(dict(refinements=p.refinements, edge_length=p.edge_length,
                          tetrahedra=int(result.mesh_stats["tetrahedra"]), c=float(result.c),

@@ -1,5 +1,5 @@
-"""The files a run writes: the output names, their dispatch (:func:`write_outputs`) and the
-CSV, JSON and VTU writers.
+"""The files a run writes: their dispatch (:func:`write_outputs`; the output names and what
+each needs: :mod:`.output_kinds`) and the CSV, JSON and VTU writers.
 
 Every VTU file holds one kind of cell and no NaN, so ParaView (or meshio) opens it with every
 array on every cell: ``free.vtu`` / ``confined.vtu`` the tetrahedra with their data,
@@ -15,25 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
+# the names and what each needs: one table, :mod:`.output_kinds` (re-exported here)
+from .output_kinds import FIGURES, OUTPUTS
+
 __all__ = ["FIGURES", "OUTPUTS", "write_outputs", "write_summary", "write_csv", "write_json", "write_mesh",
            "write_volume", "write_surface", "write_beads", "write_bead_surfaces", "gel_cell_data", "mark_not_converged"]
-
-#: output name -> file written by :func:`write_outputs`
-FIGURES = {
-    "render": "render.png",          # Fig. 1B: swollen gel with translucent beads
-    "image": "image.png",            # Fig. 1C: simulated camera image
-    "slice": "slice_trCG.png",       # Fig. 3D-F: tr CG on the x-y slice
-    "profiles": "profiles.png",      # Fig. 3H-I: angular averages of I1, I3
-    "forces": "forces.png",          # Fig. 4A-C: boundary force field
-    "contact": "contact.png",        # Fig. 4D: contact pressure with the Hertz fit
-}
 
 #: the unit of the contact forces: energy density (k_B T per solvent-molecule volume nu_s)
 #: times length squared, lengths in the unit the gel radius is given in
 FORCE_UNIT = "k_B T L^2 / nu_s"
 
-#: every output :func:`write_outputs` knows
-OUTPUTS = ("summary", "meshes", "beads", "history", *FIGURES)
 
 def write_csv(path, header, columns):
     """A CSV file with ``header`` and one column per entry of ``columns`` (floats written

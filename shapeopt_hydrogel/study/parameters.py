@@ -3,18 +3,29 @@
 The Flory–Rehner defaults are the paper's (``shapeopt_hydrogel.thermodynamics.PAPER_PARAMETERS``);
 the rest are its Fig. 3 case and the study's solver settings.  The command line
 (``hydrogel``) and scene files take their defaults from here (:meth:`ConfinementParameters.defaults`).
+
+The module imports neither numpy nor the solvers (the names of the optimizer methods are
+listed here, :data:`METHOD_NAMES`), so that ``hydrogel --help`` and a bad option's error
+cost no more than Python's start.
 """
 
+import math
+import sys
 from dataclasses import MISSING, dataclass, fields, replace
-
-import numpy as np
 
 from shapeopt.errors import ParameterError
 
-from ..thermodynamics import PAPER_PARAMETERS
-
-__all__ = ["DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "bead_surface_bound", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
+__all__ = ["PAPER_FLORY_REHNER", "METHOD_NAMES", "DEFAULT_MESH_SIZE", "FACES_PER_BEAD_RADIUS", "bead_surface_bound", "DEFAULT_BEAD_COUNTS", "NETWORKS", "PROTOCOLS",
            "QualityPreset", "QUALITY_PRESETS", "ConfinementParameters", "method_names", "check_method"]
+
+#: The paper's Flory–Rehner parameters, ``shapeopt_hydrogel.thermodynamics.PAPER_PARAMETERS``
+#: written out (that module loads numpy; the two are tested equal).
+PAPER_FLORY_REHNER = {"chi": 0.499, "phi_ref": 0.0359465, "elastic": 1.0}
+
+#: The optimizer methods shapeopt registers itself, in the order of
+#: ``shapeopt.optimize.METHODS`` (tested equal to it): the command line lists and checks them
+#: without loading the optimizers.
+METHOD_NAMES = ("relax", "linesearch", "conjugate_gradient", "lbfgs", "newton")
 
 #: The default edge length of the generated ball, for the study and for scene files (chosen
 #: so ``hydrogel confine`` with its defaults finishes in well under a minute; see
@@ -108,10 +119,20 @@ ERROR_ESTIMATES = ("pair", "none")
 
 def method_names():
     """The optimizer methods a stage can run: the names registered in
-    ``shapeopt.optimize.METHODS``."""
-    from shapeopt.optimize import METHODS
+    ``shapeopt.optimize.METHODS``.  Until the optimizers are loaded nothing can have
+    registered another method, so that is :data:`METHOD_NAMES`, without loading them."""
+    registry = sys.modules.get("shapeopt.optimize.methods")
+    return METHOD_NAMES if registry is None else tuple(registry.METHODS)
 
-    return tuple(METHODS)
+
+def _scalar_types(*builtin):
+    """``builtin`` and numpy's scalar types of that kind, when numpy is loaded (a value cannot
+    be a numpy scalar otherwise): validation without importing numpy."""
+    np = sys.modules.get("numpy")
+    if np is None:
+        return builtin
+    extra = {int: (np.integer,), float: (np.floating,), bool: (np.bool_,)}
+    return builtin + tuple(t for b in builtin for t in extra[b])
 
 
 def check_method(method):
@@ -136,7 +157,7 @@ class ConfinementParameters:
     swelling_ratio : float
         ``r_sw = V_free / V_i`` of the unconfined gel; sets ``phi0``.
     chi, phi_ref, elastic : float
-        Flory–Rehner parameters (default: the paper's, ``PAPER_PARAMETERS``).
+        Flory–Rehner parameters (default: the paper's, :data:`PAPER_FLORY_REHNER`).
     charge_fraction, salt : float
         An ionic gel: fixed charges per monomer ``f`` in [0, 1) and the bath's salt
         concentration per lattice site (the ideal Donnan term of
@@ -261,9 +282,9 @@ class ConfinementParameters:
     beads: int = 20
     bead_radius: float = 0.7
     swelling_ratio: float = 3.0
-    chi: float = PAPER_PARAMETERS["chi"]
-    phi_ref: float = PAPER_PARAMETERS["phi_ref"]
-    elastic: float = PAPER_PARAMETERS["elastic"]
+    chi: float = PAPER_FLORY_REHNER["chi"]
+    phi_ref: float = PAPER_FLORY_REHNER["phi_ref"]
+    elastic: float = PAPER_FLORY_REHNER["elastic"]
     charge_fraction: float = 0.0
     salt: float = 0.0
     bead_stiffness: float | None = None
@@ -321,11 +342,11 @@ class ConfinementParameters:
         """Raise :class:`~shapeopt.errors.ParameterError` naming the first bad parameter."""
         def number(name, low=None, low_open=True, integer=False):
             value = getattr(self, name)
-            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            ok = isinstance(value, _scalar_types(int, float)) and not isinstance(value, _scalar_types(bool))
             if ok and integer:
                 ok = float(value).is_integer()
             if ok:
-                ok = bool(np.isfinite(value)) and (low is None or (value > low if low_open else value >= low))
+                ok = math.isfinite(value) and (low is None or (value > low if low_open else value >= low))
             if not ok:
                 kind = "an integer" if integer else "a finite number"
                 bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
@@ -359,7 +380,7 @@ class ConfinementParameters:
         if self.continuation not in CONTINUATIONS:
             raise ParameterError(f"parameter continuation must be one of {', '.join(CONTINUATIONS)}, "
                                  f"got {self.continuation!r}")
-        if not isinstance(self.hold_rotation, (bool, np.bool_)):
+        if not isinstance(self.hold_rotation, _scalar_types(bool)):
             raise ParameterError(f"parameter hold_rotation must be true or false, got {self.hold_rotation!r}")
         number("restarts", 0, low_open=False, integer=True)
         if self.restarts and self.protocol == "paper":
@@ -377,7 +398,7 @@ class ConfinementParameters:
         number("network_scale", 0.0, low_open=False)
         if self.network_scale > 1.0:
             raise ParameterError(f"parameter network_scale must be between 0 and 1, got {self.network_scale!r}")
-        if not isinstance(self.sensitivities, (bool, np.bool_)):
+        if not isinstance(self.sensitivities, _scalar_types(bool)):
             raise ParameterError(f"parameter sensitivities must be True or False, got {self.sensitivities!r}")
         if self.error_estimate not in ERROR_ESTIMATES:
             raise ParameterError(f"parameter error_estimate must be one of {', '.join(ERROR_ESTIMATES)}, "

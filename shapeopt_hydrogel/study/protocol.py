@@ -17,7 +17,7 @@ from .free_states import free_key, keep_free_state, kept_free_state
 from .mesh_error import coarser_parameters
 from .sensitivities import GEL_PARAMETERS, gel_builder
 from .model import gel_functional, network_energies, reference_ball
-from .outputs import OUTPUTS
+from .output_kinds import FREE_DEFAULT_OUTPUTS, OUTPUTS
 from .parameters import ConfinementParameters
 from .pipeline import Case, run_case
 from .record import swelling_suppression
@@ -163,10 +163,11 @@ def run_confinement(params=None, out_dir=None, progress=True, outputs=OUTPUTS, f
     return out
 
 
-def run_free(params=None, out_dir=None, progress=True):
+def run_free(params=None, out_dir=None, progress=True, outputs=FREE_DEFAULT_OUTPUTS):
     """The unconfined equilibrium alone; returns a :class:`~.results.FreeResult`.
 
-    Writes ``summary.json``, ``free.vtu`` and ``render.png`` into ``out_dir`` when given.
+    Writes ``outputs`` (names of :data:`~.output_kinds.FREE_OUTPUTS`; by default
+    ``summary.json``, the meshes and ``render.png``) into ``out_dir`` when given.
     """
     params = params or ConfinementParameters()
     started = time.perf_counter()
@@ -176,7 +177,7 @@ def run_free(params=None, out_dir=None, progress=True):
         gel = gel_functional(reference, params)
     timings["mesh"] = bar.seconds
     case = Case(reference=reference, gel=gel, energies=network_energies(gel, params),
-                solver=SolverSettings.of(params), outputs=("summary", "meshes", "render"), confined=False,
+                solver=SolverSettings.of(params), outputs=tuple(outputs), confined=False,
                 note=params.protocol_note)
 
     def result(run):
