@@ -57,3 +57,8 @@ class OptimizationError(ShapeOptError, RuntimeError):
 
 class ShapeOptWarning(UserWarning):
     """A suspicious but recoverable state (an element close to inverting, a slow solver)."""
+
+
+class InsufficientMemoryError(ShapeOptError, MemoryError):
+    """A computation would need more memory than this machine has available; raised before
+    allocating, with the estimate and what to change."""

@@ -3,12 +3,15 @@ problem), as the paper does before adding each bead as a hard-sphere constraint.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from shapeopt.errors import OptimizationError, ParameterError
+from shapeopt.errors import OptimizationError, ParameterError, ShapeOptWarning
 
-__all__ = ["place_beads", "random_packing", "bead_overlap", "closest_distance", "thomson_energy"]
+__all__ = ["place_beads", "random_packing", "bead_overlap", "closest_distance", "thomson_energy", "overlapping_pairs",
+           "warn_if_overlapping"]
 
 
 def thomson_energy(centers: ArrayLike) -> float:
@@ -19,7 +22,8 @@ def thomson_energy(centers: ArrayLike) -> float:
 
 
 def place_beads(
-    n: int, bead_radius: float, gel_radius: float = 1.0, seed: int | None = None, iterations: int = 500
+    n: int, bead_radius: float, gel_radius: float = 1.0, seed: int | None = None, iterations: int = 500,
+    method: str = "auto",
 ) -> NDArray[np.float64]:
     """Centres of ``n`` beads of radius ``bead_radius`` touching a gel ball of radius
     ``gel_radius``: points on the shell ``|c| = gel_radius + bead_radius`` minimizing the
@@ -40,9 +44,18 @@ def place_beads(
     order or reaches another local minimum, the beads still depend on the machine:
     docs/hydrogel.md; the measurements: docs/speed-accuracy.md).
 
+    All pairs of beads interact, so memory and time grow as ``n^2``: above
+    :data:`THOMSON_ALL_PAIRS_MAX` beads (``method="auto"``) the repulsion is cut off at
+    :data:`CUTOFF_SPACINGS` mean spacings, shifted so energy and force vanish there, and
+    only the pairs within it (found with a KD-tree) interact, from an even start (a
+    Fibonacci lattice turned by the seed): memory linear in ``n``.  That is a different
+    problem from Thomson's, so ``"auto"`` warns when it takes it; ``method="thomson"`` or
+    ``"cutoff"`` choose.  Either way the memory is estimated first, and a size this machine
+    cannot hold raises :class:`~shapeopt.errors.InsufficientMemoryError` with the estimate.
+
     Returns an array ``(n, 3)``.  Many large beads overlap one another on the shell (the
     paper's 120/0.3, 40/0.6 and 20/0.7 cases do: jammed beads); that is allowed, and
-    :func:`bead_overlap` measures it.
+    :func:`bead_overlap` measures it (:func:`overlapping_pairs` names them).
     """
     import shapeopt as so
     from .potentials import PairwisePotential, ScalarPotential
@@ -52,15 +65,31 @@ def place_beads(
     for name, value in (("bead_radius", bead_radius), ("gel_radius", gel_radius)):
         if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
             raise ParameterError(f"place_beads {name} must be a finite number > 0, got {value!r}")
+    if method not in ("auto", "thomson", "cutoff"):
+        raise ParameterError(f"place_beads method must be 'auto', 'thomson' or 'cutoff', got {method!r}")
+    n = int(n)
     shell_radius = float(gel_radius) + float(bead_radius)
+    if method == "auto":
+        method = "thomson" if n <= THOMSON_ALL_PAIRS_MAX else "cutoff"
+        if method == "cutoff":
+            warnings.warn(f"placing {n:,} beads: the Coulomb repulsion of all {n * (n - 1) // 2:,} pairs (the "
+                          f"Thomson problem) grows as n^2, so it is cut off at {CUTOFF_SPACINGS:g} mean spacings "
+                          f"(pairs found with a KD-tree, memory linear in n), from an even start; pass "
+                          f"method='thomson' to solve all pairs", ShapeOptWarning, stacklevel=2)
+    _require_placement_memory(n, float(bead_radius), shell_radius, method)
     rng = np.random.default_rng(seed)
-    start = rng.normal(size=(int(n), 3))
+    start = rng.normal(size=(n, 3)) if method == "thomson" else _fibonacci_sphere(n) @ _random_rotation(rng).T
     start *= shell_radius / np.linalg.norm(start, axis=1, keepdims=True)
     if n == 1:
         return start
     mesh = so.Mesh(start.copy())
     prob = so.OptimizationProblem(mesh)
-    prob.add_energy(PairwisePotential("1/r"))
+    if method == "thomson":
+        prob.add_energy(PairwisePotential("1/r"))
+    else:
+        rc = CUTOFF_SPACINGS * _mean_spacing(n, shell_radius)
+        # shifted force: phi(rc) = phi'(rc) = 0, so pairs cross the cutoff smoothly
+        prob.add_energy(PairwisePotential(f"1/r - {2.0 / rc!r} + r / {rc * rc!r}", cutoff=rc))
     R2 = shell_radius * shell_radius
     prob.add_local_constraint(ScalarPotential(lambda p: np.sum(p * p, axis=1) - R2, lambda p: 2.0 * p))
     opt = so.ShapeOptimizer(prob, mesh)
@@ -81,7 +110,54 @@ def place_beads(
     centers = mesh.vertices.copy()
     if not np.all(np.isfinite(centers)):
         raise OptimizationError(f"the Thomson problem for {n} beads did not converge: {result}")
-    return _turned_to(centers, start)
+    centers = _turned_to(centers, start)
+    warn_if_overlapping(centers, bead_radius)
+    return centers
+
+
+THOMSON_ALL_PAIRS_MAX = 400
+"""Above this many beads ``place_beads(method="auto")`` cuts the repulsion off (KD-tree pairs):
+all pairs take about 2 kB each while Newton assembles their Hessian, and the all-pairs solve
+took tens of seconds at 120 beads on the 2-core benchmark machine."""
+
+CUTOFF_SPACINGS = 3.0
+"""The cut-off repulsion's range in mean bead spacings ``sqrt(4 pi R^2 / n)``: about 28
+neighbours each."""
+
+#: bytes per pair of the pair list and geometry, and while its Hessian is assembled
+#: (PairwisePotential's estimates), plus what Newton's factorization holds per pair
+_NEWTON_BYTES_PER_PAIR = 150 + 2200 + 400
+
+
+def _mean_spacing(n, shell_radius):
+    return float(np.sqrt(4.0 * np.pi * shell_radius**2 / n))
+
+
+def _require_placement_memory(n, bead_radius, shell_radius, method):
+    """Refuse, with the estimate, a placement this machine cannot hold."""
+    from shapeopt.resources import require_memory
+
+    pairs = n * (n - 1) / 2 if method == "thomson" else n * np.pi * CUTOFF_SPACINGS**2 / 2
+    cover = n * bead_radius**2 / (4.0 * shell_radius**2)  # the beads' cross-sections over the shell's area
+    require_memory(pairs * _NEWTON_BYTES_PER_PAIR + 2000.0 * n,
+                   f"placing {n:,} beads ({'all pairs' if method == 'thomson' else 'cut-off pairs'})",
+                   f"use fewer beads ({n:,} beads of radius {bead_radius:g} cover the shell {cover:.3g} times over"
+                   f"{'; ' + repr(method) + ' takes less memory: pass method=' + repr('cutoff') if method == 'thomson' else ''})")
+
+
+def _fibonacci_sphere(n):
+    """``n`` nearly evenly spread unit vectors (the golden-angle spiral)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+    s = np.sqrt(1.0 - z * z)
+    return np.column_stack([s * np.cos(phi), s * np.sin(phi), z])
+
+
+def _random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
 
 
 THOMSON_GTOL = 1e-12
@@ -108,6 +184,38 @@ def closest_distance(centers: ArrayLike) -> float:
 
     d, _ = cKDTree(C).query(C, k=2)
     return float(d[:, 1].min())
+
+
+def overlapping_pairs(centers: ArrayLike, bead_radius: float) -> NDArray[np.float64]:
+    """Every pair of equal beads that overlap, deepest first: rows ``(i, j, overlap)`` with
+    ``overlap = 2 R_b - |c_i - c_j| > 0`` (pairs found with a KD-tree: memory linear in the
+    beads)."""
+    C = np.asarray(centers, dtype=float)
+    if C.shape[0] < 2:
+        return np.empty((0, 3))
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(C).query_pairs(2.0 * float(bead_radius), output_type="ndarray").reshape(-1, 2)
+    overlap = 2.0 * float(bead_radius) - np.linalg.norm(C[pairs[:, 0]] - C[pairs[:, 1]], axis=1)
+    keep = overlap > 0
+    order = np.argsort(-overlap[keep], kind="stable")
+    return np.column_stack([pairs[keep][order].astype(float), overlap[keep][order]])
+
+
+def warn_if_overlapping(centers: ArrayLike, bead_radius: float) -> None:
+    """A :class:`~shapeopt.errors.ShapeOptWarning` naming the deepest overlapping pair of beads
+    and how many pairs overlap.  Overlapping beads are allowed (the paper's jammed cases
+    have them) but act on the gel as one obstacle, so a user should know."""
+    found = overlapping_pairs(centers, bead_radius)
+    if found.shape[0] == 0:
+        return
+    i, j, depth = int(found[0, 0]), int(found[0, 1]), float(found[0, 2])
+    C = np.asarray(centers, dtype=float)
+    others = f"; {found.shape[0] - 1:,} more pair(s) overlap" if found.shape[0] > 1 else ""
+    warnings.warn(f"beads {i} and {j} overlap by {depth:.4g} (centres {np.linalg.norm(C[i] - C[j]):.4g} apart, "
+                  f"2 R_b = {2.0 * float(bead_radius):.4g}){others}: overlapping beads act on the gel as one "
+                  f"obstacle (jammed beads, as in the paper's large cases); fewer or smaller beads avoid it",
+                  ShapeOptWarning, stacklevel=2)
 
 
 def bead_overlap(centers: ArrayLike, bead_radius: float) -> float:

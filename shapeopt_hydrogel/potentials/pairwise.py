@@ -12,6 +12,7 @@ from shapeopt import symbolic
 from shapeopt.errors import FunctionalError, ParameterError, SelectionError, ShapeOptWarning
 from shapeopt.functionals import assemble
 from shapeopt.functionals.base import Functional
+from shapeopt.resources import require_memory
 
 from .callables import EPS, broadcast_values
 
@@ -101,6 +102,24 @@ class _RadialFunction:
         return expr.xreplace({r: sympy.Symbol("r")})
 
 
+#: bytes per pair of the pair list and its geometry (ids, difference vector, distance, the
+#: energy or force), an upper estimate
+PAIR_BYTES = 150
+#: peak bytes per pair while the Hessian is assembled in 3D (the 6 x 6 block, its sparse
+#: triplets and their conversion), an upper estimate
+HESSIAN_BYTES_PER_PAIR = 2200
+
+
+def _upper_pairs(n):
+    """``(i, j)`` of every pair ``i < j < n`` in row order, in memory linear in the pairs
+    (``np.triu_indices`` builds an ``n x n`` mask first)."""
+    counts = np.arange(n - 1, -1, -1, dtype=np.int64)  # row i has n - 1 - i partners
+    i = np.repeat(np.arange(n, dtype=np.int64), counts)
+    starts = np.cumsum(counts) - counts
+    j = np.arange(i.size, dtype=np.int64) - np.repeat(starts, counts) + i + 1
+    return i, j
+
+
 class PairwisePotential(Functional):
     """``sum over vertex pairs i < j of phi(|x_i - x_j|)``.
 
@@ -115,8 +134,11 @@ class PairwisePotential(Functional):
     cutoff : float, optional
         Only pairs closer than ``cutoff`` interact (found with ``scipy.spatial.cKDTree``);
         the potential is truncated, not shifted, so the energy jumps where a pair crosses the
-        cutoff — pick a cutoff where ``phi`` is negligible.  Default: all pairs (memory
-        ``O(N^2)``: fine up to a few thousand vertices).
+        cutoff — pick a cutoff where ``phi`` is negligible, or shift it yourself.  Default:
+        all pairs (memory ``O(N^2)``, about 150 bytes per pair and 2.2 kB per pair while the
+        Hessian is assembled: fine up to a few thousand vertices; a size this machine cannot
+        hold raises :class:`~shapeopt.errors.InsufficientMemoryError` with the estimate before
+        allocating).
     second_derivative : callable, optional
         ``phi''(r)`` for the Hessian (default as for ``derivative``).
 
@@ -162,7 +184,11 @@ class PairwisePotential(Functional):
         """Interacting vertex pairs ``(m, 2)`` (vertex ids, ``i < j``)."""
         ids = self._vertex_ids(mesh, selection)
         if self.cutoff is None:
-            i, j = np.triu_indices(ids.size, k=1)
+            n = ids.size
+            require_memory(n * (n - 1) / 2 * PAIR_BYTES, f"PairwisePotential on all pairs of {n:,} vertices",
+                           "give a cutoff (PairwisePotential(phi, cutoff=...): pairs found with a KD-tree), "
+                           "or fewer vertices")
+            i, j = _upper_pairs(n)
         else:
             from scipy.spatial import cKDTree
 
@@ -210,6 +236,9 @@ class PairwisePotential(Functional):
         pair's block at zero (the pair block's eigenvalues are twice those of ``K``)."""
         pairs, D, r = self._geometry(mesh, selection)
         dim = mesh.dim
+        require_memory(r.size * HESSIAN_BYTES_PER_PAIR * (dim / 3) ** 2,
+                       f"PairwisePotential's Hessian of {r.size:,} pairs",
+                       "give a smaller cutoff, fewer vertices, or a method without Hessians (lbfgs)")
         with np.errstate(all="ignore"):
             u = D / r[:, None]
             d1 = self.radial.derivative(r)

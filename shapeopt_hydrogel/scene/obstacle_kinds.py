@@ -155,7 +155,10 @@ def _beads(values, reference, progress):
 
     radius = float(values["radius"])
     if values["centers"] is not None:
+        from ..beads import warn_if_overlapping
+
         centers = np.array(values["centers"], dtype=float)
+        warn_if_overlapping(centers, radius)
     else:
         # on the shell around the gel as meshed
         R = float(np.linalg.norm(reference.vertices[reference.boundary(0)], axis=1).max())

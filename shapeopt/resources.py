@@ -1,0 +1,51 @@
+"""Memory the machine has, and the check a large computation makes before it allocates.
+
+A computation whose arrays grow faster than its input (all pairs of N points, a dense
+block per pair) estimates its peak need first and calls :func:`require_memory`, so a size
+the machine cannot hold is refused with the estimate and what to change
+(:class:`~shapeopt.errors.InsufficientMemoryError`, a ``MemoryError`` too) instead of
+failing half-way with NumPy's own ``MemoryError``.
+"""
+
+from __future__ import annotations
+
+import os
+
+from .errors import InsufficientMemoryError
+
+__all__ = ["available_memory", "require_memory", "format_bytes"]
+
+
+def available_memory() -> int | None:
+    """Bytes this process could still allocate: ``MemAvailable`` of ``/proc/meminfo`` (Linux),
+    else the physical memory; ``None`` where neither is known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``1.5 GB``-style text of a byte count (powers of 1000)."""
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if abs(n) < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} PB"  # pragma: no cover
+
+
+def require_memory(needed: float, what: str, advice: str, available: int | None = None) -> None:
+    """Raise :class:`~shapeopt.errors.InsufficientMemoryError` if ``needed`` bytes (an
+    estimate of the peak) exceed the memory available (:func:`available_memory`, or
+    ``available``); the message says ``what`` needs it and the ``advice``."""
+    have = available_memory() if available is None else available
+    if have is not None and needed > have:
+        raise InsufficientMemoryError(f"{what} needs about {format_bytes(needed)} of memory, this machine has "
+                                      f"{format_bytes(have)} available: {advice}")
