@@ -33,6 +33,8 @@ RUNS = {
     "bench_free_swelling": (["--budget", "120"], ["--budget", "20"]),
     "bench_morpho_methods": (["--csv", "{out}/morpho_methods.csv"],
                              ["--budget", "30", "--sizes", "1e4", "1e5", "--csv", "{out}/morpho_methods.csv"]),
+    "bench_startup": ([], ["--runs", "3"]),
+    "bench_end_to_end": ([], ["--quality", "draft"]),
 }
 
 
