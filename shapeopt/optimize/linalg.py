@@ -80,6 +80,24 @@ class Factorization:
         return cls(None, False, size, ok=False)
 
 
+_openblas = None  # threadpoolctl's view of the loaded OpenBLAS libraries, found once
+
+
+def openblas_on_one_thread() -> ContextManager[object]:
+    """A context in which numpy's and scipy's OpenBLAS compute on one thread.  Newton's own
+    BLAS work (dots, small batched products, SuperLU's triangular kernels) is no faster on
+    more, and on a machine whose cores are busy an OpenBLAS pool of two threads made the
+    draft confined solve 2.5 times slower (docs/speed-accuracy.md, *What MKL costs the
+    install, and what it buys*).  Finding the libraries has a cost of its own, so it is done
+    once (numpy's OpenBLAS is loaded before any solver exists)."""
+    global _openblas
+    if _openblas is None:
+        from threadpoolctl import ThreadpoolController
+
+        _openblas = ThreadpoolController().select(internal_api="openblas")
+    return _openblas.limit(limits=1)
+
+
 class LinearSolver:
     """Base of the backends: subclasses set ``name`` and implement :meth:`setup`."""
 
@@ -141,6 +159,12 @@ class SuperLU(LinearSolver):
         # without symmetric pivots U's diagonal says nothing of the inertia: claim no definiteness
         return with_low_rank(lu.solve, negative if symmetric_pivots else max(negative, 1), size, low_rank)
 
+    def threads(self):
+        """numpy's and scipy's OpenBLAS held to one thread (:func:`openblas_on_one_thread`):
+        SuperLU itself is single-threaded, and on busy cores a pool of two OpenBLAS threads
+        cost the draft confined solve 13 s against 5 s."""
+        return openblas_on_one_thread()
+
 
 def with_low_rank(solve, negative, size, low_rank):
     """The :class:`Factorization` of ``A + rho U^T U`` from a solver of ``A`` (``solve``)
@@ -185,7 +209,6 @@ class Pardiso(LinearSolver):
     def __init__(self, single: bool = False) -> None:
         self.single = bool(single)
         self.name = "pardiso-single" if self.single else "pardiso"
-        self._blas = None  # threadpoolctl's view of the loaded BLAS libraries, found once
         # PARDISO's analysis of the last pattern factored, per thread: two solves in threads
         # (a dask worker's) must not share one PARDISO handle
         self._local = threading.local()
@@ -211,13 +234,8 @@ class Pardiso(LinearSolver):
         alternates PARDISO solves with numpy vector work, each pool then waits for cores
         the other is spinning on, and on two cores a solve took much longer.
         numpy's BLAS work in a Newton step (dots, small batched products) is no slower on
-        one thread.  (Finding the libraries has a cost of its own, so it is done once: numpy's
-        OpenBLAS is loaded before any solver exists.  The measurements: docs/speed-accuracy.md.)"""
-        if self._blas is None:
-            from threadpoolctl import ThreadpoolController
-
-            self._blas = ThreadpoolController().select(internal_api="openblas")
-        return self._blas.limit(limits=1)
+        one thread (:func:`openblas_on_one_thread`; the measurements: docs/speed-accuracy.md)."""
+        return openblas_on_one_thread()
 
 
 class Auto(LinearSolver):
@@ -285,10 +303,9 @@ class Auto(LinearSolver):
         return backend
 
     def threads(self):
-        """PARDISO's thread settings wherever it is registered (they cost nothing below
-        its threshold)."""
-        pardiso = LINEAR_SOLVERS.get("pardiso")
-        return pardiso.threads() if pardiso is not None else contextlib.nullcontext()
+        """numpy's and scipy's OpenBLAS held to one thread (:func:`openblas_on_one_thread`),
+        as PARDISO and SuperLU hold it, whether MKL is installed or not."""
+        return openblas_on_one_thread()
 
 
 #: backend name -> (the package that provides it, whether shapeopt depends on it on this machine)
@@ -419,14 +436,29 @@ def register_linear_solver(solver: LinearSolver) -> LinearSolver:
     return solver
 
 
+#: backends shapeopt registers only where their package is installed: name -> how to install it
+_OPTIONAL_BACKENDS = {
+    "pardiso": "the MKL runtime: pip install mkl (x86-64 only)",
+    "pardiso-single": "the MKL runtime: pip install mkl (x86-64 only)",
+    "amg": "pyamg: pip install pyamg",
+}
+
+
 def get_linear_solver(solver: str | LinearSolver) -> LinearSolver:
-    """A backend from its name or itself."""
+    """A backend from its name or itself.  A backend asked for by name whose package is not
+    installed here (``"pardiso"`` without MKL) is an error that says how to install it: it is
+    never replaced by another one."""
     if isinstance(solver, LinearSolver):
         return solver
     try:
         return LINEAR_SOLVERS[solver]
     except (KeyError, TypeError):
-        raise ParameterError(f"unknown linear solver {solver!r}; registered: {', '.join(LINEAR_SOLVERS)} "
+        registered = ", ".join(n for n in LINEAR_SOLVERS)
+        if isinstance(solver, str) and solver in _OPTIONAL_BACKENDS:
+            raise ParameterError(f"linear solver {solver!r} is not available here: it needs "
+                                 f"{_OPTIONAL_BACKENDS[solver]}. Install that, or choose one of the registered "
+                                 f"backends: {registered}") from None
+        raise ParameterError(f"unknown linear solver {solver!r}; registered: {registered} "
                              "(or pass a LinearSolver instance)") from None
 
 

@@ -4,12 +4,16 @@ with a nested-dissection (METIS) ordering, whose pivots give the matrix's inerti
 The library comes from the ``mkl`` wheel (``pip install mkl``; a dependency of shapeopt on
 x86-64), loaded with ctypes: no compiler, no system package.  Where it cannot be loaded,
 :func:`load_mkl` returns None and :data:`~shapeopt.optimize.linalg.LINEAR_SOLVERS` has no
-``"pardiso"``; ``"auto"`` then uses SuperLU.
+``"pardiso"``; ``"auto"`` then uses SuperLU (with a warning on x86-64, where the wheel should
+be installed), and naming ``"pardiso"`` is an error that says to install it.
 
-Why it is the default on large systems: the Newton matrices of a tetrahedral mesh fill in
-like any 3D stiffness matrix; SuperLU's minimum-degree ordering and single-threaded
-left-looking LU cost far more than PARDISO's factorization, and the more the finer the mesh
-(``benchmarks/bench_linear_solvers.py``; the figures in docs/speed-accuracy.md).
+Why it is the default on large systems, and worth about half of an install (0.97 of 2.03 GB):
+the Newton matrices of a tetrahedral mesh fill in like any 3D stiffness matrix; SuperLU's
+minimum-degree ordering and single-threaded left-looking LU cost far more than PARDISO's
+factorization, and the more the finer the mesh.  On the publication preset the confined solve
+took 5.5 times as long with SuperLU, in 3.4 times the memory; multigrid, QDLDL and CHOLMOD
+did worse or could not factor its matrices (``benchmarks/bench_linear_solvers.py``; the
+figures in docs/speed-accuracy.md, *What MKL costs the install, and what it buys*).
 """
 
 import ctypes

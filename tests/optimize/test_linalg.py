@@ -312,19 +312,28 @@ def test_newton_answers_the_same_with_every_backend_and_uses_the_one_given():
     assert np.array_equal(results["counting"][1], results["superlu"][1])  # the same backend, the same path
 
 
-@needs_pardiso
-def test_pardiso_holds_openblas_to_one_thread_while_newton_steps():
+def openblas_threads():
     import threadpoolctl  # a dependency of shapeopt
 
-    def openblas_threads():
-        return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]
+    return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"]
 
+
+@pytest.mark.parametrize("name", ["auto", "superlu", pytest.param("pardiso", marks=needs_pardiso)])
+def test_the_factoring_backends_hold_openblas_to_one_thread_while_newton_steps(name):
     before = openblas_threads()
-    with LINEAR_SOLVERS["auto"].threads():
+    with LINEAR_SOLVERS[name].threads():
         assert openblas_threads() and all(n == 1 for n in openblas_threads())
     assert openblas_threads() == before
-    with LINEAR_SOLVERS["superlu"].threads():  # other backends leave the threads alone
+    with LINEAR_SOLVERS["dense"].threads():  # dense LAPACK keeps its threads
         assert openblas_threads() == before
+
+
+def test_auto_holds_openblas_to_one_thread_without_mkl_too(monkeypatch):
+    without_mkl(monkeypatch)
+    before = openblas_threads()
+    with Auto().threads():
+        assert openblas_threads() and all(n == 1 for n in openblas_threads())
+    assert openblas_threads() == before
 
 
 def test_retain_freed_memory_takes_effect_on_glibc_in_its_own_process():
@@ -369,3 +378,36 @@ def test_pardiso_solves_in_threads_at_once_do_not_share_an_analysis():
         t.join()
     assert max(residuals.values()) <= 1e-8
     assert analyses["a"] is not analyses["b"]
+
+
+def without_mkl(monkeypatch):
+    """This process as it is where MKL is not installed: the runtime does not load, and the
+    registry holds what ``_register_pardiso`` registers then."""
+    from shapeopt.optimize import linalg, pardiso
+
+    monkeypatch.setattr(pardiso, "load_mkl", lambda: None)
+    for name in ("pardiso", "pardiso-single"):
+        monkeypatch.delitem(linalg.LINEAR_SOLVERS, name, raising=False)
+    linalg._register_pardiso()
+    return linalg
+
+
+def test_pardiso_is_registered_only_where_mkl_loads(monkeypatch):
+    linalg = without_mkl(monkeypatch)
+    assert "pardiso" not in linalg.LINEAR_SOLVERS and "pardiso-single" not in linalg.LINEAR_SOLVERS
+    assert {"superlu", "auto", "dense"} <= set(linalg.LINEAR_SOLVERS)
+
+
+@pytest.mark.parametrize("name", ["pardiso", "pardiso-single"])
+def test_pardiso_asked_for_without_mkl_is_an_error_that_says_how_to_install_it(monkeypatch, name):
+    """Naming PARDISO where MKL is absent never falls back to another backend: the error
+    names the package and the backends there are."""
+    without_mkl(monkeypatch)
+    message = rf"linear solver '{name}' is not available here: it needs the MKL runtime: pip install mkl.*superlu"
+    with pytest.raises(so.ParameterError, match=message):
+        get_linear_solver(name)
+    with pytest.raises(so.ParameterError, match=message):  # Newton's options fail when made
+        so.optimize.methods.NewtonOptions(linear_solver=name)
+    # an unknown name is still just unknown
+    with pytest.raises(so.ParameterError, match="unknown linear solver 'umfpack'"):
+        get_linear_solver("umfpack")
