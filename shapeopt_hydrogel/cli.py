@@ -9,8 +9,8 @@ Subcommands::
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
 Every run prints a table at the end; progress bars go to stderr (``--quiet`` turns them off).
-``confine`` and ``free`` write what ``--outputs`` names (default: everything they can write),
-and compute only the analyses those outputs need.
+``confine``, ``free`` and ``run`` write what ``--outputs`` names (default: everything they can
+write; a scene: its ``[output] write`` list), and compute only the analyses those outputs need.
 
 Starting is cheap: this module imports argparse-level things alone, the parser is built from
 the light :mod:`~.study.parameters` and :mod:`~.study.output_kinds`, and the options are
@@ -149,7 +149,8 @@ def _chosen_outputs(args, allowed, default):
 
 
 def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True):
-    """The beads' options (``with_image``: the run can write the simulated image)."""
+    """The beads' options (``with_image``: the run can write the simulated image; ``"record"``:
+    it writes none, but the resolution is part of its records' names, as a sweep's are)."""
     from .study.parameters import CONTACTS, CONTINUATIONS, ERROR_ESTIMATES
 
     d = _defaults()
@@ -178,7 +179,11 @@ def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True)
                         "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "
                         "breaks only weakly: the same c to a few hundredths of a point, far fewer iterations on fine "
                         "meshes)")
-    if with_image:
+    if with_image == "record":
+        p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
+                       help=f"the cases write no image, but this parameter is part of their records' names: a sweep "
+                            f"run with another value resumes no record (default {d['image_resolution']})")
+    elif with_image:
         p.add_argument("--image-resolution", type=int, default=d["image_resolution"], metavar="N",
                        help=f"voxels across the simulated image (default {d['image_resolution']})")
     if not with_error_estimate:  # (converge: its levels are each other's estimate, and report c alone)
@@ -234,7 +239,7 @@ def build_parser():
     _outputs_option(_gel_options(free, "results/free", beads=False)["output"], FREE_OUTPUTS, FREE_DEFAULT_OUTPUTS)
     sweep = sub.add_parser("sweep", help="swelling suppression c over a grid of cases (Fig. 3G), on dask")
     _sweep_options(sweep, DEFAULT_BEAD_COUNTS)
-    _bead_options(sweep, with_count=False, with_image=False)  # (its cases write records, not images)
+    _bead_options(sweep, with_count=False, with_image="record")
     _gel_options(sweep, "results/sweep")
     converge = sub.add_parser("converge", help="c on nested meshes (each level halves every edge), extrapolated")
     converge.add_argument("--levels", type=int, default=3, metavar="N",
@@ -245,6 +250,9 @@ def build_parser():
     run.add_argument("scene", metavar="SCENE.toml")
     run.add_argument("--out", default=None, metavar="DIR", help="output directory (default: the scene's, else results/<scene name>)")
     run.add_argument("--quiet", action="store_true", help="no progress bars")
+    run.add_argument("--outputs", default=None, metavar="LIST",
+                     help=f"what to compute and write instead of the scene's [output] write list, comma-separated "
+                          f"names of {', '.join(OUTPUTS)}")
     _checkpoint_options(run)
     return parser
 
@@ -406,6 +414,22 @@ def _start_run():
     retain_freed_memory()  # this process is the run: large temporaries reuse their pages
 
 
+def _scene_with_outputs(scene, text):
+    """``scene`` writing the outputs named by ``text`` (``run --outputs``) instead of its
+    ``[output] write`` list, checked as that list is."""
+    import copy
+    from dataclasses import replace
+
+    from .study.output_kinds import select_outputs
+
+    names = select_outputs(text)
+    if "contact" in names and "beads" not in scene.data:
+        raise ParameterError("--outputs: the contact output needs beads, and the scene has no [beads]")
+    data = copy.deepcopy(scene.data)
+    data.setdefault("output", {})["write"] = list(names)
+    return replace(scene, data=data)
+
+
 def _geometry_error(err):
     """Whether ``err`` is a :class:`~shapeopt.geometry.check_report.GeometryError`, without
     importing the geometry checks (no such error exists unless their module is loaded)."""
@@ -471,6 +495,8 @@ def main(argv=None):
             from .study.output_dir import check_output_directory
 
             scene = load_scene(args.scene)
+            if args.outputs is not None:
+                scene = _scene_with_outputs(scene, args.outputs)
             _start_run()
             from .scene.run import output_directory, run_scene
 

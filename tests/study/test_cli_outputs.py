@@ -107,3 +107,37 @@ def test_the_one_table_of_outputs():
     # the summary reports no figure's analysis; the data outputs need none
     assert needed_analyses(["summary"]) == {"strain", "forces", "contact_profile"}
     assert needed_analyses(["beads", "history", "render"]) == set()
+
+
+# a tiny scene (as in test_scene): a gel on a wall, writing its summary and meshes
+SCENE = """\
+name = "tiny"
+
+[gel]
+radius = 1.0
+mesh_size = 0.5
+swelling_ratio = 3.0
+
+[[wall]]
+normal = [0.0, 0.0, 1.0]
+offset = -1.0
+
+[solver]
+max_iterations = 60
+
+[output]
+write = ["summary", "meshes"]
+"""
+
+
+def test_run_outputs_replace_the_scenes_list(tmp_path, capsys):
+    scene = tmp_path / "tiny.toml"
+    scene.write_text(SCENE)
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--outputs", "summary", "--out", str(out), "--quiet"]) == 0
+    assert {p.name for p in out.iterdir()} == {"summary.json"}
+    # a scene without beads has no contact profile: refused before any work
+    never = tmp_path / "never"
+    assert main(["run", str(scene), "--outputs", "summary,contact", "--out", str(never), "--quiet"]) == 2
+    assert "the contact output needs beads" in capsys.readouterr().err
+    assert not never.exists()

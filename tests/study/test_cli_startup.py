@@ -130,9 +130,12 @@ def test_free_offers_no_bead_option():
     assert {"--swelling-ratio", "--mesh-size", "--method", "--outputs", "--out"} <= free
 
 
-def test_only_runs_that_write_images_take_their_resolution():
+def test_only_runs_that_write_images_or_name_records_by_it_take_the_image_resolution():
     assert "--image-resolution" in _options("confine")[0]
-    for command in ("free", "sweep", "converge"):
+    # a sweep writes no image, but the resolution is part of its records' names
+    options, help_text = _options("sweep")
+    assert "--image-resolution" in options and "records' names" in help_text.replace("\n", " ")
+    for command in ("free", "converge"):
         assert "--image-resolution" not in _options(command)[0], command
 
 

@@ -89,7 +89,8 @@ def test_a_nested_run_reports_every_level_and_claims_no_limit_from_two(tmp_path)
 def test_the_converge_command_prints_the_levels_and_writes_the_table(tmp_path, capsys):
     argv = ["converge", "--levels", "2", "--quiet", "--out", str(tmp_path)]
     for key, value in SMALL.items():
-        argv += ["--" + key.replace("_", "-"), str(value)]
+        if key != "image_resolution":  # (converge writes no image: no such option)
+            argv += ["--" + key.replace("_", "-"), str(value)]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "needs three levels" in out and (tmp_path / "convergence.csv").exists()

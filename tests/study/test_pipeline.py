@@ -146,12 +146,12 @@ def test_cli_defaults_are_the_parameter_defaults():
     defaults = ConfinementParameters.defaults()
     parser = build_parser()
     # (restarts check one confined answer: an option of confine alone; the free gel has no
-    # beads, so no patches facing them; sweeps and convergence write no image)
+    # beads, so no patches facing them; convergence writes no image)
     for command, absent in (("confine", set()),
                             ("free", {"beads", "bead_radius", "bead_stiffness", "image_resolution", "hold_rotation", "contact",
                                       "continuation", "self_contact", "restarts", "error_estimate", "sensitivities",
                                       "contact_mesh_size", "contact_patch_radius"}),
-                            ("sweep", {"beads", "restarts", "image_resolution"}),
+                            ("sweep", {"beads", "restarts"}),
                             ("converge", {"restarts", "error_estimate", "sensitivities", "image_resolution"})):
         parsed = parser.parse_args([command])
         args = vars(parsed)
