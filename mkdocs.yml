@@ -51,9 +51,14 @@ validation:
   unrecognized_links: warn
   anchors: warn
 
-# the gallery's generator is a script, not a page
+# docs/hooks.py: Sphinx roles in docstrings rendered as code (on_page_content)
+hooks:
+  - docs/hooks.py
+
+# the gallery's generator and the hooks are scripts, not pages
 exclude_docs: |
   gallery.py
+  hooks.py
 
 markdown_extensions:
   - admonition

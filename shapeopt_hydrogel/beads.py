@@ -105,7 +105,7 @@ def place_beads(
     # perturbed in its last bits moves away from, so the paper's 40-bead case would depend on
     # the machine again (docs/hydrogel.md, docs/speed-accuracy.md)
     result = opt.newton(iterations, vertex_rows="penalty")
-    if not result.converged:
+    if not (result.converged or result.at_roundoff):  # round-off is as still as the start's turn needs
         result = opt.lbfgs(20 * iterations)
     centers = mesh.vertices.copy()
     if not np.all(np.isfinite(centers)):

@@ -72,9 +72,17 @@ class Hydrogel(Functional):
         The reference state: its element measures ``V0`` (unsigned) and, where grade == dim,
         element orientations are computed once here.  Evaluated meshes must have the same
         elements of this grade.
-    a, b, c, d : float
-        Coefficients of the mixing (``a, b, c``) and elastic (``d``) terms.  ``d`` may be a
-        :class:`~shapeopt.Field` on the element grade (spatially varying stiffness).
+    a : float
+        Coefficient of the mixing energy's ``phi ln phi`` (per current measure; the module
+        docstring has the whole energy).
+    b : float
+        Coefficient of ``(1 - phi) ln(1 - phi)``.
+    c : float
+        Coefficient of ``phi (1 - phi)``: the Flory-Huggins ``chi`` of the physical form.
+    d : float or Field
+        Coefficient of the elastic term ``(ln(phiref/phi)/3 - (phiref/phi)^(2/3) + 1) V0``:
+        ``-elastic`` in the physical form; a :class:`~shapeopt.Field` on the element grade
+        for a spatially varying stiffness.
     phiref : float
         Reference polymer fraction of the elastic network, > 0.
     phi0 : float or Field

@@ -321,9 +321,12 @@ def equilibrium_phi(
     ----------
     phi_initial : float
         Polymer fraction of the initial (reference) state, in (0, 1).
-    chi, phi_ref, elastic : float
-        Flory-Huggins parameter, reference fraction of the network, relative elastic
-        strength ``N_c alpha^3 / V0``.  Defaults: the paper's values.
+    chi : float
+        Flory-Huggins parameter.  Default: the paper's value, as for the next two.
+    phi_ref : float
+        Reference fraction of the network.
+    elastic : float
+        Relative elastic strength ``N_c alpha^3 / V0``.
     swollen : bool
         If True, demand a swollen state (``phi_eq < phi_initial``) and raise
         :class:`NoEquilibriumError` past the collapse transition, where the stable state of

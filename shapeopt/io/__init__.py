@@ -92,7 +92,7 @@ def read(
     ----------
     path : str or path-like
         ``.mesh`` files are read as Morpho meshes, all others through meshio.
-    dim : {1, 2, 3}, optional
+    dim : int, optional
         Spatial dimension of the result.  Default: the file's own (Morpho), or for meshio
         formats, which pad points to 3D, the smallest dimension that keeps every nonzero
         coordinate and is at least the top grade (so a planar triangle mesh comes back 2D,

@@ -46,7 +46,7 @@ def ball(radius: float = 1.0, h: float = 0.2, dim: int = 3, center: ArrayLike | 
     radius : float
     h : float
         Target edge length.
-    dim : {1, 2, 3}
+    dim : {3, 2, 1}
     center : array_like of ``dim`` floats, optional
         Default the origin.
     seed : int

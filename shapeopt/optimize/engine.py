@@ -423,7 +423,8 @@ class Engine:
             # whatever ends the run, the target holds the last accepted state
             target.commit(accepted)
         return OptimizeResult(
-            converged=criterion in ("gtol", "roundoff"),
+            # a stop at round-off is not convergence: its force is above gtol (MESSAGES)
+            converged=criterion == "gtol",
             criterion=criterion,
             message=MESSAGES[criterion],
             iterations=iterations,

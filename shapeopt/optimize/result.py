@@ -18,7 +18,8 @@ __all__ = ["OptimizeResult", "OptimizeState", "MESSAGES"]
 #: why a run stopped -> the message a user reads
 MESSAGES: dict[str, str] = {
     "gtol": "converged: projected force below gtol with constraints within ctol",
-    "roundoff": "converged: the Newton decrement is below the energy's round-off (no decrease is measurable)",
+    "roundoff": "stopped at round-off: no step changes the energy measurably, but the projected force is above "
+                "gtol (double precision cannot resolve this gtol here: a gtol above the force reached is met)",
     "etol": "stopped: the energy changes less than etol per iteration, but the projected force is above gtol",
     "maxiter": "stopped: reached the requested number of iterations",
     "callback": "stopped by the callback",
@@ -55,9 +56,11 @@ class OptimizeResult:
     ----------
     converged : bool
         Whether the final point passed the KKT test: constraints within ``ctol`` and the
-        projected force below ``gtol`` times ``force_scale`` (or ``gatol``), or, for Newton,
-        a decrement below the energy's round-off.  An energy change below ``etol`` stops a
-        run without making it converged.
+        projected force below ``gtol`` times ``force_scale`` (or ``gatol``).  An energy
+        change below ``etol`` stops a run without making it converged, and so does a Newton
+        step below the energy's round-off while the force is still above ``gtol``
+        (``criterion == "roundoff"``, :attr:`at_roundoff`: as stationary as double precision
+        can tell, not to the tolerance asked).
     criterion : str
         Which criterion stopped it: a key of :data:`MESSAGES`.
     message : str
@@ -166,6 +169,13 @@ class OptimizeResult:
     def relative_force(self) -> float:
         """``force / force_scale``: what ``gtol`` bounds."""
         return self.force / self.force_scale if self.force_scale > 0 else float("inf")
+
+    @property
+    def at_roundoff(self) -> bool:
+        """Whether the run stopped because no step changes the energy measurably, with the
+        force still above ``gtol``: the closest to stationary the arithmetic resolves, which
+        a caller may accept, but not converged."""
+        return self.criterion == "roundoff"
 
     @property
     def success(self) -> bool:

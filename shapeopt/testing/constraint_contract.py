@@ -60,14 +60,27 @@ def check_constraint(
         freezes a target left open).
     unknowns : sequence of Unknowns
         Extra unknowns the constraint reads (movable bead centres, say).
-    gap, stiffness
-        The barrier's range (in the residual's units) and energy scale.
+    gap : float, optional
+        The barrier's range (in the residual's units).
+    stiffness : float
+        The barrier's energy scale.
     picklable : bool
         Check the pickle round trip.
-    h, n_coords, seed
-        As for :func:`check_functional` (coordinates of all the unknowns).
-    jacobian_tol, curvature_tol, barrier_tol, symmetry_tol
-        Largest relative errors accepted.
+    h : float
+        Step of the central differences.
+    n_coords : int or None
+        How many coordinates (of all the unknowns) they check at most, chosen at random
+        with ``seed`` (None: all).
+    seed : int
+        The seed of that choice.
+    jacobian_tol : float
+        Largest relative error accepted of the Jacobian.
+    curvature_tol : float
+        Of the rows' curvature.
+    barrier_tol : float
+        Of the barrier's derivatives.
+    symmetry_tol : float
+        Of a matrix's asymmetry.
 
     Returns
     -------

@@ -78,13 +78,23 @@ def check_functional(
         The energy is invariant under rigid motions (False: only checked to stay finite).
     picklable : bool
         Check the pickle round trip (False for a functional that never leaves its process).
-    h, n_coords, seed
-        Step of the central differences; how many coordinates (field values) they check at
-        most, chosen at random with ``seed`` (None: all).
-    gradient_tol, hessian_tol, sum_tol, symmetry_tol, psd_tol
-        Largest relative errors accepted: of the gradients, of the Hessians, of the
-        integrand's sum, of a Hessian's asymmetry, of the convex model's most negative
-        eigenvalue (relative to its largest).
+    h : float
+        Step of the central differences.
+    n_coords : int or None
+        How many coordinates (field values) they check at most, chosen at random with
+        ``seed`` (None: all).
+    seed : int
+        The seed of that choice.
+    gradient_tol : float
+        Largest relative error accepted of the gradients.
+    hessian_tol : float
+        Of the Hessians.
+    sum_tol : float
+        Of the integrand's sum.
+    symmetry_tol : float
+        Of a Hessian's asymmetry.
+    psd_tol : float
+        Of the convex model's most negative eigenvalue (relative to its largest).
 
     Returns
     -------

@@ -428,7 +428,7 @@ def plot_projection(image, path, *, extent=None, beads=None, bead_radius=None, a
     beads : array_like (n, 3), optional
         Bead centres, drawn as circle outlines (the gel stays visible beneath them); needs
         ``bead_radius``.
-    axis : {'x', 'y', 'z'}, optional
+    axis : str, optional
         The viewing axis (taken from a ProjectionImage by default, else 'z').
     title : str, optional
 

@@ -218,9 +218,13 @@ def projection_image(mesh, axis="z", resolution=128, bounds=None, padding=0.05):
     ----------
     mesh : shapeopt.Mesh
         Tetrahedra in 3D.
-    axis : {'x', 'y', 'z'} or int
+    axis : {'z', 'x', 'y'} or int
         Viewing direction.
-    resolution, bounds, padding
+    resolution : int
+        As in :func:`voxelize`.
+    bounds : pair of array_like (3,), optional
+        As in :func:`voxelize`.
+    padding : float
         As in :func:`voxelize`.
 
     Returns
@@ -256,7 +260,7 @@ def bead_disks(centers, radius, axis="z"):
     ----------
     centers : array_like (n, 3)
     radius : float or array_like (n,)
-    axis : {'x', 'y', 'z'} or int
+    axis : {'z', 'x', 'y'} or int
         The viewing axis.
 
     Returns

@@ -248,7 +248,7 @@ def slice_elements(mesh, values, axis="z", offset=0.0):
         A tetrahedral mesh in 3D.
     values : array_like (n_tets, ...)
         One value (or vector/tensor) per tetrahedron, e.g. ``invariants(CG).I1``.
-    axis : {'x', 'y', 'z'} or int
+    axis : {'z', 'x', 'y'} or int
         The plane's normal.
     offset : float
         The plane's position along ``axis``.

@@ -160,11 +160,19 @@ class StageResult:
             values[name] = np.asarray(values.get(name, []), dtype=int if name == "active_history" else float)
         return cls(**values)
 
+    def outcome(self):
+        """``converged``, or what the stop was: ``NOT CONVERGED (stopped at round-off, gtol
+        1e-10)`` (the force is above ``gtol`` but no step is measurable), ``NOT CONVERGED``."""
+        if self.converged:
+            return "converged"
+        if self.criterion == "roundoff":
+            return f"NOT CONVERGED (stopped at round-off, above gtol {self.gtol:.1e})"
+        return "NOT CONVERGED"
+
     def status(self):
         """One line for a terminal table: iterations, time, converged or not and why, and the
         force residual."""
-        flag = "converged" if self.converged else "NOT CONVERGED"
-        return (f"{self.iterations} it, {self.seconds:.2f} s, {flag} ({self.criterion}), "
+        return (f"{self.iterations} it, {self.seconds:.2f} s, {self.outcome()} ({self.criterion}), "
                 f"force {self.relative_force:.1e} of its scale")
 
 

@@ -71,8 +71,7 @@ class StagedRun:
         """The run's answer in one line: ``c`` with its error bar and how it was estimated,
         and the residual the last solve stopped at (the CLI's last line)."""
         stage = self.record.last_stage
-        solved = "" if stage is None else (f"; {'converged' if stage.converged else 'NOT CONVERGED'}, force "
-                                           f"{stage.relative_force:.1e} of its scale")
+        solved = "" if stage is None else f"; {stage.outcome()}, force {stage.relative_force:.1e} of its scale"
         if self.c is None:
             return f"no c{solved}"
         error = self.mesh_error

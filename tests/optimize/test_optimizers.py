@@ -217,3 +217,28 @@ def test_field_optimizer_minimizes_a_field_energy_under_a_constraint():
     assert mean.total(m) == pytest.approx(prob.constraints[0].target, abs=1e-9)
     # first-order optimality: no force left along the constraint's tangent space
     assert np.linalg.norm(opt.total_force()) < 1e-6 * np.linalg.norm(sq.field_gradient(m, phi))
+
+
+def test_a_stop_at_round_off_above_gtol_is_not_called_converged():
+    """Asked for a force the arithmetic cannot resolve, Newton stops at round-off: the result
+    says so (criterion, message, at_roundoff) and does not claim convergence."""
+    from shapeopt.dofs import DofLayout, Unknowns
+    from shapeopt.optimize import FunctionTerm
+
+    centre = np.array([1.0 / 3.0, 2.0 / 7.0])  # a minimum the arithmetic cannot hit exactly
+
+    def solve(gtol, iterations=20):
+        u = Unknowns([1.0, 2.0])
+        prob = so.OptimizationProblem()
+        prob.add_energy(FunctionTerm(u, lambda x: float(((x - centre) ** 2).sum()) + 1.0,
+                                     lambda x: 2 * (x - centre), lambda x: 2 * np.eye(2)))
+        opt = so.Optimizer(prob, DofLayout([u]))
+        opt.quiet, opt.etol, opt.gtol = True, 0.0, gtol
+        return opt.newton(iterations)
+
+    res = solve(1e-30)  # far below the round-off floor of the force
+    assert res.criterion == "roundoff" and res.at_roundoff
+    assert not res.converged and not res.success
+    assert res.relative_force > 1e-30
+    assert res.message.startswith("stopped at round-off") and "above gtol" in res.message
+    assert solve(1e-10).converged  # a tolerance above the force it reaches is met

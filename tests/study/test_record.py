@@ -84,3 +84,16 @@ def test_the_record_names_of_earlier_sweeps_are_kept():
     assert parameter_hash(numpy_valued, version="0.1.0") == "5fd33d58e5902aa0cd85"
     scene = {"scene": {"gel": {"mesh_size": 0.5}, "beads": {"count": 4, "radius": 0.7}}}
     assert parameter_hash(scene, version="0.1.0") == "628c2d3afc543608f953"
+
+
+def test_a_stage_stopped_at_round_off_is_labelled_for_what_it_is():
+    """A Newton stage that stopped at round-off with its force above gtol is not converged,
+    and its label says where it stopped (the run's last line and the table)."""
+    from dataclasses import replace
+
+    stopped = replace(_stage("confined", force=1.0096e-10), converged=False, criterion="roundoff", gtol=1e-10,
+                      force_scale=1.0)
+    assert stopped.outcome() == "NOT CONVERGED (stopped at round-off, above gtol 1.0e-10)"
+    assert "NOT CONVERGED (stopped at round-off, above gtol 1.0e-10) (roundoff), force 1.0e-10" in stopped.status()
+    assert _stage("confined").outcome() == "converged"
+    assert replace(_stage("confined"), converged=False, criterion="maxiter").outcome() == "NOT CONVERGED"
