@@ -30,7 +30,7 @@ RUN_FILES = (
     "summary.json", "free.vtu", "confined.vtu", "free_surface.vtu", "confined_surface.vtu", "beads.vtu",
     "beads_surface.vtu", "history_*.csv", "image.csv", "slice_trCG.csv", "profiles.csv", "contact_profile.csv",
     "render.png", "image.png", "slice_trCG.png", "profiles.png", "forces.png", "contact.png", "sweep.csv",
-    "sweep.png", "convergence.csv", "refused_confined.vtu", "refused.json",
+    "sweep.png", "convergence.csv", "refused_confined.vtu", "refused.json", "report.html", "index.html",
 )
 
 

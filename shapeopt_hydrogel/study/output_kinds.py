@@ -66,6 +66,9 @@ OUTPUT_KINDS = {k.name: k for k in (
     OutputKind("forces", "forces.png (the boundary force field, 3D)", ("forces",), figure="forces.png"),  # Fig. 4A-C
     OutputKind("contact", "contact.png, contact_profile.csv (contact pressure, Hertz fit)",
                ("forces", "contact_profile"), figure="contact.png"),  # Fig. 4D
+    # last: it embeds what the others wrote (its 3D view needs the meshes output)
+    OutputKind("report", "report.html (the summary, every figure, the solves' histories and a 3D view, offline)",
+               ("strain", "forces", "contact_profile"), free=True),
 )}
 
 #: every output name, in the order of :data:`OUTPUT_KINDS`

@@ -21,10 +21,6 @@ from .output_kinds import FIGURES, OUTPUTS
 __all__ = ["FIGURES", "OUTPUTS", "write_outputs", "write_summary", "write_csv", "write_json", "write_mesh",
            "write_volume", "write_surface", "write_beads", "write_bead_surfaces", "gel_cell_data", "mark_not_converged"]
 
-#: the unit of the contact forces: energy density (k_B T per solvent-molecule volume nu_s)
-#: times length squared, lengths in the unit the gel radius is given in
-FORCE_UNIT = "k_B T L^2 / nu_s"
-
 
 def write_csv(path, header, columns):
     """A CSV file with ``header`` and one column per entry of ``columns`` (floats written
@@ -230,7 +226,8 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                                    [np.arange(len(st.history)), st.history, st.force_history, st.violation_history,
                                     st.active_history]))
     if "render" in want:
-        files.append(an.render_gel(shown, out / FIGURES["render"], beads, radius))
+        what = ("confined gel and its beads" if has_beads else "confined gel") if confined is not None else "free gel"
+        files.append(an.render_gel(shown, out / FIGURES["render"], beads, radius, title=f"{what}: {label}"))
     if "image" in want and a.image is not None:
         files.append(an.plot_projection(a.image, out / FIGURES["image"], beads=beads, bead_radius=radius,
                                         title=f"simulated image, {label}"))
@@ -241,7 +238,8 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                           f"[{r0:.6g}, {r1:.6g}], voxel volume {a.image.voxel_volume:.6g}")
         files.append(out / "image.csv")
     if "slice" in want and a.strain_slice is not None:
-        files.append(an.plot_slice(a.strain_slice, out / FIGURES["slice"], title=f"tr CG on z = 0, {label}"))
+        files.append(an.plot_slice(a.strain_slice, out / FIGURES["slice"], mesh=confined if a.I1 is not None else None,
+                                   element_values=a.I1, title=f"tr CG on z = 0, {label}"))
         s = a.strain_slice
         centre = s.coords.mean(axis=1)
         files.append(write_csv(out / "slice_trCG.csv", ["x", "y", "tr_CG", "element"],
@@ -257,8 +255,7 @@ def write_outputs(out_dir, outputs, gel, free, confined, bead_centers, bead_radi
                                [p1.radius, p1.mean, p1.std, p3.mean, p3.std, p1.count]))
     if "forces" in want and a.forces is not None:
         files.append(an.render_force_field(shown, a.forces, out / FIGURES["forces"], beads, radius,
-                                           label=f"contact force ({FORCE_UNIT})",
-                                           title=f"contact forces on the gel's surface, {label}"))
+                                           title=f"contact pressure on the gel's surface, {label}"))
     if "contact" in want and a.contact_profile is not None:
         files.append(an.plot_contact_profile(a.contact_profile, out / FIGURES["contact"], a.hertz,
                                              title=f"contact pressure, {label}"))

@@ -428,13 +428,19 @@ def run_case(case, make_result=None, out_dir=None, progress=True, timings=None, 
     else:
         with staged_directory(out_dir) as staging:
             with StageProgress("output", None, progress) as bar:
-                files = write_outputs(staging, [o for o in case.outputs if o != "summary"], case.gel, free, confined,
+                files = write_outputs(staging, [o for o in case.outputs if o not in ("summary", "report")], case.gel,
+                                      free, confined,
                                       bead_centers, case.bead_radius, analysis, history=stages, label=label,
                                       note=case.note, bead_displacements=_displacements(beads))
             timings["output"] = bar.seconds
             timings["total"] = time.perf_counter() - started
             if "summary" in case.outputs:
                 files.append(write_summary(staging, result.summary()))
+            if "report" in case.outputs:
+                from .report import write_report, write_report_from_directory
+
+                files.append(write_report_from_directory(staging) if "summary" in case.outputs
+                             else write_report(staging, result.summary()))
         result.files = [Path(out_dir) / Path(f).relative_to(staging) for f in files]
     if checkpointer is not None:
         checkpointer.remove()  # the run is complete

@@ -30,7 +30,7 @@ __all__ = ["RECORDS_DIRECTORY", "SWEEP_FILES", "parameter_hash", "write_record",
 RECORDS_DIRECTORY = "records"
 
 #: the files a sweep writes beside ``records/`` (rebuilt from the records on every run)
-SWEEP_FILES = ("sweep.csv", "sweep.png", "sweep_mesh_size.png", "summary.json")
+SWEEP_FILES = ("sweep.csv", "sweep.png", "sweep_mesh_size.png", "sweep_bead_stiffness.png", "summary.json", "index.html")
 
 # the temporary files write_atomic makes: hidden, so a reader never mistakes one for a record
 _TEMPORARY = ".*.tmp"

@@ -191,7 +191,8 @@ def _figure_rows(result):
 def write_sweep_tables(result, out_dir):
     """``sweep.csv``, ``sweep.png`` (c vs N_b, one curve per (R_b, r_sw), network and tether
     stiffness, error bars over seeds), ``sweep_mesh_size.png`` when h varies,
-    ``sweep_bead_stiffness.png`` (c vs K) when the tethers' stiffness does, and ``summary.json``, rebuilt
+    ``sweep_bead_stiffness.png`` (c vs K) when the tethers' stiffness does, ``summary.json``
+    and ``index.html`` (one page over the cases, :func:`~.report.write_sweep_index`), rebuilt
     from the records; each file replaces its previous version whole.  Returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -228,6 +229,10 @@ def write_sweep_tables(result, out_dir):
                                                "NOT AN EQUILIBRIUM" if note else "NOT CONVERGED")
                 files.append(path)
         files.append(write_json(staging / "summary.json", result.summary()))
+        from .report import write_sweep_index
+
+        files.append(write_sweep_index(staging, rows, axes=result.axes,
+                                       figures=[p for p in files if p.suffix == ".png"], title="Sweep: c per case"))
         for f in files:
             os.replace(f, out / f.name)
     finally:

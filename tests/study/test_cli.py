@@ -15,8 +15,11 @@ def test_confine_writes_every_file(tmp_path, capsys):
     names = {p.name for p in out.iterdir()}
     expected = {"summary.json", "free.vtu", "confined.vtu", "free_surface.vtu", "confined_surface.vtu", "beads.vtu",
                 "beads_surface.vtu", "history_free.csv", "history_confined.csv", "profiles.csv", "contact_profile.csv",
-                "image.csv", "slice_trCG.csv", *FIGURES.values()}
+                "image.csv", "slice_trCG.csv", "report.html", *FIGURES.values()}
     assert names == expected
+    # the report embeds every figure and shows the summary's c
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= len(FIGURES) and "<canvas" in page
     summary = json.loads((out / "summary.json").read_text())
     for key in ("parameters", "mesh", "V_i", "V_free", "V_conf", "c", "solver", "timings", "versions", "seed"):
         assert key in summary
