@@ -101,6 +101,7 @@ def test_an_unusable_push_is_halved_and_a_failed_check_recorded():
     assert record.adopted is None and stage.energy == -1.0 and record.verdict == "inconclusive"
 
 
+@pytest.mark.benchmark  # 16 s on 2 cores; restarts adopting a lower equilibrium are also tested below
 def test_the_draft_answer_comes_back_to_itself():
     # held on the whole surface (the default): a push brings faces through the beads with
     # their edges and vertices, pulled back out face by face (each contact's own feature

@@ -140,7 +140,7 @@ EXAMPLE_SCENES = sorted((Path(__file__).resolve().parents[2] / "examples" / "sce
 #: scenes whose solve is a slow study: held on the whole surface, the default, the
 #: supersphere-and-wall scene takes 88 iterations and about 90 s, the path samples of its
 #: barrier against the superellipsoid most of it (docs/speed-accuracy.md); run with -m benchmark
-SLOW_SCENES = {"supersphere_wall"}
+SLOW_SCENES = {"supersphere_wall", "random_packing", "fig3_nb30"}  # 13 s and more on 2 cores
 #: the example scene whose run also solves its partner for the error bar (the others leave it out)
 ESTIMATED_SCENE = "fig3_nb10"
 

@@ -42,6 +42,7 @@ def test_free_equilibrium_has_identity_strain_and_swells_by_r_sw():
     assert np.max(np.abs(inv.I1 - 3.0)) < 1e-8 and np.max(np.abs(inv.I3 - 1.0)) < 1e-8
 
 
+@pytest.mark.benchmark  # 24 s on 2 cores: three studies; c's growth with N_b is also the fig. 4 cases' below
 def test_suppression_increases_with_bead_count(suppression):
     c = [suppression[n].c for n in (5, 20, 40)]
     assert 0.0 < c[0] < c[1] < c[2] < 100.0
@@ -158,10 +159,12 @@ def test_contact_forces_come_from_the_whole_energy(contact):
 
 
 @pytest.mark.parametrize("beads, bead_radius, swelling_ratio, c_measured", [
-    (20, 0.7, 3.0, 78.66), (20, 0.5, 2.4, 69.69),
+    # 17 s each on 2 cores: the default case stays in the suite, the others are slow studies
+    (20, 0.7, 3.0, 78.66), pytest.param(20, 0.5, 2.4, 69.69, marks=pytest.mark.benchmark),
     # the slowest (47 s on 2 cores): small beads on the default surface are also held by
     # tests/study/test_trust.py::test_small_beads_hold_on_the_default_surface
-    pytest.param(40, 0.3, 3.0, 81.76, marks=pytest.mark.benchmark), (30, 0.7, 2.4, 83.02)],
+    pytest.param(40, 0.3, 3.0, 81.76, marks=pytest.mark.benchmark),
+    pytest.param(30, 0.7, 2.4, 83.02, marks=pytest.mark.benchmark)],
     ids=["default", "20x0.5", "40x0.3", "30x0.7"])
 def test_the_papers_fig4_cases_converge_and_pass_every_check(beads, bead_radius, swelling_ratio, c_measured):
     """The default case and the paper's three Fig. 4 cases at the default resolution, held on

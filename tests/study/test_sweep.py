@@ -69,6 +69,7 @@ def test_a_foreign_directory_is_one_line_and_exit_2(tmp_path, capsys):
     assert err.count("\n") == 0 and "mine.txt" in err and "no sweep writes" in err
 
 
+@pytest.mark.benchmark  # 28 s on 2 cores; a sweep on a cluster is also test_sweep_scheduler.py's
 def test_six_cases_on_a_local_cluster_give_six_records_and_the_table(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert main(["sweep", *GRID_ARGS, *TINY_ARGS, "--jobs", "2", "--out", str(out)]) == 0
@@ -121,6 +122,7 @@ def test_a_case_that_raises_is_recorded_and_the_others_go_on(tmp_path, monkeypat
     assert retried.status == "done" and retried.attempts == 2
 
 
+@pytest.mark.benchmark  # 33 s on 2 cores; resuming is also test_sweep_checkpoint.py's
 def test_a_sweep_killed_outright_resumes_without_rerunning_a_finished_case(tmp_path, capsys):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "shapeopt_hydrogel.cli", "sweep", *GRID_ARGS, *TINY_ARGS, "--jobs", "2",

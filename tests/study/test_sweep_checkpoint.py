@@ -97,6 +97,7 @@ def test_another_runs_checkpoint_is_refused(tmp_path, monkeypatch):
                         resume=True, outputs=(), progress=False)
 
 
+@pytest.mark.benchmark  # 22 s on 2 cores; an interrupted run resuming to the same answer is also tested above
 def test_hydrogel_confine_killed_outright_resumes_to_the_uninterrupted_answer(tmp_path, uninterrupted, capsys):
     out = tmp_path / "run"
     path = checkpoint_path(out)
@@ -173,6 +174,7 @@ def test_a_checkpointed_scene_with_tethered_beads_reports_the_moved_beads(tmp_pa
     np.testing.assert_allclose(meshio.read(tmp_path / "checkpointed" / "beads.vtu").points, moved, atol=1e-14)
 
 
+@pytest.mark.benchmark  # 19 s on 2 cores; a run interrupted and resumed is also tested above, for both phases
 def test_a_scene_interrupted_and_resumed_ends_where_the_uninterrupted_scene_ends(tmp_path, monkeypatch):
     scene = parse_scene(SCENE.format(count=5, tether=""))
     whole = run_scene(scene, out_dir=tmp_path / "whole", progress=False)

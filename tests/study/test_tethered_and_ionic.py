@@ -44,6 +44,7 @@ def test_tethered_beads_move_out_and_are_reported(tmp_path):
     assert "moved beads" in result.table()
 
 
+@pytest.mark.benchmark  # 17 s on 2 cores; tethered beads moving out are also tested above
 def test_soft_tethers_converge_from_the_reference_state():
     """The beads touch the reference ball and rest on their tethers at the start: the barrier
     that finds the contacts must be as stiff as the gel's push, not as weak as the idle
