@@ -139,10 +139,11 @@ def _require_placement_memory(n, bead_radius, shell_radius, method):
 
     pairs = n * (n - 1) / 2 if method == "thomson" else n * np.pi * CUTOFF_SPACINGS**2 / 2
     cover = n * bead_radius**2 / (4.0 * shell_radius**2)  # the beads' cross-sections over the shell's area
+    advice = f"use fewer beads ({n:,} beads of radius {bead_radius:g} cover the shell {cover:.3g} times over)"
+    if method == "thomson":
+        advice += ", or the cut-off repulsion, which needs memory linear in the beads (method='cutoff')"
     require_memory(pairs * _NEWTON_BYTES_PER_PAIR + 2000.0 * n,
-                   f"placing {n:,} beads ({'all pairs' if method == 'thomson' else 'cut-off pairs'})",
-                   f"use fewer beads ({n:,} beads of radius {bead_radius:g} cover the shell {cover:.3g} times over"
-                   f"{'; ' + repr(method) + ' takes less memory: pass method=' + repr('cutoff') if method == 'thomson' else ''})")
+                   f"placing {n:,} beads ({'all pairs' if method == 'thomson' else 'cut-off pairs'})", advice)
 
 
 def _fibonacci_sphere(n):

@@ -46,7 +46,7 @@ def test_a_million_beads_are_refused_with_the_estimate():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", so.ShapeOptWarning)
             place_beads(1_000_000, 0.35, seed=0)
-    with pytest.raises(InsufficientMemoryError, match="all pairs.*pass method='cutoff'"):
+    with pytest.raises(InsufficientMemoryError, match=r"all pairs.*or the cut-off repulsion.*\(method='cutoff'\)"):
         place_beads(1_000_000, 0.35, seed=0, method="thomson")
 
 
