@@ -11,7 +11,6 @@ Everything but the errors loads on first use (``so.Mesh`` imports the mesh modul
 so that ``import shapeopt`` alone costs next to nothing.
 """
 
-import importlib
 from typing import TYPE_CHECKING
 
 from .errors import (
@@ -26,6 +25,8 @@ from .errors import (
     ShapeOptError,
     ShapeOptWarning,
 )
+from .lazy import lazy_names
+
 if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
     from .field import Field
     from .functionals import Functional
@@ -109,18 +110,4 @@ def _version():
         return "0+unknown"
 
 
-def __getattr__(name):
-    if name == "__version__":
-        value = _version()
-    elif name in _LAZY_MODULES:
-        value = importlib.import_module(_LAZY_MODULES[name])
-    elif name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-    else:
-        raise AttributeError(f"module 'shapeopt' has no attribute {name!r}")
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY) | set(_LAZY_MODULES))
+__getattr__, __dir__ = lazy_names(globals(), _LAZY, _LAZY_MODULES, {"__version__": _version})

@@ -19,17 +19,27 @@ __all__ = ["available_memory", "require_memory", "format_bytes"]
 def available_memory() -> int | None:
     """Bytes this process could still allocate: ``MemAvailable`` of ``/proc/meminfo`` (Linux),
     else the physical memory; ``None`` where neither is known."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
+    reported = _meminfo_available()
+    if reported is not None:
+        return reported
     try:
         return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (AttributeError, ValueError, OSError):
+    except (AttributeError, ValueError, OSError):  # not a POSIX system that reports it
         return None
+
+
+def _meminfo_available() -> int | None:
+    """``MemAvailable`` of ``/proc/meminfo`` in bytes; ``None`` where there is no such file
+    (not Linux) or it has no such line (kernels before 3.14)."""
+    try:
+        with open("/proc/meminfo") as f:
+            lines = f.readlines()
+    except OSError:
+        return None
+    for line in lines:
+        if line.startswith("MemAvailable:"):
+            return int(line.split()[1]) * 1024
+    return None
 
 
 def format_bytes(n: float) -> str:

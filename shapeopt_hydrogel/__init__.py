@@ -12,8 +12,9 @@ Every name loads on first use, so that ``import shapeopt_hydrogel`` (which the `
 command's every start pays) imports neither numpy nor scipy.
 """
 
-import importlib
 from typing import TYPE_CHECKING
+
+from shapeopt.lazy import lazy_names
 
 if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
     from .hydrogel import Hydrogel
@@ -59,20 +60,11 @@ __all__ = [
 ] + sorted(set(_LAZY) - {"Hydrogel", *_THERMODYNAMICS})
 
 
-def __getattr__(name):
-    if name == "__version__":  # shipped in the shapeopt distribution, so its version
-        import shapeopt
+def _version():
+    """Shipped in the shapeopt distribution, so its version."""
+    import shapeopt
 
-        value = shapeopt.__version__
-    elif name in _LAZY_MODULES:
-        value = importlib.import_module(_LAZY_MODULES[name])
-    elif name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-    else:
-        raise AttributeError(f"module 'shapeopt_hydrogel' has no attribute {name!r}")
-    globals()[name] = value
-    return value
+    return shapeopt.__version__
 
 
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY) | set(_LAZY_MODULES))
+__getattr__, __dir__ = lazy_names(globals(), _LAZY, _LAZY_MODULES, {"__version__": _version})

@@ -59,7 +59,8 @@ def test_documented_defaults_equal_the_signatures():
     shown must be the signature's."""
     import logging
 
-    griffe = pytest.importorskip("griffe")  # the docs extra, as in .ci/run
+    griffe = pytest.importorskip("griffe", reason="griffe comes with the docs extra ('.[test,docs]', as .ci/run "
+                                                  "installs); without it the API reference is not built either")
     logging.getLogger("griffe").setLevel(logging.ERROR)
     wrong = []
     for package in ("shapeopt", "shapeopt_hydrogel"):

@@ -21,8 +21,9 @@ one table of obstacle kinds), :mod:`.schema` (the allowed keys and the validatio
 See docs/study.md for the reference of every key and a complete example.
 """
 
-import importlib
 from typing import TYPE_CHECKING
+
+from shapeopt.lazy import lazy_names
 
 if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
     from .build import build_case
@@ -55,14 +56,4 @@ __all__ = ["SceneError", "Scene", "SceneResult", "Expression", "load_scene", "pa
            "SCENE_KEYS", "OBSTACLE_KINDS", "ObstacleKind", "build_case", "scene_cases"]
 
 
-def __getattr__(name):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'shapeopt_hydrogel.scene' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(globals(), {name: "." + module for name, module in _LAZY.items()})

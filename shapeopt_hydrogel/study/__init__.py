@@ -43,10 +43,11 @@ they write), :mod:`.grid` (a sweep's cases), :mod:`.sweep` (running them, on das
 :mod:`.convergence` (the case on nested meshes, extrapolated).
 """
 
-import importlib
 import sys
 import types
 from typing import TYPE_CHECKING
+
+from shapeopt.lazy import lazy_names
 
 if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the API reference
     from .analyze import Analysis, analyze, closest_distance
@@ -129,14 +130,4 @@ class _StudyPackage(types.ModuleType):
 sys.modules[__name__].__class__ = _StudyPackage
 
 
-def __getattr__(name):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'shapeopt_hydrogel.study' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(globals(), {name: "." + module for name, module in _LAZY.items()})

@@ -30,6 +30,7 @@ import html
 import io
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -570,11 +571,8 @@ def write_sweep_index(out_dir, rows, axes=None, reports=None, *, figures=(), tit
         cells = "".join(f"<td>{_esc(_plain_value(row.get(a)))}</td>" for a in axes)
         link = row.get("report") or reports.get(row.get("hash"))
         if link is not None:
-            target = Path(link)
-            try:
-                target = target.resolve().relative_to(out.resolve())
-            except ValueError:
-                pass
+            # relative to the index, so the sweep's folder can be moved or copied whole
+            target = Path(os.path.relpath(Path(link).resolve(), out.resolve()))
             link_html = f'<a href="{_esc(target.as_posix())}">report</a>'
         else:
             link_html = "&mdash;"
