@@ -46,3 +46,14 @@ def rotation():
 def cube():
     """``cube(n)``: the unit cube as n^3 x 6 tetrahedra."""
     return cube_mesh
+
+
+@pytest.fixture(scope="module")
+def pyvista_off_screen():
+    """pyvista renders without a screen for the module's tests (and as before afterwards)."""
+    import pyvista
+
+    previous = pyvista.OFF_SCREEN
+    pyvista.OFF_SCREEN = True
+    yield pyvista
+    pyvista.OFF_SCREEN = previous

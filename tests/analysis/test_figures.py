@@ -27,15 +27,6 @@ BEADS = np.array([[0, 0, 1.5], [1.5, 0, 0], [0, -1.5, 0]])
 
 
 @pytest.fixture(scope="module")
-def pyvista_off_screen():
-    import pyvista
-    previous = pyvista.OFF_SCREEN
-    pyvista.OFF_SCREEN = True
-    yield pyvista
-    pyvista.OFF_SCREEN = previous
-
-
-@pytest.fixture(scope="module")
 def squeezed(coarse_ball):
     """The ball pushed in near the beads: a non-uniform strain to look at."""
     X = coarse_ball.vertices.copy()

@@ -20,16 +20,6 @@ BEAD_RADIUS = 0.5
 BEADS = np.array([[0, 0, 1.5], [1.5, 0, 0], [0, -1.5, 0]])
 
 
-@pytest.fixture(scope="module")
-def off_screen():
-    import pyvista
-
-    previous = pyvista.OFF_SCREEN
-    pyvista.OFF_SCREEN = True
-    yield
-    pyvista.OFF_SCREEN = previous
-
-
 def scene_texts(plotter):
     """Every text a pyvista scene draws: text actors, corner annotations, scalar-bar titles."""
     from vtkmodules.vtkRenderingAnnotation import vtkCornerAnnotation, vtkScalarBarActor
@@ -50,7 +40,7 @@ def colorbar_label(fig):
     return fig.axes[-1].get_ylabel()
 
 
-def test_render_has_title_and_scale_bar(off_screen, coarse_ball, tmp_path):
+def test_render_has_title_and_scale_bar(pyvista_off_screen, coarse_ball, tmp_path):
     title = r"confined gel and its beads: $N_b$ = 3 tethered beads ($K$ = 1), $R_b$ = 0.5, c = 40.2 $\pm$ 3.1 %"
     plotter, shown = figures.gel_scene(coarse_ball, BEADS, BEAD_RADIUS, title=title, window_size=(400, 400))
     texts = scene_texts(plotter)
@@ -69,7 +59,7 @@ def test_render_has_title_and_scale_bar(off_screen, coarse_ball, tmp_path):
     assert shown["title"] == "swollen gel and its 3 beads, R_b = 0.5"
 
 
-def test_scale_bar_measures_the_scene(off_screen, coarse_ball, tmp_path):
+def test_scale_bar_measures_the_scene(pyvista_off_screen, coarse_ball, tmp_path):
     """The bar's pixels per unit are the parallel camera's: a ball of diameter 2 spans
     2 * per_unit pixels in the written picture."""
     from matplotlib.image import imread
@@ -84,7 +74,7 @@ def test_scale_bar_measures_the_scene(off_screen, coarse_ball, tmp_path):
     assert abs((columns.max() - columns.min() + 1) - 2.0 * per_unit) < 0.06 * 2.0 * per_unit
 
 
-def test_force_field_shows_the_pressure_with_its_unit(off_screen, coarse_ball):
+def test_force_field_shows_the_pressure_with_its_unit(pyvista_off_screen, coarse_ball):
     forces = contact_forces(so.Volume(), coarse_ball)
     plotter, shown = figures.force_field_scene(coarse_ball, forces, BEADS, BEAD_RADIUS, window_size=(300, 300),
                                                title="contact pressure, $N_b$ = 3 fixed beads")
