@@ -16,6 +16,10 @@ from .errors import InsufficientMemoryError
 __all__ = ["available_memory", "require_memory", "format_bytes"]
 
 
+#: a need below this many bytes is taken to fit without asking the system (``require_memory``)
+ASSUMED_AVAILABLE = 256 * 10**6
+
+
 def available_memory() -> int | None:
     """Bytes this process could still allocate: ``MemAvailable`` of ``/proc/meminfo`` (Linux),
     else the physical memory; ``None`` where neither is known."""
@@ -55,6 +59,8 @@ def require_memory(needed: float, what: str, advice: str, available: int | None 
     """Raise :class:`~shapeopt.errors.InsufficientMemoryError` if ``needed`` bytes (an
     estimate of the peak) exceed the memory available (:func:`available_memory`, or
     ``available``); the message says ``what`` needs it and the ``advice``."""
+    if available is None and needed < ASSUMED_AVAILABLE:
+        return  # too small to matter: no file read on the hot paths that check every iteration
     have = available_memory() if available is None else available
     if have is not None and needed > have:
         raise InsufficientMemoryError(f"{what} needs about {format_bytes(needed)} of memory, this machine has "
