@@ -31,8 +31,10 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and the AP
     from .field import Field
     from .functionals import Functional
     from .functionals.geometry import Area, AreaEnclosed, Length, Volume, VolumeEnclosed
+    from .functionals.dissipation import Dissipation, Friction
     from .functionals.physics import Gravity, SurfaceTension
     from .mesh import Mesh
+    from .optimize.flow import FlowResult, GradientFlow
     from .selection import Selection
     from .testing import check_field_gradient, check_field_hessian, check_gradient, check_hessian
 
@@ -62,6 +64,8 @@ _LAZY = {
     "VolumeEnclosed": "shapeopt.functionals.geometry",
     "Gravity": "shapeopt.functionals.physics",
     "SurfaceTension": "shapeopt.functionals.physics",
+    "Dissipation": "shapeopt.functionals.dissipation",
+    "Friction": "shapeopt.functionals.dissipation",
     "Mesh": "shapeopt.mesh",
     "Selection": "shapeopt.selection",
     "check_gradient": "shapeopt.testing",
@@ -90,6 +94,8 @@ _LAZY = {
     "ShapeOptimizer": "shapeopt.optimize",
     "FieldOptimizer": "shapeopt.optimize",
     "OptimizeResult": "shapeopt.optimize",
+    "GradientFlow": "shapeopt.optimize.flow",
+    "FlowResult": "shapeopt.optimize.flow",
 }
 
 __all__ = [

@@ -91,6 +91,9 @@ def _cases():
         "VolumeEnclosed": Case(lambda m: so.VolumeEnclosed(), surface_mesh, False),
         "SurfaceTension": Case(lambda m: so.SurfaceTension(0.3), cube_mesh, True),
         "Gravity": Case(lambda m: so.Gravity(2.0, 9.81, reference=_deformed(m)), cube_mesh, False),
+        # a drag against a still medium: moving the body rigidly costs (not invariant), moving
+        # it together with its previous state does not (the translation test below)
+        "Friction": Case(lambda m: so.Friction(1.7, reference=_deformed(m)), cube_mesh, False),
         "LineIntegral": Case(integral(so.LineIntegral), loop_mesh, False),
         "AreaIntegral": Case(integral(so.AreaIntegral), surface_mesh, False),
         "VolumeIntegral": Case(integral(so.VolumeIntegral), cube_mesh, False),
