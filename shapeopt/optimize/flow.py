@@ -218,7 +218,7 @@ class GradientFlow:
     >>> result.monotone, result.converged
     (True, True)
     >>> polygon = 2 * np.sqrt(16 * np.tan(np.pi / 16) * area)  # the regular 16-gon's perimeter
-    >>> abs(result.energy[-1] - polygon) < 1e-9
+    >>> bool(abs(result.energy[-1] - polygon) < 1e-9)
     True
     """
 
