@@ -75,6 +75,11 @@ class FlowStep:
         The final projected force of the step's minimization (its residual).
     iterations : int
         The step's optimizer iterations.
+    at_roundoff : bool
+        The step's minimization stopped at round-off (no step changes its objective
+        measurably) with :attr:`force` above the tolerance: as stationary as double precision
+        resolves, accepted and counted (:attr:`FlowResult.roundoff`).  It happens where the
+        time step is so small that the dissipation term's curvature swamps the force.
     retries : int
         How often the step was retried smaller before it was accepted (each a failed solve:
         :attr:`failures` says why).
@@ -94,6 +99,7 @@ class FlowStep:
     dissipation: float
     force: float
     iterations: int
+    at_roundoff: bool = False
     retries: int = 0
     error: float = float("nan")
     seconds: float = 0.0
@@ -123,8 +129,8 @@ class FlowResult:
     energy : ndarray
         ``E`` at the same times.
     converged : bool
-        Whether every step's minimization converged (and the run was not stopped early by a
-        step budget).
+        Whether every step's minimization converged, or stopped at round-off (counted in
+        :attr:`roundoff`), and the run was not stopped early by a step budget.
     equilibrium : bool
         Whether the final state is an equilibrium of ``E`` alone: its projected force (without
         the dissipation) is below ``gtol`` times :attr:`force_scale`.
@@ -137,6 +143,9 @@ class FlowResult:
         Why the run stopped.
     retried : int
         Steps retried smaller, in all.
+    roundoff : int
+        Steps whose minimization stopped at round-off above the force tolerance
+        (:attr:`FlowStep.at_roundoff`).
     seconds : float
     """
 
@@ -149,6 +158,7 @@ class FlowResult:
     force_scale: float
     message: str
     retried: int = 0
+    roundoff: int = 0
     seconds: float = 0.0
 
     @property
@@ -159,7 +169,7 @@ class FlowResult:
 
     def __str__(self) -> str:
         return (f"gradient flow: {self.message}; {len(self.steps)} steps to t = {self.t[-1]:.6g}, "
-                f"{self.retried} retried smaller; energy {self.energy[-1]:.12g}, force of the energy "
+                f"{self.retried} retried smaller, {self.roundoff} stopped at round-off; energy {self.energy[-1]:.12g}, force of the energy "
                 f"{self.force:.2e} ({self.force / self.force_scale if self.force_scale > 0 else float('inf'):.1e} "
                 f"of its start){'; at equilibrium' if self.equilibrium else ''}")
 
@@ -281,7 +291,7 @@ class GradientFlow:
             raise FlowError(f"the step's solve failed: {exc}") from exc
         reason = None
         energy = self.energy()
-        if not result.converged:
+        if not (result.converged or result.at_roundoff):
             reason = f"the step's solve did not converge ({result.message}, force {result.force:.2e})"
         elif not energy <= energy_old + ENERGY_SLACK * max(abs(energy_old), 1.0):
             reason = f"the energy rose from {energy_old:.12g} to {energy:.12g}"
@@ -292,6 +302,7 @@ class GradientFlow:
         dissipation = float(self._term.value(target.state(x_new)))
         step = FlowStep(index=0, t=self.t + dt, dt=dt, energy=energy, dissipation=dissipation,
                         force=float(result.force), iterations=int(result.iterations),
+                        at_roundoff=bool(result.at_roundoff and not result.converged),
                         seconds=time.perf_counter() - started)
         step.error = self._error_estimate(x_old, x_new, dt)
         return step, result
@@ -337,7 +348,7 @@ class GradientFlow:
             The largest (adaptive) or the constant (geometric) ratio of a step to the one
             before.
         dt_max, dt_min : float, optional
-            Bounds of the time step; a step that fails at ``dt_min`` (default ``1e-12 dt``)
+            Bounds of the time step; a step that fails at ``dt_min`` (default ``1e-6 dt``)
             stops the flow with a :class:`FlowError`.
         times : iterable of float
             Times the steps land on exactly (for output), besides ``t_end``.
@@ -364,28 +375,25 @@ class GradientFlow:
             atol = 1e-6 * float(np.linalg.norm(extent))
         atol = _positive("atol", atol)
         dt_max = _positive("dt_max", dt_max, allow_none=True) or math.inf
-        dt_min = _positive("dt_min", dt_min, allow_none=True) or 1e-12 * dt
+        dt_min = _positive("dt_min", dt_min, allow_none=True) or 1e-6 * dt
         stops = sorted({float(s) for s in times if self.t < float(s) < t_end} | {t_end})
         started = time.perf_counter()
         accepted: list[FlowStep] = []
         t_values, energies = [self.t], [self.energy()]
-        retried = 0
         message = f"reached t = {t_end:g}"
         converged = True
-        dt = min(dt, dt_max)
+        planned = min(dt, dt_max)  # the rule's next step, before landing cuts and retries
         while self.t < t_end * (1 - 1e-14):
             if len(accepted) >= max_steps:
                 message, converged = f"stopped after max_steps = {max_steps} steps", False
                 break
             stop = next(s for s in stops if s > self.t * (1 + 1e-14))
-            planned = trial = min(dt, dt_max)
-            landing = stop - self.t <= trial * (1 + 1e-9)
-            if landing:  # cut to land on the stop; the next step plans from the uncut one
-                trial = stop - self.t
+            landing = stop - self.t <= planned * (1 + 1e-9)
+            trial = stop - self.t if landing else planned  # cut to land on the stop
+            x_old = self.optimizer.target.get()
             failures: list[str] = []
             step_started = time.perf_counter()
             while True:
-                x_old = self.optimizer.target.get()
                 try:
                     step, result = self.step(trial)
                 except FlowError as exc:
@@ -395,16 +403,15 @@ class GradientFlow:
                             f"the flow could not step on from t = {self.t:.6g}: the step failed down to dt "
                             f"{trial:.3g} (dt_min {dt_min:.3g}); the last failure: {exc}. Give a smaller dt_min, "
                             "a looser gtol or more max_iterations") from exc
-                    planned = trial = trial * RETRY_FACTOR
+                    trial *= RETRY_FACTOR
                     landing = False
                     continue
                 if steps == "adaptive" and np.isfinite(step.error):
-                    change = float(np.max(np.abs(self.optimizer.target.get() - x_old)))
-                    tolerance = rtol * change + atol
+                    tolerance = rtol * float(np.max(np.abs(self.optimizer.target.get() - x_old))) + atol
                     if step.error > tolerance and trial * RETRY_FACTOR >= dt_min:
-                        # too inaccurate: undo and take it again shorter (not a failure of the solve)
+                        # too inaccurate (not a failed solve): undo, and take it again shorter
                         self.optimizer.target.commit(x_old)
-                        planned = trial = trial * max(RETRY_FACTOR, 0.9 * math.sqrt(tolerance / step.error))
+                        trial *= max(RETRY_FACTOR, 0.9 * math.sqrt(tolerance / step.error))
                         landing = False
                         continue
                 break
@@ -415,12 +422,14 @@ class GradientFlow:
             step.retries = len(failures)
             step.failures = failures
             step.seconds = time.perf_counter() - step_started
-            retried += bool(failures)
             self._advance(step, x_old, x_new)
             accepted.append(step)
             t_values.append(step.t)
             energies.append(step.energy)
-            dt = self._next_dt(step, max(trial, planned) if landing else trial, steps, growth, rtol, atol, x_new - x_old)
+            if steps == "geometric":
+                planned = min(planned * growth, dt_max)  # the schedule goes on: retries only split a step
+            else:
+                planned = min(self._next_dt(step, trial, growth, rtol, atol, x_new - x_old), dt_max)
             if callback is not None and callback(FlowState(step, self, result)) is True:
                 message = f"stopped by the callback at t = {self.t:g}"
                 break
@@ -431,11 +440,16 @@ class GradientFlow:
         equilibrium = force <= self.gtol * self.force_scale
         return FlowResult(steps=accepted, t=np.array(t_values), energy=np.array(energies), converged=converged,
                           equilibrium=bool(equilibrium), force=force, force_scale=self.force_scale,
-                          message=message, retried=retried, seconds=time.perf_counter() - started)
+                          message=message, retried=sum(1 for s in accepted if s.retries),
+                          roundoff=sum(1 for s in accepted if s.at_roundoff),
+                          seconds=time.perf_counter() - started)
 
     @staticmethod
-    def _next_dt(step, trial, steps, growth, rtol, atol, change):
-        if steps == "geometric" or not np.isfinite(step.error):
+    def _next_dt(step, trial, growth, rtol, atol, change):
+        """The adaptive rule's next step after an accepted ``trial``: the standard controller
+        of a first-order method, ``0.9 sqrt(tolerance / error)`` times it, within
+        ``[RETRY_FACTOR, growth]``."""
+        if not np.isfinite(step.error):
             return trial * growth
         tolerance = rtol * float(np.max(np.abs(change))) + atol
         if step.error <= 0:
