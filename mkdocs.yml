@@ -27,6 +27,7 @@ nav:
       - Optimization: optimization.md
       - Hydrogels: hydrogel.md
       - Movable beads: movable-beads.md
+      - Swelling kinetics: kinetics.md
       - The study and the hydrogel command: study.md
       - Sweeps, records and checkpoints: sweeps.md
       - Analysis: analysis.md
