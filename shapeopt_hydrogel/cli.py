@@ -6,6 +6,7 @@ Subcommands::
     hydrogel free [options]        the unconfined equilibrium alone
     hydrogel sweep [options]       swelling suppression c over a grid of cases (Fig. 3G), on dask
     hydrogel converge [options]    c on nested meshes, Richardson-extrapolated
+    hydrogel kinetics [options]    the gel swelling in time among its beads and freely
     hydrogel run SCENE.toml        a declarative scene (see docs/study.md)
 
 Every run prints a table at the end; progress bars go to stderr (``--quiet`` turns them off).
@@ -19,7 +20,7 @@ option's error take a fraction of a second (``benchmarks/bench_startup.py``).
 
 Exit status (:data:`EXIT_CODES`): 0 when every solve converged and every state passed its
 geometric checks; 3 when a solve stopped before converging (the results are written and
-marked NOT CONVERGED); 4 when a solved state fails its geometric checks (a bead inside the
+marked NOT CONVERGED; for ``kinetics``: a flow step failed even retried smaller); 4 when a solved state fails its geometric checks (a bead inside the
 gel, a face through an obstacle: no result is written, only the free equilibrium and the
 refused state for inspection); 2 for bad input; 130 when interrupted.
 """
@@ -148,9 +149,11 @@ def _chosen_outputs(args, allowed, default):
     return tuple(default) if args.outputs is None else select_outputs(args.outputs, allowed)
 
 
-def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True):
+def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True, with_continuation=True):
     """The beads' options (``with_image``: the run can write the simulated image; ``"record"``:
-    it writes none, but the resolution is part of its records' names, as a sweep's are)."""
+    it writes none, but the resolution is part of its records' names, as a sweep's are;
+    ``with_continuation``: the confined solve starts from the reference, so a large swelling
+    ratio may be reached by continuation)."""
     from .study.parameters import CONTACTS, CONTINUATIONS, ERROR_ESTIMATES
 
     d = _defaults()
@@ -170,10 +173,12 @@ def _bead_options(p, with_count=True, with_error_estimate=True, with_image=True)
                    help="keep the gel's surface from passing through itself in the confined solve (a barrier within "
                         "a hundredth of an edge, every step's collision checked) and check the answer for "
                         "self-intersection; default off: no case measured brings the surface near itself")
-    p.add_argument("--continuation", choices=CONTINUATIONS, default=d["continuation"],
-                   help="how the confined solve of a swelling ratio above 3 starts: 'auto' (default: through the "
-                        "equilibria of gels swelling less, from 3 in steps of at most 1.5x, each from the one before; "
-                        "the table and summary.json report them) or 'off' (straight from the reference ball)")
+    if with_continuation:
+        p.add_argument("--continuation", choices=CONTINUATIONS, default=d["continuation"],
+                       help="how the confined solve of a swelling ratio above 3 starts: 'auto' (default: through "
+                            "the equilibria of gels swelling less, from 3 in steps of at most 1.5x, each from the one "
+                            "before; the table and summary.json report them) or 'off' (straight from the reference "
+                            "ball)")
     p.add_argument("--free-rotation", dest="hold_rotation", action="store_false", default=d["hold_rotation"],
                    help="leave the gel's mean rotation against its reference free in the confined solve (the mesh's "
                         "own minimum; default: held at zero, a symmetry of the continuum problem that the mesh "
@@ -222,7 +227,7 @@ def build_parser():
     parser = argparse.ArgumentParser(prog="hydrogel", description="Hydrogel swelling under confinement "
                                      "(the paper's confined-bead study).")
     parser.add_argument("--version", action=_VersionAction, help="show program's version number and exit")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,converge,run}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{confine,free,sweep,converge,kinetics,run}")
     confine = sub.add_parser("confine", help="unconfined and confined equilibria, analysis and figures")
     from .study.output_kinds import FREE_DEFAULT_OUTPUTS, FREE_OUTPUTS, OUTPUTS
 
@@ -246,6 +251,10 @@ def build_parser():
                           help="mesh levels: the base and N-1 refinements (default 3; 3 give a Richardson limit)")
     _bead_options(converge, with_error_estimate=False, with_image=False)
     _gel_options(converge, "results/converge")
+    kinetics = sub.add_parser("kinetics", help="the gel swelling in time from its reference state, among its beads "
+                                               "and freely (gradient flows through the network-solvent friction)")
+    _bead_options(kinetics, with_error_estimate=False, with_image=False, with_continuation=False)
+    _kinetics_options(kinetics, _gel_options(kinetics, "results/kinetics"))
     run = sub.add_parser("run", help="run a scene file (TOML)")
     run.add_argument("scene", metavar="SCENE.toml")
     run.add_argument("--out", default=None, metavar="DIR", help="output directory (default: the scene's, else results/<scene name>)")
@@ -255,6 +264,83 @@ def build_parser():
                           f"names of {', '.join(OUTPUTS)}")
     _checkpoint_options(run)
     return parser
+
+
+#: the kinetics' defaults, written out for the parser (``shapeopt_hydrogel.study.kinetics``
+#: loads numpy; the two are tested equal)
+KINETICS_DEFAULTS = {"friction": 1.0, "t_end": 10.0, "dt": 1e-4, "frames": 40}
+
+
+def _kinetics_options(p, groups):
+    """``hydrogel kinetics``' own options: the friction, the times, the frames, the free gel
+    alone, the outputs."""
+    from .study.output_kinds import KINETICS_OUTPUTS
+
+    d = KINETICS_DEFAULTS
+    k = p.add_argument_group("kinetics (times in units of tau, the free gel's Tanaka-Fillmore time a^2 / (pi^2 D) of "
+                             "the linear theory)")
+    k.add_argument("--friction", type=float, default=d["friction"], metavar="F",
+                   help=f"network-solvent friction per reference volume (default {d['friction']:g}); time scales "
+                        "with it, so results in tau do not")
+    k.add_argument("--t-end", type=float, default=None, metavar="T",
+                   help=f"end of the run in units of tau (default {d['t_end']:g} slowest relaxation times of the "
+                        "free gel, near its equilibrium)")
+    k.add_argument("--dt", type=float, default=None, metavar="DT",
+                   help=f"first time step in units of tau (default {d['dt']:g}; the steps adapt to the error)")
+    k.add_argument("--frames", type=int, default=d["frames"], metavar="N",
+                   help=f"output times of the ParaView series and the animation, spaced geometrically from "
+                        f"1e-3 t_end to t_end (default {d['frames']})")
+    k.add_argument("--free", action="store_true", help="the unconfined gel alone (no bead columns are written)")
+    listed = "; ".join(f"{name}: {files}" for name, files in KINETICS_OUTPUTS.items())
+    groups["output"].add_argument("--outputs", default=None, metavar="LIST",
+                                  help=f"what to write, comma-separated (default all): {listed}")
+
+
+def _kinetics_arguments(args):
+    """The kinetics options of ``args`` checked before anything heavy loads; raises
+    :class:`ParameterError` naming the bad option."""
+    def positive(option, value):
+        import math
+
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{option} must be a positive finite number, got {value!r}")
+
+    positive("--friction", args.friction)
+    positive("--t-end", args.t_end)
+    positive("--dt", args.dt)
+    if args.dt is not None and args.t_end is not None and args.dt >= args.t_end:
+        raise ParameterError(f"--dt ({args.dt:g} tau) must be shorter than --t-end ({args.t_end:g} tau)")
+    if args.frames < 1:
+        raise ParameterError(f"--frames must be at least 1, got {args.frames}")
+    if args.protocol == "paper":
+        raise ParameterError("--protocol paper is a fixed number of relaxation steps, without time: the kinetics is "
+                             "a gradient flow to equilibrium; leave --protocol out")
+    if args.charge_fraction:
+        raise ParameterError("--charge-fraction: the kinetics measures time in the linear theory's tau, which is for a "
+                             "neutral gel; leave --charge-fraction at 0")
+
+
+def kinetics_command(args, params, outputs, progress=True):
+    """``hydrogel kinetics``: run the flows, write the files, print the table; returns the exit
+    status (0; 3 when a flow step failed even retried smaller, or did not converge)."""
+    from shapeopt.optimize.flow import FlowError
+
+    from .study.kinetics import run_kinetics
+
+    try:
+        result = run_kinetics(params, out_dir=args.out, free_only=args.free, friction=args.friction,
+                              t_end=args.t_end, dt=args.dt, frames=args.frames, progress=progress, outputs=outputs)
+    except FlowError as err:
+        print(f"hydrogel kinetics: the free flow failed, nothing written: {err}", file=sys.stderr)
+        return 3
+    print(result.table())
+    print(f"wrote {len(result.files)} files to {args.out}")
+    print(result.answer())
+    failed = [s for s in result.flows if not s.converged]
+    for s in failed:
+        print(f"warning: the {s.name} flow did not finish: {s.message} (the series stops there; every retry is in "
+              f"the retries column): try a smaller --dt, or raise --max-iterations", file=sys.stderr)
+    return 3 if failed else 0
 
 
 def _sweep_options(p, default_counts):
@@ -479,6 +565,15 @@ def main(argv=None):
             params = parameters_from_args(args)
             _start_run()
             return sweep_command(args, params, progress)
+        elif args.command == "kinetics":
+            from .study.output_kinds import KINETICS_OUTPUTS, select_outputs
+
+            _kinetics_arguments(args)
+            params = parameters_from_args(args)
+            outputs = tuple(KINETICS_OUTPUTS) if args.outputs is None else select_outputs(args.outputs,
+                                                                                           tuple(KINETICS_OUTPUTS))
+            _start_run()
+            return kinetics_command(args, params, outputs, progress)
         elif args.command == "converge":
             params = parameters_from_args(args)
             _start_run()

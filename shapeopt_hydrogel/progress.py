@@ -24,10 +24,13 @@ class StageProgress:
         finishes early, e.g. when a solver converges).
     enabled : bool
         ``False`` shows nothing.
+    unit : str
+        What a step is (``"it"``: an iteration; a flow's bar counts time, ``"tau"``).
     """
 
-    def __init__(self, description, total=None, enabled=True):
+    def __init__(self, description, total=None, enabled=True, unit="it"):
         self.description = description
+        self.unit = unit
         self.total = total
         self.enabled = bool(enabled)
         self._bar = None
@@ -41,7 +44,7 @@ class StageProgress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=self.total, desc=self.description, file=sys.stderr, leave=True,
-                             dynamic_ncols=True, unit="it")
+                             dynamic_ncols=True, unit=self.unit)
         return self
 
     def update(self, n=1, **postfix):

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from shapeopt.errors import ParameterError
 
-__all__ = ["OutputDirectoryError", "RUN_FILES", "check_output_directory", "checked_directory", "staged_directory",
-           "write_atomically"]
+__all__ = ["OutputDirectoryError", "RUN_FILES", "RUN_FOLDERS", "check_output_directory", "checked_directory",
+           "staged_directory", "write_atomically"]
 
 #: names (and patterns) of the files a run writes: a directory holding only these is a
 #: previous run's, and may be replaced by a new run's
@@ -31,7 +31,13 @@ RUN_FILES = (
     "beads_surface.vtu", "history_*.csv", "image.csv", "slice_trCG.csv", "profiles.csv", "contact_profile.csv",
     "render.png", "image.png", "slice_trCG.png", "profiles.png", "forces.png", "contact.png", "sweep.csv",
     "sweep.png", "convergence.csv", "refused_confined.vtu", "refused.json", "report.html", "index.html",
+    "kinetics.csv", "kinetics_beads.csv", "kinetics_free.csv", "kinetics.json", "kinetics.png", "kinetics.pvd",
+    "kinetics.gif",
 )
+
+#: folders a run writes (name -> patterns of the files in them): a folder holding only such
+#: files is a previous run's too (the ParaView time series of a kinetics run)
+RUN_FOLDERS = {"kinetics": ("step_*.vtu", "beads*.vtu")}
 
 
 class OutputDirectoryError(ParameterError):
@@ -40,6 +46,9 @@ class OutputDirectoryError(ParameterError):
 
 
 def _is_run_file(entry):
+    if entry.is_dir() and not entry.is_symlink() and entry.name in RUN_FOLDERS:
+        patterns = RUN_FOLDERS[entry.name]
+        return all(e.is_file() and any(fnmatch(e.name, p) for p in patterns) for e in entry.iterdir())
     return entry.is_file() and any(fnmatch(entry.name, pattern) for pattern in RUN_FILES)
 
 
@@ -101,8 +110,8 @@ def check_output_directory(path, option="--out"):
     """Check that a run can write the directory ``path``; returns it as a :class:`Path`.
 
     ``path`` may be missing (it and its parents are made when the run writes), empty, or a
-    directory a previous run wrote (holding only :data:`RUN_FILES`; it is replaced when the
-    new run is complete).  Raises :class:`OutputDirectoryError` naming ``option`` and what
+    directory a previous run wrote (holding only :data:`RUN_FILES` and :data:`RUN_FOLDERS`; it
+    is replaced when the new run is complete).  Raises :class:`OutputDirectoryError` naming ``option`` and what
     to change: for a file, a path under a file, a directory holding anything else, the
     working directory, or a place this process cannot write.  Quick (no solve is started
     before it), and safe to call again just before writing.

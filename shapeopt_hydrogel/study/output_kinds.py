@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from shapeopt.errors import ParameterError
 
 __all__ = ["ANALYSES", "OutputKind", "OUTPUT_KINDS", "OUTPUTS", "FIGURES", "FREE_OUTPUTS", "FREE_DEFAULT_OUTPUTS",
-           "needed_analyses", "select_outputs"]
+           "KINETICS_OUTPUTS", "needed_analyses", "select_outputs"]
 
 #: the analyses of a confined state an output can need (what :func:`~.analyze.analyze` computes):
 #: the strain invariants against the free state, their radial profiles, their slice through
@@ -80,6 +80,18 @@ FIGURES = {k.name: k.figure for k in OUTPUT_KINDS.values() if k.figure is not No
 #: the outputs a run of the free gel alone can write, and those it writes unless told
 FREE_OUTPUTS = tuple(k.name for k in OUTPUT_KINDS.values() if k.free)
 FREE_DEFAULT_OUTPUTS = ("summary", "meshes", "render")
+
+
+#: the outputs of a kinetics run (``hydrogel kinetics --outputs``, :mod:`~.kinetics`): name -> the
+#: files it writes
+KINETICS_OUTPUTS = {
+    "csv": "kinetics.csv (every step), kinetics_beads.csv (each bead's load and contact area), kinetics_free.csv "
+           "(the free flow beside the confined one)",
+    "json": "kinetics.json (the series, tau, half-times, overshoot, load order, the solver's summary, the parameters)",
+    "plot": "kinetics.png (V / V_free and c against t / tau, each bead's load)",
+    "paraview": "kinetics.pvd, kinetics/step_NNNN.vtu (the gel at the output times; the beads beside it)",
+    "animation": "kinetics.gif (the swelling gel among its beads)",
+}
 
 
 def needed_analyses(outputs):

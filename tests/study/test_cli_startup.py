@@ -41,7 +41,7 @@ def test_help_of_every_subcommand_and_version_load_no_numpy_or_scipy(tmp_path):
     loaded, run = _loaded_after("""
         from shapeopt_hydrogel.cli import main
         for argv in (["--help"], ["confine", "--help"], ["free", "--help"], ["sweep", "--help"],
-                     ["converge", "--help"], ["run", "--help"], ["--version"]):
+                     ["converge", "--help"], ["kinetics", "--help"], ["run", "--help"], ["--version"]):
             try:
                 main(argv)
             except SystemExit as stop:
@@ -58,6 +58,8 @@ def test_help_of_every_subcommand_and_version_load_no_numpy_or_scipy(tmp_path):
     (["free", "--swelling-ratio", "0.5"], "parameter swelling_ratio must be a finite number > 1.0"),
     (["converge", "--chi", "nan"], "parameter chi must be a finite number"),
     (["sweep", "--bead-radius", "0"], "parameter bead_radius must be a finite number > 0.0"),
+    (["kinetics", "--friction", "-1"], "--friction must be a positive finite number, got -1.0"),
+    (["kinetics", "--beads", "-1"], "parameter beads must be an integer >= 0, got -1"),
 ])
 def test_bad_input_fails_with_exit_2_before_the_solvers_load(tmp_path, argv, message):
     loaded, run = _loaded_after(f"""
@@ -139,7 +141,7 @@ def test_only_runs_that_write_images_or_name_records_by_it_take_the_image_resolu
         assert "--image-resolution" not in _options(command)[0], command
 
 
-@pytest.mark.parametrize("command", ["confine", "free", "sweep", "converge"])
+@pytest.mark.parametrize("command", ["confine", "free", "sweep", "converge", "kinetics"])
 def test_every_subcommand_parses_its_defaults(command):
     args = build_parser().parse_args([command])
     assert parameters_from_args(args) == ConfinementParameters()
