@@ -109,11 +109,32 @@ class FlowStep:
 @dataclass
 class FlowState:
     """What a flow's ``callback`` sees after every accepted step: the step, the flow (its
-    mesh holds the state now) and the step's optimizer result."""
+    mesh holds the state now, and its dissipation already measures from it), the step's
+    optimizer result, and the state the step started from (``previous``: its unknowns as a
+    flat vector), so that the step's objective ``E + D(x, previous) / dt``, whose minimum the
+    state is, can still be evaluated (a contact's reaction balances its gradient)."""
 
     step: FlowStep
     flow: GradientFlow
     result: OptimizeResult
+    previous: np.ndarray | None = None
+
+    def objective_gradient(self) -> np.ndarray:
+        """The gradient of the step's objective ``E + D(x, x_n) / dt`` at the state, per
+        vertex ``(nv, dim)``: what the constraints' reactions balance."""
+        flow = self.flow
+        target = flow.energy_optimizer.target
+        layout = target.layout
+        gradient = target.energy_and_gradient(target.get())[1][layout.slice(layout.vertex_block)]
+        gradient = gradient.reshape(flow.mesh.vertices.shape)
+        if self.previous is None:
+            return gradient
+        moved_on = flow.dissipation.previous
+        flow.dissipation.previous = flow.layout_vertices(self.previous)
+        try:
+            return gradient + flow.dissipation.gradient(flow.mesh) / self.step.dt
+        finally:
+            flow.dissipation.previous = moved_on
 
 
 @dataclass
@@ -277,6 +298,11 @@ class GradientFlow:
         """The norm of ``E``'s projected force now (the static problem's residual)."""
         return float(np.linalg.norm(self.energy_optimizer.total_force()))
 
+    def layout_vertices(self, x: np.ndarray) -> np.ndarray:
+        """The vertex positions ``(nv, dim)`` within a flat vector ``x`` of the unknowns."""
+        layout = self.optimizer.target.layout
+        return np.asarray(x)[layout.slice(layout.vertex_block)].reshape(self.mesh.vertices.shape)
+
     # -- one step -----------------------------------------------------------------------
     def step(self, dt: float) -> tuple[FlowStep, OptimizeResult]:
         """One implicit Euler step of ``dt`` from the current state, not retried: returns the
@@ -348,9 +374,11 @@ class GradientFlow:
             largest change plus ``atol``; a step above it is taken again shorter, and the
             next step grows by at most ``growth``.  ``"geometric"``: every step ``growth``
             times the one before (``growth=1``: fixed steps).
-        rtol, atol : float
-            The adaptive rule's tolerances; ``atol`` is a length, by default ``1e-6`` times
-            the body's size (the diagonal of its bounding box).
+        rtol : float
+            The adaptive rule's relative tolerance (of each step's largest change).
+        atol : float, optional
+            The adaptive rule's absolute tolerance, a length; by default ``1e-6`` times the
+            body's size (the diagonal of its bounding box).
         growth : float
             The largest (adaptive) or the constant (geometric) ratio of a step to the one
             before.
@@ -437,7 +465,7 @@ class GradientFlow:
                 planned = min(planned * growth, dt_max)  # the schedule goes on: retries only split a step
             else:
                 planned = min(self._next_dt(step, trial, growth, rtol, atol, x_new - x_old), dt_max)
-            if callback is not None and callback(FlowState(step, self, result)) is True:
+            if callback is not None and callback(FlowState(step, self, result, x_old)) is True:
                 message = f"stopped by the callback at t = {self.t:g}"
                 break
             if until_equilibrium and self.energy_force() <= self.gtol * self.force_scale:

@@ -406,7 +406,7 @@ class _Recorder:
     """The measurements of a flow's states, one call per accepted step (a GradientFlow
     callback), and a progress bar in time."""
 
-    def __init__(self, name, flow, reference, friction, obstacles, held, frame_times, bar, tau, free_volume=None):
+    def __init__(self, name, flow, obstacles, held, frame_times, bar, tau, free_volume=None):
         import shapeopt as so
 
         self.name, self.flow, self.obstacles, self.bar, self.tau = name, flow, list(obstacles), bar, tau
@@ -417,15 +417,12 @@ class _Recorder:
         self.frame_times = list(frame_times)
         self.free_volume = free_volume  # (exact times, volumes, interpolant) of the free flow
         self.held = held
-        # the step's own friction, measured from the state before the step (the flow's has moved on by then)
-        self.friction = so.Friction(friction, reference=reference) if self.obstacles else None
-        self.previous = flow.mesh.vertices.copy()
         beads = [o for o in self.obstacles if o.kind == "bead"]
         self.beads = beads[0] if beads else None
         self.n_beads = 0 if self.beads is None else self.beads.n_parts
         mesh = flow.mesh
         self.record(t=0.0, dt=0.0, energy=flow.energy(), dissipation=0.0, residual=flow.force_scale,
-                    iterations=0, retries=0, error=float("nan"), seconds=0.0, step_dt=None)
+                    iterations=0, retries=0, error=float("nan"), seconds=0.0, state=None)
         self._frame(0.0, mesh)
 
     def __call__(self, state):
@@ -434,8 +431,7 @@ class _Recorder:
             self.failures.append((step.index, reason))
         self.record(t=step.t, dt=step.dt, energy=step.energy, dissipation=step.dissipation, residual=step.force,
                     iterations=step.iterations, retries=step.retries, error=step.error, seconds=step.seconds,
-                    step_dt=step.dt)
-        self.previous = self.flow.mesh.vertices.copy()
+                    state=state)
         if any(abs(step.t - f) <= 1e-9 * max(f, 1e-300) for f in self.frame_times):
             self._frame(step.t, self.flow.mesh)
         self.bar.update(step.dt / self.tau, t=f"{step.t / self.tau:.3g} tau",
@@ -446,28 +442,30 @@ class _Recorder:
         centers = None if self.beads is None else self.beads.interior_points()[0].copy()
         self.frames.append((float(t), mesh.vertices.copy(), centers))
 
-    def record(self, t, dt, energy, dissipation, residual, iterations, retries, error, seconds, step_dt):
+    def record(self, t, dt, energy, dissipation, residual, iterations, retries, error, seconds, state):
         mesh = self.flow.mesh
         row = dict(t=float(t), dt=float(dt), volume=float(self.volume.total(mesh)), energy=float(energy),
                    dissipation=float(dissipation), residual=float(residual), iterations=int(iterations),
                    retries=int(retries), error=float(error), seconds=float(seconds))
         if self.obstacles:
-            row.update(self._contacts(mesh, step_dt))
+            row.update(self._contacts(mesh, state))
         self.rows.append(row)
 
-    def _contacts(self, mesh, dt):
+    def _contacts(self, mesh, state):
         """Each bead's load and contact area now: the reaction balancing the gradient of the
-        step's objective ``E + D(x, x_prev) / dt`` on the vertices touching it (the held
-        rotation's reaction taken out first, fitted where nothing touches)."""
+        step's objective ``E + D(x, x_prev) / dt`` on the vertices touching it
+        (:meth:`shapeopt.optimize.flow.FlowState.objective_gradient`; at the start, before any
+        step, the energy's alone), the held rotation's reaction taken out first, fitted where
+        nothing touches."""
         from .. import analysis as an
 
-        target = self.flow.energy_optimizer.target
-        layout = target.layout
-        x = target.get()
-        gradient = target.energy_and_gradient(x)[1][layout.slice(layout.vertex_block)].reshape(mesh.vertices.shape)
-        if dt is not None:  # at the start no step has been taken: the energy's gradient alone
-            self.friction.previous = self.previous
-            gradient = gradient + self.friction.gradient(mesh) / dt
+        if state is not None:
+            gradient = state.objective_gradient()
+        else:
+            target = self.flow.energy_optimizer.target
+            layout = target.layout
+            gradient = target.energy_and_gradient(target.get())[1][layout.slice(layout.vertex_block)]
+            gradient = gradient.reshape(mesh.vertices.shape)
         touching = np.zeros((mesh.nv, self.n_beads), dtype=bool)
         others = np.zeros(mesh.nv, dtype=bool)
         for obstacle in self.obstacles:
@@ -537,7 +535,7 @@ def _run_flow(name, problem, mesh, reference, friction, obstacles, held, t_end, 
     started = time.perf_counter()
     flow = so.GradientFlow(problem, so.Friction(friction, reference=reference), mesh, **settings)
     with StageProgress(f"{name} flow", round(t_end / tau, 6), progress, unit="tau") as bar:
-        recorder = _Recorder(name, flow, reference, friction, obstacles, held, frame_times, bar, tau)
+        recorder = _Recorder(name, flow, obstacles, held, frame_times, bar, tau)
         try:
             result = flow.run(t_end, dt, steps="adaptive", rtol=rtol, times=times, callback=recorder)
         except FlowError as error:

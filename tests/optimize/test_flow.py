@@ -170,3 +170,19 @@ def test_the_examples_in_the_docstrings_hold():
     import shapeopt.optimize.flow as module
 
     assert doctest.testmod(module).failed == 0
+
+
+def test_the_callback_can_evaluate_the_step_objective_whose_minimum_the_state_is():
+    """Without constraints the gradient of E + D(x, x_n)/dt vanishes at every accepted state,
+    while the energy's alone does not (the friction balances it)."""
+    problem, mesh, reference = _spring_problem()
+    seen = []
+
+    def check(state):
+        energy_only = state.flow.energy_optimizer.total_force()
+        seen.append((np.abs(state.objective_gradient()).max(), np.abs(energy_only).max()))
+
+    flow = so.GradientFlow(problem, so.Friction(0.5, reference=reference), mesh)
+    flow.run(t_end=0.5, dt=0.1, steps="geometric", growth=1.0, callback=check)
+    objective, energy = np.array(seen).T
+    assert np.all(objective < 1e-8 * flow.force_scale) and np.all(energy > 1e-3 * flow.force_scale)
