@@ -10,11 +10,11 @@ one, on two meshes; the largest difference from 0.3 to 3 tau.  ``--figure`` draw
 (docs/img/kinetics/verification.png).
 
 ``cost``: the default scene (20 fixed beads of radius 0.7, r_sw 3) at each quality, the gel
-swelling from its reference state into the beads, adaptive steps (rtol 0.05) from dt = 1e-4
+swelling from its reference state into the beads, adaptive steps (rtol 0.2 and 0.05) from dt = 1e-4
 tau to 10 slowest times of the free gel: seconds per simulated decade of time (from the first
 step to the end), Newton iterations per step, retries, c at the end against the static
-solve's; and the half-time of the confined volume against the same flow with rtol 0.005
-(ten times tighter), its time-step error.
+solve's; and the half-time of the confined volume and c against the same flow with rtol
+0.005, their time-step errors.
 """
 
 import argparse
@@ -35,6 +35,8 @@ from shapeopt_hydrogel.shear import NetworkShear  # noqa: E402
 from shapeopt_hydrogel.thermodynamics import phi0_for_swelling_ratio  # noqa: E402
 
 CHI, PHI_REF = 0.499, 0.0359465
+#: the adaptive rule's tolerances of the cost part; the last is the reference
+RTOLS = (0.2, 0.05, 0.005)
 
 
 def volume_curve(problem, mesh, reference, t_end, dt, **run):
@@ -147,13 +149,15 @@ def main(argv=None):
         print(f"{'quality':>9} {'rtol':>6} {'tets':>6} {'steps':>5} {'s':>7} {'s/decade':>8} {'it/step':>7} "
               f"{'retried':>7} {'roundoff':>8} {'c %':>7} {'t_half/tau':>10}")
         for quality in args.qualities.split(","):
-            rows = [cost(quality, rtol) for rtol in (0.05, 0.005)]
+            rows = [cost(quality, rtol) for rtol in RTOLS]
             for row in rows:
                 print(f"{row['quality']:>9} {row['rtol']:>6g} {row['tets']:>6d} {row['steps']:>5d} {row['seconds']:>7.1f} "
                       f"{row['per_decade']:>8.1f} {row['iterations']:>7.2f} {row['retried']:>7d} {row['roundoff']:>8d} "
                       f"{100 * row['c']:>7.2f} {row['half_time']:>10.4f}")
-            print(f"{'':>9} half-time's time-step error at rtol 0.05: "
-                  f"{abs(rows[0]['half_time'] / rows[1]['half_time'] - 1):.2%} (against rtol 0.005)")
+            for row in rows[:-1]:
+                print(f"{'':>9} at rtol {row['rtol']:g}: the half-time's time-step error "
+                      f"{abs(row['half_time'] / rows[-1]['half_time'] - 1):.2%}, c's "
+                      f"{100 * abs(row['c'] - rows[-1]['c']):.3f} points (against rtol {RTOLS[-1]:g})")
 
 
 if __name__ == "__main__":
