@@ -268,7 +268,7 @@ def build_parser():
 
 #: the kinetics' defaults, written out for the parser (``shapeopt_hydrogel.study.kinetics``
 #: loads numpy; the two are tested equal)
-KINETICS_DEFAULTS = {"friction": 1.0, "t_end": 10.0, "dt": 1e-4, "frames": 40}
+KINETICS_DEFAULTS = {"friction": 1.0, "t_end": 10.0, "dt": 1e-4, "frames": 40, "rtol": 0.05}
 
 
 def _kinetics_options(p, groups):
@@ -287,6 +287,9 @@ def _kinetics_options(p, groups):
                         "free gel, near its equilibrium)")
     k.add_argument("--dt", type=float, default=None, metavar="DT",
                    help=f"first time step in units of tau (default {d['dt']:g}; the steps adapt to the error)")
+    k.add_argument("--rtol", type=float, default=d["rtol"], metavar="R",
+                   help=f"each time step's local error bound, relative to the step's change (default {d['rtol']:g}): "
+                        "the speed-accuracy trade of time (docs/kinetics.md measures it)")
     k.add_argument("--frames", type=int, default=d["frames"], metavar="N",
                    help=f"output times of the ParaView series and the animation, spaced geometrically from "
                         f"1e-3 t_end to t_end (default {d['frames']})")
@@ -308,6 +311,7 @@ def _kinetics_arguments(args):
     positive("--friction", args.friction)
     positive("--t-end", args.t_end)
     positive("--dt", args.dt)
+    positive("--rtol", args.rtol)
     if args.dt is not None and args.t_end is not None and args.dt >= args.t_end:
         raise ParameterError(f"--dt ({args.dt:g} tau) must be shorter than --t-end ({args.t_end:g} tau)")
     if args.frames < 1:
@@ -329,7 +333,8 @@ def kinetics_command(args, params, outputs, progress=True):
 
     try:
         result = run_kinetics(params, out_dir=args.out, free_only=args.free, friction=args.friction,
-                              t_end=args.t_end, dt=args.dt, frames=args.frames, progress=progress, outputs=outputs)
+                              t_end=args.t_end, dt=args.dt, frames=args.frames, progress=progress, outputs=outputs,
+                              rtol=args.rtol)
     except FlowError as err:
         print(f"hydrogel kinetics: the free flow failed, nothing written: {err}", file=sys.stderr)
         return 3

@@ -16,8 +16,8 @@ import pytest
 
 from shapeopt_hydrogel.cli import KINETICS_DEFAULTS, main
 from shapeopt_hydrogel.study import ConfinementParameters
-from shapeopt_hydrogel.study.kinetics import (DEFAULT_DT, DEFAULT_FRAMES, DEFAULT_T_END, half_time, overshoot,
-                                              run_kinetics)
+from shapeopt_hydrogel.study.kinetics import (DEFAULT_DT, DEFAULT_FRAMES, DEFAULT_RTOL, DEFAULT_T_END, half_time,
+                                              overshoot, run_kinetics)
 
 #: a small confined case: 4 beads on the draft mesh, swelling by 1.5
 SMALL = dict(beads=4, swelling_ratio=1.5, error_estimate="none", sensitivities=False)
@@ -131,7 +131,8 @@ def test_half_time_and_overshoot_of_simple_series():
 
 
 def test_the_command_line_defaults_are_the_study_s():
-    assert KINETICS_DEFAULTS == {"friction": 1.0, "t_end": DEFAULT_T_END, "dt": DEFAULT_DT, "frames": DEFAULT_FRAMES}
+    assert KINETICS_DEFAULTS == {"friction": 1.0, "t_end": DEFAULT_T_END, "dt": DEFAULT_DT, "frames": DEFAULT_FRAMES,
+                                 "rtol": DEFAULT_RTOL}
 
 
 def _cli(tmp_path, *extra):
@@ -167,6 +168,7 @@ def test_the_free_gel_alone_writes_no_bead_columns(tmp_path):
 @pytest.mark.parametrize("extra, message", [
     (["--friction", "-1"], "--friction must be a positive finite number, got -1.0"),
     (["--t-end", "0"], "--t-end must be a positive finite number, got 0.0"),
+    (["--rtol", "0"], "--rtol must be a positive finite number, got 0.0"),
     (["--dt", "0.5"], "--dt (0.5 tau) must be shorter than --t-end (0.02 tau)"),
     (["--frames", "0"], "--frames must be at least 1"),
     (["--protocol", "paper"], "--protocol paper"),
