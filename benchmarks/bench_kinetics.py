@@ -115,6 +115,8 @@ def main(argv=None):
     parser.add_argument("--part", choices=("verify", "cost", "all"), default="all")
     parser.add_argument("--figure", help="write the verification plot here (PNG)")
     parser.add_argument("--qualities", default="draft,default", help="qualities of the cost part (default draft,default)")
+    parser.add_argument("--rtols", default=",".join(map(str, RTOLS)),
+                        help=f"the cost part's rtols, the last the reference (default {','.join(map(str, RTOLS))})")
     args = parser.parse_args(argv)
     print(machine_report())
     if args.part in ("verify", "all"):
@@ -149,7 +151,8 @@ def main(argv=None):
         print(f"{'quality':>9} {'rtol':>6} {'tets':>6} {'steps':>5} {'s':>7} {'s/decade':>8} {'it/step':>7} "
               f"{'retried':>7} {'roundoff':>8} {'c %':>7} {'t_half/tau':>10}")
         for quality in args.qualities.split(","):
-            rows = [cost(quality, rtol) for rtol in RTOLS]
+            rtols = [float(r) for r in args.rtols.split(",")]
+            rows = [cost(quality, rtol) for rtol in rtols]
             for row in rows:
                 print(f"{row['quality']:>9} {row['rtol']:>6g} {row['tets']:>6d} {row['steps']:>5d} {row['seconds']:>7.1f} "
                       f"{row['per_decade']:>8.1f} {row['iterations']:>7.2f} {row['retried']:>7d} {row['roundoff']:>8d} "
@@ -157,7 +160,7 @@ def main(argv=None):
             for row in rows[:-1]:
                 print(f"{'':>9} at rtol {row['rtol']:g}: the half-time's time-step error "
                       f"{abs(row['half_time'] / rows[-1]['half_time'] - 1):.2%}, c's "
-                      f"{100 * abs(row['c'] - rows[-1]['c']):.3f} points (against rtol {RTOLS[-1]:g})")
+                      f"{100 * abs(row['c'] - rows[-1]['c']):.3f} points (against rtol {rtols[-1]:g})")
 
 
 if __name__ == "__main__":
