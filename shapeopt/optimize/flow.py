@@ -315,7 +315,7 @@ class GradientFlow:
         self._term.prefactor = 1.0 / dt
         self.optimizer.carry.clear()  # a new minimization: nothing of the last step's Newton state applies
         started = time.perf_counter()
-        options = dict(etol=0.0, gtol=self.gtol, force_scale=self.force_scale)
+        options: dict[str, Any] = dict(etol=0.0, gtol=self.gtol, force_scale=self.force_scale)
         options.update(self.options)
         try:
             result = self.optimizer.minimize(self.method, self.max_iterations, **options)
