@@ -4,8 +4,8 @@ never rise, the beads' first loads consistent with their forces, the command's e
 
 The cases are draft meshes (h = 0.4, 1,390 tetrahedra) with a few beads and a mild swelling
 (r_sw = 1.5) run for a fraction of tau: each flow step is a Newton solve of the whole
-problem, and every new contact shortens the steps.  The confined flow to near equilibrium
-against the static c is a benchmark."""
+problem, and every new contact shortens the steps.  The one flow to near equilibrium, whose c
+at the end is compared with the static solve's, takes steps of rtol 0.2 (34 s)."""
 
 import csv
 import json
@@ -190,14 +190,15 @@ def test_bad_input_of_the_api_names_the_parameter():
         run_kinetics(small_parameters(), t_end=0.0, progress=False)
 
 
-@pytest.mark.benchmark
-def test_c_at_the_end_of_the_flow_is_the_static_c(tmp_path):
+def test_c_at_the_end_of_the_flow_is_the_static_c():
     """Near equilibrium (the default t_end, 10 slowest times of the free gel) the confined
-    flow's c is the static solve's on the same mesh and beads, within 0.5 points of c."""
+    flow's c is the static solve's on the same mesh and beads: measured 16.738 against
+    16.755 % at rtol 0.2 (and 16.74 at rtol 0.05: what remains is the approach, e^-10, not
+    the steps' error), held to 0.05 points."""
     from shapeopt_hydrogel.study.protocol import run_confinement
 
     params = small_parameters()
     static = run_confinement(params, progress=False, outputs=())
-    result = run_kinetics(params, progress=False, outputs=())
+    result = run_kinetics(params, progress=False, outputs=(), rtol=0.2)
     assert result.converged
-    assert abs(result.c_end - static.c) < 0.5
+    assert abs(result.c_end - static.c) < 0.05
