@@ -156,11 +156,11 @@ def main(argv=None):
             for row in rows:
                 print(f"{row['quality']:>9} {row['rtol']:>6g} {row['tets']:>6d} {row['steps']:>5d} {row['seconds']:>7.1f} "
                       f"{row['per_decade']:>8.1f} {row['iterations']:>7.2f} {row['retried']:>7d} {row['roundoff']:>8d} "
-                      f"{100 * row['c']:>7.2f} {row['half_time']:>10.4f}")
+                      f"{row['c']:>7.3f} {row['half_time']:>10.4f}")
             for row in rows[:-1]:
                 print(f"{'':>9} at rtol {row['rtol']:g}: the half-time's time-step error "
                       f"{abs(row['half_time'] / rows[-1]['half_time'] - 1):.2%}, c's "
-                      f"{100 * abs(row['c'] - rows[-1]['c']):.3f} points (against rtol {rtols[-1]:g})")
+                      f"{abs(row['c'] - rows[-1]['c']):.4f} points (against rtol {rtols[-1]:g})")
 
 
 if __name__ == "__main__":

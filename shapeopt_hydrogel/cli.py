@@ -268,7 +268,7 @@ def build_parser():
 
 #: the kinetics' defaults, written out for the parser (``shapeopt_hydrogel.study.kinetics``
 #: loads numpy; the two are tested equal)
-KINETICS_DEFAULTS = {"friction": 1.0, "t_end": 10.0, "dt": 1e-4, "frames": 40, "rtol": 0.05}
+KINETICS_DEFAULTS = {"friction": 1.0, "t_end": 10.0, "dt": 1e-4, "frames": 40, "rtol": 0.2}
 
 
 def _kinetics_options(p, groups):

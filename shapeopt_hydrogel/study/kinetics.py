@@ -66,8 +66,11 @@ DEFAULT_DT = 1e-4
 #: the default number of output times (ParaView series and animation frames) after t = 0
 DEFAULT_FRAMES = 40
 
-#: the adaptive steps' local error bound, relative to each step's largest change
-DEFAULT_RTOL = 0.05
+#: the adaptive steps' local error bound, relative to each step's largest change.  Measured on
+#: the default scene at draft (benchmarks/bench_kinetics.py, docs/kinetics.md): the confined
+#: volume's half-time within 1.1 % of rtol 0.005's and c at the end within 0.001 points, in
+#: 170 steps (70 s) where rtol 0.05 took 677 (0.2 % on the half-time)
+DEFAULT_RTOL = 0.2
 
 #: the first output time after t = 0, as a fraction of t_end (the frames are spaced
 #: geometrically from it to t_end, as the swelling slows like sqrt(t) and then exponentially)
