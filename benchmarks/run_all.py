@@ -37,6 +37,7 @@ RUNS = {
                              ["--budget", "30", "--sizes", "1e4", "1e5", "--csv", "{out}/morpho_methods.csv"]),
     "bench_startup": ([], ["--runs", "3"]),
     "bench_end_to_end": ([], ["--quality", "draft"]),
+    "bench_kinetics": ([], ["--part", "verify"]),
 }
 
 
