@@ -59,7 +59,7 @@ def _method_help():
     return f"optimizer: {listed}, or several joined by '+'"
 
 
-def _gel_options(p, out_default, beads=True):
+def _gel_options(p, out_default, beads=True, paper_protocol=True):
     """The gel's, the solver's and the output's options (``beads``: the gel is confined by
     beads, so its mesh options include the patches facing them); returns the argument groups
     by title, for a subcommand to add its own options to."""
@@ -105,14 +105,17 @@ def _gel_options(p, out_default, beads=True):
         g.add_argument("--contact-patch-radius", type=float, default=d["contact_patch_radius"], metavar="R",
                        help="radius of those patches on the initial ball (default R_b / r_sw^(1/3))")
     s = p.add_argument_group("solver")
-    s.add_argument("--protocol", choices=PROTOCOLS, default=d["protocol"],
-                   help="equilibrium: solved to the force test (default); paper: the paper's fixed-step protocol "
-                        "(volume-only energy, --steps steps of relax at --stepsize, free gel after the same steps), "
-                        "labelled as not an equilibrium")
-    s.add_argument("--steps", type=int, default=d["steps"], metavar="N",
-                   help=f"fixed steps of the paper's protocol (default {d['steps']}; the paper ran 100000)")
-    s.add_argument("--stepsize", type=float, default=d["stepsize"],
-                   help=f"its step (default {d['stepsize']:g}, the paper's)")
+    if paper_protocol:
+        s.add_argument("--protocol", choices=PROTOCOLS, default=d["protocol"],
+                       help="equilibrium: solved to the force test (default); paper: the paper's fixed-step protocol "
+                            "(volume-only energy, --steps steps of relax at --stepsize, free gel after the same "
+                            "steps), labelled as not an equilibrium")
+        s.add_argument("--steps", type=int, default=d["steps"], metavar="N",
+                       help=f"fixed steps of the paper's protocol (default {d['steps']}; the paper ran 100000)")
+        s.add_argument("--stepsize", type=float, default=d["stepsize"],
+                       help=f"its step (default {d['stepsize']:g}, the paper's)")
+    else:  # a command without the paper's fixed steps (the kinetics: a flow in time) keeps their defaults
+        p.set_defaults(protocol=d["protocol"], steps=d["steps"], stepsize=d["stepsize"])
     s.add_argument("--method", default=d["method"], help=_method_help())
     s.add_argument("--max-iterations", type=int, default=d["max_iterations"], metavar="N",
                    help=f"iteration cap per solve (default {d['max_iterations']})")
@@ -254,7 +257,7 @@ def build_parser():
     kinetics = sub.add_parser("kinetics", help="the gel swelling in time from its reference state, among its beads "
                                                "and freely (gradient flows through the network-solvent friction)")
     _bead_options(kinetics, with_error_estimate=False, with_image=False, with_continuation=False)
-    _kinetics_options(kinetics, _gel_options(kinetics, "results/kinetics"))
+    _kinetics_options(kinetics, _gel_options(kinetics, "results/kinetics", paper_protocol=False))
     run = sub.add_parser("run", help="run a scene file (TOML)")
     run.add_argument("scene", metavar="SCENE.toml")
     run.add_argument("--out", default=None, metavar="DIR", help="output directory (default: the scene's, else results/<scene name>)")
@@ -316,9 +319,6 @@ def _kinetics_arguments(args):
         raise ParameterError(f"--dt ({args.dt:g} tau) must be shorter than --t-end ({args.t_end:g} tau)")
     if args.frames < 1:
         raise ParameterError(f"--frames must be at least 1, got {args.frames}")
-    if args.protocol == "paper":
-        raise ParameterError("--protocol paper is a fixed number of relaxation steps, without time: the kinetics is "
-                             "a gradient flow to equilibrium; leave --protocol out")
     if args.charge_fraction:
         raise ParameterError("--charge-fraction: the kinetics measures time in the linear theory's tau, which is for a "
                              "neutral gel; leave --charge-fraction at 0")

@@ -171,7 +171,6 @@ def test_the_free_gel_alone_writes_no_bead_columns(tmp_path):
     (["--rtol", "0"], "--rtol must be a positive finite number, got 0.0"),
     (["--dt", "0.5"], "--dt (0.5 tau) must be shorter than --t-end (0.02 tau)"),
     (["--frames", "0"], "--frames must be at least 1"),
-    (["--protocol", "paper"], "--protocol paper"),
     (["--outputs", "cvs"], "unknown output 'cvs' (did you mean 'csv'?)"),
 ])
 def test_bad_input_exits_2_naming_the_option(tmp_path, capsys, extra, message):
@@ -179,6 +178,13 @@ def test_bad_input_exits_2_naming_the_option(tmp_path, capsys, extra, message):
     assert status == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_paper_s_fixed_steps_are_no_option_of_a_flow_in_time(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit:
+        _cli(tmp_path, "--protocol", "paper")
+    assert exit.value.code == 2
+    assert "unrecognized arguments: --protocol paper" in capsys.readouterr().err
 
 
 def test_bad_input_of_the_api_names_the_parameter():
