@@ -83,6 +83,9 @@ class FlowStep:
     retries : int
         How often the step was retried smaller before it was accepted (each a failed solve:
         :attr:`failures` says why).
+    rejected : int
+        How often the adaptive rule took the step again shorter because its error estimate
+        was above the tolerance (not a failure: the cost of the error control).
     error : float
         The local error estimate of the step (a length; nan for the first step and fixed
         steps, which have no previous step to estimate from).
@@ -101,6 +104,7 @@ class FlowStep:
     iterations: int
     at_roundoff: bool = False
     retries: int = 0
+    rejected: int = 0
     error: float = float("nan")
     seconds: float = 0.0
     failures: list[str] = field(default_factory=list)
@@ -167,6 +171,9 @@ class FlowResult:
     roundoff : int
         Steps whose minimization stopped at round-off above the force tolerance
         (:attr:`FlowStep.at_roundoff`).
+    rejected : int
+        Steps the adaptive rule took again shorter for their error, in all
+        (:attr:`FlowStep.rejected`).
     seconds : float
     """
 
@@ -180,6 +187,7 @@ class FlowResult:
     message: str
     retried: int = 0
     roundoff: int = 0
+    rejected: int = 0
     seconds: float = 0.0
 
     @property
@@ -190,7 +198,8 @@ class FlowResult:
 
     def __str__(self) -> str:
         return (f"gradient flow: {self.message}; {len(self.steps)} steps to t = {self.t[-1]:.6g}, "
-                f"{self.retried} retried smaller, {self.roundoff} stopped at round-off; energy {self.energy[-1]:.12g}, force of the energy "
+                f"{self.rejected} retaken shorter for their error, {self.retried} retried smaller after a failed "
+                f"solve, {self.roundoff} stopped at round-off; energy {self.energy[-1]:.12g}, force of the energy "
                 f"{self.force:.2e} ({self.force / self.force_scale if self.force_scale > 0 else float('inf'):.1e} "
                 f"of its start){'; at equilibrium' if self.equilibrium else ''}")
 
@@ -427,6 +436,7 @@ class GradientFlow:
             trial = stop - self.t if landing else planned  # cut to land on the stop
             x_old = self.optimizer.target.get()
             failures: list[str] = []
+            rejected = 0
             step_started = time.perf_counter()
             while True:
                 try:
@@ -448,6 +458,7 @@ class GradientFlow:
                         self.optimizer.target.commit(x_old)
                         trial *= max(RETRY_FACTOR, 0.9 * math.sqrt(tolerance / step.error))
                         landing = False
+                        rejected += 1
                         continue
                 break
             x_new = self.optimizer.target.get()
@@ -456,6 +467,7 @@ class GradientFlow:
             step.index = len(accepted) + 1
             step.retries = len(failures)
             step.failures = failures
+            step.rejected = rejected
             step.seconds = time.perf_counter() - step_started
             self._advance(step, x_old, x_new)
             accepted.append(step)
@@ -477,6 +489,7 @@ class GradientFlow:
                           equilibrium=bool(equilibrium), force=force, force_scale=self.force_scale,
                           message=message, retried=sum(1 for s in accepted if s.retries),
                           roundoff=sum(1 for s in accepted if s.at_roundoff),
+                          rejected=sum(s.rejected for s in accepted),
                           seconds=time.perf_counter() - started)
 
     @staticmethod

@@ -103,8 +103,9 @@ class FlowSeries:
     residual : ndarray
         The step's final projected force (its minimization's residual; the start's: the
         force of ``E``, the flow's scale).
-    iterations, retries : ndarray of int
-        Newton iterations of the step, and failed solves retried smaller before it.
+    iterations, retries, rejected : ndarray of int
+        Newton iterations of the step, the failed solves retried smaller before it, and the
+        times the adaptive rule took it again shorter for its error.
     error, seconds : ndarray
         The step's local error estimate (a length; nan where none) and wall time.
     failures : list of (int, str)
@@ -146,6 +147,7 @@ class FlowSeries:
     residual: np.ndarray
     iterations: np.ndarray
     retries: np.ndarray
+    rejected: np.ndarray
     error: np.ndarray
     seconds: np.ndarray
     failures: list = field(default_factory=list)
@@ -195,7 +197,8 @@ class FlowSeries:
         steps = self.iterations[1:]
         return {"steps": self.steps, "converged": self.converged, "equilibrium": self.equilibrium,
                 "energy_monotone": self.monotone, "message": self.message, "retried_steps": self.retried,
-                "retries": int(self.retries.sum()), "failures": [{"step": s, "why": w} for s, w in self.failures],
+                "retries": int(self.retries.sum()),
+                "rejected": int(self.rejected.sum()), "failures": [{"step": s, "why": w} for s, w in self.failures],
                 "iterations": int(steps.sum()), "iterations_per_step": float(steps.mean()) if steps.size else 0.0,
                 "max_iterations_of_a_step": int(steps.max()) if steps.size else 0,
                 "largest_step_residual": float(self.residual[1:].max()) if steps.size else 0.0,
@@ -425,7 +428,7 @@ class _Recorder:
         self.n_beads = 0 if self.beads is None else self.beads.n_parts
         mesh = flow.mesh
         self.record(t=0.0, dt=0.0, energy=flow.energy(), dissipation=0.0, residual=flow.force_scale,
-                    iterations=0, retries=0, error=float("nan"), seconds=0.0, state=None)
+                    iterations=0, retries=0, rejected=0, error=float("nan"), seconds=0.0, state=None)
         self._frame(0.0, mesh)
 
     def __call__(self, state):
@@ -433,7 +436,8 @@ class _Recorder:
         for reason in step.failures:
             self.failures.append((step.index, reason))
         self.record(t=step.t, dt=step.dt, energy=step.energy, dissipation=step.dissipation, residual=step.force,
-                    iterations=step.iterations, retries=step.retries, error=step.error, seconds=step.seconds,
+                    iterations=step.iterations, retries=step.retries, rejected=step.rejected, error=step.error,
+                    seconds=step.seconds,
                     state=state)
         if any(abs(step.t - f) <= 1e-9 * max(f, 1e-300) for f in self.frame_times):
             self._frame(step.t, self.flow.mesh)
@@ -445,11 +449,11 @@ class _Recorder:
         centers = None if self.beads is None else self.beads.interior_points()[0].copy()
         self.frames.append((float(t), mesh.vertices.copy(), centers))
 
-    def record(self, t, dt, energy, dissipation, residual, iterations, retries, error, seconds, state):
+    def record(self, t, dt, energy, dissipation, residual, iterations, retries, rejected, error, seconds, state):
         mesh = self.flow.mesh
         row = dict(t=float(t), dt=float(dt), volume=float(self.volume.total(mesh)), energy=float(energy),
                    dissipation=float(dissipation), residual=float(residual), iterations=int(iterations),
-                   retries=int(retries), error=float(error), seconds=float(seconds))
+                   retries=int(retries), rejected=int(rejected), error=float(error), seconds=float(seconds))
         if self.obstacles:
             row.update(self._contacts(mesh, state))
         self.rows.append(row)
@@ -501,7 +505,8 @@ class _Recorder:
         out = FlowSeries(
             name=self.name, t=column("t"), dt=column("dt"), volume=column("volume"), energy=column("energy"),
             dissipation=column("dissipation"), residual=column("residual"), iterations=column("iterations", int),
-            retries=column("retries", int), error=column("error"), seconds=column("seconds"),
+            retries=column("retries", int), rejected=column("rejected", int), error=column("error"),
+            seconds=column("seconds"),
             failures=list(self.failures), frames=self.frames, converged=bool(result.converged),
             equilibrium=bool(result.equilibrium), monotone=bool(result.monotone), message=result.message,
             force=float(result.force), force_scale=float(result.force_scale), retried=int(result.retried))

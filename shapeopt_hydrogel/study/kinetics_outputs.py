@@ -44,7 +44,8 @@ def series_columns(series, tau, V_free_eq):
         "volume_over_free_equilibrium": series.volume / V_free_eq, "energy": series.energy,
         "dissipation": series.dissipation, "residual": series.residual,
         "relative_residual": series.residual / series.force_scale if series.force_scale > 0 else series.residual,
-        "iterations": series.iterations, "retries": series.retries, "error": series.error, "seconds": series.seconds,
+        "iterations": series.iterations, "retries": series.retries, "rejected": series.rejected, "error": series.error,
+        "seconds": series.seconds,
     }
     if series.c is not None:
         columns.update({"free_volume": series.free_volume, "free_exact": series.free_exact.astype(int), "c": series.c,

@@ -186,3 +186,16 @@ def test_the_callback_can_evaluate_the_step_objective_whose_minimum_the_state_is
     flow.run(t_end=0.5, dt=0.1, steps="geometric", growth=1.0, callback=check)
     objective, energy = np.array(seen).T
     assert np.all(objective < 1e-8 * flow.force_scale) and np.all(energy > 1e-3 * flow.force_scale)
+
+
+def test_steps_retaken_for_their_error_are_counted():
+    """The adaptive rule's re-takes are the cost of its error control: counted per step and
+    in all (a first step 100 times too long for rtol 1e-3 is retaken)."""
+    problem, mesh, reference = _spring_problem()
+    calls = []
+    flow = so.GradientFlow(problem, so.Friction(0.5, reference=reference), mesh)
+    step = flow.step
+    flow.step = lambda dt: (calls.append(dt), step(dt))[1]
+    result = flow.run(t_end=1.0, dt=1e-3, rtol=1e-3, growth=100.0)
+    assert result.rejected == sum(s.rejected for s in result.steps) > 0
+    assert len(calls) == len(result.steps) + result.rejected + sum(s.retries for s in result.steps)
