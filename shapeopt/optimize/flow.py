@@ -62,7 +62,7 @@ class FlowStep:
     Attributes
     ----------
     index : int
-        1 for the first step.
+        1 for the first step of a run (0 for a step taken alone, :meth:`GradientFlow.step`).
     t : float
         The time at its end.
     dt : float
@@ -314,9 +314,19 @@ class GradientFlow:
 
     # -- one step -----------------------------------------------------------------------
     def step(self, dt: float) -> tuple[FlowStep, OptimizeResult]:
-        """One implicit Euler step of ``dt`` from the current state, not retried: returns the
-        step and its optimizer result, with the state moved on if it succeeded.  Raises
-        :class:`FlowError` with the reason if it failed (the state is then as before)."""
+        """One implicit Euler step of ``dt`` from the current state, not retried and with no
+        error control: returns the step and its optimizer result, with the state, the time
+        and the dissipation's previous state moved on.  Raises :class:`FlowError` with the
+        reason if it failed (everything is then as before)."""
+        x_old = self.optimizer.target.get()
+        step, result = self._solve_step(dt)
+        self._advance(step, x_old, self.optimizer.target.get())
+        return step, result
+
+    def _solve_step(self, dt: float) -> tuple[FlowStep, OptimizeResult]:
+        """The minimization of one step of ``dt``, the state moved to its minimum; the time and
+        the previous state are left for the caller to move on (:meth:`_advance`) once it
+        accepts the step.  Raises :class:`FlowError` if it failed (the state restored)."""
         dt = _positive("dt", dt)
         target = self.optimizer.target
         x_old = target.get()
@@ -440,7 +450,7 @@ class GradientFlow:
             step_started = time.perf_counter()
             while True:
                 try:
-                    step, result = self.step(trial)
+                    step, result = self._solve_step(trial)
                 except FlowError as exc:
                     failures.append(f"dt {trial:.3g}: {exc}")
                     if trial * RETRY_FACTOR < dt_min:

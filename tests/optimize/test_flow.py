@@ -129,7 +129,7 @@ def test_a_flow_that_cannot_step_stops_with_an_error_naming_the_time_and_the_fix
     def failing(dt):
         raise FlowError("the energy rose")
 
-    monkeypatch.setattr(flow, "step", failing)
+    monkeypatch.setattr(flow, "_solve_step", failing)
     with pytest.raises(FlowError, match=r"could not step on from t = 0.*dt_min"):
         flow.run(t_end=1.0, dt=0.1, dt_min=1e-3)
     assert np.array_equal(loop.vertices, flow.dissipation.previous)  # the state is where it was
@@ -194,8 +194,22 @@ def test_steps_retaken_for_their_error_are_counted():
     problem, mesh, reference = _spring_problem()
     calls = []
     flow = so.GradientFlow(problem, so.Friction(0.5, reference=reference), mesh)
-    step = flow.step
-    flow.step = lambda dt: (calls.append(dt), step(dt))[1]
+    solve = flow._solve_step
+    flow._solve_step = lambda dt: (calls.append(dt), solve(dt))[1]
     result = flow.run(t_end=1.0, dt=1e-3, rtol=1e-3, growth=100.0)
     assert result.rejected == sum(s.rejected for s in result.steps) > 0
     assert len(calls) == len(result.steps) + result.rejected + sum(s.retries for s in result.steps)
+
+
+def test_single_steps_move_the_time_and_the_previous_state_on():
+    """Two steps of dt taken one by one are one run of two fixed steps."""
+    k, f, dt = 2.0, 0.5, 0.1
+    problem, mesh, reference = _spring_problem(k)
+    start = mesh.vertices - reference.vertices
+    flow = so.GradientFlow(problem, so.Friction(f, reference=reference), mesh)
+    flow.step(dt)
+    step, _ = flow.step(dt)
+    assert flow.t == pytest.approx(2 * dt) and step.t == pytest.approx(2 * dt)
+    assert np.array_equal(flow.dissipation.previous, mesh.vertices)
+    expected = start * (1.0 + k * dt / f) ** -2
+    assert np.abs(mesh.vertices - reference.vertices - expected).max() < 1e-8 * np.abs(start).max()
