@@ -332,7 +332,10 @@ class GradientFlow:
         x_old = target.get()
         energy_old = self.energy()
         self._term.prefactor = 1.0 / dt
-        self.optimizer.carry.clear()  # a new minimization: nothing of the last step's Newton state applies
+        # Newton's carried state (its lagged factorization, the preconditioner of its Krylov
+        # solves) goes on from the last accepted step, whose Hessian differs little: 16 % less
+        # time on 6 beads at draft (18.7 against 22.2 s to one slowest time).  A failed step's
+        # is dropped (its shift may have grown where the step could not be solved).
         started = time.perf_counter()
         options: dict[str, Any] = dict(etol=0.0, gtol=self.gtol, force_scale=self.force_scale)
         options.update(self.options)
@@ -340,6 +343,7 @@ class GradientFlow:
             result = self.optimizer.minimize(self.method, self.max_iterations, **options)
         except ShapeOptError as exc:
             target.commit(x_old)
+            self.optimizer.carry.clear()
             raise FlowError(f"the step's solve failed: {exc}") from exc
         reason = None
         energy = self.energy()
@@ -349,6 +353,7 @@ class GradientFlow:
             reason = f"the energy rose from {energy_old:.12g} to {energy:.12g}"
         if reason is not None:
             target.commit(x_old)
+            self.optimizer.carry.clear()
             raise FlowError(reason)
         x_new = target.get()
         dissipation = float(self._term.value(target.state(x_new)))
