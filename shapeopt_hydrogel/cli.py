@@ -305,16 +305,12 @@ def _kinetics_options(p, groups):
 def _kinetics_arguments(args):
     """The kinetics options of ``args`` checked before anything heavy loads; raises
     :class:`ParameterError` naming the bad option."""
-    def positive(option, value):
-        import math
+    from shapeopt.arguments import positive
 
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise ParameterError(f"{option} must be a positive finite number, got {value!r}")
-
-    positive("--friction", args.friction)
-    positive("--t-end", args.t_end)
-    positive("--dt", args.dt)
-    positive("--rtol", args.rtol)
+    for option, value in (("--friction", args.friction), ("--t-end", args.t_end), ("--dt", args.dt),
+                          ("--rtol", args.rtol)):
+        if value is not None:
+            positive(option, value)
     if args.dt is not None and args.t_end is not None and args.dt >= args.t_end:
         raise ParameterError(f"--dt ({args.dt:g} tau) must be shorter than --t-end ({args.t_end:g} tau)")
     if args.frames < 1:

@@ -3,26 +3,15 @@ generators compute with, or raises a :class:`~shapeopt.errors.ParameterError` na
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from .._typing import FloatArray
+from ..arguments import positive
 from ..errors import ParameterError
 
 __all__ = ["dimension", "point", "positive"]
-
-
-def positive(name: str, value: Any) -> float:
-    """``value`` as a positive finite float."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
-    return value
 
 
 def point(name: str, value: Any, dim: int) -> FloatArray:

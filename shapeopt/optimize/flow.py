@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 import numpy as np
 
+from ..arguments import positive
 from ..errors import OptimizationError, ParameterError, ShapeOptError
 from ..functionals.dissipation import Dissipation
 from ..terms import Energy
@@ -205,15 +206,8 @@ class FlowResult:
 
 
 def _positive(name, value, allow_none=False):
-    if value is None and allow_none:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a positive number, got {value!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
-    return v
+    """:func:`shapeopt.arguments.positive`, or None where ``allow_none`` and ``value`` is None."""
+    return None if value is None and allow_none else positive(name, value)
 
 
 class GradientFlow:
@@ -295,6 +289,7 @@ class GradientFlow:
         self.options: dict[str, Any] = dict(options)
         self.t: float = 0.0
         self.force_scale: float = self.energy_force()
+        self._energy_now: float = self.energy()  # E at the accepted state (each step's bound to beat)
         self._last_change: np.ndarray | None = None  # x_n - x_{n-1}, for the error estimate
         self._last_dt: float | None = None
 
@@ -330,7 +325,7 @@ class GradientFlow:
         dt = _positive("dt", dt)
         target = self.optimizer.target
         x_old = target.get()
-        energy_old = self.energy()
+        energy_old = self._energy_now
         self._term.prefactor = 1.0 / dt
         # Newton's carried state (its lagged factorization, the preconditioner of its Krylov
         # solves) goes on from the last accepted step, whose Hessian differs little: 16 % less
@@ -377,6 +372,7 @@ class GradientFlow:
         self._last_change = x_new - x_old
         self._last_dt = step.dt
         self.t = step.t
+        self._energy_now = step.energy
         self.dissipation.previous = self.mesh.vertices
 
     # -- the run --------------------------------------------------------------------------
@@ -438,7 +434,8 @@ class GradientFlow:
         stops = sorted({float(s) for s in times if self.t < float(s) < t_end} | {t_end})
         started = time.perf_counter()
         accepted: list[FlowStep] = []
-        t_values, energies = [self.t], [self.energy()]
+        self._energy_now = self.energy()  # the state may have been moved since the last run
+        t_values, energies = [self.t], [self._energy_now]
         message = f"reached t = {t_end:g}"
         converged = True
         planned = min(dt, dt_max)  # the rule's next step, before landing cuts and retries

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from shapeopt.arguments import positive
 from shapeopt.errors import ParameterError
 
 from ..progress import StageProgress
@@ -361,25 +362,15 @@ class KineticsResult:
         return f"{text}; {steps} steps, {retries} retries, {self.seconds:.1f} s"
 
 
-def _positive(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be a positive finite number, got {value!r}")
-    return v
-
-
 def check_kinetics_options(params, friction, t_end, dt, frames):
     """Raise :class:`~shapeopt.errors.ParameterError` naming the first bad option (before
     any mesh is built): the paper's fixed-step protocol has no time, and the linear theory
     that gives the time unit is for neutral gels."""
-    _positive("friction", friction)
+    positive("friction", friction)
     if t_end is not None:
-        _positive("t_end (in units of tau)", t_end)
+        positive("t_end (in units of tau)", t_end)
     if dt is not None:
-        _positive("dt (in units of tau)", dt)
+        positive("dt (in units of tau)", dt)
         if t_end is not None and dt >= t_end:
             raise ParameterError(f"dt ({dt:g} tau) must be shorter than t_end ({t_end:g} tau)")
     if not (isinstance(frames, (int, np.integer)) and not isinstance(frames, bool) and frames >= 1):
@@ -614,7 +605,7 @@ def run_kinetics(params=None, out_dir=None, free_only=False, friction=1.0, t_end
     friction = float(friction)
     case, centers = confinement_case(replace(params, error_estimate="none", sensitivities=False), outputs=(),
                                      progress=progress)
-    rtol = _positive("rtol", rtol)
+    rtol = positive("rtol", rtol)
     reference, gel, energies = case.reference, case.gel, case.energies
     theory = linear_swelling(gel, friction, params.gel_radius, shear_modulus=shear_modulus(energies))
     tau = theory.tau
